@@ -1,0 +1,14 @@
+"""Exceptions raised for bad input.
+
+Every error raised for a user's input names the argument or file and says what a valid
+value looks like. They subclass :class:`ValueError` so that callers that already catch
+``ValueError`` keep working.
+"""
+
+
+class InputError(ValueError):
+    """An argument or input file is invalid; the message names it and what was wrong."""
+
+
+class RenderingUnavailableError(RuntimeError):
+    """No usable OpenGL stack (EGL/Mesa); the message says what to install."""

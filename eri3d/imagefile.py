@@ -1,0 +1,102 @@
+"""Image files at the package edge: read as linear float32, write PNG atomically.
+
+Reading converts 8/16-bit sRGB to linear float32 in [0, 1] with the exact sRGB curve
+(:func:`eri3d.color.srgb_to_linear`). Writing converts linear float to 8-bit sRGB, writes
+to a temporary file in the destination folder and renames it into place, so a reader
+never sees a half-written file. Writers refuse to overwrite any path passed as
+``protect`` (the inputs of a run).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import imageio.v3 as iio
+import numpy as np
+
+from .color import linear_to_srgb, srgb_to_linear
+from .errors import InputError
+
+
+def read_image(path, *, linear: bool = True) -> np.ndarray:
+    """Read an 8- or 16-bit image file.
+
+    Returns
+    -------
+    (H, W) or (H, W, 3) float32
+        Linear light in [0, 1] if ``linear`` (the default), else the file's sRGB values
+        scaled to [0, 1]. An alpha channel is dropped.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: image file not found")
+    try:
+        img = iio.imread(path)
+    except Exception as exc:  # imageio raises many types for unreadable files
+        raise InputError(f"{path}: cannot read as an image ({exc.__class__.__name__}: {exc})") from None
+    if img.dtype == np.uint8:
+        arr = img.astype(np.float32) / 255.0
+    elif img.dtype == np.uint16:
+        arr = img.astype(np.float32) / 65535.0
+    elif img.dtype == bool:
+        arr = img.astype(np.float32)
+    else:
+        raise InputError(f"{path}: unsupported pixel type {img.dtype}; expected 8- or 16-bit")
+    if arr.ndim == 3:
+        if arr.shape[2] == 4:
+            arr = arr[..., :3]
+        elif arr.shape[2] == 2:
+            arr = arr[..., 0]
+        elif arr.shape[2] == 1:
+            arr = arr[..., 0]
+        elif arr.shape[2] != 3:
+            raise InputError(f"{path}: {arr.shape[2]} channels; expected 1, 3 or 4")
+    elif arr.ndim != 2:
+        raise InputError(f"{path}: image has shape {img.shape}; expected (H, W) or (H, W, C)")
+    return srgb_to_linear(arr) if linear else arr
+
+
+def _atomic_write(path: Path, data: bytes, protect=()) -> Path:
+    path = Path(path)
+    resolved = path.resolve()
+    for p in protect:
+        if Path(p).resolve() == resolved:
+            raise InputError(f"{path}: refusing to overwrite an input file; choose another output path")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def to_uint8_srgb(image, *, linear: bool = True) -> np.ndarray:
+    """Linear (or already-sRGB if ``linear=False``) float image -> uint8 sRGB, clipped to [0, 1]."""
+    arr = np.asarray(image, dtype=np.float32)
+    if not np.all(np.isfinite(arr)):
+        raise InputError("image to write contains NaN or Inf")
+    if linear:
+        arr = linear_to_srgb(np.clip(arr, 0.0, 1.0))
+    return np.round(np.clip(arr, 0.0, 1.0) * 255.0).astype(np.uint8)
+
+
+def write_png(path, image, *, linear: bool = True, protect=()) -> Path:
+    """Write a float image (linear unless ``linear=False``) or a uint8 image as 8-bit PNG,
+    atomically. ``protect`` lists paths that must not be overwritten (the inputs)."""
+    arr = np.asarray(image)
+    if arr.dtype != np.uint8:
+        arr = to_uint8_srgb(arr, linear=linear)
+    data = iio.imwrite("<bytes>", arr, extension=".png")
+    return _atomic_write(Path(path), data, protect)
+
+
+def write_text(path, text: str, *, protect=()) -> Path:
+    """Write a UTF-8 text file atomically (reports, JSON, CSV, HTML)."""
+    return _atomic_write(Path(path), text.encode("utf-8"), protect)
