@@ -1,0 +1,55 @@
+import numpy as np
+import pytest
+
+from eri3d.color import linear_to_srgb, srgb_to_linear
+from eri3d.errors import InputError
+from eri3d.imagefile import read_image, write_png, write_text
+
+
+def test_srgb_curve_round_trips_and_hits_reference_values():
+    x = np.linspace(0, 1, 1001, dtype=np.float32)
+    np.testing.assert_allclose(srgb_to_linear(linear_to_srgb(x)), x, atol=2e-6)
+    # IEC 61966-2-1 reference points: the linear segment and mid grey.
+    np.testing.assert_allclose(srgb_to_linear(np.float32(0.04045)), 0.04045 / 12.92, rtol=1e-6)
+    np.testing.assert_allclose(linear_to_srgb(np.float32(0.18)), 0.46135613, rtol=1e-5)
+
+
+def test_png_round_trip_is_within_8bit_quantisation(tmp_path):
+    rng = np.random.default_rng(0)
+    img = rng.random((17, 23, 3), dtype=np.float32)
+    path = write_png(tmp_path / "x.png", img)
+    back = read_image(path)
+    assert back.shape == img.shape and back.dtype == np.float32
+    # Half an 8-bit step in sRGB, mapped to linear (slope of the curve is at most 1/12.92 * ... <= 1).
+    assert np.max(np.abs(linear_to_srgb(back) - linear_to_srgb(img))) <= 0.5 / 255 + 1e-6
+
+
+def test_write_refuses_to_overwrite_an_input(tmp_path):
+    src = write_png(tmp_path / "in.png", np.zeros((4, 4), np.float32))
+    before = src.read_bytes()
+    with pytest.raises(InputError, match="refusing to overwrite"):
+        write_png(src, np.ones((4, 4), np.float32), protect=[src])
+    assert src.read_bytes() == before
+
+
+def test_write_leaves_no_temporary_files(tmp_path):
+    write_text(tmp_path / "r.json", "{}")
+    write_png(tmp_path / "a.png", np.zeros((3, 3, 3), np.float32))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.png", "r.json"]
+
+
+def test_unreadable_and_missing_files_are_named(tmp_path):
+    bad = tmp_path / "bad.png"
+    bad.write_bytes(b"not a png")
+    with pytest.raises(InputError, match="bad.png: cannot read"):
+        read_image(bad)
+    with pytest.raises(InputError, match="missing.png: image file not found"):
+        read_image(tmp_path / "missing.png")
+
+
+def test_nan_image_is_not_written(tmp_path):
+    img = np.zeros((2, 2), np.float32)
+    img[0, 0] = np.nan
+    with pytest.raises(InputError, match="NaN"):
+        write_png(tmp_path / "n.png", img)
+    assert not (tmp_path / "n.png").exists()
