@@ -1,0 +1,350 @@
+"""Delaunay piecewise-affine image warps between two feature-point sets (paper, Section 5).
+
+The paper warps an image "from one set of markers to another by simply applying Delauney
+triangulation to the mark points" (Section 5; used in Steps 2 and 3 of Section 3.2). This
+module does exactly that, on the CPU, fast enough to be applied many times per mapping.
+
+Geometry
+--------
+Points are ``(x, y)`` pixels with pixel centres at integers (scikit-image convention).
+The warp is an *inverse* map: output pixel ``q`` samples the input at ``T(q)``, where
+``T`` is affine on each triangle of the Delaunay triangulation of ``dst_points`` and
+sends ``dst_points[i]`` to ``src_points[i]``. Image content at ``src_points[i]`` therefore
+moves to ``dst_points[i]``. This is scikit-image's
+``warp(image, PiecewiseAffineTransform.from_estimate(dst_points, src_points))`` -- note
+the reversed ``(dst, src)`` order there, because ``skimage.transform.warp`` wants the
+output-to-input map.
+
+Border anchors
+--------------
+With ``border=True`` (the default) 16 anchor points are added: the 4 corners of the
+output's pixel extent, ``(-0.5, -0.5)`` and ``(W - 0.5, H - 0.5)`` etc., and 3 points on
+each side at 1/4, 1/2 and 3/4 of its length. Each anchor maps to the same relative spot on
+the *input's* pixel extent, which is the anchor itself when input and output shapes agree
+("mapped to themselves"). Every output pixel centre then lies strictly inside the
+triangulated hull, so the whole output is defined. An anchor closer than 1e-6 px to a
+``dst_points`` entry is dropped (the user's point wins). With ``border=False`` output
+pixels outside the hull of ``dst_points`` get ``cval`` and NaN source coordinates.
+
+Sampling and agreement with scikit-image
+----------------------------------------
+Bilinear sampling (``order=1``) is exact, in float32: samples beyond the input's edge are
+``cval`` and are interpolated like any other value, as scikit-image does with
+``mode='constant'`` (scipy's ``'grid-constant'``). Inside the hull our result agrees with
+scikit-image's ``warp(..., order=1, mode='constant', preserve_range=True)`` to
+``|diff| <= 1e-5`` on images with values in [0, 1] (measured ~1e-7: float32 rounding
+only), and :meth:`PiecewiseAffineWarp.source_coordinates` agrees with scikit-image's
+transform to 1e-9 px. ``order=0`` takes the nearest input pixel.
+
+Speed
+-----
+Everything that depends only on the points and shapes is done once in ``__init__``: the
+triangle of each output pixel (OpenCV rasterises the triangles' ids; pixels within about
+1.5 px of a triangle edge are then resolved exactly with ``Delaunay.find_simplex``), the
+per-pixel source coordinates, and the bilinear gather indices and weights. A call is
+then four gathers and a weighted sum per channel, so one warp object applied to the three
+channels of an image and to its mask costs little more than one.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import cv2
+import numpy as np
+from scipy.spatial import Delaunay, QhullError, cKDTree
+
+from .errors import InputError
+
+__all__ = ["PiecewiseAffineWarp", "warp_image"]
+
+_ANCHOR_FRACTIONS = (0.0, 0.25, 0.5, 0.75)  # along each side, walking round the border
+_DUPLICATE_PX = 1e-6
+_BLOCK_PIXELS = 1 << 16  # work in cache-sized blocks, spread over the cores
+_POOL = ThreadPoolExecutor(max_workers=min(4, os.cpu_count() or 1), thread_name_prefix="eri3d-warp")
+
+
+def _in_blocks(fn, n: int, block: int) -> None:
+    """Run ``fn(i0, i1)`` over ``[0, n)`` in blocks, on threads; numpy and OpenCV release the
+    GIL, and each block writes disjoint output, so the result does not depend on threading."""
+    for _ in _POOL.map(lambda i: fn(i, min(i + block, n)), range(0, n, block)):
+        pass
+
+
+def _as_points(points, name: str) -> np.ndarray:
+    try:
+        arr = np.asarray(points, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected an (N, 2) array of (x, y) pixel coordinates") from None
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise InputError(f"{name}: shape {arr.shape}; expected (N, 2) (x, y) pixel coordinates")
+    if not np.all(np.isfinite(arr)):
+        bad = int(np.flatnonzero(~np.all(np.isfinite(arr), axis=1))[0])
+        raise InputError(f"{name}[{bad}] = {arr[bad].tolist()} is not finite; points must be finite pixels")
+    return arr
+
+
+def _as_shape(shape, name: str) -> tuple[int, int]:
+    try:
+        hw = tuple(int(s) for s in tuple(shape)[:2])
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: {shape!r}; expected (H, W) or (H, W, C) positive integers") from None
+    if len(hw) != 2 or min(hw) < 1:
+        raise InputError(f"{name}: {shape!r}; expected (H, W) or (H, W, C) positive integers")
+    return hw
+
+
+def _border_anchors(shape: tuple[int, int]) -> np.ndarray:
+    """(16, 2) points on the pixel extent of an (H, W) image: corners + 3 per side."""
+    h, w = shape
+    x0, y0, x1, y1 = -0.5, -0.5, w - 0.5, h - 0.5
+    sides = [((x0, y0), (x1, y0)), ((x1, y0), (x1, y1)), ((x1, y1), (x0, y1)), ((x0, y1), (x0, y0))]
+    pts = [np.add(a, f * np.subtract(b, a)) for a, b in sides for f in _ANCHOR_FRACTIONS]
+    return np.array(pts)
+
+
+def _triangle_of_pixels(tri: Delaunay, shape: tuple[int, int]) -> np.ndarray:
+    """(H, W) int32 index of the Delaunay simplex containing each pixel centre, -1 outside.
+
+    OpenCV fills each triangle with its id; its rasterisation rule is not the exact
+    point-in-triangle test, so every pixel within ~1.5 px of a triangle edge is re-decided
+    with ``find_simplex`` (the test scikit-image uses).
+    """
+    h, w = shape
+    labels = np.full((h, w), -1, np.int32)
+    band = np.zeros((h, w), np.uint8)
+    polys = np.round(tri.points[tri.simplices] * 16).astype(np.int32)  # 4 fractional bits
+    for i, poly in enumerate(polys):
+        cv2.fillConvexPoly(labels, poly, i, lineType=cv2.LINE_8, shift=4)
+    cv2.polylines(band, list(polys), True, 1, thickness=3, lineType=cv2.LINE_8, shift=4)
+    found = cv2.findNonZero(band)
+    if found is None:  # no triangle edge crosses the image
+        return labels
+    cols, rows = found.reshape(-1, 2).T
+    labels[rows, cols] = tri.find_simplex(np.column_stack([cols, rows]).astype(np.float64))
+    return labels
+
+
+def _coefficient_table(tri: Delaunay, src_all: np.ndarray) -> np.ndarray:
+    """(6, T + 1) affine coefficients per triangle; column -1 (outside the hull) is NaN.
+
+    Rows are C00, C01, C10, C11, C20, C21 of the (3, 2) matrix C with
+    ``[x, y, 1] @ C = source (x, y)`` on that triangle.
+    """
+    verts = tri.simplices
+    m = np.concatenate([tri.points[verts], np.ones(verts.shape + (1,))], axis=2)
+    try:
+        coef = np.linalg.solve(m, src_all[verts])
+    except np.linalg.LinAlgError:
+        raise InputError("dst_points: triangulation has a zero-area triangle; "
+                         "points must not be (nearly) collinear") from None
+    return np.vstack([coef.reshape(-1, 6), np.full((1, 6), np.nan)]).T
+
+
+def _source_xy(labels: np.ndarray, table: np.ndarray, r0: int, r1: int):
+    """Source x and y, each (r1 - r0, W) float64, of output rows r0:r1 (NaN outside)."""
+    lab = labels[r0:r1].astype(np.intp)
+    xs = np.arange(labels.shape[1], dtype=np.float64)[None, :]
+    ys = np.arange(r0, r1, dtype=np.float64)[:, None]
+    return [np.take(table[k], lab) * xs + np.take(table[2 + k], lab) * ys + np.take(table[4 + k], lab)
+            for k in range(2)]
+
+
+class PiecewiseAffineWarp:
+    """A Delaunay piecewise-affine warp, precomputed for one output shape.
+
+    Parameters
+    ----------
+    src_points, dst_points : (N, 2) array_like of float
+        ``(x, y)`` pixels. The output at ``dst_points[i]`` samples the input at
+        ``src_points[i]``; affine on each triangle of the Delaunay triangulation of
+        ``dst_points`` (plus the border anchors).
+    output_shape : tuple
+        ``(H, W)`` or ``(H, W, C)`` of the output; only ``(H, W)`` is used.
+    input_shape : tuple, optional
+        ``(H, W)`` of the images to be warped. Places the border anchors' sources on the
+        input's border and is then enforced at call time. Default: any size is accepted
+        and the anchors map to themselves.
+    border : bool
+        Add the 16 border anchors described in the module docstring, so every output
+        pixel is defined. Without them, pixels outside the hull of ``dst_points`` get
+        ``cval``.
+
+    Raises
+    ------
+    InputError
+        Shapes not ``(N, 2)``, different point counts, NaN/Inf, coincident
+        ``dst_points``, or too few / collinear points to triangulate.
+    """
+
+    def __init__(self, src_points, dst_points, output_shape, *, input_shape=None, border=True):
+        src = _as_points(src_points, "src_points")
+        dst = _as_points(dst_points, "dst_points")
+        if len(src) != len(dst):
+            raise InputError(f"src_points has {len(src)} points but dst_points has {len(dst)}; "
+                             "they must correspond one to one")
+        self.output_shape = _as_shape(output_shape, "output_shape")
+        self.input_shape = None if input_shape is None else _as_shape(input_shape, "input_shape")
+        _check_distinct(dst)
+        if border:
+            src, dst = _with_anchors(src, dst, self.output_shape, self.input_shape or self.output_shape)
+        if len(dst) < 3:
+            raise InputError(f"dst_points: {len(dst)} points cannot be triangulated; need at least 3 "
+                             "(or border=True)")
+        try:
+            self.triangulation = Delaunay(dst)
+        except QhullError:
+            raise InputError("dst_points: cannot triangulate; the points are collinear") from None
+        self.src_points, self.dst_points = src, dst  # including anchors
+        self._labels = _triangle_of_pixels(self.triangulation, self.output_shape)
+        self._table = _coefficient_table(self.triangulation, src)
+        self._plans = {}
+        if self.input_shape is not None:
+            self._plan(self.input_shape, 1)
+
+    def source_coordinates(self) -> np.ndarray:
+        """(H, W, 2) float64: the input ``(x, y)`` each output pixel samples; NaN outside the hull."""
+        h, w = self.output_shape
+        out = np.empty((h, w, 2))
+
+        def rows(r0, r1):
+            out[r0:r1, :, 0], out[r0:r1, :, 1] = _source_xy(self._labels, self._table, r0, r1)
+
+        _in_blocks(rows, h, max(1, _BLOCK_PIXELS // w))
+        return out
+
+    def _plan(self, in_shape: tuple[int, int], order: int):
+        key = (in_shape, order)
+        if key not in self._plans:
+            self._plans[key] = _gather_plan(self._labels, self._table, in_shape, order)
+        return self._plans[key]
+
+    def __call__(self, image, *, order: int = 1, cval: float = 0.0) -> np.ndarray:
+        """Warp ``image``.
+
+        Parameters
+        ----------
+        image : (Hi, Wi) or (Hi, Wi, C) array
+            Float (any colour space; linear light by package convention) or bool mask.
+        order : {0, 1}
+            0 nearest, 1 bilinear.
+        cval : float
+            Value outside the input (and outside the hull when ``border=False``).
+
+        Returns
+        -------
+        (H, W) or (H, W, C) array
+            float32 for numeric input. A bool mask is warped as float and thresholded at
+            0.5, returning bool (with ``order=1`` a pixel is True when the True inputs
+            carry at least half of its bilinear weight).
+        """
+        arr = np.asarray(image)
+        if arr.ndim not in (2, 3) or arr.size == 0:
+            raise InputError(f"image: shape {arr.shape}; expected (H, W) or (H, W, C)")
+        if order not in (0, 1):
+            raise InputError(f"order: {order!r}; expected 0 (nearest) or 1 (bilinear)")
+        if self.input_shape is not None and arr.shape[:2] != self.input_shape:
+            raise InputError(f"image: shape {arr.shape}; this warp was built for input_shape "
+                             f"{self.input_shape}")
+        is_mask = arr.dtype == bool
+        if not (is_mask or np.issubdtype(arr.dtype, np.number)) or np.iscomplexobj(arr):
+            raise InputError(f"image: dtype {arr.dtype}; expected a real float image or a bool mask")
+        plan = self._plan(arr.shape[:2], order)
+        out = _apply_plan(arr.astype(np.float32, copy=False), plan, float(cval), self.output_shape)
+        return out >= 0.5 if is_mask else out
+
+
+def _check_distinct(dst: np.ndarray) -> None:
+    pairs = sorted(cKDTree(dst).query_pairs(_DUPLICATE_PX)) if len(dst) > 1 else []
+    if pairs:
+        i, j = pairs[0]
+        raise InputError(f"dst_points[{i}] and dst_points[{j}] coincide at {dst[i].tolist()}; "
+                         "destination points must be distinct")
+
+
+def _with_anchors(src, dst, out_shape, in_shape):
+    anchors = _border_anchors(out_shape)
+    near = np.min(np.linalg.norm(anchors[:, None] - dst[None], axis=2), axis=1) < _DUPLICATE_PX if len(dst) \
+        else np.zeros(len(anchors), bool)
+    anchors = anchors[~near]
+    scale = np.array([in_shape[1] / out_shape[1], in_shape[0] / out_shape[0]])
+    return np.vstack([src, (anchors + 0.5) * scale - 0.5]), np.vstack([dst, anchors])
+
+
+def _gather_plan(labels: np.ndarray, table: np.ndarray, in_shape: tuple[int, int], order: int):
+    """Gather indices into the cval-padded, flattened input, and their weights.
+
+    The input is padded by one ``cval`` pixel on each side; source coordinates are
+    clamped to [-1, size] (NaN -> -1), so anything beyond the edge blends with (or is)
+    ``cval``, exactly as scipy's ``'grid-constant'`` mode. Returns ``(base, weights)``: the
+    flat index of each output pixel's top-left neighbour (int32, (H*W,)) and, for
+    ``order=1``, (4, H*W) float32 weights of the neighbours at offsets 0, 1, Wp, Wp + 1
+    (``Wp = Wi + 2``); ``None`` for ``order=0``.
+    """
+    h, w = in_shape
+    wp = w + 2
+    n_out = labels.size
+    base = np.empty(n_out, np.int32)
+    weights = None if order == 0 else np.empty((4, n_out), np.float32)
+    ow = labels.shape[1]
+
+    def rows(r0, r1):
+        sx, sy = _source_xy(labels, table, r0, r1)
+        x = np.fmin(np.fmax(sx.ravel(), -1.0), w)  # fmax turns NaN into -1
+        y = np.fmin(np.fmax(sy.ravel(), -1.0), h)
+        i0, i1 = r0 * ow, r1 * ow
+        if order == 0:  # nearest, round half up
+            x0, y0 = np.floor(x + 0.5), np.floor(y + 0.5)
+        else:
+            x0, y0 = np.minimum(np.floor(x), w - 1.0), np.minimum(np.floor(y), h - 1.0)
+            fx, fy = (x - x0).astype(np.float32), (y - y0).astype(np.float32)
+            gx, gy = 1 - fx, 1 - fy
+            for k, wt in enumerate((gx * gy, fx * gy, gx * fy, fx * fy)):
+                weights[k, i0:i1] = wt
+        base[i0:i1] = y0 * wp + x0 + (wp + 1)
+
+    _in_blocks(rows, labels.shape[0], max(1, _BLOCK_PIXELS // ow))
+    return base, weights
+
+
+def _apply_plan(img: np.ndarray, plan, cval: float, out_shape) -> np.ndarray:
+    """Bilinear (or nearest) gather of a float32 (Hi, Wi) or (Hi, Wi, C) image by a plan."""
+    base, weights = plan
+    chans = img[..., None] if img.ndim == 2 else img
+    n_ch = chans.shape[2]
+    flat = np.pad(chans, ((1, 1), (1, 1), (0, 0)), constant_values=cval).reshape(-1, n_ch)
+    offsets = (0, 1, img.shape[1] + 2, img.shape[1] + 3)
+    out = np.empty((base.size, n_ch), np.float32)
+
+    def pixels(i0, i1):
+        idx = base[i0:i1]
+        if weights is None:
+            np.take(flat, idx, axis=0, out=out[i0:i1])
+            return
+        acc = out[i0:i1]
+        for k, off in enumerate(offsets):
+            term = np.take(flat[off:], idx, axis=0)
+            term *= weights[k, i0:i1, None]
+            if k == 0:
+                acc[...] = term
+            else:
+                acc += term
+
+    _in_blocks(pixels, base.size, _BLOCK_PIXELS)
+    out = out.reshape(tuple(out_shape) + (n_ch,))
+    return out[..., 0] if img.ndim == 2 else out
+
+
+def warp_image(image, src_points, dst_points, *, output_shape=None, order=1, border=True) -> np.ndarray:
+    """Warp ``image`` so its content at ``src_points`` moves to ``dst_points`` (one-off use).
+
+    ``output_shape`` defaults to the input's ``(H, W)``; see :class:`PiecewiseAffineWarp`
+    for the geometry, border anchors and return type.
+    """
+    arr = np.asarray(image)
+    if arr.ndim not in (2, 3):
+        raise InputError(f"image: shape {arr.shape}; expected (H, W) or (H, W, C)")
+    shape = arr.shape[:2] if output_shape is None else output_shape
+    warp = PiecewiseAffineWarp(src_points, dst_points, shape, input_shape=arr.shape[:2], border=border)
+    return warp(arr, order=order)
