@@ -1,0 +1,327 @@
+"""Face model: MakeHuman heads (CC0) with named identities, ARKit expressions and wrinkles.
+
+The data are read from ``assets/face_model.npz`` (built by ``scripts/build_assets.py``;
+override the directory with the environment variable ``ERI3D_ASSETS``). Nothing is
+downloaded at run time.
+
+Invariants (tested in ``tests/test_faces.py``)
+-----------------------------------------------
+* For a given ``subdivisions`` level every mesh has the same vertex count, vertex order,
+  triangles and UVs, whatever the identity, expression or wrinkles: vertex ``i`` is the
+  same surface point on every face, and all faces share one UV layout.
+* Vertices of a coarser level keep their index at finer levels (new vertices are appended),
+  so landmark vertex indices hold at every level.
+* Meshes are in metres, +Y up, the face looks along +Z. One fixed offset (the neutral
+  default head's bounding-box centre) is subtracted for every identity, so identities
+  differ naturally in size and shape; macro targets (sex, age, ethnicity, body weight) have
+  their mean translation over the head removed (body height is not a face property).
+* Normals are computed on the welded surface, so UV-seam duplicates carry identical normals
+  and wrinkle displacement along them opens no cracks.
+
+An *identity* is a weighted mix of MakeHuman targets: macros (``gender`` 0 = female ..
+1 = male, ``age`` 0.5 = 25 years .. 1 = 90 years, ``african``/``asian``/``caucasian``
+proportions, ``weight`` 0 = thin .. 1 = heavy) plus shape targets (``nose-hump-incr``: 0..1,
+...). An *expression* is a dict ``{ARKit blendshape: weight in [0, 1]}``, a preset name,
+or a list of them (composed by adding weights, saturating at 1).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+from .mesh import TexturedMesh
+from .subdivision import SubdividedTopology, loop_subdivide, vertex_normals
+
+ASSETS_ENV = "ERI3D_ASSETS"
+DEFAULT_MACROS = {"gender": 0.5, "age": 0.5, "african": 1 / 3, "asian": 1 / 3, "caucasian": 1 / 3,
+                  "weight": 0.5}
+MACRO_RANGES = {"gender": (0.0, 1.0), "age": (0.5, 1.0), "african": (0.0, 1.0), "asian": (0.0, 1.0),
+                "caucasian": (0.0, 1.0), "weight": (0.0, 1.0)}
+
+# Built-in people: diverse in sex, age, ethnicity, head, nose and chin shape.
+IDENTITIES: dict[str, dict] = {
+    "amara": {"macros": {"gender": 0.0, "age": 0.55, "african": 0.9, "asian": 0.0, "caucasian": 0.1},
+              "shape": {"head-oval": 0.6, "nose-flaring-incr": 0.5, "nose-nostrils-width-incr": 0.4,
+                        "mouth-lowerlip-volume-incr": 0.5, "chin-prominent-decr": 0.3}},
+    "kenji": {"macros": {"gender": 1.0, "age": 0.6, "african": 0.0, "asian": 0.95, "caucasian": 0.05},
+              "shape": {"head-square": 0.5, "nose-hump-decr": 0.5, "chin-width-incr": 0.4,
+                        "l-cheek-bones-incr": 0.4, "r-cheek-bones-incr": 0.4}},
+    "margaret": {"macros": {"gender": 0.0, "age": 0.95, "african": 0.0, "asian": 0.0, "caucasian": 1.0,
+                            "weight": 0.3},
+                 "shape": {"head-invertedtriangular": 0.5, "nose-point-down": 0.4, "nose-scale-vert-incr": 0.4,
+                           "chin-height-incr": 0.3, "head-age-incr": 0.5}},
+    "diego": {"macros": {"gender": 1.0, "age": 0.7, "african": 0.2, "asian": 0.3, "caucasian": 0.5,
+                         "weight": 0.8},
+              "shape": {"head-round": 0.6, "head-fat-incr": 0.5, "nose-hump-incr": 0.6,
+                        "nose-scale-horiz-incr": 0.3, "chin-prognathism-incr": 0.3}},
+    "priya": {"macros": {"gender": 0.1, "age": 0.52, "african": 0.15, "asian": 0.6, "caucasian": 0.25},
+              "shape": {"head-diamond": 0.5, "nose-point-width-decr": 0.5, "nose-greek-incr": 0.4,
+                        "chin-triangle": 0.5, "mouth-upperlip-volume-incr": 0.3}},
+    "tunde": {"macros": {"gender": 0.9, "age": 0.85, "african": 1.0, "asian": 0.0, "caucasian": 0.0,
+                         "weight": 0.6},
+              "shape": {"head-rectangular": 0.6, "nose-scale-depth-decr": 0.3, "nose-width2-incr": 0.5,
+                        "chin-jaw-drop-incr": 0.4, "chin-bones-incr": 0.4}},
+    "erik": {"macros": {"gender": 0.8, "age": 0.5, "african": 0.0, "asian": 0.0, "caucasian": 1.0,
+                        "weight": 0.2},
+             "shape": {"head-triangular": 0.4, "nose-scale-vert-incr": 0.5, "nose-trans-forward": 0.3,
+                       "chin-cleft-incr": 0.6, "chin-prominent-incr": 0.5, "head-scale-vert-incr": 0.3}},
+}
+
+# Named expression presets over the 52 ARKit blendshapes (the paper's Figures 6-8).
+EXPRESSIONS: dict[str, dict[str, float]] = {
+    "neutral": {},
+    "smile": {"mouthSmileLeft": 0.85, "mouthSmileRight": 0.85, "cheekSquintLeft": 0.6,
+              "cheekSquintRight": 0.6, "eyeSquintLeft": 0.35, "eyeSquintRight": 0.35,
+              "mouthDimpleLeft": 0.2, "mouthDimpleRight": 0.2},
+    "sad": {"browInnerUp": 0.7, "mouthFrownLeft": 0.7, "mouthFrownRight": 0.7,
+            "mouthShrugLower": 0.4, "mouthPressLeft": 0.2, "mouthPressRight": 0.2,
+            "eyeSquintLeft": 0.15, "eyeSquintRight": 0.15},
+    "frown": {"browDownLeft": 0.85, "browDownRight": 0.85, "noseSneerLeft": 0.3, "noseSneerRight": 0.3,
+              "eyeSquintLeft": 0.3, "eyeSquintRight": 0.3, "mouthPressLeft": 0.3, "mouthPressRight": 0.3},
+    "raised_eyebrows": {"browInnerUp": 0.9, "browOuterUpLeft": 0.9, "browOuterUpRight": 0.9,
+                        "eyeWideLeft": 0.3, "eyeWideRight": 0.3},
+    "thinking": {"browDownLeft": 0.6, "browDownRight": 0.6, "browInnerUp": 0.35,
+                 "eyeSquintLeft": 0.4, "eyeSquintRight": 0.4, "mouthPressLeft": 0.35,
+                 "mouthPressRight": 0.35, "mouthRollLower": 0.2},
+    "surprise": {"browInnerUp": 1.0, "browOuterUpLeft": 1.0, "browOuterUpRight": 1.0,
+                 "eyeWideLeft": 0.7, "eyeWideRight": 0.7, "jawOpen": 0.45, "mouthFunnel": 0.2},
+}
+EXPRESSIONS["frown_on_smile"] = {**EXPRESSIONS["smile"],
+                                 "browDownLeft": 0.8, "browDownRight": 0.8,
+                                 "noseSneerLeft": 0.3, "noseSneerRight": 0.3}
+
+
+def assets_dir(path=None) -> Path:
+    """The assets directory: ``path``, else ``$ERI3D_ASSETS``, else the repository's ``assets/``."""
+    p = Path(path or os.environ.get(ASSETS_ENV) or Path(__file__).resolve().parent.parent / "assets")
+    if not (p / "face_model.npz").is_file() or not (p / "face_model.json").is_file():
+        raise InputError(f"assets directory {str(p)!r} has no face_model.npz/face_model.json; "
+                         "run scripts/build_assets.py or set ERI3D_ASSETS")
+    return p
+
+
+def _check_name(kind: str, name, valid) -> None:
+    if name not in valid:
+        raise InputError(f"unknown {kind} {name!r}; valid: {', '.join(sorted(valid))}")
+
+
+def _macro_weights(macros: dict) -> dict[str, float]:
+    """MakeHuman macro target weights for gender/age/ethnicity/body weight (muscle average)."""
+    for k, v in macros.items():
+        _check_name("macro", k, MACRO_RANGES)
+        lo, hi = MACRO_RANGES[k]
+        if not lo <= v <= hi:
+            raise InputError(f"macro {k!r}={v} outside [{lo}, {hi}]")
+    m = {**DEFAULT_MACROS, **macros}
+    eth = np.array([m["african"], m["asian"], m["caucasian"]])
+    if eth.sum() <= 0:
+        raise InputError("macros african + asian + caucasian must be > 0")
+    eth = eth / eth.sum()
+    sex = {"female": 1 - m["gender"], "male": m["gender"]}
+    age = {"young": 1 - 2 * (m["age"] - 0.5), "old": 2 * (m["age"] - 0.5)}
+    w = m["weight"]
+    body = {"min": max(0.0, 1 - 2 * w), "average": 1 - abs(2 * w - 1), "max": max(0.0, 2 * w - 1)}
+    out = {}
+    for g, gw in sex.items():
+        for a, aw in age.items():
+            for r, rw in zip(("african", "asian", "caucasian"), eth):
+                out[f"{r}-{g}-{a}"] = rw * gw * aw
+            for b, bw in body.items():
+                out[f"universal-{g}-{a}-averagemuscle-{b}weight"] = gw * aw * bw
+    return out
+
+
+def compose_expressions(*expressions) -> dict[str, float]:
+    """Sum several expressions (names or dicts) blendshape by blendshape, saturating at 1."""
+    total: dict[str, float] = {}
+    for e in expressions:
+        if isinstance(e, str):
+            _check_name("expression", e, EXPRESSIONS)
+            e = EXPRESSIONS[e]
+        for k, v in e.items():
+            total[k] = min(1.0, total.get(k, 0.0) + float(v))
+    return total
+
+
+@dataclass(frozen=True)
+class _Level:
+    topology: SubdividedTopology
+    uv: np.ndarray  # (N, 2)
+    part: np.ndarray  # (N,) part index of each split vertex (nearest-base rule)
+
+
+class FaceModel:
+    """Identities x expressions of the MakeHuman head; see the module docstring.
+
+    Attributes
+    ----------
+    identity_names, expression_names, blendshape_names : tuple[str, ...]
+    part_names : tuple[str, ...]   ``skin``, ``mouth_cavity``, ``eye_left``, ...
+    """
+
+    def __init__(self, directory: Path):
+        data = np.load(directory / "face_model.npz")
+        meta = json.loads((directory / "face_model.json").read_text())
+        self._base = data["base_vertices"].astype(np.float64)
+        self._weld = data["weld"].astype(np.int64)
+        self._faces = data["faces"].astype(np.int64)
+        self._uv = data["uv"].astype(np.float64)
+        self._part = data["part"].astype(np.int64)
+        self.mirror = data["mirror"].astype(np.int64)
+        self.part_names = tuple(meta["parts"])
+        off, idx, delta = data["target_offsets"], data["target_index"], data["target_delta"]
+        step = float(meta["units"]["target_delta"].split()[3])
+        self._targets: dict[tuple[str, str], np.ndarray] = {}
+        for i, t in enumerate(meta["targets"]):
+            d = np.zeros_like(self._base)
+            d[idx[off[i]:off[i + 1]]] = delta[off[i]:off[i + 1]] * step
+            if t["category"] == "macro":
+                d -= d.mean(axis=0)
+            self._targets[(t["category"], t["name"])] = d
+        self.blendshape_names = tuple(n for c, n in self._targets if c == "arkit")
+        self.shape_target_names = tuple(n for c, n in self._targets if c not in ("arkit", "macro"))
+        self.identity_names = tuple(IDENTITIES)
+        self.expression_names = tuple(EXPRESSIONS)
+        default = self._base + self._macro_delta({})
+        skin = self._weld[self._part == 0]
+        lo, hi = default[skin].min(0), default[skin].max(0)
+        self.offset = np.round(0.5 * (lo + hi), 4)  # metres, fixed for every identity
+        self._identity_cache: dict[str, np.ndarray] = {}
+
+    # -- identities and expressions (base resolution, welded vertices) ---------------
+    def _macro_delta(self, macros: dict) -> np.ndarray:
+        d = np.zeros_like(self._base)
+        for name, w in _macro_weights(macros).items():
+            t = self._targets.get(("macro", name))
+            if t is not None and w:  # targets that do not touch the head were not stored
+                d += w * t
+        return d
+
+    def identity_vertices(self, identity="default") -> np.ndarray:
+        """Welded base-resolution vertices (W0, 3) float64, metres, of a named or given identity.
+
+        ``identity`` is a name in :attr:`identity_names`, ``"default"`` (MakeHuman's default
+        human) or a dict ``{"macros": {...}, "shape": {target: weight in [0, 1]}}``.
+        """
+        key = identity if isinstance(identity, str) else None
+        if key is not None and key in self._identity_cache:
+            return self._identity_cache[key]
+        if isinstance(identity, str):
+            if identity != "default":
+                _check_name("identity", identity, IDENTITIES)
+            spec = IDENTITIES.get(identity, {})
+        elif isinstance(identity, dict):
+            spec = identity
+        else:
+            raise InputError(f"identity must be a name or a dict, got {type(identity).__name__}")
+        v = self._base + self._macro_delta(spec.get("macros", {}))
+        for name, w in spec.get("shape", {}).items():
+            _check_name("shape target", name, self.shape_target_names)
+            if not 0.0 <= w <= 1.0:
+                raise InputError(f"shape target {name!r} weight {w} outside [0, 1]")
+            v = v + w * self._targets[(_category(name, self._targets), name)]
+        v = v - self.offset
+        if key is not None:
+            self._identity_cache[key] = v
+        return v
+
+    def expression_weights(self, expression) -> dict[str, float]:
+        """Validated ``{blendshape: weight}`` for a preset name, a dict, or a list of them."""
+        if isinstance(expression, (list, tuple)):
+            weights = compose_expressions(*expression)
+        elif isinstance(expression, str):
+            _check_name("expression", expression, EXPRESSIONS)
+            weights = dict(EXPRESSIONS[expression])
+        elif isinstance(expression, dict):
+            weights = {k: float(v) for k, v in expression.items()}
+        else:
+            raise InputError(f"expression must be a name, a dict or a list, got {type(expression).__name__}")
+        for k, w in weights.items():
+            _check_name("blendshape", k, self.blendshape_names)
+            if not (np.isfinite(w) and 0.0 <= w <= 1.0):
+                raise InputError(f"blendshape {k!r} weight {w} outside [0, 1]")
+        return weights
+
+    def expression_delta(self, expression) -> np.ndarray:
+        """Welded base-resolution displacement (W0, 3) metres of an expression."""
+        d = np.zeros_like(self._base)
+        for k, w in self.expression_weights(expression).items():
+            d += w * self._targets[("arkit", k)]
+        return d
+
+    # -- subdivided meshes -----------------------------------------------------------
+    @lru_cache(maxsize=4)
+    def level(self, subdivisions: int) -> _Level:
+        """Topology, UVs and part labels at a subdivision level (cached)."""
+        if not isinstance(subdivisions, (int, np.integer)) or not 0 <= subdivisions <= 3:
+            raise InputError(f"subdivisions must be an integer in 0..3, got {subdivisions!r}")
+        topo = loop_subdivide(self._faces, self._weld, int(subdivisions))
+        uv = topo.uv_matrix @ self._uv
+        # a new vertex takes the part of its first contributing base vertex
+        first = topo.uv_matrix.indices[topo.uv_matrix.indptr[:-1]]
+        return _Level(topo, uv, self._part[first])
+
+    @lru_cache(maxsize=4)
+    def canonical_positions(self, subdivisions: int = 2) -> np.ndarray:
+        """Welded positions (W, 3) of the neutral default head: the frame wrinkles and
+        albedo regions are defined in (metres, centred like every mesh)."""
+        return self.level(subdivisions).topology.position_matrix @ self.identity_vertices("default")
+
+    def mesh(self, identity="default", expression="neutral", *, wrinkles=True, subdivisions=2,
+             albedo=None) -> TexturedMesh:
+        """A head mesh for one identity and expression.
+
+        Parameters
+        ----------
+        identity : str or dict      see :meth:`identity_vertices`.
+        expression : str, dict or list   see :meth:`expression_weights`.
+        wrinkles : bool             add the expression wrinkles (:mod:`eri3d.wrinkles`),
+            displaced along the welded normals of the smooth subdivided surface.
+        subdivisions : int in 0..3  Loop subdivision levels (2: about 77k vertices).
+        albedo : (H, W, 3) float32 or None   linear albedo in this model's UV layout.
+        """
+        from .wrinkles import wrinkle_displacement
+
+        weights = self.expression_weights(expression)
+        lv = self.level(subdivisions)
+        base = self.identity_vertices(identity) + self.expression_delta(weights)
+        pos = lv.topology.position_matrix @ base
+        welded_faces = lv.topology.weld[lv.topology.faces]
+        normals = vertex_normals(pos, welded_faces)
+        if wrinkles and weights:
+            h = wrinkle_displacement(self.canonical_positions(subdivisions), weights,
+                                     self.welded_part(subdivisions))
+            if np.any(h):
+                pos = pos + h[:, None] * normals
+                normals = vertex_normals(pos, welded_faces)
+        w = lv.topology.weld
+        return TexturedMesh(pos[w], lv.topology.faces, lv.uv, normals[w], albedo)
+
+    @lru_cache(maxsize=4)
+    def welded_part(self, subdivisions: int) -> np.ndarray:
+        """Part index (W,) of each welded vertex at a level."""
+        lv = self.level(subdivisions)
+        out = np.zeros(lv.topology.position_matrix.shape[0], np.int64)
+        out[lv.topology.weld] = lv.part
+        return out
+
+
+def _category(name: str, targets) -> str:
+    return next(c for c, n in targets if n == name)
+
+
+@lru_cache(maxsize=2)
+def _load(directory: str) -> FaceModel:
+    return FaceModel(Path(directory))
+
+
+def load_face_model(assets_dir_=None) -> FaceModel:
+    """The face model from ``assets_dir_`` (default: see :func:`assets_dir`), cached per directory."""
+    return _load(str(assets_dir(assets_dir_)))
