@@ -34,8 +34,10 @@ UVs follow the package convention (u right, v up, texture row 0 is ``v = 1``): t
 
 Only this module touches OpenGL. One EGL context is created per process (a second one
 is unreliable with Mesa) and shared by every :class:`Renderer`; meshes and textures are
-uploaded once and cached by the identity of their arrays (bounded), so re-rendering with
-another camera or other lights uploads nothing.
+uploaded once and cached by the identity of their arrays (bounded, least recently used
+dropped first), so re-rendering with another camera or other lights uploads nothing; the
+arrays of a rendered :class:`~eri3d.mesh.TexturedMesh` must therefore not be modified in
+place.
 """
 
 from __future__ import annotations
@@ -506,6 +508,8 @@ class Renderer:
         -------
         RenderResult
         """
+        if self._r is None:
+            raise RuntimeError("this Renderer was closed; use eri3d.render.shared_renderer()")
         meshes = [meshes] if isinstance(meshes, TexturedMesh) else list(meshes)
         self._check(meshes, camera, lights, shading, passes)
         ambient = _vec3(ambient, "ambient")

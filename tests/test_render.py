@@ -6,6 +6,7 @@ import os
 import subprocess
 import sys
 
+import cv2
 import numpy as np
 import pytest
 import trimesh
@@ -14,7 +15,7 @@ from scipy.ndimage import map_coordinates
 from eri3d.camera import Camera, look_at
 from eri3d.errors import InputError
 from eri3d.mesh import TexturedMesh
-from eri3d.render import DirectionalLight, PointLight, RenderResult
+from eri3d.render import CACHE_SIZE, DirectionalLight, PointLight, RenderResult
 
 RTOL = 1e-5  # float32 shader arithmetic vs float64 numpy, relative to the peak value
 
@@ -188,10 +189,11 @@ def test_mask_excludes_occlusion_boundaries(renderer):
     front, back = sphere(3, 0.5), plane(3.0, z=-1.0)
     res = renderer.render([back, front], cam, [], passes=("face_id",))
     on_sphere = res.mesh_index == 1
-    near_sphere = ~on_sphere & np.pad(on_sphere, 1)[:-2, 1:-1] | np.pad(on_sphere, 1)[2:, 1:-1]
-    assert on_sphere.sum() > 500
-    assert not np.any(res.mask & near_sphere & ~on_sphere)
-    assert res.mask[~on_sphere].sum() > 0.5 * (~on_sphere).sum()
+    ring = cv2.dilate(on_sphere.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool) & ~on_sphere
+    edge = on_sphere & ~cv2.erode(on_sphere.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    assert on_sphere.sum() > 500 and ring.sum() > 50
+    assert not np.any(res.mask & (ring | edge))  # both sides of the occluding contour
+    assert res.mask[res.mesh_index == 0].mean() > 0.9  # the plane elsewhere is kept
 
 
 def test_same_inputs_give_the_same_bytes(renderer):
@@ -214,7 +216,8 @@ def test_pbr_returns_8bit_gamma_encoded_color(renderer):
     assert 0 <= res.color.min() and res.color.max() <= 1
     lam = renderer.render(mesh, cam, LIGHTS, passes=("uv",))
     assert res.mask.tobytes() == lam.mask.tobytes() and res.uv.tobytes() == lam.uv.tobytes()
-    assert res.color[res.mask].mean() > 0.1 and np.all(res.color[~(lam.mesh_index >= 0)] == 0) if lam.mesh_index is not None else True
+    assert res.color[res.mask].mean() > 0.1
+    assert np.all(res.color[:2] == 0)  # background stays black (the sphere is inside)
 
 
 def test_unrequested_passes_are_none(renderer):
@@ -261,3 +264,15 @@ def test_missing_gl_gives_clear_error(env):
                           cwd=os.path.dirname(os.path.dirname(__file__)), timeout=60)
     assert "CLEAR:" in proc.stdout, proc.stdout + proc.stderr
     assert "apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri" in proc.stdout
+
+
+def test_gpu_meshes_are_reused_across_cameras_and_bounded(renderer):
+    mesh = sphere(2)
+    renderer.render(mesh, oblique_camera(), LIGHTS)
+    gpu = renderer._gpu_mesh(mesh, albedo=True, pbr=False).primitives[0]
+    vao = gpu._vaid
+    renderer.render(mesh, oblique_camera(orthographic=True), LIGHTS[:1])
+    assert gpu._vaid == vao  # camera and lights changed, nothing re-uploaded
+    for _ in range(CACHE_SIZE + 1):
+        renderer.render(sphere(1), oblique_camera(), [])
+    assert len(renderer._geometry._items) == CACHE_SIZE and not gpu._in_context()
