@@ -15,6 +15,8 @@ exact (at most 13 taps, bounded cost), where boxes would be too coarse.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import cv2
 import numpy as np
 
@@ -216,3 +218,34 @@ def adaptive_filter(
         out[sel] = smoothed[sel]
     out[~v] = 1.0
     return out.astype(np.float32)
+
+
+@dataclass(frozen=True)
+class FilterSettings:
+    """Parameters of Section 4's filter: NCC ``window`` (odd, pixels), weight ``levels``,
+    Gaussian ``sigma_detail`` / ``sigma_smooth`` (pixels) and ``full_weight``; see
+    :func:`weight_map` and :func:`adaptive_filter`."""
+
+    window: int = NCC_WINDOW
+    levels: int = 2
+    sigma_detail: float = SIGMA_DETAIL
+    sigma_smooth: float = SIGMA_SMOOTH
+    full_weight: float = FULL_WEIGHT
+
+
+def filter_ratio(ratio, a, a_prime, *, valid=None, settings: FilterSettings = FilterSettings()):
+    """Section 4 end to end: weight map of aligned A, A', then the adaptive filter of R.
+
+    Returns ``(filtered ratio float32 shaped as ratio, weight (H, W) float32)``.
+    """
+    weight = weight_map(a, a_prime, window=settings.window)
+    filtered = adaptive_filter(
+        ratio,
+        weight,
+        valid=valid,
+        levels=settings.levels,
+        sigma_detail=settings.sigma_detail,
+        sigma_smooth=settings.sigma_smooth,
+        full_weight=settings.full_weight,
+    )
+    return filtered, weight

@@ -1,0 +1,264 @@
+"""The paper's Steps 1-5 (Section 3) and the precomputed-ratio variant on synthetic faces
+whose answer is known."""
+
+import numpy as np
+import pytest
+from scipy.ndimage import gaussian_filter
+
+from eri3d.errors import InputError
+from eri3d.filtering import FilterSettings
+from eri3d.image_mapping import MappingResult, map_expression, map_with_ratio, precompute_ratio
+from eri3d.points import FeaturePoints
+from eri3d.warp import warp_image
+
+SIZE = 96
+LIGHTS = [((0.3, 0.4, 1.0), 0.9), ((-0.6, 0.1, 1.0), 0.4)]  # white lights, Lambert (Eq. 1)
+
+
+def height(x, y, expression):
+    """A dome; the expression adds creases across its middle. x, y in pixels."""
+    u, v = (x - SIZE / 2) / SIZE, (y - SIZE / 2) / SIZE
+    z = 10.0 * np.exp(-(u**2 + v**2) / 0.08)
+    if expression:
+        z = z + 0.6 * np.sin(50 * v) * np.exp(-(u**2) / 0.02 - v**2 / 0.01)
+    return z
+
+
+def render(albedo_fn, expression, shift=(0.0, 0.0), gain=1.0):
+    """Lambertian image of the surface translated by ``shift`` (x, y) pixels, analytically."""
+    y, x = np.mgrid[0:SIZE, 0:SIZE].astype(np.float64)
+    xs, ys = x - shift[0], y - shift[1]
+    e = 1e-3
+    gx = (height(xs + e, ys, expression) - height(xs - e, ys, expression)) / (2 * e)
+    gy = (height(xs, ys + e, expression) - height(xs, ys - e, expression)) / (2 * e)
+    n = np.dstack([-gx, -gy, np.ones_like(gx)])
+    n /= np.linalg.norm(n, axis=2, keepdims=True)
+    s = sum(i * np.maximum(n @ (np.asarray(d) / np.linalg.norm(d)), 0) for d, i in LIGHTS)
+    return (gain * albedo_fn(xs, ys) * s[..., None]).astype(np.float32)
+
+
+def albedo_a(x, y):
+    return np.dstack([0.7 + 0.1 * np.sin(x / 9), 0.5 + 0.1 * np.cos(y / 7), 0.4 + 0.05 * np.sin((x + y) / 11)])
+
+
+def albedo_b(x, y):
+    return np.dstack([0.45 + 0.1 * np.cos(x / 6), 0.35 + 0.05 * np.sin(y / 13), 0.3 + 0.1 * np.cos((x - y) / 8)])
+
+
+def grid_points(shift=(0.0, 0.0)):
+    g = np.linspace(20, SIZE - 21, 5)
+    xy = np.array([(x, y) for y in g for x in g]) + np.asarray(shift)
+    return FeaturePoints(names=tuple(f"p{i}" for i in range(len(xy))), xy=xy)
+
+
+def interior(margin=24):
+    m = np.zeros((SIZE, SIZE), bool)
+    m[margin:-margin, margin:-margin] = True
+    return m
+
+
+@pytest.mark.parametrize("mode", ["rgb", "single"])
+def test_same_geometry_gives_the_lambertian_ground_truth_exactly(mode):
+    """Eq. (10) with n_a = n_b: B' = R B is B's rendered expression (white light)."""
+    a, a_prime = render(albedo_a, False), render(albedo_a, True)
+    b, truth = render(albedo_b, False), render(albedo_b, True)
+    p = grid_points()
+    res = map_expression(a, a_prime, b, p, p, p, mode=mode, filtering=None)
+    assert isinstance(res, MappingResult) and res.valid.all()
+    np.testing.assert_allclose(res.b_geometric, b, atol=1e-6)  # no point motion: B_g = B
+    np.testing.assert_allclose(res.b_prime, truth, rtol=1e-5, atol=1e-6)
+
+
+def test_translated_target_gets_its_ground_truth_through_the_warps():
+    """B is the same surface moved by (3.3, -2.7) px with another albedo: Steps 2-5 must
+    find B's expression; the only error left is bilinear resampling of A and A'."""
+    shift = (3.3, -2.7)
+    a, a_prime = render(albedo_a, False), render(albedo_a, True)
+    b, truth = render(albedo_b, False, shift), render(albedo_b, True, shift)
+    p = grid_points()
+    res = map_expression(a, a_prime, b, p, p, grid_points(shift), mode="rgb", filtering=None)
+    geometric_err = np.abs(res.b_geometric - truth)[interior()].max()
+    err = np.abs(res.b_prime - truth)[interior()].max()
+    assert geometric_err > 0.05  # geometric warping alone misses the creases' shading
+    assert err < 0.2 * geometric_err, f"ERI error {err:.4f} vs geometric {geometric_err:.4f}"
+
+
+def test_luma_mode_maps_the_shading_and_keeps_b_s_colour():
+    a, a_prime = render(albedo_a, False), render(albedo_a, True)
+    b, truth = render(albedo_b, False), render(albedo_b, True)
+    p = grid_points()
+    res = map_expression(a, a_prime, b, p, p, p, mode="luma", filtering=None)
+    y = np.float32([0.299, 0.587, 0.114])
+    ok = (res.b_prime > 0).all(axis=2)  # away from the documented clip at 0
+    np.testing.assert_allclose((res.b_prime @ y)[ok], (truth @ y)[ok], rtol=1e-4, atol=1e-5)
+
+
+def test_point_motion_moves_b_s_points_by_the_difference_vector():
+    pa = grid_points()
+    pap = FeaturePoints(names=pa.names, xy=pa.xy + np.random.default_rng(0).uniform(-2, 2, pa.xy.shape))
+    pb = grid_points((4.0, 1.0))
+    img = render(albedo_a, False)
+    res = map_expression(img, img, render(albedo_b, False), pa, pap, pb, filtering=None)
+    np.testing.assert_allclose(res.points_bg.xy, pb.xy + pap.xy - pa.xy)
+    assert res.points_bg.names == pb.names
+
+
+def smooth_image(seed, channels=3):
+    rng = np.random.default_rng(seed)
+    y, x = np.mgrid[0:SIZE, 0:SIZE] / SIZE
+    out = np.zeros((SIZE, SIZE, channels))
+    for _ in range(4):
+        fx, fy, ph = rng.uniform(0.5, 3, 3)
+        out += rng.uniform(0.02, 0.08, channels) * np.sin(2 * np.pi * (fx * x + fy * y) + 6 * ph)[..., None]
+    return (0.5 + out).astype(np.float32)
+
+
+def lattice_points():
+    """A triangular lattice: its Delaunay triangulation is stable under small motions."""
+    xy = np.array([(x, y) for j, y in enumerate(range(20, 77, 14)) for x in np.arange(20 + 8 * (j % 2), 77, 16.0)])
+    return FeaturePoints(names=tuple(f"p{i}" for i in range(len(xy))), xy=xy.astype(float))
+
+
+@pytest.mark.parametrize("frame", ["a", "a_prime"])
+@pytest.mark.parametrize("mode", ["luma", "rgb"])
+def test_precomputed_ratio_equals_three_warp_result(frame, mode):
+    """Two warps per target (R warped) vs three (A, A' warped). Where the triangles of the
+    ratio's frame and of B_g correspond, the composed piecewise-affine maps equal the
+    direct ones and only the extra bilinear resampling differs. Tolerance: 4e-3 absolute
+    on B' (images ~0.5, so under 1 %); measured 1.2e-3 to 2.3e-3."""
+    rng = np.random.default_rng(1)
+    pa = lattice_points()
+    pap = FeaturePoints(names=pa.names, xy=pa.xy + rng.uniform(-1.5, 1.5, pa.xy.shape))
+    pb = FeaturePoints(names=pa.names, xy=0.9 * pa.xy + (6.0, 4.0))
+    a, b = smooth_image(2), smooth_image(4)
+    a_prime = (a * smooth_image(3)[..., :1] / 0.5).astype(np.float32)  # A' = A x a smooth shading change
+    three = map_expression(a, a_prime, b, pa, pap, pb, mode=mode, filtering=None)
+    pre = precompute_ratio(a, a_prime, pa, pap, frame=frame, mode=mode, filtering=None)
+    two = map_with_ratio(pre, b, pb)
+    hull = interior(30)
+    assert np.abs(three.b_prime - b)[hull].max() > 0.1  # the ratio does something
+    np.testing.assert_allclose(two.b_geometric, three.b_geometric, atol=1e-6)
+    assert np.abs(two.b_prime - three.b_prime)[hull].max() < 4e-3
+    assert np.abs(two.ratio - three.ratio)[hull].max() < 8e-3
+    assert two.valid[hull].all()
+
+
+def test_precomputed_ratio_needs_two_warps_per_target_and_three_warp_needs_three():
+    calls = []
+
+    def counting_warp(image, src, dst, *, output_shape):
+        calls.append(np.shape(image))
+        return warp_image(image, src, dst, output_shape=output_shape)
+
+    p = grid_points()
+    img = smooth_image(5)
+    map_expression(img, img, img, p, p, p, warp=counting_warp)
+    assert len(calls) == 3
+    pre = precompute_ratio(img, img, p, p, warp=counting_warp)
+    calls.clear()
+    map_with_ratio(pre, img, p, warp=counting_warp)
+    map_with_ratio(pre, smooth_image(6), p, warp=counting_warp)
+    assert len(calls) == 4
+
+
+def test_filtering_smooths_a_noisy_ratio_where_a_and_a_prime_agree():
+    texture = gaussian_filter(np.random.default_rng(7).normal(0, 0.2, (SIZE, SIZE)), 1.5)[..., None]
+    a = (smooth_image(7) + texture).astype(np.float32)
+    noise = 1 + 0.02 * np.random.default_rng(8).normal(size=a.shape[:2])[..., None]
+    a_prime = (a * noise).astype(np.float32)
+    p = grid_points()
+    raw = map_expression(a, a_prime, a, p, p, p, filtering=None)
+    filtered = map_expression(a, a_prime, a, p, p, p, filtering=FilterSettings())
+    assert np.mean(filtered.weight < 0.25) > 0.99  # A, A' correlate: the strong-smoothing level
+    assert np.std(filtered.ratio) < 0.3 * np.std(raw.ratio)
+
+
+def test_histogram_matching_keeps_the_eri_under_a_light_gain():
+    """Section 3.2: B lit half as brightly; matching A, A' to B must not change R."""
+    a, a_prime = render(albedo_a, False), render(albedo_a, True)
+    b = render(albedo_a, False, gain=0.5)
+    p = grid_points()
+    plain = map_expression(a, a_prime, b, p, p, p, mode="rgb", filtering=None)
+    for how in ("face", "image"):
+        matched = map_expression(a, a_prime, b, p, p, p, mode="rgb", filtering=None, histogram_matching=how)
+        np.testing.assert_allclose(matched.a_aligned, 0.5 * a, rtol=2e-3, atol=1e-4)
+        np.testing.assert_allclose(matched.ratio[interior()], plain.ratio[interior()], rtol=2e-3)
+
+
+def test_grey_images_map_too():
+    a, a_prime = render(albedo_a, False)[..., 1], render(albedo_a, True)[..., 1]
+    b, truth = render(albedo_b, False)[..., 1], render(albedo_b, True)[..., 1]
+    p = grid_points()
+    res = map_expression(a, a_prime, b, p, p, p, filtering=None)
+    np.testing.assert_allclose(res.b_prime, truth, rtol=1e-5, atol=1e-6)
+    assert res.ratio.shape == (SIZE, SIZE)
+
+
+def test_b_may_have_another_size_than_a():
+    a = smooth_image(9)
+    b = np.full((120, 80, 3), 0.5, np.float32)
+    p = grid_points()
+    pb = FeaturePoints(names=p.names, xy=p.xy * (80 / SIZE, 120 / SIZE))
+    res = map_expression(a, a, b, p, p, pb)
+    assert res.b_prime.shape == (120, 80, 3) and res.ratio.shape == (120, 80)
+    np.testing.assert_allclose(res.b_prime[10:-10, 10:-10], 0.5, atol=1e-5)  # A' = A: R = 1
+
+
+def _args(**over):
+    img = smooth_image(10)
+    p = grid_points()
+    args = dict(a=img, a_prime=img, b=img, points_a=p, points_a_prime=p, points_b=p)
+    args.update(over)
+    return args
+
+
+@pytest.mark.parametrize(
+    "over,message",
+    [
+        (dict(a_prime=smooth_image(10)[:50]), "a_prime: shape (50, 96, 3) differs from a (96, 96, 3)"),
+        (dict(b=smooth_image(10)[..., 0]), "b: 1 channel(s) but a has 3"),
+        (dict(b=np.full((96, 96, 3), np.nan, np.float32)), "b: contains NaN or Inf"),
+        (dict(a=np.zeros((96, 96, 3), np.uint8)), "a: dtype uint8; expected float linear light"),
+        (dict(a_prime=-smooth_image(10)), "a_prime: has negative values"),
+        (dict(points_b="points.json"), "points_b: expected FeaturePoints or an (N, 2) array"),
+        (dict(histogram_matching="yes"), "histogram_matching: 'yes'; expected None, 'face' or 'image'"),
+        (dict(mode="hsv"), "mode: 'hsv'; expected one of luma, rgb, single"),
+    ],
+)
+def test_bad_input_gives_a_clear_error_naming_the_argument(over, message):
+    kwargs = {k: over.pop(k) for k in ("histogram_matching", "mode") if k in over}
+    with pytest.raises(InputError) as err:
+        map_expression(**_args(**over), **kwargs)
+    assert message in str(err.value)
+
+
+@pytest.mark.parametrize(
+    "name,points",
+    [
+        ("points_a", grid_points((0.0, 200.0))),  # outside the image
+        ("points_b", FeaturePoints(names=tuple("abc"), xy=np.array([[10.0, 10], [50, 10], [10, 50]]))),
+        ("points_a_prime", FeaturePoints(names=grid_points().names, xy=np.full((25, 2), np.nan))),
+    ],
+)
+def test_bad_points_give_an_error_naming_the_point_set(name, points):
+    with pytest.raises(InputError) as err:
+        map_expression(**_args(**{name: points}))
+    assert name in str(err.value)
+
+
+def test_moved_points_that_leave_b_are_named():
+    pa = grid_points()
+    down = FeaturePoints(names=pa.names, xy=pa.xy + (0.0, 15.0))
+    with pytest.raises(InputError, match=r"points_b \+ \(points_a_prime - points_a\): point .* is outside"):
+        map_expression(**_args(points_a_prime=down, points_b=down))  # B's points would move 15 px further
+
+
+def test_precompute_rejects_an_unknown_frame_and_map_with_ratio_a_wrong_target():
+    img, p = smooth_image(11), grid_points()
+    with pytest.raises(InputError, match="frame: 'b'; expected 'a' or 'a_prime'"):
+        precompute_ratio(img, img, p, p, frame="b")
+    pre = precompute_ratio(img, img, p, p)
+    with pytest.raises(InputError, match="b: 1 channel"):
+        map_with_ratio(pre, img[..., 0], p)
+    with pytest.raises(InputError, match="pre: dict; expected a PrecomputedRatio"):
+        map_with_ratio({}, img, p)
