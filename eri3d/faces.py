@@ -194,6 +194,7 @@ class FaceModel:
         lo, hi = default[skin].min(0), default[skin].max(0)
         self.offset = np.round(0.5 * (lo + hi), 4)  # metres, fixed for every identity
         self._identity_cache: dict[str, np.ndarray] = {}
+        self._landmarks = None
 
     # -- identities and expressions (base resolution, welded vertices) ---------------
     def _macro_delta(self, macros: dict) -> np.ndarray:
@@ -303,6 +304,65 @@ class FaceModel:
                 normals = vertex_normals(pos, welded_faces)
         w = lv.topology.weld
         return TexturedMesh(pos[w], lv.topology.faces, lv.uv, normals[w], albedo)
+
+    @lru_cache(maxsize=4)
+    def texel_map(self, size: int) -> tuple[np.ndarray, np.ndarray]:
+        """What each texel of a ``size`` x ``size`` texture shows, in this model's UV layout.
+
+        Returns
+        -------
+        positions : (H, W, 3) float64   canonical position (metres) at each texel centre,
+            interpolated over the base triangles; 0 on texels no triangle covers.
+        part : (H, W) int64   part index (:attr:`part_names`), -1 on uncovered texels.
+        """
+        import cv2
+
+        if not isinstance(size, (int, np.integer)) or not 8 <= size <= 8192:
+            raise InputError(f"texture size must be an integer in 8..8192, got {size!r}")
+        lv = self.level(0)
+        # texel centre convention: (row, col) = ((1 - v) H - 0.5, u W - 0.5)
+        xy = np.c_[self._uv[:, 0] * size - 0.5, (1 - self._uv[:, 1]) * size - 0.5]
+        face_id = np.full((size, size), -1, np.int32)
+        shift = 8
+        pts = np.rint(xy * (1 << shift)).astype(np.int32)
+        for k, tri in enumerate(lv.topology.faces):
+            cv2.fillConvexPoly(face_id, pts[tri], k, lineType=cv2.LINE_8, shift=shift)
+        rows, cols = np.nonzero(face_id >= 0)
+        f = lv.topology.faces[face_id[rows, cols]]
+        a, b, c = xy[f[:, 0]], xy[f[:, 1]], xy[f[:, 2]]
+        q = np.c_[cols, rows].astype(float)
+        m = np.stack([b - a, c - a], axis=2)  # (N, 2, 2)
+        l12 = np.linalg.solve(m, (q - a)[..., None])[..., 0]
+        bary = np.clip(np.c_[1 - l12.sum(1), l12], 0.0, 1.0)
+        bary /= bary.sum(1, keepdims=True)
+        canon = self.canonical_positions(0)[lv.topology.weld]
+        positions = np.zeros((size, size, 3))
+        positions[rows, cols] = np.einsum("nk,nkj->nj", bary, canon[f])
+        part = np.full((size, size), -1, np.int64)
+        part[rows, cols] = self._part[f[np.arange(len(f)), np.argmax(bary, axis=1)]]
+        return positions, part
+
+    @property
+    def landmark_names(self) -> tuple[str, ...]:
+        from .landmarks import LANDMARK_NAMES
+
+        return LANDMARK_NAMES
+
+    @property
+    def landmark_indices(self) -> np.ndarray:
+        """Vertex indices (68,) of the landmarks, valid on every mesh of this model."""
+        if self._landmarks is None:
+            from .landmarks import find_landmarks
+
+            self._landmarks = find_landmarks(self)
+        return self._landmarks
+
+    def landmarks(self, mesh: TexturedMesh) -> np.ndarray:
+        """World positions (68, 3) float64 metres of the landmarks on ``mesh`` (from :meth:`mesh`)."""
+        if len(mesh.vertices) not in {self.level(k).uv.shape[0] for k in range(4)}:
+            raise InputError(f"landmarks: mesh has {len(mesh.vertices)} vertices; "
+                             "expected a mesh made by this FaceModel")
+        return mesh.vertices[self.landmark_indices]
 
     @lru_cache(maxsize=4)
     def welded_part(self, subdivisions: int) -> np.ndarray:

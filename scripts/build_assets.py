@@ -179,8 +179,9 @@ def build_layout(v, vt, f, ft, keep, part):
     scale, offsets = shelf_pack(boxes)
     uv = np.zeros((len(pairs), 2))
     for lab, (sel, r) in rotated.items():
-        uv[sel] = r * scale + offsets[lab]
-    uv[:, 1] = 1.0 - uv[:, 1]  # shelves were filled from the top of the texture down
+        # shelves are filled from the top of the texture down (offsets measured from v = 1)
+        top_left = np.array([offsets[lab][0], 1.0 - offsets[lab][1] - boxes[lab][1] * scale])
+        uv[sel] = r * scale + top_left
     return welded_obj, weld, tris, uv, vpart
 
 
