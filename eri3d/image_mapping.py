@@ -24,6 +24,7 @@ same size (one camera); B may have another size but the same channel count. Poin
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Callable, Literal
 
 import cv2
@@ -32,8 +33,9 @@ import numpy as np
 from .color import match_histograms_shared
 from .errors import InputError
 from .filtering import FilterSettings, filter_ratio, weight_map
-from .points import FeaturePoints, check_matching, check_points
-from .ratio import DARK_THRESHOLD, Mode, apply_ratio, check_image, expression_ratio
+from .imagefile import write_png
+from .points import FeaturePoints, check_matching, check_points, save_points
+from .ratio import DARK_THRESHOLD, Mode, apply_ratio, check_image, expression_ratio, ratio_to_display
 from .warp import warp_image
 
 WarpFn = Callable[..., np.ndarray]
@@ -294,3 +296,32 @@ def map_with_ratio(pre: PrecomputedRatio, b, points_b, *, warp: WarpFn = warp_im
     b_prime = apply_ratio(b_g, ratio_g, mode=pre.mode)
     weight = np.clip(moved[..., -1], 0.0, 1.0)
     return MappingResult(b_g, b_prime, ratio_g, valid, weight, None, None, pbg, pre.mode)
+
+
+def write_result(result: MappingResult, out_dir, *, protect=()) -> list[Path]:
+    """Write a mapping's pictures into ``out_dir`` (created if missing), each atomically,
+    refusing to overwrite any path in ``protect`` (the inputs):
+
+    * ``B_g.png``, ``B_prime.png``: linear images as 8-bit sRGB (clipped to [0, 1]);
+    * ``ERI.png``: the ratio as :func:`eri3d.ratio.ratio_to_display` shows it (ratio 1 mid
+      grey, log scale, 1/2 black, 2 white; per channel in rgb mode);
+    * ``weight.png``: Section 4's weight, 0 black to 1 white (display values);
+    * ``B_g_points.json``: B_g's feature points.
+
+    Returns the written paths.
+    """
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out}: exists and is not a folder; expected an output folder")
+    names = ("B_g.png", "B_prime.png", "ERI.png", "weight.png", "B_g_points.json")
+    inputs = {Path(p).resolve() for p in protect}
+    for name in names:  # check all before writing any, so a refusal leaves nothing half done
+        if (out / name).resolve() in inputs:
+            raise InputError(f"{out / name}: refusing to overwrite an input file; choose another output folder")
+    paths = [out / n for n in names]
+    write_png(paths[0], result.b_geometric, protect=protect)
+    write_png(paths[1], result.b_prime, protect=protect)
+    write_png(paths[2], ratio_to_display(result.ratio), linear=False, protect=protect)
+    write_png(paths[3], result.weight, linear=False, protect=protect)
+    save_points(paths[4], result.points_bg, protect=protect)
+    return paths

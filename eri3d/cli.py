@@ -1,0 +1,102 @@
+"""The ``eri3d`` command line: a thin layer over the API.
+
+Each command is a function registered on :data:`app` with ``@app.command(...)`` and
+wrapped by :func:`guarded`, which turns an :class:`~eri3d.errors.InputError` (or an OS
+error on a file) into a one-line message on stderr and exit status 2, never a traceback.
+To add a command, write another such function.
+"""
+
+from __future__ import annotations
+
+import functools
+from enum import Enum
+from pathlib import Path
+
+import typer
+
+from .errors import InputError
+from .filtering import FilterSettings
+from .image_mapping import map_expression, write_result
+from .imagefile import read_image
+from .points import check_matching, check_points, load_points
+
+app = typer.Typer(
+    name="eri3d",
+    help="Expression ratio images (Liu, Shan, Zhang, SIGGRAPH 2001) in 2D and 3D.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+
+@app.callback()
+def _main() -> None:
+    """eri3d: map facial expressions, with their creases, through expression ratio images."""
+
+
+def guarded(command):
+    """Run ``command``; bad input ends it with ``eri3d: error: <message>`` and exit status 2."""
+
+    @functools.wraps(command)
+    def run(*args, **kwargs):
+        try:
+            return command(*args, **kwargs)
+        except InputError as exc:
+            typer.echo(f"eri3d: error: {exc}", err=True)
+        except OSError as exc:
+            typer.echo(f"eri3d: error: {exc.filename or ''}: {exc.strerror or exc}", err=True)
+        raise typer.Exit(2)
+
+    return run
+
+
+class RatioMode(str, Enum):
+    luma = "luma"
+    rgb = "rgb"
+    single = "single"
+
+
+def _load_points(path: Path, image_shape, image_path: Path):
+    points = load_points(path)
+    check_points(points, image_shape, name=f"{path} (points of {image_path.name})")
+    return points
+
+
+@app.command("map2d")
+@guarded
+def map2d(
+    a: Path = typer.Argument(..., help="A: neutral face of person A (PNG, sRGB)."),
+    a_prime: Path = typer.Argument(..., help="A': the same person with the expression."),
+    b: Path = typer.Argument(..., help="B: neutral face of person B."),
+    points_a: Path = typer.Option(..., "--points-a", help="Feature points of A (.json or .pts)."),
+    points_a_prime: Path = typer.Option(..., "--points-a-prime", help="Feature points of A'."),
+    points_b: Path = typer.Option(..., "--points-b", help="Feature points of B."),
+    out: Path = typer.Option(..., "--out", help="Output folder (created if missing)."),
+    mode: RatioMode = typer.Option(RatioMode.luma, "--mode", help="Ratio of luma (paper), per channel, or one."),
+    match_histograms: bool = typer.Option(False, "--match-histograms", help="Match A, A' to B on the face first."),
+    no_filter: bool = typer.Option(False, "--no-filter", help="Skip Section 4's adaptive filter."),
+) -> None:
+    """Map A's expression onto B (paper Steps 1-5). Writes B_g.png, B_prime.png, ERI.png,
+    weight.png and B_g_points.json into OUT; never overwrites an input."""
+    images = {p: read_image(p) for p in (a, a_prime, b)}
+    pa = _load_points(points_a, images[a].shape, a)
+    pap = _load_points(points_a_prime, images[a_prime].shape, a_prime)
+    pb = _load_points(points_b, images[b].shape, b)
+    check_matching((str(points_a), pa), (str(points_a_prime), pap), (str(points_b), pb))
+    result = map_expression(
+        images[a],
+        images[a_prime],
+        images[b],
+        pa,
+        pap,
+        pb,
+        mode=mode.value,
+        histogram_matching="face" if match_histograms else None,
+        filtering=None if no_filter else FilterSettings(),
+    )
+    written = write_result(result, out, protect=(a, a_prime, b, points_a, points_a_prime, points_b))
+    typer.echo("wrote " + ", ".join(str(p) for p in written))
+
+
+if __name__ == "__main__":
+    app()
