@@ -6,7 +6,8 @@ geometry passes) and the ratio "A/A'/B/B' set with passes / four bare renders" (
 same EGL context, i.e. what ``pyrender.OffscreenRenderer.render`` runs (a second
 OffscreenRenderer per process is unreliable): default PBR shader, 4x MSAA, 8-bit colour
 and depth read back, meshes already resident. Timings are medians of repeats, after a
-warm-up render that uploads meshes and compiles shaders.
+warm-up render that uploads meshes and compiles shaders; the variants take turns in
+every repeat so that they share the machine's load.
 
 Meshes: the wrinkled head of :mod:`eri3d.faces` when it can be loaded (A, A' = default
 identity neutral / smiling, B, B' = another identity), else a UV sphere of ~150k
@@ -18,6 +19,7 @@ Usage: ``python scripts/bench_render.py [--repeats 7]``
 from __future__ import annotations
 
 import argparse
+import functools
 import time
 
 import numpy as np
@@ -70,14 +72,18 @@ LIGHTS = [
 ]
 
 
-def median_time(fn, repeats: int) -> float:
-    fn()  # warm-up: uploads, shader compilation
-    times = []
+def median_times(fns: dict, repeats: int) -> dict:
+    """Median wall time of each function; the functions take turns in every repeat, so
+    all of them see the same load from other processes."""
+    for fn in fns.values():
+        fn()  # warm-up: uploads, shader compilation
+    times = {name: [] for name in fns}
     for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return float(np.median(times))
+        for name, fn in fns.items():
+            t = time.perf_counter()
+            fn()
+            times[name].append(time.perf_counter() - t)
+    return {name: float(np.median(t)) for name, t in times.items()}
 
 
 def bare_pyrender(mesh: TexturedMesh, camera: Camera):
@@ -119,14 +125,16 @@ def main(repeats: int = 7) -> None:
     for size in (512, 1024):
         camera = Camera(size, size, pose=look_at((0.0, 0.0, distance)), yfov=0.5)
         bare_fn, bare = bare_pyrender(meshes[0], camera)
-        t_bare = median_time(bare_fn, repeats)
-        bare.delete()
-        rows = [("bare pyrender (PBR, 4x MSAA, 8-bit)", t_bare)]
+        fns = {"bare pyrender (PBR, 4x MSAA, 8-bit)": bare_fn}
         for shading in ("lambert", "pbr"):
             for passes in (("color",), ALL_PASSES):
-                t = median_time(lambda: renderer.render(meshes[0], camera, LIGHTS, shading=shading, passes=passes), repeats)
-                rows.append((f"eri3d {shading:7s} {'all passes' if len(passes) > 1 else 'colour+mask'}", t))
-        t_set = median_time(lambda: [renderer.render(m, camera, LIGHTS, passes=ALL_PASSES) for m in meshes], repeats)
+                name = f"eri3d {shading:7s} {'all passes' if len(passes) > 1 else 'colour+mask'}"
+                fns[name] = functools.partial(renderer.render, meshes[0], camera, LIGHTS, shading=shading, passes=passes)
+        fns["set"] = lambda: [renderer.render(m, camera, LIGHTS, passes=ALL_PASSES) for m in meshes]
+        times = median_times(fns, repeats)
+        bare.delete()
+        t_set, t_bare = times.pop("set"), times["bare pyrender (PBR, 4x MSAA, 8-bit)"]
+        rows = list(times.items())
         print(f"\n{size}x{size}")
         for name, t in rows:
             print(f"  {name:40s} {1 / t:7.2f} renders/s  ({1000 * t:7.1f} ms, {t / t_bare:4.2f}x bare)")
