@@ -60,6 +60,9 @@ def test_pts_with_other_counts_gets_numbered_names(tmp_path):
     points = load_points(_write(tmp_path, "few.pts", _pts_text([[1, 2], [3, 4], [5, 9]])))
     assert points.names == ("pt_001", "pt_002", "pt_003")
     np.testing.assert_array_equal(points.xy, [[0, 1], [2, 3], [4, 8]])
+    crlf = tmp_path / "crlf.pts"  # Windows line endings, no final newline
+    crlf.write_bytes(b"version: 1\r\nn_points: 3\r\n{\r\n1 2\r\n3 4\r\n5 9\r\n}")
+    assert load_points(crlf) == points
 
 
 @pytest.mark.parametrize(
