@@ -136,7 +136,7 @@ def test_uv_pass_samples_back_the_drawn_texture(renderer, mesh_fn):
     assert m.sum() > 2000
     drawn = res.color[m]
     err = np.abs(drawn - bilinear(tex, res.uv[m])).max()
-    assert err < 2e-3, err  # llvmpipe's filter weights are fixed point (measured ~1e-3)
+    assert err < 1e-5, err  # float32 bilinear filtering (measured 4.5e-7)
     flipped = np.abs(drawn - bilinear(tex[::-1], res.uv[m])).max()
     assert flipped > 0.3  # the v convention is really being tested
 
