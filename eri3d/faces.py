@@ -233,6 +233,11 @@ class FaceModel:
             self._identity_cache[key] = v
         return v
 
+    def identity_tone(self, identity: str) -> str:
+        """The skin tone (:data:`eri3d.albedo.SKIN_TONES_SRGB`) of a built-in identity."""
+        _check_name("identity", identity, IDENTITIES)
+        return IDENTITIES[identity]["tone"]
+
     def expression_weights(self, expression) -> dict[str, float]:
         """Validated ``{blendshape: weight}`` for a preset name, a dict, or a list of them."""
         if isinstance(expression, (list, tuple)):

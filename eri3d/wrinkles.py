@@ -188,3 +188,24 @@ def wrinkle_region(canonical: np.ndarray, weights: dict) -> np.ndarray:
         if w.drive(weights) > 0:
             out |= w.window(canonical) > 0
     return out
+
+
+def expression_region_mask(expression, size: int = 1024, *, model=None, dilation: int = 2) -> np.ndarray:
+    """Bool (size, size) texture-space mask of the expression's wrinkle regions.
+
+    The texels (UV layout of :class:`~eri3d.faces.FaceModel`, row 0 at v = 1) whose
+    canonical surface point lies in the region of a wrinkle the expression drives,
+    dilated by ``dilation`` texels; all False for the neutral face. This is "the
+    expression's region" where ERI results are scored.
+    """
+    from scipy import ndimage
+
+    from .faces import load_face_model
+
+    model = model or load_face_model()
+    weights = model.expression_weights(expression)
+    p, part = model.texel_map(size)
+    inside = (part == 0) & wrinkle_region(p.reshape(-1, 3), weights).reshape(part.shape)
+    if dilation > 0 and inside.any():
+        inside = ndimage.binary_dilation(inside, iterations=int(dilation)) & (part == 0)
+    return inside

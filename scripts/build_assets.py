@@ -136,6 +136,8 @@ def shelf_pack(boxes: list[np.ndarray]) -> tuple[float, list[np.ndarray]]:
     order = sorted(range(len(boxes)), key=lambda i: (-boxes[i][1], i))
 
     def place(scale):
+        if max(b[0] for b in boxes) * scale > 1.0 - 2 * UV_MARGIN:
+            return np.inf, None
         x = y = shelf_h = 0.0
         offsets = [None] * len(boxes)
         for i in order:
