@@ -100,3 +100,48 @@ def map2d(
 
 if __name__ == "__main__":
     app()
+
+
+@app.command("demo")
+@guarded
+def demo(
+    out: Path = typer.Option(Path("eri3d-out"), "--out", "-o", help="Output folder (created; files in it are replaced)."),
+    quick: bool = typer.Option(False, "--quick", help="Small renders (256 px) for tests and a first look."),
+    size: int = typer.Option(0, "--size", help="Image size in pixels (default 512, or 256 with --quick)."),
+) -> None:
+    """The paper's Section 5 figures from the built-in faces, scored against ground truth.
+
+    Renders A, A' (person A neutral / with each expression), B and the ground truth B'
+    (person B) under fixed lights with exact Lambert and pyrender's PBR shading, maps each
+    expression with Steps 1-5, and writes one figure per expression and shading, a score
+    table (CSV, JSON) and an HTML page into OUT.
+    """
+    from dataclasses import replace
+
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.table import Table
+
+    from .demo import DemoSettings, run_demo, scores_table
+    from .report import write_report
+
+    settings = DemoSettings.quick() if quick else DemoSettings()
+    if size:
+        if size < 64:
+            raise InputError(f"--size: {size}; expected at least 64 pixels")
+        settings = replace(settings, size=size)
+    console = Console(stderr=True)
+    steps = len(settings.cases) * len(settings.shadings)
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
+    with Progress(*columns, console=console, transient=False) as progress:
+        task = progress.add_task("rendering and mapping", total=steps)
+        outputs = run_demo(settings, on_step=lambda label: progress.update(task, advance=1, description=label))
+    page = write_report(outputs, out, settings)
+    table = Table(title="ERI vs geometric warp (B_g), against the ground truth")
+    for col in ("case", "shading", "region", "PSNR B_g", "PSNR ERI", "SSIM B_g", "SSIM ERI"):
+        table.add_column(col, justify="left" if col in ("case", "shading", "region") else "right")
+    for r in scores_table(outputs):
+        table.add_row(r["case"], r["shading"], r["region"], f"{r['psnr_geometric']:.2f}", f"{r['psnr_eri']:.2f}",
+                      f"{r['ssim_geometric']:.4f}", f"{r['ssim_eri']:.4f}")
+    Console().print(table)
+    typer.echo(f"eri3d demo: wrote {len(outputs)} figures, scores.csv, scores.json and {page.name} to {page.parent.resolve()}")
