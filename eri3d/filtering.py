@@ -119,10 +119,11 @@ def fast_gaussian(image: np.ndarray, sigma: float, *, passes: int = BOX_PASSES) 
     For ``sigma <= EXACT_SIGMA`` (2 px) an exact separable Gaussian (``cv2.GaussianBlur``,
     at most 13 taps, so bounded cost): boxes are too coarse there. Above, ``passes`` box
     filters of :func:`box_widths`: the kernel's standard deviation is within 6 % of
-    ``sigma`` (4.83 for 5, 15.83 for 16) and its values within 10 % of the true peak. Reflected border; ``(H, W)`` or ``(H, W, C<=4)``;
-    float64 out. ``sigma = 0`` is the identity.
+    ``sigma`` (4.83 for 5, 15.83 for 16) and its values within 10 % of the true peak.
+    Reflected border; ``(H, W)`` or ``(H, W, C<=4)``; float32 out (OpenCV accumulates
+    box sums in double). ``sigma = 0`` is the identity.
     """
-    out = np.ascontiguousarray(image, dtype=np.float64)
+    out = np.ascontiguousarray(image, dtype=np.float32)
     if sigma <= 0:
         return out.copy()
     if sigma <= EXACT_SIGMA:
@@ -134,7 +135,7 @@ def fast_gaussian(image: np.ndarray, sigma: float, *, passes: int = BOX_PASSES) 
 
 
 def _check_filter_args(ratio, weight, valid, levels, sigma_detail, sigma_smooth):
-    r = np.asarray(ratio, dtype=np.float64)
+    r = np.asarray(ratio, dtype=np.float32)
     if r.ndim not in (2, 3) or not np.all(np.isfinite(r)):
         raise InputError(f"ratio: expected a finite (H, W) or (H, W, 3) ratio image, got shape {r.shape}")
     w = np.asarray(weight, dtype=np.float64)
@@ -203,7 +204,7 @@ def adaptive_filter(
     r, w, v = _check_filter_args(ratio, weight, valid, levels, sigma_detail, sigma_smooth)
     if not 0 < full_weight <= 1:
         raise InputError(f"full_weight: {full_weight}; expected a weight in (0, 1] such as 0.5")
-    vf = v.astype(np.float64)
+    vf = v.astype(np.float32)
     rv = r * (vf if r.ndim == 2 else vf[..., None])
     bins = np.minimum((w * (levels / full_weight)).astype(int), levels - 1)
     out = np.ones_like(r)

@@ -1,0 +1,146 @@
+"""Benchmark of the 2D pipeline; every ratio is measured in this one run.
+
+1. Our Delaunay piecewise-affine warp vs scikit-image's (``PiecewiseAffineTransform`` +
+   ``warp``) on a 1024x1024 RGB float32 image with 81 points (goal: >= 30x), and the
+   largest difference of their outputs (both without border anchors, so both are
+   defined exactly on the points' convex hull and ``cval`` outside).
+2. The full 2D mapping (Steps 2-5 with the Section 4 filter) at 1024x1024, ours vs the
+   same steps with scikit-image's warp injected.
+3. NCC weight map and adaptive filter at a small, the default and a large window
+   (goal: large / default <= 1.5).
+
+Timings are the median of several repeats (``time.perf_counter``). Run:
+``python scripts/bench_2d.py [--repeats N]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+from skimage.transform import PiecewiseAffineTransform, warp
+
+from eri3d.filtering import FilterSettings, adaptive_filter, weight_map
+from eri3d.image_mapping import hull_mask, map_expression
+from eri3d.points import FeaturePoints
+from eri3d.warp import warp_image
+
+SIZE = 1024
+
+
+def median_times(fns, repeats: int) -> list[float]:
+    """Median wall time of each function, the functions interleaved within each repeat so
+    that a change of machine load hits all of them alike."""
+    times = [[] for _ in fns]
+    for _ in range(repeats):
+        for fn, ts in zip(fns, times):
+            t0 = time.perf_counter()
+            fn()
+            ts.append(time.perf_counter() - t0)
+    return [statistics.median(ts) for ts in times]
+
+
+def skimage_warp(image, src_points, dst_points, *, output_shape, border=True):
+    """The same warp with scikit-image: inverse map estimated from dst to src; with
+    ``border``, the same 16 anchors as :mod:`eri3d.warp` (corners of the pixel extent and
+    1/4, 1/2, 3/4 along each side) mapped to themselves (input and output of one size)."""
+    src, dst = np.asarray(src_points, float), np.asarray(dst_points, float)
+    if border:
+        h, w = output_shape[:2]
+        corners = np.array([(-0.5, -0.5), (w - 0.5, -0.5), (w - 0.5, h - 0.5), (-0.5, h - 0.5)])
+        anchors = np.array([c + f * (corners[(i + 1) % 4] - c) for i, c in enumerate(corners) for f in (0, 0.25, 0.5, 0.75)])
+        src, dst = np.vstack([src, anchors]), np.vstack([dst, anchors])
+    tform = PiecewiseAffineTransform.from_estimate(dst, src)
+    return warp(image, tform, output_shape=output_shape[:2], order=1, mode="constant", preserve_range=True).astype(
+        np.float32
+    )
+
+
+def scene(seed: int = 0):
+    rng = np.random.default_rng(seed)
+    g = np.linspace(120, SIZE - 121, 9)
+    src = np.array([(x, y) for y in g for x in g]) + rng.uniform(-15, 15, (81, 2))
+    dst = src + rng.uniform(-8, 8, src.shape)
+    y, x = np.mgrid[0:SIZE, 0:SIZE] / SIZE
+    base = 0.5 + 0.2 * np.sin(2 * np.pi * (3 * x + 2 * y))[..., None] * np.float32([1.0, 0.8, 0.6])
+    noise = rng.uniform(-0.05, 0.05, (SIZE, SIZE, 3))
+    image = (base + noise).astype(np.float32)
+    return src, dst, image
+
+
+def bench_warp(repeats: int):
+    src, dst, image = scene()
+    ours = warp_image(image, src, dst, border=False)
+    theirs = skimage_warp(image, src, dst, output_shape=image.shape, border=False)
+    t_ours, t_sk = median_times(
+        [lambda: warp_image(image, src, dst, border=False),
+         lambda: skimage_warp(image, src, dst, output_shape=image.shape, border=False)],
+        repeats,
+    )
+    return t_ours, t_sk, float(np.abs(ours - theirs).max())
+
+
+def bench_mapping(repeats: int):
+    src, dst, a = scene(1)
+    a_prime = (a * (1 + 0.1 * np.sin(np.arange(SIZE) / 3.0))[:, None, None]).astype(np.float32)
+    b = np.ascontiguousarray(a[::-1, ::-1] * 0.8)
+    names = tuple(f"p{i}" for i in range(len(src)))
+    pa, pap = FeaturePoints(names, src), FeaturePoints(names, dst)
+    pb = FeaturePoints(names, 0.9 * src + (40.0, 60.0))  # B: a smaller face, placed elsewhere
+    run = lambda w: map_expression(a, a_prime, b, pa, pap, pb, warp=w)  # noqa: E731
+    ours, theirs = run(warp_image), run(skimage_warp)
+    inside = hull_mask(ours.points_bg, b.shape)
+    diff = float(np.abs(ours.b_prime - theirs.b_prime)[inside].max())
+    t_ours, t_sk = median_times([lambda: run(warp_image), lambda: run(skimage_warp)], repeats)
+    return t_ours, t_sk, diff
+
+
+def bench_filter(repeats: int):
+    _, _, a = scene(2)
+    rng = np.random.default_rng(3)
+    a_prime = (a * (1 + 0.02 * rng.normal(size=a.shape[:2]))[..., None]).astype(np.float32)
+    ratio = (a_prime[..., 0] / a[..., 0]).astype(np.float32)
+    settings = (FilterSettings(window=3, sigma_smooth=2.0), FilterSettings(), FilterSettings(window=41, sigma_smooth=30.0))
+    rows = []
+    for s in settings:
+        w = weight_map(a, a_prime, window=s.window)
+        t_ncc, t_filt = median_times(
+            [lambda: weight_map(a, a_prime, window=s.window), lambda: adaptive_filter(ratio, w, sigma_smooth=s.sigma_smooth)],
+            repeats,
+        )
+        rows.append((s, t_ncc, t_filt))
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=7, help="repeats per timing (median); default 7")
+    repeats = parser.parse_args().repeats
+
+    t_ours, t_sk, diff = bench_warp(repeats)
+    print(f"{'benchmark (1024x1024 RGB float32, 81 points)':<58}{'ours s':>9}{'skimage s':>11}{'ratio':>9}")
+    print("-" * 87)
+    print(f"{'1. warp (build + apply, no border anchors)':<58}{t_ours:>9.4f}{t_sk:>11.4f}{t_sk / t_ours:>8.1f}x")
+    print(f"{'   max |ours - skimage| (values in [0.25, 0.75])':<58}{diff:>9.2e}")
+    t_ours, t_sk, diff = bench_mapping(repeats)
+    print(f"{'2. full mapping, Steps 2-5 + filter (3 warps)':<58}{t_ours:>9.4f}{t_sk:>11.4f}{t_sk / t_ours:>8.1f}x")
+    print(f"{'   max |B_prime ours - B_prime skimage| in the points hull':<58}{diff:>9.2e}")
+    rows = bench_filter(repeats)
+    print()
+    print("3. window-size independence (1024x1024; seconds, and ratio to the default settings)")
+    print(f"{'   NCC window / sigma_smooth':<34}{'NCC s':>9}{'ratio':>7}{'filter s':>10}{'ratio':>7}{'both s':>9}{'ratio':>7}")
+    print("-" * 83)
+    ref = rows[1]
+    for s, t_ncc, t_filt in rows:
+        label = f"   {s.window} / {s.sigma_smooth:g}" + (" (default)" if s == FilterSettings() else "")
+        both, ref_both = t_ncc + t_filt, ref[1] + ref[2]
+        print(f"{label:<34}{t_ncc:>9.4f}{t_ncc / ref[1]:>7.2f}{t_filt:>10.4f}{t_filt / ref[2]:>7.2f}"
+              f"{both:>9.4f}{both / ref_both:>7.2f}")
+    print("   (sigma <= 2 uses the exact Gaussian, cheaper than the 3 boxes used above 2 px)")
+    print(f"\ngoals: warp >= 30x faster (skimage/ours); large/default window <= 1.5. repeats={repeats} (median)")
+
+
+if __name__ == "__main__":
+    main()
