@@ -87,7 +87,7 @@ class DemoSettings:
     size: int = 512
     subdivisions: int = 2
     person_a: str = "erik"
-    person_b: str = "amara"
+    person_b: str = "diego"
     tone_a: str | None = None
     tone_b: str | None = None
     texture_size: int = 1024
