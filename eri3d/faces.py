@@ -34,6 +34,7 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from .errors import InputError
 from .mesh import TexturedMesh
@@ -179,11 +180,18 @@ class FaceModel:
         off, idx, delta = data["target_offsets"], data["target_index"], data["target_delta"]
         step = float(meta["units"]["target_delta"].split()[3])
         self._targets: dict[tuple[str, str], np.ndarray] = {}
+        welded_part = np.zeros(len(self._base), np.int64)
+        welded_part[self._weld] = self._part
+        mouth = np.flatnonzero(np.isin(welded_part, [self.part_names.index("teeth"), self.part_names.index("tongue")]))
+        skin = np.flatnonzero(welded_part == 0)
+        gums = skin[cKDTree(self._base[skin]).query(self._base[mouth])[1]]
         for i, t in enumerate(meta["targets"]):
             d = np.zeros_like(self._base)
             d[idx[off[i]:off[i + 1]]] = delta[off[i]:off[i + 1]] * step
             if t["category"] == "macro":
                 d -= d.mean(axis=0)
+            elif t["category"] != "arkit" and not d[mouth].any():
+                d[mouth] = d[gums]  # shape targets leave teeth and tongue behind: carry them with the lips
             self._targets[(t["category"], t["name"])] = d
         self.blendshape_names = tuple(n for c, n in self._targets if c == "arkit")
         self.shape_target_names = tuple(n for c, n in self._targets if c not in ("arkit", "macro"))
