@@ -98,10 +98,6 @@ def map2d(
     typer.echo("wrote " + ", ".join(str(p) for p in written))
 
 
-if __name__ == "__main__":
-    app()
-
-
 @app.command("demo")
 @guarded
 def demo(
@@ -145,3 +141,7 @@ def demo(
                       f"{r['ssim_geometric']:.4f}", f"{r['ssim_eri']:.4f}")
     Console().print(table)
     typer.echo(f"eri3d demo: wrote {len(outputs)} figures, scores.csv, scores.json and {page.name} to {page.parent.resolve()}")
+
+
+if __name__ == "__main__":
+    app()

@@ -181,8 +181,8 @@ def adaptive_filter(
     0.25, i.e. ``c = 0.75``: aligned non-expression skin correlates at ``c`` > 0.9, a
     window with a crease well below 0.75). Bin ``j`` is filtered with the ``j``-th of
     :func:`level_sigmas` (``sigma_smooth`` for the lowest weights, ``sigma_detail`` for
-    the highest), and each pixel takes the result of its own bin. Each Gaussian is Gaussian of :func:`fast_gaussian` applied as a
-    normalised convolution with the validity mask, ``G*(R v) / G*(v)``: invalid ratio
+    the highest), and each pixel takes the result of its own bin. Each Gaussian
+    (:func:`fast_gaussian`) is applied as a normalised convolution with the validity mask, ``G*(R v) / G*(v)``: invalid ratio
     pixels contribute nothing to their neighbours and constants are kept exactly, also
     at the border. Invalid pixels stay 1.0.
 

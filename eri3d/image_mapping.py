@@ -109,7 +109,9 @@ def _as_points(points, name: str) -> FeaturePoints:
     except (TypeError, ValueError):
         arr = np.zeros(0)
     if arr.ndim != 2 or arr.shape[1] != 2:
-        raise InputError(f"{name}: expected FeaturePoints or an (N, 2) array of (x, y) pixels, got {type(points).__name__}")
+        raise InputError(
+            f"{name}: expected FeaturePoints or an (N, 2) array of (x, y) pixels, got {type(points).__name__}"
+        )
     return FeaturePoints(names=tuple(f"p{i}" for i in range(len(arr))), xy=arr)
 
 

@@ -9,6 +9,7 @@ from eri3d.imagefile import read_image, write_png
 from eri3d.points import FeaturePoints, save_points
 
 SIZE = 64
+NAMES = tuple(f"p{i}" for i in range(9))
 
 
 def face(albedo, creases):
@@ -25,15 +26,14 @@ def face(albedo, creases):
 def inputs(tmp_path):
     g = np.linspace(12, SIZE - 13, 3)
     xy = np.array([(x, y) for y in g for x in g])
-    names = tuple(f"p{i}" for i in range(9))
     moved = xy + np.where(np.arange(9)[:, None] == 7, (0.0, 2.0), 0.0)  # the mouth's middle moves down
     files = {
         "a": write_png(tmp_path / "A.png", face([0.8, 0.6, 0.5], False)),
         "ap": write_png(tmp_path / "A_prime.png", face([0.8, 0.6, 0.5], True)),
         "b": write_png(tmp_path / "B.png", face([0.5, 0.4, 0.35], False)),
-        "pa": save_points(tmp_path / "a.json", FeaturePoints(names, xy)),
-        "pap": save_points(tmp_path / "ap.json", FeaturePoints(names, moved)),
-        "pb": save_points(tmp_path / "b.json", FeaturePoints(names, xy + 1.5)),
+        "pa": save_points(tmp_path / "a.json", FeaturePoints(NAMES, xy)),
+        "pap": save_points(tmp_path / "ap.json", FeaturePoints(NAMES, moved)),
+        "pb": save_points(tmp_path / "b.json", FeaturePoints(NAMES, xy + 1.5)),
     }
     return files
 
@@ -72,19 +72,36 @@ def test_map2d_refuses_to_overwrite_an_input_and_writes_nothing(inputs, tmp_path
     assert not (tmp_path / "B_g.png").exists()
 
 
+def missing_image(f, t):
+    f["a"] = t / "missing.png"
+
+
+def too_few_points(f, t):
+    f["pb"] = save_points(t / "few.json", FeaturePoints(NAMES[:3], [[5.0, 5], [40, 5], [5, 40]]))
+
+
+def point_outside(f, t):
+    column = np.full((9, 2), 5.0) + np.arange(9)[:, None] * (0, 9.0)  # point 7 at y = 68 > 63.5
+    f["pa"] = save_points(t / "far.json", FeaturePoints(NAMES, column))
+
+
+def unreadable_points(f, t):
+    (t / "junk.json").write_text("{not json")
+    f["pap"] = t / "junk.json"
+
+
+def grey_target(f, t):
+    f["b"] = write_png(t / "grey.png", np.full((SIZE, SIZE), 0.5, np.float32))
+
+
 @pytest.mark.parametrize(
     "breaks,message",
     [
-        (lambda f, t: f.update(a=t / "missing.png"), "missing.png: image file not found"),
-        (lambda f, t: f.update(pb=save_points(t / "few.json", FeaturePoints(("p0", "p1", "p2"),
-                                                                              [[5.0, 5], [40, 5], [5, 40]]))),
-         "few.json has 3 points but"),
-        (lambda f, t: f.update(pa=save_points(t / "far.json", FeaturePoints(tuple(f"p{i}" for i in range(9)),
-                                                                              np.full((9, 2), 5.0) + np.arange(9)[:, None] * (0, 9.0))))
-         , "far.json (points of A.png): point 7"),
-        (lambda f, t: (t / "junk.json").write_text("{not json") and f.update(pap=t / "junk.json"), "junk.json"),
-        (lambda f, t: f.update(b=write_png(t / "grey.png", np.full((SIZE, SIZE), 0.5, np.float32))),
-         "b: 1 channel(s) but a has 3"),
+        (missing_image, "missing.png: image file not found"),
+        (too_few_points, "few.json has 3 points but"),
+        (point_outside, "far.json (points of A.png): point 7"),
+        (unreadable_points, "junk.json"),
+        (grey_target, "b: 1 channel(s) but a has 3"),
     ],
 )
 def test_bad_input_exits_with_a_one_line_message_naming_it(inputs, tmp_path, breaks, message):

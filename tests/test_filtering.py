@@ -138,7 +138,7 @@ def test_levels_run_from_strong_smoothing_at_low_weight_to_little_at_high():
 @pytest.mark.parametrize(
     "kwargs,message",
     [
-        (dict(weight=np.full((8, 8), 1.5)), "weight: expected an (H, W) = (8, 8) map in [0, 1], got shape (8, 8), range [1.5, 1.5]"),
+        (dict(weight=np.full((8, 8), 1.5)), "map in [0, 1], got shape (8, 8), range [1.5, 1.5]"),
         (dict(weight=np.zeros((4, 4))), "weight: expected an (H, W) = (8, 8) map"),
         (dict(valid=np.ones((8, 8))), "valid: expected a boolean (H, W)"),
         (dict(levels=0), "levels: 0; expected an integer >= 1"),

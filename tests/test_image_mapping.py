@@ -80,7 +80,8 @@ def test_translated_target_gets_its_ground_truth_through_the_warps():
     geometric_err = np.abs(res.b_geometric - truth)[interior()].max()
     err = np.abs(res.b_prime - truth)[interior()].max()
     assert geometric_err > 0.05  # geometric warping alone misses the creases' shading
-    assert err < 0.01 and err < 0.1 * geometric_err, f"ERI error {err:.4f} vs geometric {geometric_err:.4f}"  # measured 0.003 vs 0.072
+    # measured: 0.003 (ERI) vs 0.072 (geometric warp alone)
+    assert err < 0.01 and err < 0.1 * geometric_err, f"ERI error {err:.4f} vs geometric {geometric_err:.4f}"
 
 
 def test_luma_mode_maps_the_shading_and_keeps_b_s_colour():
