@@ -100,8 +100,6 @@ def find_landmarks(model) -> np.ndarray:
     weld, faces = lv.topology.weld, lv.topology.faces
     p = model.canonical_positions(0)
     normals = vertex_normals(p, weld[faces])
-    part = np.zeros(len(p), np.int64)
-    part[weld] = lv.part
     has_part = np.zeros((len(p), len(model.part_names)), bool)
     has_part[weld, lv.part] = True
     skin = has_part[:, 0]

@@ -91,7 +91,6 @@ def test_presets_cover_the_papers_expressions_and_compose():
 
 
 def test_expressions_move_the_face():
-    neutral = FM.identity_vertices("amara")
     for name in FM.expression_names[1:]:
         assert np.abs(FM.expression_delta(name)).max() > 0.003
 

@@ -36,7 +36,6 @@ def test_wrinkles_change_normals_only_inside_their_regions(expression):
     smooth = FM.mesh("margaret", expression, wrinkles=False, subdivisions=LEVEL)
     creased = FM.mesh("margaret", expression, wrinkles=True, subdivisions=LEVEL)
     topo = FM.level(LEVEL).topology
-    welded = np.zeros(topo.position_matrix.shape[0], bool)
     inside_w = wrinkle_region(FM.canonical_positions(LEVEL), FM.expression_weights(expression))
     # a normal depends on the triangles around its vertex: allow the region's one-ring
     near = _one_ring(inside_w, topo.weld[topo.faces])[topo.weld]
