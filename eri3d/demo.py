@@ -31,7 +31,7 @@ from .camera import Camera, look_at
 from .color import linear_to_srgb
 from .faces import FaceModel, load_face_model
 from .image_mapping import map_expression
-from .landmarks import LANDMARK_NAMES, find_landmarks, project_landmarks
+from .landmarks import LANDMARK_NAMES, project_landmarks
 from .metrics import masked_psnr, masked_ssim
 from .points import FeaturePoints
 from .ratio import apply_ratio
@@ -88,7 +88,7 @@ class DemoSettings:
     subdivisions: int = 2
     person_a: str = "erik"
     person_b: str = "diego"
-    tone_a: str | None = None
+    tone_a: str | None = None  # None: the identity's own tone
     tone_b: str | None = None
     texture_size: int = 1024
     seed: int = 0
@@ -98,7 +98,7 @@ class DemoSettings:
 
     @classmethod
     def quick(cls, **kw) -> "DemoSettings":
-        return cls(size=256, texture_size=512, **kw)
+        return cls(**{"size": 256, "texture_size": 512, **kw})
 
 
 @dataclass
@@ -165,7 +165,7 @@ def support_points(model: FaceModel, spacing: float = SUPPORT_SPACING, clearance
     p = model.canonical_positions(0)[lv.topology.weld]
     n = vertex_normals(model.canonical_positions(0), lv.topology.weld[lv.topology.faces])[lv.topology.weld]
     ok = (lv.part == 0) & (n[:, 2] > 0.35)
-    landmarks = p[find_landmarks(model), :2]
+    landmarks = p[model.landmark_indices, :2]
     lo, hi = p[ok, :2].min(axis=0), p[ok, :2].max(axis=0)
     gx, gy = np.meshgrid(np.arange(lo[0], hi[0], spacing), np.arange(lo[1], hi[1], spacing))
     grid = np.c_[gx.ravel(), gy.ravel()] + spacing / 2
@@ -181,20 +181,19 @@ class DemoScene:
     """Renders faces of one model under the demo's fixed camera and lights."""
 
     def __init__(self, settings: DemoSettings, model: FaceModel | None = None, renderer: Renderer | None = None):
-        from .albedo import SKIN_TONES_SRGB, skin_albedo
+        from .albedo import skin_albedo
 
         self.settings = settings
         self.model = model or load_face_model()
         self.renderer = renderer or shared_renderer(settings.size, settings.size)
         self.camera = demo_camera(settings.size)
-        tones = list(SKIN_TONES_SRGB)
-        tone_a = settings.tone_a or tones[1 % len(tones)]
-        tone_b = settings.tone_b or tones[-1]
+        tone_a = settings.tone_a or self.model.identity_tone(settings.person_a)
+        tone_b = settings.tone_b or self.model.identity_tone(settings.person_b)
         self.albedo = {
             settings.person_a: skin_albedo(tone_a, seed=settings.seed, size=settings.texture_size),
             settings.person_b: skin_albedo(tone_b, seed=settings.seed + 1, size=settings.texture_size),
         }
-        self.landmark_index = np.r_[find_landmarks(self.model), support_points(self.model)]
+        self.landmark_index = np.r_[self.model.landmark_indices, support_points(self.model)]
         self.point_names = LANDMARK_NAMES + tuple(
             f"support_{i}" for i in range(len(self.landmark_index) - len(LANDMARK_NAMES)))
         self._meshes: dict = {}
