@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+import warnings
 from pathlib import Path
 
 import imageio.v3 as iio
@@ -33,7 +34,9 @@ def read_image(path, *, linear: bool = True) -> np.ndarray:
     if not path.is_file():
         raise InputError(f"{path}: image file not found")
     try:
-        img = iio.imread(path)
+        with warnings.catch_warnings():  # imageio's legacy plugins warn while probing bad files
+            warnings.simplefilter("ignore", DeprecationWarning)
+            img = iio.imread(path)
     except Exception as exc:  # imageio raises many types for unreadable files
         raise InputError(f"{path}: cannot read as an image ({exc.__class__.__name__}: {exc})") from None
     if img.dtype == np.uint8:
