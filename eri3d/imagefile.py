@@ -61,6 +61,12 @@ def read_image(path, *, linear: bool = True) -> np.ndarray:
     return srgb_to_linear(arr) if linear else arr
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def _atomic_write(path: Path, data: bytes, protect=()) -> Path:
     path = Path(path)
     resolved = path.resolve()
@@ -72,6 +78,7 @@ def _atomic_write(path: Path, data: bytes, protect=()) -> Path:
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp creates 0600; give the usual permissions
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

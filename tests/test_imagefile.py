@@ -32,6 +32,17 @@ def test_write_refuses_to_overwrite_an_input(tmp_path):
     assert src.read_bytes() == before
 
 
+def test_written_files_get_the_usual_permissions(tmp_path):
+    import os
+
+    mask = os.umask(0o022)
+    try:
+        path = write_png(tmp_path / "p.png", np.zeros((2, 2), np.float32))
+    finally:
+        os.umask(mask)
+    assert path.stat().st_mode & 0o777 == 0o644
+
+
 def test_write_leaves_no_temporary_files(tmp_path):
     write_text(tmp_path / "r.json", "{}")
     write_png(tmp_path / "a.png", np.zeros((3, 3, 3), np.float32))
