@@ -104,6 +104,7 @@ def demo(
     out: Path = typer.Option(Path("eri3d-out"), "--out", "-o", help="Output folder (created; files in it are replaced)."),
     quick: bool = typer.Option(False, "--quick", help="Small renders (256 px) for tests and a first look."),
     size: int = typer.Option(0, "--size", help="Image size in pixels (default 512, or 256 with --quick)."),
+    mode: RatioMode = typer.Option(RatioMode.single, "--mode", help="ERI mode (the demo's lights are white, so 'single' is exact; 'luma' is the paper's YUV mode)."),
 ) -> None:
     """The paper's Section 5 figures from the built-in faces, scored against ground truth.
 
@@ -121,7 +122,7 @@ def demo(
     from .demo import DemoSettings, run_demo, scores_table
     from .report import write_report
 
-    settings = DemoSettings.quick() if quick else DemoSettings()
+    settings = replace(DemoSettings.quick() if quick else DemoSettings(), mode=mode.value)
     if size:
         if size < 64:
             raise InputError(f"--size: {size}; expected at least 64 pixels")

@@ -7,11 +7,20 @@ the same fixed lights and camera (:func:`demo_camera`, :data:`DEMO_LIGHTS`):
 * B  = person B neutral (or smiling, for Figure 8's frown on a smile),
 * B'_true = person B with the expression: the ground truth the 2D method never sees.
 
-Feature points are the model's 68 landmarks projected into each image (Step 1,
-automatic; only landmarks visible in A, A' and B are used). Steps 2-5 run through
-:func:`eri3d.image_mapping.map_expression` (luma ERI, Section 4 filtering). B_g (geometric
-warp only) and B' (with the ERI) are scored against the ground truth with PSNR and SSIM on
-the face mask and on the expression's region (where its wrinkles are).
+Feature points are the model's 68 landmarks plus support points on the forehead, scalp,
+temples and cheeks (:func:`support_points`), projected into each image (Step 1,
+automatic; only points visible in A, A' and B are used). Steps 2-5 run through
+:func:`eri3d.image_mapping.map_expression` with Section 4 filtering; the ratio is then set
+to 1 where A or A' (warped) do not show the face, so background and silhouette pixels
+carry no ratio. B_g (geometric warp only) and B' (with the ERI) are scored against the
+ground truth with PSNR and SSIM on the face mask and on the expression's region (where its
+wrinkles are).
+
+The ERI mode defaults to ``"single"``: the lights are white, so one ratio is exact
+(Section 3.1) and, applied to all channels, it scales the linear RGB as shading does.
+The paper's ``"luma"`` mode (scale Y, keep U and V) was designed for gamma-encoded
+photographs; in linear light, keeping U and V while Y changes shifts hue, which measured
+0.4-1.1 dB worse than ``"single"`` in the wrinkle regions (quick setting).
 
 Scores are computed on display-encoded images in [0, 1]: the exact-Lambert renders
 (linear float) are clipped to [0, 1] and sRGB-encoded; pyrender's PBR renders are its own
@@ -276,7 +285,7 @@ def run_case(scene: DemoScene, case: Case, shading: str) -> CaseOutput:
     shape = b.linear.shape[:2]
     on_face = (warp_image(a.mask.astype(np.float32), pts[0].xy, result.points_bg.xy, output_shape=shape) > 0.999) & (
         warp_image(a_prime.mask.astype(np.float32), pts[1].xy, result.points_bg.xy, output_shape=shape) > 0.999)
-    ratio = np.where(on_face, result.ratio, np.float32(1.0))
+    ratio = np.where(on_face if result.ratio.ndim == 2 else on_face[..., None], result.ratio, np.float32(1.0))
     b_prime = apply_ratio(result.b_geometric, ratio, mode=result.mode)
     bg = _encode(result.b_geometric, shading)
     eri = _encode(b_prime, shading)
