@@ -20,7 +20,7 @@ The ERI mode defaults to ``"single"``: the lights are white, so one ratio is exa
 (Section 3.1) and, applied to all channels, it scales the linear RGB as shading does.
 The paper's ``"luma"`` mode (scale Y, keep U and V) was designed for gamma-encoded
 photographs; in linear light, keeping U and V while Y changes shifts hue, which measured
-0.4-1.1 dB worse than ``"single"`` in the wrinkle regions (quick setting).
+0.05-1.1 dB worse than ``"single"`` in the wrinkle regions (quick setting, erik -> diego).
 
 Scores are computed on display-encoded images in [0, 1]: the exact-Lambert renders
 (linear float) are clipped to [0, 1] and sRGB-encoded; pyrender's PBR renders are its own
