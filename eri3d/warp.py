@@ -40,7 +40,7 @@ Speed
 -----
 Everything that depends only on the points and shapes is done once: the triangle of each
 output pixel (OpenCV rasterises the triangles' ids; pixels within about 1.5 px of a
-triangle edge are then re-decided exactly with ``Delaunay.find_simplex``) in ``__init__``,
+triangle edge are then re-decided exactly, by find_simplex's barycentric test done in numpy) in ``__init__``,
 and, per input shape and order (cached; built in ``__init__`` when ``input_shape`` is
 given), each output pixel's top-left source neighbour and fractional offsets. A call is
 then four gathers and three lerps per channel, so one warp object applied to the three
@@ -109,12 +109,39 @@ def _border_anchors(shape: tuple[int, int]) -> np.ndarray:
     return np.array(pts)
 
 
+_INSIDE_EPS = 100 * np.finfo(np.float64).eps  # scipy's find_simplex tolerance on barycentrics
+_RCOND_LIMIT = 1000 * np.finfo(np.float64).eps  # scipy's cut-off for a degenerate simplex
+
+
+def _barycentric_transforms(tri: Delaunay):
+    """Per simplex: the vertex ``r`` (T, 2) and inverse (T, 4) = (a, b, c, d) of the 2 x 2
+    matrix of edge vectors, so barycentrics are ``c0 = a dx + b dy``, ``c1 = c dx + d dy``
+    and ``c2 = 1 - c0 - c1`` with ``(dx, dy) = q - r`` -- scipy's ``Delaunay.transform``
+    computed in closed form. scipy builds that array lazily with one LAPACK call per
+    simplex, which can stall for a second when the BLAS threads compete for the CPU;
+    this is plain numpy. Degenerate simplices (scipy's condition test) get ``ok=False``."""
+    p = tri.points[tri.simplices]
+    r = p[:, 2]
+    a, b = p[:, 0, 0] - r[:, 0], p[:, 1, 0] - r[:, 0]
+    c, d = p[:, 0, 1] - r[:, 1], p[:, 1, 1] - r[:, 1]
+    det = a * d - b * c
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = np.stack([d, -b, -c, a], axis=1) / det[:, None]
+        norm = np.maximum(np.abs(a) + np.abs(c), np.abs(b) + np.abs(d))
+        inv_norm = np.maximum(np.abs(inv[:, 0]) + np.abs(inv[:, 2]), np.abs(inv[:, 1]) + np.abs(inv[:, 3]))
+        ok = (det != 0) & np.isfinite(inv).all(axis=1) & (1.0 / (norm * inv_norm) >= _RCOND_LIMIT)
+    return r, inv, ok
+
+
 def _triangle_of_pixels(tri: Delaunay, shape: tuple[int, int]) -> np.ndarray:
     """(H, W) int32 index of the Delaunay simplex containing each pixel centre, -1 outside.
 
     OpenCV fills each triangle with its id; its rasterisation rule is not the exact
     point-in-triangle test, so every pixel within ~1.5 px of a triangle edge is re-decided
-    with ``find_simplex`` (the test scikit-image uses).
+    exactly: tested against each triangle whose bounding box holds it, with the
+    barycentric test (and tolerance) of scipy's ``find_simplex``, the test scikit-image
+    uses. A pixel within that tolerance of an edge shared by two triangles goes to the
+    lower index (both affine maps agree there up to rounding).
     """
     h, w = shape
     labels = np.full((h, w), -1, np.int32)
@@ -123,11 +150,26 @@ def _triangle_of_pixels(tri: Delaunay, shape: tuple[int, int]) -> np.ndarray:
     for i, poly in enumerate(polys):
         cv2.fillConvexPoly(labels, poly, i, lineType=cv2.LINE_8, shift=4)
     cv2.polylines(band, list(polys), True, 1, thickness=3, lineType=cv2.LINE_8, shift=4)
-    found = cv2.findNonZero(band)
-    if found is None:  # no triangle edge crosses the image
-        return labels
-    cols, rows = found.reshape(-1, 2).T
-    labels[rows, cols] = tri.find_simplex(np.column_stack([cols, rows]).astype(np.float64))
+    labels[band != 0] = -1
+    r, inv, ok = _barycentric_transforms(tri)
+    pts = tri.points[tri.simplices]
+    lo = np.maximum(np.ceil(pts.min(axis=1) - 1e-6), 0).astype(np.int64)  # (T, 2) x, y
+    hi = np.minimum(np.floor(pts.max(axis=1) + 1e-6), [w - 1, h - 1]).astype(np.int64)
+    e = _INSIDE_EPS
+    for i in np.flatnonzero(ok & np.all(hi >= lo, axis=1)):
+        (x0, y0), (x1, y1) = lo[i], hi[i]
+        sub = band[y0 : y1 + 1, x0 : x1 + 1]
+        ys, xs = np.nonzero(sub)
+        if xs.size == 0:
+            continue
+        ys, xs = ys + y0, xs + x0
+        dx, dy = xs - r[i, 0], ys - r[i, 1]
+        c0 = inv[i, 0] * dx + inv[i, 1] * dy
+        c1 = inv[i, 2] * dx + inv[i, 3] * dy
+        c2 = 1.0 - c0 - c1
+        inside = ((c0 >= -e) & (c0 <= 1 + e) & (c1 >= -e) & (c1 <= 1 + e) & (c2 >= -e) & (c2 <= 1 + e)
+                  & (labels[ys, xs] < 0))
+        labels[ys[inside], xs[inside]] = i
     return labels
 
 

@@ -171,3 +171,35 @@ def test_every_pixel_gets_its_own_triangle_with_many_small_triangles():
     tform = PiecewiseAffineTransform.from_estimate(ours.dst_points, ours.src_points)
     expected = tform(_pixel_grid((256, 256)))
     np.testing.assert_allclose(ours.source_coordinates().reshape(-1, 2), expected, atol=COORD_TOL)
+
+
+@pytest.mark.parametrize("integer_vertices", [False, True])
+def test_pixel_triangles_match_find_simplex_for_a_scaled_shifted_point_set(integer_vertices):
+    """Regression for a point set that was slow to build (the benchmark's scene(1) points,
+    scaled by 0.9 and shifted, as B's face in the mapping): every pixel's triangle is the one
+    ``find_simplex`` (scikit-image's test) gives, except pixels exactly on a shared edge,
+    which lie in both triangles; and the warp agrees with scikit-image everywhere."""
+    rng = np.random.default_rng(1)
+    g = np.linspace(12, W - 13, 9)
+    src = np.array([(x, y * H / W) for y in g for x in g]) + rng.uniform(-1.5, 1.5, (81, 2))
+    moved = src + rng.uniform(-0.8, 0.8, src.shape)
+    src, dst = 0.9 * src + (4.0, 6.0), 0.9 * moved + (4.0, 6.0)
+    if integer_vertices:  # pixel centres exactly on triangle edges
+        dst = np.round(dst)
+        keep = np.unique(dst, axis=0, return_index=True)[1]
+        src, dst = src[np.sort(keep)], dst[np.sort(keep)]
+    ours = PiecewiseAffineWarp(src, dst, (H, W))
+    tri = Delaunay(ours.dst_points)
+    ref = tri.find_simplex(_pixel_grid((H, W)))
+    got = ours._labels.ravel()
+    differ = np.flatnonzero(got != ref)
+    for k in differ:  # ties only: the pixel is (within rounding) in both triangles
+        xy = _pixel_grid((H, W))[k]
+        for j in (got[k], ref[k]):
+            assert j >= 0
+            c = tri.transform[j, :2] @ (xy - tri.transform[j, 2])
+            assert min(c.min(), 1 - c.sum()) >= -1e-12
+    assert integer_vertices or differ.size == 0
+    image = _image(13, (H, W))
+    expected, _ = _skimage_warp(image, ours.src_points, ours.dst_points)
+    assert np.abs(ours(image) - expected).max() <= SKIMAGE_TOL
