@@ -38,45 +38,27 @@ transform to 1e-9 px. ``order=0`` takes the nearest input pixel.
 
 Speed
 -----
-Everything that depends only on the points and shapes is done once: the triangle of each
-output pixel (OpenCV rasterises the triangles' ids; pixels within about 1.5 px of a
-triangle edge are then re-decided exactly, by find_simplex's barycentric test done in numpy) in ``__init__``,
-and, per input shape and order (cached; built in ``__init__`` when ``input_shape`` is
-given), each output pixel's top-left source neighbour and fractional offsets. A call is
-then four gathers and three lerps per channel, so one warp object applied to the three
-channels of an image and to its mask costs little more than one. Work runs in
-cache-sized blocks of rows on a small thread pool; blocks write disjoint output, so
-results are the same bytes whatever the scheduling. Measured at 1024 x 1024 with 80
-points: build + warp of one grey image ~35 ms against ~1.1 s for scikit-image (~30x);
-re-applying a built warp ~6 ms per channel.
+Everything that depends only on the points and the output shape is done once, in
+``__init__``: the triangulation, the triangle of each output pixel (exact, see
+:func:`_triangle_of_pixels`) and each triangle's affine map. A call is then one compiled
+pass over the output (:func:`eri3d._warp_kernels.sample`: affine map, then bilinear
+sample of every channel), parallel over rows. numba compiles the two kernels once per
+machine (cached on disk). ``scripts/bench_2d.py`` measures the speed against
+scikit-image in the same run.
 """
 
 from __future__ import annotations
 
-import os
-from concurrent.futures import ThreadPoolExecutor
-
-import cv2
 import numpy as np
 from scipy.spatial import Delaunay, QhullError, cKDTree
 
+from . import _warp_kernels as _kernels
 from .errors import InputError
 
 __all__ = ["PiecewiseAffineWarp", "warp_image"]
 
 _ANCHOR_FRACTIONS = (0.0, 0.25, 0.5, 0.75)  # along each side, walking round the border
 _DUPLICATE_PX = 1e-6
-_BLOCK_PIXELS = 1 << 16  # work in cache-sized blocks, spread over the cores
-_POOL = ThreadPoolExecutor(max_workers=min(4, os.cpu_count() or 1), thread_name_prefix="eri3d-warp")
-
-
-def _in_blocks(fn, n: int, block: int) -> None:
-    """Run ``fn(i0, i1)`` over ``[0, n)`` in blocks, on threads; numpy and OpenCV release the
-    GIL, and each block writes disjoint output, so the result does not depend on threading."""
-    for _ in _POOL.map(lambda i: fn(i, min(i + block, n)), range(0, n, block)):
-        pass
-
-
 def _as_points(points, name: str) -> np.ndarray:
     try:
         arr = np.asarray(points, dtype=np.float64)
@@ -109,7 +91,6 @@ def _border_anchors(shape: tuple[int, int]) -> np.ndarray:
     return np.array(pts)
 
 
-_INSIDE_EPS = 100 * np.finfo(np.float64).eps  # scipy's find_simplex tolerance on barycentrics
 _RCOND_LIMIT = 1000 * np.finfo(np.float64).eps  # scipy's cut-off for a degenerate simplex
 
 
@@ -136,41 +117,18 @@ def _barycentric_transforms(tri: Delaunay):
 def _triangle_of_pixels(tri: Delaunay, shape: tuple[int, int]) -> np.ndarray:
     """(H, W) int32 index of the Delaunay simplex containing each pixel centre, -1 outside.
 
-    OpenCV fills each triangle with its id; its rasterisation rule is not the exact
-    point-in-triangle test, so every pixel within ~1.5 px of a triangle edge is re-decided
-    exactly: tested against each triangle whose bounding box holds it, with the
-    barycentric test (and tolerance) of scipy's ``find_simplex``, the test scikit-image
-    uses. A pixel within that tolerance of an edge shared by two triangles goes to the
-    lower index (both affine maps agree there up to rounding).
+    Every pixel centre in a triangle's bounding box is tested with the barycentric test
+    (and tolerance) of scipy's ``find_simplex``, the test scikit-image uses; a pixel
+    inside several triangles (within the tolerance of a shared edge, where their affine
+    maps agree up to rounding) goes to the lowest index. Compiled:
+    :func:`eri3d._warp_kernels.rasterize`.
     """
     h, w = shape
-    labels = np.full((h, w), -1, np.int32)
-    band = np.zeros((h, w), np.uint8)
-    polys = np.round(tri.points[tri.simplices] * 16).astype(np.int32)  # 4 fractional bits
-    for i, poly in enumerate(polys):
-        cv2.fillConvexPoly(labels, poly, i, lineType=cv2.LINE_8, shift=4)
-    cv2.polylines(band, list(polys), True, 1, thickness=3, lineType=cv2.LINE_8, shift=4)
-    labels[band != 0] = -1
     r, inv, ok = _barycentric_transforms(tri)
     pts = tri.points[tri.simplices]
     lo = np.maximum(np.ceil(pts.min(axis=1) - 1e-6), 0).astype(np.int64)  # (T, 2) x, y
     hi = np.minimum(np.floor(pts.max(axis=1) + 1e-6), [w - 1, h - 1]).astype(np.int64)
-    e = _INSIDE_EPS
-    for i in np.flatnonzero(ok & np.all(hi >= lo, axis=1)):
-        (x0, y0), (x1, y1) = lo[i], hi[i]
-        sub = band[y0 : y1 + 1, x0 : x1 + 1]
-        ys, xs = np.nonzero(sub)
-        if xs.size == 0:
-            continue
-        ys, xs = ys + y0, xs + x0
-        dx, dy = xs - r[i, 0], ys - r[i, 1]
-        c0 = inv[i, 0] * dx + inv[i, 1] * dy
-        c1 = inv[i, 2] * dx + inv[i, 3] * dy
-        c2 = 1.0 - c0 - c1
-        inside = ((c0 >= -e) & (c0 <= 1 + e) & (c1 >= -e) & (c1 <= 1 + e) & (c2 >= -e) & (c2 <= 1 + e)
-                  & (labels[ys, xs] < 0))
-        labels[ys[inside], xs[inside]] = i
-    return labels
+    return _kernels.rasterize(lo, hi, r, inv, ok, h, w)
 
 
 def _coefficient_table(tri: Delaunay, src_all: np.ndarray) -> np.ndarray:
@@ -254,26 +212,11 @@ class PiecewiseAffineWarp:
         self.src_points, self.dst_points = src, dst  # including anchors
         self._labels = _triangle_of_pixels(self.triangulation, self.output_shape)
         self._table = _coefficient_table(self.triangulation, src)
-        self._plans = {}
-        if self.input_shape is not None:
-            self._plan(self.input_shape, 1)
+        self._affine = np.ascontiguousarray(self._table[:, :-1].T)  # (T, 6) for the kernel
 
     def source_coordinates(self) -> np.ndarray:
         """(H, W, 2) float64: the input ``(x, y)`` each output pixel samples; NaN outside the hull."""
-        h, w = self.output_shape
-        out = np.empty((h, w, 2))
-
-        def rows(r0, r1):
-            out[r0:r1, :, 0], out[r0:r1, :, 1] = _source_xy(self._labels, self._table, r0, r1)
-
-        _in_blocks(rows, h, max(1, _BLOCK_PIXELS // w))
-        return out
-
-    def _plan(self, in_shape: tuple[int, int], order: int):
-        key = (in_shape, order)
-        if key not in self._plans:
-            self._plans[key] = _gather_plan(self._labels, self._table, in_shape, order)
-        return self._plans[key]
+        return np.stack(_source_xy(self._labels, self._table, 0, self.output_shape[0]), axis=-1)
 
     def __call__(self, image, *, order: int = 1, cval: float = 0.0) -> np.ndarray:
         """Warp ``image``.
@@ -305,8 +248,10 @@ class PiecewiseAffineWarp:
         is_mask = arr.dtype == bool
         if not (is_mask or np.issubdtype(arr.dtype, np.number)) or np.iscomplexobj(arr):
             raise InputError(f"image: dtype {arr.dtype}; expected a real float image or a bool mask")
-        plan = self._plan(arr.shape[:2], order)
-        out = _apply_plan(arr.astype(np.float32, copy=False), plan, float(cval), self.output_shape)
+        img = arr.astype(np.float32, copy=False)
+        chans = np.ascontiguousarray(img[..., None] if img.ndim == 2 else img)
+        out = _kernels.sample(chans, self._labels, self._affine, float(cval), order)
+        out = out[..., 0] if img.ndim == 2 else out
         return out >= 0.5 if is_mask else out
 
 
@@ -325,67 +270,6 @@ def _with_anchors(src, dst, out_shape, in_shape):
     anchors = anchors[~near]
     scale = np.array([in_shape[1] / out_shape[1], in_shape[0] / out_shape[0]])
     return np.vstack([src, (anchors + 0.5) * scale - 0.5]), np.vstack([dst, anchors])
-
-
-def _gather_plan(labels: np.ndarray, table: np.ndarray, in_shape: tuple[int, int], order: int):
-    """Gather indices into the cval-padded, flattened input, and their weights.
-
-    The input is padded by one ``cval`` pixel on each side; source coordinates are
-    clamped to [-1, size] (NaN -> -1), so anything beyond the edge blends with (or is)
-    ``cval``, exactly as scipy's ``'grid-constant'`` mode. Returns ``(base, weights)``: the
-    flat index of each output pixel's top-left neighbour (int32, (H*W,)) and, for
-    ``order=1``, its (2, H*W) float32 fractional offsets ``(fx, fy)`` towards the
-    neighbours at +1 column and +1 row; ``None`` for ``order=0``.
-    """
-    h, w = in_shape
-    wp = w + 2
-    if (h + 2) * wp >= 2**31:
-        raise InputError(f"image: {h}x{w} pixels is too large to warp (limit 2**31 pixels)")
-    n_out = labels.size
-    base = np.empty(n_out, np.int32)
-    frac = None if order == 0 else np.empty((2, n_out), np.float32)
-    ow = labels.shape[1]
-
-    def rows(r0, r1):
-        sx, sy = _source_xy(labels, table, r0, r1)
-        x = np.fmin(np.fmax(sx.ravel(), -1.0), w)  # fmax turns NaN into -1
-        y = np.fmin(np.fmax(sy.ravel(), -1.0), h)
-        i0, i1 = r0 * ow, r1 * ow
-        if order == 0:  # nearest, round half up
-            x0, y0 = np.floor(x + 0.5), np.floor(y + 0.5)
-        else:
-            x0, y0 = np.minimum(np.floor(x), w - 1.0), np.minimum(np.floor(y), h - 1.0)
-            frac[0, i0:i1], frac[1, i0:i1] = x - x0, y - y0
-        base[i0:i1] = y0 * wp + x0 + (wp + 1)
-
-    _in_blocks(rows, labels.shape[0], max(1, _BLOCK_PIXELS // ow))
-    return base, frac
-
-
-def _apply_plan(img: np.ndarray, plan, cval: float, out_shape) -> np.ndarray:
-    """Bilinear (or nearest) gather of a float32 (Hi, Wi) or (Hi, Wi, C) image by a plan."""
-    base, frac = plan
-    chans = img[..., None] if img.ndim == 2 else img
-    n_ch = chans.shape[2]
-    flat = np.pad(chans, ((1, 1), (1, 1), (0, 0)), constant_values=cval).reshape(-1, n_ch)
-    wp = img.shape[1] + 2
-    out = np.empty((base.size, n_ch), np.float32)
-
-    def pixels(i0, i1):
-        idx = base[i0:i1]
-        if frac is None:
-            np.take(flat, idx, axis=0, out=out[i0:i1])
-            return
-        fx, fy = frac[0, i0:i1, None], frac[1, i0:i1, None]
-        top, right = np.take(flat, idx, axis=0), np.take(flat[1:], idx, axis=0)
-        top += fx * (right - top)  # lerp along x on the upper row ...
-        bottom, right = np.take(flat[wp:], idx, axis=0), np.take(flat[wp + 1:], idx, axis=0)
-        bottom += fx * (right - bottom)  # ... and on the lower row, then along y
-        np.add(top, fy * (bottom - top), out=out[i0:i1])
-
-    _in_blocks(pixels, base.size, _BLOCK_PIXELS)
-    out = out.reshape(tuple(out_shape) + (n_ch,))
-    return out[..., 0] if img.ndim == 2 else out
 
 
 def warp_image(image, src_points, dst_points, *, output_shape=None, order=1, border=True) -> np.ndarray:
