@@ -31,7 +31,6 @@ decoded with ``c ** 2.2`` first).
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 from typing import Callable, Sequence
 
 import numpy as np
