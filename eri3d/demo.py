@@ -232,7 +232,7 @@ class DemoScene:
         )
         if shading == "lambert":
             linear = res.color
-            display = linear_to_srgb(np.clip(linear, 0.0, 1.0))
+            display = _encode(linear, shading)
         else:
             display = res.color
             linear = (display.astype(np.float32) ** np.float32(PBR_GAMMA)).astype(np.float32)
