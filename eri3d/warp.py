@@ -147,11 +147,11 @@ def _coefficient_table(tri: Delaunay, src_all: np.ndarray) -> np.ndarray:
     return np.vstack([coef.reshape(-1, 6), np.full((1, 6), np.nan)]).T
 
 
-def _source_xy(labels: np.ndarray, table: np.ndarray, r0: int, r1: int):
-    """Source x and y, each (r1 - r0, W) float64, of output rows r0:r1 (NaN outside)."""
-    lab = labels[r0:r1].astype(np.intp)
+def _source_xy(labels: np.ndarray, table: np.ndarray):
+    """Source x and y, each (H, W) float64, of every output pixel (NaN outside the hull)."""
+    lab = labels.astype(np.intp)
     xs = np.arange(labels.shape[1], dtype=np.float64)[None, :]
-    ys = np.arange(r0, r1, dtype=np.float64)[:, None]
+    ys = np.arange(labels.shape[0], dtype=np.float64)[:, None]
     return [np.take(table[k], lab) * xs + np.take(table[2 + k], lab) * ys + np.take(table[4 + k], lab)
             for k in range(2)]
 
@@ -216,7 +216,7 @@ class PiecewiseAffineWarp:
 
     def source_coordinates(self) -> np.ndarray:
         """(H, W, 2) float64: the input ``(x, y)`` each output pixel samples; NaN outside the hull."""
-        return np.stack(_source_xy(self._labels, self._table, 0, self.output_shape[0]), axis=-1)
+        return np.stack(_source_xy(self._labels, self._table), axis=-1)
 
     def __call__(self, image, *, order: int = 1, cval: float = 0.0) -> np.ndarray:
         """Warp ``image``.
