@@ -162,8 +162,8 @@ def test_bad_images_give_clear_errors():
 
 
 def test_every_pixel_gets_its_own_triangle_with_many_small_triangles():
-    # 80 points on 256 x 256: many triangle edges, each pixel near one must use the exact
-    # point-in-triangle test (skimage's find_simplex), not OpenCV's fill rule.
+    # 80 points on 256 x 256: many triangle edges; each pixel near one must get the triangle
+    # of the exact point-in-triangle test (skimage's find_simplex).
     rng = np.random.default_rng(14)
     dst = rng.uniform(5, 250, (80, 2))
     src = dst + rng.normal(0, 4, dst.shape)
