@@ -135,15 +135,25 @@ def _check_inputs(a, a_prime, b, points_a, points_a_prime, points_b):
     if b is None:
         check_matching(("points_a", pa), ("points_a_prime", pap))
         return a, a_prime, None, pa, pap, None, None
+    b, pb, pbg = _check_target(b, points_b, pa, pap, _channels(a), ("points_a_prime", pap))
+    return a, a_prime, b, pa, pap, pb, pbg
+
+
+def _check_target(b, points_b, pa: FeaturePoints, pap: FeaturePoints, channels: int, *also_matched):
+    """Checks of target B and its points against A's: returns ``(b, points_b, points_bg)``.
+
+    ``also_matched`` are further ``(name, FeaturePoints)`` that ``points_b`` must match,
+    after ``pa`` (as in :func:`eri3d.points.check_matching`).
+    """
     b = check_image(b, "b")
-    if _channels(b) != _channels(a):
-        raise InputError(f"b: {_channels(b)} channel(s) but a has {_channels(a)}; expected the same channel count")
+    if _channels(b) != channels:
+        raise InputError(f"b: {_channels(b)} channel(s) but a has {channels}; expected the same channel count")
     pb = _as_points(points_b, "points_b")
     check_points(pb, b.shape, name="points_b")
-    check_matching(("points_a", pa), ("points_a_prime", pap), ("points_b", pb))
+    check_matching(("points_a", pa), *also_matched, ("points_b", pb))
     pbg = _moved(pb, pa, pap)
     check_points(pbg, b.shape, name="points_b + (points_a_prime - points_a)")
-    return a, a_prime, b, pa, pap, pb, pbg
+    return b, pb, pbg
 
 
 def hull_mask(points: FeaturePoints, shape) -> np.ndarray:
@@ -278,14 +288,7 @@ def map_with_ratio(pre: PrecomputedRatio, b, points_b, *, warp: WarpFn = warp_im
     """
     if not isinstance(pre, PrecomputedRatio):
         raise InputError(f"pre: {type(pre).__name__}; expected a PrecomputedRatio from precompute_ratio")
-    b = check_image(b, "b")
-    if _channels(b) != pre.channels:
-        raise InputError(f"b: {_channels(b)} channel(s) but a has {pre.channels}; expected the same channel count")
-    pb = _as_points(points_b, "points_b")
-    check_points(pb, b.shape, name="points_b")
-    check_matching(("points_a", pre.points_a), ("points_b", pb))
-    pbg = _moved(pb, pre.points_a, pre.points_a_prime)
-    check_points(pbg, b.shape, name="points_b + (points_a_prime - points_a)")
+    b, pb, pbg = _check_target(b, points_b, pre.points_a, pre.points_a_prime, pre.channels)
     shape = b.shape[:2]
     b_g = warp(b, pb.xy, pbg.xy, output_shape=shape)
     ratio = pre.ratio if pre.ratio.ndim == 3 else pre.ratio[..., None]
