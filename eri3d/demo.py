@@ -205,8 +205,6 @@ class DemoScene:
         self.point_names = LANDMARK_NAMES + tuple(
             f"support_{i}" for i in range(len(self.landmark_index) - len(LANDMARK_NAMES)))
         self._meshes: dict = {}
-        lv = self.model.level(settings.subdivisions)
-        self._weld = lv.topology.weld
 
     def mesh(self, person: str, expression):
         key = (person, expression)
@@ -221,8 +219,9 @@ class DemoScene:
         """Bool (V,) over split vertices: inside a wrinkle region that ``expression`` drives."""
         weights = self.model.expression_weights(expression)
         canonical = self.model.canonical_positions(self.settings.subdivisions)
-        skin = self.model.level(self.settings.subdivisions).part == self.model.part_names.index("skin")
-        return wrinkle_region(canonical, weights)[self._weld] & skin
+        lv = self.model.level(self.settings.subdivisions)
+        skin = lv.part == self.model.part_names.index("skin")
+        return wrinkle_region(canonical, weights)[lv.topology.weld] & skin
 
     def shoot(self, person: str, expression, shading: str, region_expression=None) -> Shot:
         mesh = self.mesh(person, expression)
