@@ -114,13 +114,17 @@ def expression_ratio(
     return ExpressionRatio(ratio.astype(np.float32), valid, mode)
 
 
+def _check_finite_ratio(r: np.ndarray) -> None:
+    if not np.all(np.isfinite(r)) or r.min() < 0:
+        raise InputError("ratio: contains NaN, Inf or negative values; expected finite ratios >= 0")
+
+
 def _check_ratio(ratio, image: np.ndarray, mode: str) -> np.ndarray:
     r = np.asarray(ratio, dtype=np.float32)
     expected = image.shape if (mode == "rgb" and image.ndim == 3) else image.shape[:2]
     if r.shape != expected:
         raise InputError(f"ratio: shape {r.shape}; expected {expected} for a {image.shape} image in mode {mode!r}")
-    if not np.all(np.isfinite(r)) or r.min() < 0:
-        raise InputError("ratio: contains NaN, Inf or negative values; expected finite ratios >= 0")
+    _check_finite_ratio(r)
     return r
 
 
@@ -169,8 +173,7 @@ def scale_ratio(ratio, intensity: float) -> np.ndarray:
     Returns float32, shape of ``ratio``; invalid pixels (1.0) stay 1.0.
     """
     r = np.asarray(ratio, dtype=np.float64)
-    if not np.all(np.isfinite(r)) or r.min() < 0:
-        raise InputError("ratio: contains NaN, Inf or negative values; expected finite ratios >= 0")
+    _check_finite_ratio(r)
     if not np.isfinite(intensity):
         raise InputError(f"intensity: {intensity}; expected a finite number (0 = none, 1 = full)")
     with np.errstate(divide="ignore"):  # 0 ** negative t is inf; clip it
