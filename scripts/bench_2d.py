@@ -25,7 +25,7 @@ from skimage.transform import PiecewiseAffineTransform, warp
 from eri3d.filtering import FilterSettings, adaptive_filter, weight_map
 from eri3d.image_mapping import hull_mask, map_expression
 from eri3d.points import FeaturePoints
-from eri3d.warp import warp_image
+from eri3d.warp import _border_anchors, warp_image
 
 SIZE = 1024
 
@@ -48,9 +48,7 @@ def skimage_warp(image, src_points, dst_points, *, output_shape, border=True):
     1/4, 1/2, 3/4 along each side) mapped to themselves (input and output of one size)."""
     src, dst = np.asarray(src_points, float), np.asarray(dst_points, float)
     if border:
-        h, w = output_shape[:2]
-        corners = np.array([(-0.5, -0.5), (w - 0.5, -0.5), (w - 0.5, h - 0.5), (-0.5, h - 0.5)])
-        anchors = np.array([c + f * (corners[(i + 1) % 4] - c) for i, c in enumerate(corners) for f in (0, 0.25, 0.5, 0.75)])
+        anchors = _border_anchors(tuple(output_shape[:2]))
         src, dst = np.vstack([src, anchors]), np.vstack([dst, anchors])
     tform = PiecewiseAffineTransform.from_estimate(dst, src)
     return warp(image, tform, output_shape=output_shape[:2], order=1, mode="constant", preserve_range=True).astype(
