@@ -59,6 +59,8 @@ __all__ = ["PiecewiseAffineWarp", "warp_image"]
 
 _ANCHOR_FRACTIONS = (0.0, 0.25, 0.5, 0.75)  # along each side, walking round the border
 _DUPLICATE_PX = 1e-6
+
+
 def _as_points(points, name: str) -> np.ndarray:
     try:
         arr = np.asarray(points, dtype=np.float64)
