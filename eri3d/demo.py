@@ -10,9 +10,8 @@ the same fixed lights and camera (:func:`demo_camera`, :data:`DEMO_LIGHTS`):
 Feature points are the model's 68 landmarks plus support points on the forehead, scalp,
 temples and cheeks (:func:`support_points`), projected into each image (Step 1,
 automatic; only points visible in A, A' and B are used). Steps 2-5 run through
-:func:`eri3d.image_mapping.map_expression` with Section 4 filtering; the ratio is then set
-to 1 where A or A' (warped) do not show the face, so background and silhouette pixels
-carry no ratio. B_g (geometric warp only) and B' (with the ERI) are scored against the
+:func:`eri3d.image_mapping.map_expression` with Section 4 filtering and the renders' face
+masks, so background and silhouette pixels carry no ratio. B_g (geometric warp only) and B' (with the ERI) are scored against the
 ground truth with PSNR and SSIM on the face mask and on the expression's region (where its
 wrinkles are).
 
@@ -42,9 +41,7 @@ from .image_mapping import map_expression
 from .landmarks import LANDMARK_NAMES, project_landmarks
 from .metrics import masked_psnr, masked_ssim
 from .points import FeaturePoints
-from .ratio import apply_ratio
 from .render import DirectionalLight, Renderer, shared_renderer
-from .warp import warp_image
 from .wrinkles import wrinkle_region
 
 PBR_GAMMA = 2.2
@@ -277,18 +274,12 @@ def run_case(scene: DemoScene, case: Case, shading: str) -> CaseOutput:
     used = a.visible & a_prime.visible & b.visible
     names = tuple(n for n, u in zip(scene.point_names, used) if u)
     pts = [FeaturePoints(names, shot.points[used]) for shot in (a, a_prime, b)]
-    result = map_expression(a.linear, a_prime.linear, b.linear, *pts, mode=scene.settings.mode)
-    # The ERI is a property of the face: outside the face in A or A' (background, mixed
-    # silhouette pixels) it means nothing, so there it is "no change" (1).
-    shape = b.linear.shape[:2]
-    on_face = (warp_image(a.mask.astype(np.float32), pts[0].xy, result.points_bg.xy, output_shape=shape) > 0.999) & (
-        warp_image(a_prime.mask.astype(np.float32), pts[1].xy, result.points_bg.xy, output_shape=shape) > 0.999)
-    ratio = np.where(on_face if result.ratio.ndim == 2 else on_face[..., None], result.ratio, np.float32(1.0))
-    b_prime = apply_ratio(result.b_geometric, ratio, mode=result.mode)
+    result = map_expression(a.linear, a_prime.linear, b.linear, *pts, mode=scene.settings.mode,
+                            face_masks=(a.mask, a_prime.mask))
     bg = _encode(result.b_geometric, shading)
-    eri = _encode(b_prime, shading)
+    eri = _encode(result.b_prime, shading)
     face = truth.mask & b.mask
-    out = CaseOutput(case, shading, b.display, bg, eri, truth.display, ratio, result.weight)
+    out = CaseOutput(case, shading, b.display, bg, eri, truth.display, result.ratio, result.weight)
     out.scores = _scores(case, shading, bg, eri, truth, face)
     return out
 

@@ -195,6 +195,7 @@ def map_expression(
     histogram_matching: HistogramMatching | None = None,
     filtering: FilterSettings | None = FilterSettings(),
     dark_threshold: float = DARK_THRESHOLD,
+    face_masks=None,
     warp: WarpFn = warp_image,
 ) -> MappingResult:
     """Map A's expression onto B: Steps 2-5 of the paper (three warps).
@@ -217,6 +218,11 @@ def map_expression(
         Section 4's adaptive filter of R; None for none.
     dark_threshold : float
         Linear value below which a ratio's denominator makes the pixel invalid.
+    face_masks : (mask_a, mask_a_prime), optional
+        (H, W) bool masks of the face in A and A'. The ERI is a property of the face:
+        where either, warped onto B_g, does not cover a pixel (weight below
+        :data:`VALID_WARPED`; background, silhouettes), the filtered ratio is set to 1
+        ("no change") and the pixel is invalid.
     warp : callable
         The warp used for all three warps (default :func:`eri3d.warp.warp_image`), e.g.
         scikit-image's for the benchmark.
@@ -239,8 +245,28 @@ def map_expression(
     a_al = warp(a, pa.xy, pbg.xy, output_shape=shape)  # Step 3
     ap_al = warp(a_prime, pap.xy, pbg.xy, output_shape=shape)
     ratio, valid, weight = _ratio_and_weight(a_al, ap_al, mode, dark_threshold, filtering)  # Step 4
+    if face_masks is not None:
+        ratio, valid = _restrict_to_face(ratio, valid, face_masks, a.shape, (pa, pap), pbg, shape, warp)
     b_prime = apply_ratio(b_g, ratio, mode=mode)  # Step 5
     return MappingResult(b_g, b_prime, ratio, valid, weight, a_al, ap_al, pbg, mode)
+
+
+def _restrict_to_face(ratio, valid, face_masks, a_shape, points, pbg, shape, warp):
+    """``ratio`` set to 1 and ``valid`` False where a face mask of A or A', warped onto
+    ``pbg``, does not cover the pixel (see ``face_masks`` in :func:`map_expression`)."""
+    try:
+        masks = [np.asarray(m) for m in face_masks]
+    except TypeError:
+        masks = []
+    if len(masks) != 2:
+        raise InputError("face_masks: expected a pair (mask_a, mask_a_prime) of (H, W) bool arrays")
+    on_face = np.ones(shape, bool)
+    for name, m, p in zip(("face_masks[0]", "face_masks[1]"), masks, points):
+        if m.dtype != bool or m.shape != tuple(a_shape[:2]):
+            raise InputError(f"{name}: {m.dtype} {m.shape}; expected a bool (H, W) = {tuple(a_shape[:2])} mask")
+        on_face &= warp(m.astype(np.float32), p.xy, pbg.xy, output_shape=shape) >= VALID_WARPED
+    out = np.where(on_face if ratio.ndim == 2 else on_face[..., None], ratio, np.float32(1.0))
+    return out.astype(np.float32, copy=False), valid & on_face
 
 
 def precompute_ratio(

@@ -94,6 +94,39 @@ def test_luma_mode_maps_the_shading_and_keeps_b_s_colour():
     np.testing.assert_allclose((res.b_prime @ y)[ok], (truth @ y)[ok], rtol=1e-4, atol=1e-5)
 
 
+def test_face_masks_leave_b_unchanged_off_the_face():
+    """Outside the (warped) face of A or A' the ERI means nothing: ratio 1, B' = B_g there;
+    inside, the result equals the unmasked mapping."""
+    a, a_prime = render(albedo_a, False), render(albedo_a, True)
+    b = render(albedo_b, False)
+    p = grid_points()
+    face = np.zeros((SIZE, SIZE), bool)
+    face[30:70, 25:75] = True
+    face_prime = face.copy()
+    face_prime[44:52, 40:60] = False  # A' shows less face than A, across the creases
+    plain = map_expression(a, a_prime, b, p, p, p, mode="single")
+    masked = map_expression(a, a_prime, b, p, p, p, mode="single", face_masks=(face, face_prime))
+    on = face & face_prime  # identity warp: masks stay in place
+    assert np.array_equal(masked.valid, plain.valid & on)
+    assert np.all(masked.ratio[~on] == 1.0)
+    np.testing.assert_array_equal(masked.b_prime[~on], masked.b_geometric[~on])
+    np.testing.assert_array_equal(masked.b_prime[on], plain.b_prime[on])
+    assert np.abs(plain.ratio[~on] - 1).max() > 0.01  # the mask really changed something
+
+
+@pytest.mark.parametrize(
+    "masks, message",
+    [(np.zeros((SIZE, SIZE), bool), "expected a pair"),
+     ((np.zeros((SIZE, SIZE)), np.zeros((SIZE, SIZE), bool)), r"face_masks\[0\]"),
+     ((np.zeros((SIZE, SIZE), bool), np.zeros((4, 4), bool)), r"face_masks\[1\]")],
+)
+def test_bad_face_masks_are_named(masks, message):
+    a = render(albedo_a, False)
+    p = grid_points()
+    with pytest.raises(InputError, match=message):
+        map_expression(a, a, a, p, p, p, face_masks=masks)
+
+
 def test_point_motion_moves_b_s_points_by_the_difference_vector():
     pa = grid_points()
     pap = FeaturePoints(names=pa.names, xy=pa.xy + np.random.default_rng(0).uniform(-2, 2, pa.xy.shape))
