@@ -9,6 +9,7 @@ Runs ``eri3d demo`` (default settings) into a temporary folder, writes the smile
 
 from __future__ import annotations
 
+import json
 import re
 import sys
 import tempfile
@@ -35,8 +36,6 @@ def main() -> None:
         result = CliRunner().invoke(app, ["demo", "--out", tmp])
         if result.exit_code != 0:
             raise SystemExit(result.output)
-        import json
-
         rows = json.loads((Path(tmp) / "scores.json").read_text())
         fig = iio.imread(Path(tmp) / FIGURE)
     half = cv2.resize(fig, (fig.shape[1] // 2, fig.shape[0] // 2), interpolation=cv2.INTER_AREA)
