@@ -22,10 +22,10 @@ import time
 import numpy as np
 from skimage.transform import PiecewiseAffineTransform, warp
 
-from eri3d.filtering import FilterSettings, adaptive_filter, weight_map
-from eri3d.image_mapping import hull_mask, map_expression
-from eri3d.points import FeaturePoints
-from eri3d.warp import _border_anchors, warp_image
+from eri3d.core.filtering import FilterSettings, adaptive_filter, weight_map
+from eri3d.core.points import FeaturePoints
+from eri3d.core.warp import _border_anchors, warp_image
+from eri3d.image.mapping import hull_mask, map_expression
 
 SIZE = 1024
 
@@ -44,7 +44,7 @@ def median_times(fns, repeats: int) -> list[float]:
 
 def skimage_warp(image, src_points, dst_points, *, output_shape, border=True):
     """The same warp with scikit-image: inverse map estimated from dst to src; with
-    ``border``, the same 16 anchors as :mod:`eri3d.warp` (corners of the pixel extent and
+    ``border``, the same 16 anchors as :mod:`eri3d.core.warp` (corners of the pixel extent and
     1/4, 1/2, 3/4 along each side) mapped to themselves (input and output of one size)."""
     src, dst = np.asarray(src_points, float), np.asarray(dst_points, float)
     if border:
@@ -73,8 +73,10 @@ def bench_warp(repeats: int):
     ours = warp_image(image, src, dst, border=False)
     theirs = skimage_warp(image, src, dst, output_shape=image.shape, border=False)
     t_ours, t_sk = median_times(
-        [lambda: warp_image(image, src, dst, border=False),
-         lambda: skimage_warp(image, src, dst, output_shape=image.shape, border=False)],
+        [
+            lambda: warp_image(image, src, dst, border=False),
+            lambda: skimage_warp(image, src, dst, output_shape=image.shape, border=False),
+        ],
         repeats,
     )
     return t_ours, t_sk, float(np.abs(ours - theirs).max())
@@ -100,12 +102,19 @@ def bench_filter(repeats: int):
     rng = np.random.default_rng(3)
     a_prime = (a * (1 + 0.02 * rng.normal(size=a.shape[:2]))[..., None]).astype(np.float32)
     ratio = (a_prime[..., 0] / a[..., 0]).astype(np.float32)
-    settings = (FilterSettings(window=3, sigma_smooth=2.0), FilterSettings(), FilterSettings(window=41, sigma_smooth=30.0))
+    settings = (
+        FilterSettings(window=3, sigma_smooth=2.0),
+        FilterSettings(),
+        FilterSettings(window=41, sigma_smooth=30.0),
+    )
     rows = []
     for s in settings:
         w = weight_map(a, a_prime, window=s.window)
         t_ncc, t_filt = median_times(
-            [lambda: weight_map(a, a_prime, window=s.window), lambda: adaptive_filter(ratio, w, sigma_smooth=s.sigma_smooth)],
+            [
+                lambda: weight_map(a, a_prime, window=s.window),
+                lambda: adaptive_filter(ratio, w, sigma_smooth=s.sigma_smooth),
+            ],
             repeats,
         )
         rows.append((s, t_ncc, t_filt))
@@ -128,14 +137,19 @@ def main() -> None:
     rows = bench_filter(repeats)
     print()
     print("3. window-size independence (1024x1024; seconds, and ratio to the default settings)")
-    print(f"{'   NCC window / sigma_smooth':<34}{'NCC s':>9}{'ratio':>7}{'filter s':>10}{'ratio':>7}{'both s':>9}{'ratio':>7}")
+    print(
+        f"{'   NCC window / sigma_smooth':<34}{'NCC s':>9}{'ratio':>7}"
+        f"{'filter s':>10}{'ratio':>7}{'both s':>9}{'ratio':>7}"
+    )
     print("-" * 83)
     ref = rows[1]
     for s, t_ncc, t_filt in rows:
         label = f"   {s.window} / {s.sigma_smooth:g}" + (" (default)" if s == FilterSettings() else "")
         both, ref_both = t_ncc + t_filt, ref[1] + ref[2]
-        print(f"{label:<34}{t_ncc:>9.4f}{t_ncc / ref[1]:>7.2f}{t_filt:>10.4f}{t_filt / ref[2]:>7.2f}"
-              f"{both:>9.4f}{both / ref_both:>7.2f}")
+        print(
+            f"{label:<34}{t_ncc:>9.4f}{t_ncc / ref[1]:>7.2f}{t_filt:>10.4f}{t_filt / ref[2]:>7.2f}"
+            f"{both:>9.4f}{both / ref_both:>7.2f}"
+        )
     print("   (sigma <= 2 uses the exact Gaussian, cheaper than the 3 boxes used above 2 px)")
     print(f"\ngoals: warp >= 30x faster (skimage/ours); large/default window <= 1.5. repeats={repeats} (median)")
 

@@ -24,9 +24,10 @@ import time
 
 import numpy as np
 
-from eri3d.camera import Camera, look_at
-from eri3d.mesh import TexturedMesh
-from eri3d.render import DirectionalLight, PointLight, _gl, shared_renderer
+from eri3d.geometry.camera import Camera, look_at
+from eri3d.geometry.mesh import TexturedMesh
+from eri3d.render import DirectionalLight, PointLight, shared_renderer
+from eri3d.render.renderer import _gl
 
 ALL_PASSES = ("color", "uv", "normal", "depth", "face_id", "bary")
 
@@ -36,7 +37,9 @@ def albedo_texture(size=1024, seed=0) -> np.ndarray:
     import cv2
 
     rng = np.random.default_rng(seed)
-    noise = cv2.resize(rng.uniform(0.2, 0.8, (32, 32, 3)).astype(np.float32), (size, size), interpolation=cv2.INTER_CUBIC)
+    noise = cv2.resize(
+        rng.uniform(0.2, 0.8, (32, 32, 3)).astype(np.float32), (size, size), interpolation=cv2.INTER_CUBIC
+    )
     return np.clip(noise, 0.0, 1.0)
 
 
@@ -58,10 +61,14 @@ def scene_meshes():
         import trimesh
 
         s = trimesh.creation.uv_sphere(radius=0.1, count=(275, 276))
-        uv = np.c_[np.arctan2(s.vertices[:, 0], s.vertices[:, 2]) / (2 * np.pi) + 0.5,
-                   np.arcsin(np.clip(s.vertices[:, 1] / 0.1, -1, 1)) / np.pi + 0.5]
+        uv = np.c_[
+            np.arctan2(s.vertices[:, 0], s.vertices[:, 2]) / (2 * np.pi) + 0.5,
+            np.arcsin(np.clip(s.vertices[:, 1] / 0.1, -1, 1)) / np.pi + 0.5,
+        ]
         base = TexturedMesh(s.vertices, s.faces, uv, s.vertex_normals, tex)
-        meshes = [TexturedMesh(base.vertices * k, base.faces, base.uv, base.normals, tex) for k in (1.0, 1.01, 0.98, 0.99)]
+        meshes = [
+            TexturedMesh(base.vertices * k, base.faces, base.uv, base.normals, tex) for k in (1.0, 1.01, 0.98, 0.99)
+        ]
         return f"UV sphere, {len(s.faces)} triangles (eri3d.faces unavailable: {exc})", meshes, 0.55
 
 
@@ -92,8 +99,10 @@ def bare_pyrender(mesh: TexturedMesh, camera: Camera):
     pyrender = g.pyrender
     g.platform.make_current()
     prim = pyrender.Primitive(
-        positions=mesh.vertices.astype(np.float32), normals=mesh.normals.astype(np.float32),
-        texcoord_0=mesh.uv.astype(np.float32), indices=mesh.faces.astype(np.uint32),
+        positions=mesh.vertices.astype(np.float32),
+        normals=mesh.normals.astype(np.float32),
+        texcoord_0=mesh.uv.astype(np.float32),
+        indices=mesh.faces.astype(np.uint32),
         material=pyrender.MetallicRoughnessMaterial(
             baseColorTexture=pyrender.Texture(source=mesh.texture, source_channels="RGB"), metallicFactor=0.0
         ),
@@ -129,7 +138,9 @@ def main(repeats: int = 7) -> None:
         for shading in ("lambert", "pbr"):
             for passes in (("color",), ALL_PASSES):
                 name = f"eri3d {shading:7s} {'all passes' if len(passes) > 1 else 'colour+mask'}"
-                fns[name] = functools.partial(renderer.render, meshes[0], camera, LIGHTS, shading=shading, passes=passes)
+                fns[name] = functools.partial(
+                    renderer.render, meshes[0], camera, LIGHTS, shading=shading, passes=passes
+                )
         fns["set"] = lambda: [renderer.render(m, camera, LIGHTS, passes=ALL_PASSES) for m in meshes]
         times = median_times(fns, repeats)
         bare.delete()
@@ -138,8 +149,10 @@ def main(repeats: int = 7) -> None:
         print(f"\n{size}x{size}")
         for name, t in rows:
             print(f"  {name:40s} {1 / t:7.2f} renders/s  ({1000 * t:7.1f} ms, {t / t_bare:4.2f}x bare)")
-        print(f"  A/A'/B/B' Lambert set with all passes: {1000 * t_set:.1f} ms; "
-              f"set / four bare renders = {t_set / (4 * t_bare):.2f} (goal <= 1.5)")
+        print(
+            f"  A/A'/B/B' Lambert set with all passes: {1000 * t_set:.1f} ms; "
+            f"set / four bare renders = {t_set / (4 * t_bare):.2f} (goal <= 1.5)"
+        )
 
 
 if __name__ == "__main__":

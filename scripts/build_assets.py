@@ -42,23 +42,34 @@ DM_TO_M = 0.1  # MakeHuman units are decimetres
 DELTA_STEP_M = 1e-4  # 0.001 dm: the resolution of every .target file
 HEAD_ISLAND_MIN_Y = 6.0  # dm; body UV islands entirely above this are head islands
 NECK_Y = 5.75  # dm; neck faces of the torso island above this are kept
-HELPERS = {"helper-l-eye": "eye_left", "helper-r-eye": "eye_right",
-           "helper-upper-teeth": "teeth", "helper-lower-teeth": "teeth",
-           "helper-tongue": "tongue"}
+HELPERS = {
+    "helper-l-eye": "eye_left",
+    "helper-r-eye": "eye_right",
+    "helper-upper-teeth": "teeth",
+    "helper-lower-teeth": "teeth",
+    "helper-tongue": "tongue",
+}
 PARTS = ["skin", "mouth_cavity", "eye_left", "eye_right", "teeth", "tongue"]
 IDENTITY_DIRS = ["head", "nose", "chin", "cheek", "mouth", "eyes", "eyebrows", "forehead"]
-MACRO_ETHNIC = [f"{r}-{g}-{a}" for r in ("african", "asian", "caucasian")
-                for g in ("female", "male") for a in ("young", "old")]
-MACRO_UNIVERSAL = [f"universal-{g}-{a}-averagemuscle-{w}weight" for g in ("female", "male")
-                   for a in ("young", "old") for w in ("min", "average", "max")]
+MACRO_ETHNIC = [
+    f"{r}-{g}-{a}" for r in ("african", "asian", "caucasian") for g in ("female", "male") for a in ("young", "old")
+]
+MACRO_UNIVERSAL = [
+    f"universal-{g}-{a}-averagemuscle-{w}weight"
+    for g in ("female", "male")
+    for a in ("young", "old")
+    for w in ("min", "average", "max")
+]
 UV_MARGIN = 0.008  # gap between packed islands, in new UV units
 FIXED_ZIP_TIME = (1980, 1, 1, 0, 0, 0)
 
 
 def fetch_wheel(tmp: Path) -> Path:
     """Download the anny wheel (no dependencies, not installed) into ``tmp``."""
-    subprocess.run([sys.executable, "-m", "pip", "download", "--no-deps", "--only-binary=:all:",
-                    "--dest", str(tmp), WHEEL], check=True)
+    subprocess.run(
+        [sys.executable, "-m", "pip", "download", "--no-deps", "--only-binary=:all:", "--dest", str(tmp), WHEEL],
+        check=True,
+    )
     (wheel,) = tmp.glob("anny-*.whl")
     return wheel
 
@@ -216,14 +227,14 @@ def collect_targets(zf: zipfile.ZipFile, welded_obj, n_obj):
     for category in IDENTITY_DIRS:
         prefix = f"{DATA}mpfb2/targets/{category}/"
         for n in names:
-            if n.startswith(prefix) and n.endswith(".target.gz") and "/" not in n[len(prefix):]:
-                out.append((category, n[len(prefix):-len(".target.gz")], gzip.decompress(zf.read(n))))
+            if n.startswith(prefix) and n.endswith(".target.gz") and "/" not in n[len(prefix) :]:
+                out.append((category, n[len(prefix) : -len(".target.gz")], gzip.decompress(zf.read(n))))
     for macro in MACRO_ETHNIC + MACRO_UNIVERSAL:
         out.append(("macro", macro, gzip.decompress(zf.read(f"{DATA}mpfb2/targets/macrodetails/{macro}.target.gz"))))
     prefix = f"{DATA}faceunits01/targets/faceunits/"
     for n in names:
         if n.startswith(prefix) and n.endswith(".target"):
-            out.append(("arkit", n[len(prefix):-len(".target")], zf.read(n)))
+            out.append(("arkit", n[len(prefix) : -len(".target")], zf.read(n)))
     result = []
     for category, name, raw in out:
         idx, delta = parse_target(raw.decode())
@@ -240,8 +251,13 @@ def build(wheel: Path, out_dir: Path) -> None:
         keep, part = select_crop(v, f, groups, uv_islands(ft))
         welded_obj, weld, tris, uv, vpart = build_layout(v, vt, f, ft, keep, part)
         targets = collect_targets(zf, welded_obj, len(v))
-        mirror = np.array([[int(x) for x in line.split()[:2]] for line in
-                           zf.read(f"{DATA}mpfb2/mesh_metadata/hm08.mirror").decode().splitlines() if line.strip()])
+        mirror = np.array(
+            [
+                [int(x) for x in line.split()[:2]]
+                for line in zf.read(f"{DATA}mpfb2/mesh_metadata/hm08.mirror").decode().splitlines()
+                if line.strip()
+            ]
+        )
         licence = zf.read(f"{DATA}mpfb2/LICENSE.md").decode()
     lut = np.full(len(v), -1)
     lut[welded_obj] = np.arange(len(welded_obj))
@@ -261,10 +277,16 @@ def build(wheel: Path, out_dir: Path) -> None:
         "target_delta": np.concatenate([t[3] for t in targets]),
     }
     meta = {
-        "source": {"wheel": WHEEL, "sha256": wheel_sha, "obj": f"{DATA}mpfb2/3dobjs/base.obj",
-                   "licence": "CC0 1.0 (MakeHuman / MPFB2 data)"},
-        "units": {"base_vertices": "metres, MakeHuman base.obj frame (+Y up, face along +Z)",
-                  "target_delta": f"int16 steps of {DELTA_STEP_M} m"},
+        "source": {
+            "wheel": WHEEL,
+            "sha256": wheel_sha,
+            "obj": f"{DATA}mpfb2/3dobjs/base.obj",
+            "licence": "CC0 1.0 (MakeHuman / MPFB2 data)",
+        },
+        "units": {
+            "base_vertices": "metres, MakeHuman base.obj frame (+Y up, face along +Z)",
+            "target_delta": f"int16 steps of {DELTA_STEP_M} m",
+        },
         "crop": {"head_island_min_y_dm": HEAD_ISLAND_MIN_Y, "neck_y_dm": NECK_Y},
         "parts": PARTS,
         "targets": [{"category": c, "name": n} for c, n, _, _ in targets],

@@ -18,10 +18,10 @@ os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
-from eri3d.albedo import skin_albedo  # noqa: E402
-from eri3d.camera import Camera, look_at  # noqa: E402
 from eri3d.faces import load_face_model  # noqa: E402
-from eri3d.imagefile import write_png  # noqa: E402
+from eri3d.faces.albedo import skin_albedo  # noqa: E402
+from eri3d.geometry.camera import Camera, look_at  # noqa: E402
+from eri3d.io.images import write_png  # noqa: E402
 from eri3d.render import DirectionalLight, shared_renderer  # noqa: E402
 
 TILE = 176
@@ -58,13 +58,15 @@ def render_sheet(model) -> np.ndarray:
             mesh = model.mesh(identity, expression, albedo=albedo)
             res = renderer.render(mesh, cam, LIGHTS, ambient=AMBIENT, albedo=textured)
             x0 = LABEL_W + j * TILE
-            sheet[y0:y0 + TILE, x0:x0 + TILE] = np.clip(res.color, 0.0, 1.0)
+            sheet[y0 : y0 + TILE, x0 : x0 + TILE] = np.clip(res.color, 0.0, 1.0)
     return sheet
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parent.parent / "assets" / "contact_sheet.png")
+    parser.add_argument(
+        "--out", type=Path, default=Path(__file__).resolve().parent.parent / "assets" / "contact_sheet.png"
+    )
     args = parser.parse_args()
     write_png(args.out, render_sheet(load_face_model()))
     print(f"wrote {args.out}")

@@ -21,26 +21,28 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from eri3d.demo import DemoScene, DemoSettings  # noqa: E402
-from eri3d.imagefile import write_png  # noqa: E402
-from eri3d.points import FeaturePoints, save_points  # noqa: E402
+from eri3d.app.demo import DemoSettings
+from eri3d.core.points import FeaturePoints
+from eri3d.io.images import write_png  # noqa: E402
+from eri3d.io.pointfiles import save_points  # noqa: E402
 
 
 def main() -> None:
     settings = DemoSettings.quick()
-    scene = DemoScene(settings)
+    studio = settings.studio()
     shots = {
-        "a": scene.shoot(settings.person_a, "neutral", "lambert"),
-        "a_prime": scene.shoot(settings.person_a, "smile", "lambert"),
-        "b": scene.shoot(settings.person_b, "neutral", "lambert"),
+        "a": studio.shoot(settings.person_a, "neutral", "lambert"),
+        "a_prime": studio.shoot(settings.person_a, "smile", "lambert"),
+        "b": studio.shoot(settings.person_b, "neutral", "lambert"),
     }
     used = np.logical_and.reduce([s.visible for s in shots.values()])
-    names = tuple(n for n, u in zip(scene.point_names, used) if u)
+    names = tuple(n for n, u in zip(studio.point_names, used) if u)
     out = ROOT / "assets" / "examples"
     for name, shot in shots.items():
         write_png(out / f"{name}.png", shot.linear)
-        save_points(out / f"{name}.json", FeaturePoints(names, shot.points[used]),
-                    image_size=(settings.size, settings.size))
+        save_points(
+            out / f"{name}.json", FeaturePoints(names, shot.points[used]), image_size=(settings.size, settings.size)
+        )
     print(f"wrote {len(shots)} images and point files ({len(names)} points each) to {out}")
 
 

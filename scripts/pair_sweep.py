@@ -15,11 +15,19 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from eri3d.demo import CASES, DemoScene, DemoSettings, run_demo  # noqa: E402
+from eri3d.app.demo import CASES, DemoSettings, run_demo  # noqa: E402
 from eri3d.faces import load_face_model  # noqa: E402
 
-PAIRS = [("erik", "diego"), ("diego", "kenji"), ("margaret", "priya"), ("erik", "amara"),
-         ("kenji", "amara"), ("priya", "amara"), ("amara", "priya"), ("tunde", "erik")]
+PAIRS = [
+    ("erik", "diego"),
+    ("diego", "kenji"),
+    ("margaret", "priya"),
+    ("erik", "amara"),
+    ("kenji", "amara"),
+    ("priya", "amara"),
+    ("amara", "priya"),
+    ("tunde", "erik"),
+]
 
 
 def main() -> None:
@@ -30,11 +38,13 @@ def main() -> None:
     cases = tuple(c for c in CASES if c.name in ("smile", "frown"))
     print(f"{'A -> B':18s} {'case':6s} {'region B_g':>10s} {'region ERI':>10s} {'face B_g':>9s} {'face ERI':>9s}")
     for a, b in PAIRS:
-        settings = DemoSettings.quick(size=args.size, person_a=a, person_b=b, shadings=("lambert",), cases=cases)
-        for out in run_demo(settings, scene=DemoScene(settings, model=model)):
+        settings = DemoSettings.quick(size=args.size, identity_a=a, identity_b=b, shadings=("lambert",), cases=cases)
+        for out in run_demo(settings, studio=settings.studio(model=model)):
             face, region = out.scores
-            print(f"{a + ' -> ' + b:18s} {out.case.name:6s} {region.psnr_geometric:10.2f} {region.psnr_eri:10.2f} "
-                  f"{face.psnr_geometric:9.2f} {face.psnr_eri:9.2f}")
+            print(
+                f"{a + ' -> ' + b:18s} {out.case.name:6s} {region.psnr_geometric:10.2f} {region.psnr_eri:10.2f} "
+                f"{face.psnr_geometric:9.2f} {face.psnr_eri:9.2f}"
+            )
 
 
 if __name__ == "__main__":

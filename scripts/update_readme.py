@@ -22,10 +22,10 @@ from typer.testing import CliRunner
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from eri3d.cli import app  # noqa: E402
-from eri3d.demo import DemoSettings  # noqa: E402
-from eri3d.imagefile import write_png, write_text  # noqa: E402
-from eri3d.report import markdown_table  # noqa: E402
+from eri3d.app.cli import app  # noqa: E402
+from eri3d.app.demo import DemoSettings  # noqa: E402
+from eri3d.app.report import markdown_table  # noqa: E402
+from eri3d.io.images import write_png, write_text  # noqa: E402
 
 FIGURE = "smile_lambert.png"
 START, END = "<!-- demo:start -->", "<!-- demo:end -->"
@@ -41,23 +41,25 @@ def main() -> None:
     half = cv2.resize(fig, (fig.shape[1] // 2, fig.shape[0] // 2), interpolation=cv2.INTER_AREA)
     write_png(ROOT / "assets" / "readme" / FIGURE, half)
     s = DemoSettings()
-    block = "\n".join([
-        START,
-        f"![smile: B, B_g, B' with ERI, ground truth, ERI, weight](assets/readme/{FIGURE})",
-        "",
-        f"*Smile of {s.person_a} mapped onto {s.person_b}, exact Lambert shading, {s.size} px. "
-        "Panels: B | B_g (geometric warp only) | B' with the ERI | ground-truth render | ERI "
-        "(grey = 1, log scale) | NCC weight 1 - c.*",
-        "",
-        "PSNR (dB) and SSIM against the ground-truth render, **in the expression's wrinkle region**:",
-        "",
-        markdown_table(rows, "expression"),
-        "",
-        "The same, **over the whole face**:",
-        "",
-        markdown_table(rows, "face"),
-        END,
-    ])
+    block = "\n".join(
+        [
+            START,
+            f"![smile: B, B_g, B' with ERI, ground truth, ERI, weight](assets/readme/{FIGURE})",
+            "",
+            f"*Smile of {s.identity_a} mapped onto {s.identity_b}, exact Lambert shading, {s.size} px. "
+            "Panels: B | B_g (geometric warp only) | B' with the ERI | ground-truth render | ERI "
+            "(grey = 1, log scale) | NCC weight 1 - c.*",
+            "",
+            "PSNR (dB) and SSIM against the ground-truth render, **in the expression's wrinkle region**:",
+            "",
+            markdown_table(rows, "expression"),
+            "",
+            "The same, **over the whole face**:",
+            "",
+            markdown_table(rows, "face"),
+            END,
+        ]
+    )
     readme = ROOT / "README.md"
     text = readme.read_text()
     if START not in text or END not in text:

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from eri3d.albedo import SKIN_TONES_SRGB, skin_albedo
 from eri3d.errors import InputError
 from eri3d.faces import load_face_model
+from eri3d.faces.albedo import SKIN_TONES_SRGB, skin_albedo
 
 FM = load_face_model()
 SIZE = 256
@@ -41,11 +41,11 @@ def test_lips_are_redder_and_brows_darker_than_the_skin_around_them():
     tex = skin_albedo("medium", seed=0, size=1024)
     uv = FM.level(0).uv[FM.landmark_indices]
     names = list(FM.landmark_names)
-    lip = _texel(tex, 0.5 * (uv[names.index("outer_lip_3")] + uv[names.index("inner_lip_2")]))
-    cheek = _texel(tex, uv[names.index("jaw_4")] * 0.3 + uv[names.index("nose_base_0")] * 0.7)
+    lip = _texel(tex, 0.5 * (uv[names.index("outer_lip_04")] + uv[names.index("inner_lip_3")]))
+    cheek = _texel(tex, uv[names.index("jaw_05")] * 0.3 + uv[names.index("nose_base_1")] * 0.7)
     assert lip[0] / lip[1] > 1.3 * cheek[0] / cheek[1]
-    brow = _texel(tex, uv[names.index("left_brow_2")])
-    forehead = _texel(tex, uv[names.index("left_brow_2")] + np.array([0.0, 0.03]))
+    brow = _texel(tex, uv[names.index("left_brow_3")])
+    forehead = _texel(tex, uv[names.index("left_brow_3")] + np.array([0.0, 0.03]))
     assert brow.mean() < 0.5 * forehead.mean()
 
 

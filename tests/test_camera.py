@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from eri3d.camera import Camera, look_at
 from eri3d.errors import InputError
+from eri3d.geometry.camera import Camera, look_at
 
 
 def test_look_at_pose_is_rigid_and_looks_at_target():

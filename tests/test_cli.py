@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from eri3d.cli import app
-from eri3d.imagefile import read_image, write_png
-from eri3d.points import FeaturePoints, save_points
+from eri3d.app.cli import app
+from eri3d.core.points import FeaturePoints
+from eri3d.io.images import read_image, write_png
+from eri3d.io.pointfiles import save_points
 
 SIZE = 64
 NAMES = tuple(f"p{i}" for i in range(9))
@@ -39,8 +40,21 @@ def inputs(tmp_path):
 
 
 def argv(f, out, *extra):
-    return ["map2d", str(f["a"]), str(f["ap"]), str(f["b"]), "--points-a", str(f["pa"]),
-            "--points-a-prime", str(f["pap"]), "--points-b", str(f["pb"]), "--out", str(out), *extra]
+    return [
+        "map2d",
+        str(f["a"]),
+        str(f["ap"]),
+        str(f["b"]),
+        "--points-a",
+        str(f["pa"]),
+        "--points-a-prime",
+        str(f["pap"]),
+        "--points-b",
+        str(f["pb"]),
+        "--out",
+        str(out),
+        *extra,
+    ]
 
 
 OUTPUTS = ("B_g.png", "B_prime.png", "ERI.png", "weight.png", "B_g_points.json")

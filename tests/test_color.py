@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from skimage.exposure import match_histograms as sk_match
 
-from eri3d.color import YUV_FROM_RGB, luma, match_histograms, match_histograms_shared, rgb_to_yuv, yuv_to_rgb
+from eri3d.core.color import YUV_FROM_RGB, luma, match_histograms, match_histograms_shared, rgb_to_yuv, yuv_to_rgb
 from eri3d.errors import InputError
 
 

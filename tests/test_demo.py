@@ -6,8 +6,8 @@ import re
 import pytest
 from typer.testing import CliRunner
 
-from eri3d.cli import app
-from eri3d.demo import CASES, DemoSettings
+from eri3d.app.cli import app
+from eri3d.app.demo import CASES, DemoSettings
 
 
 @pytest.fixture(scope="module")

@@ -6,7 +6,7 @@ import trimesh
 
 from eri3d.errors import InputError
 from eri3d.faces import EXPRESSIONS, compose_expressions, load_face_model
-from eri3d.subdivision import loop_subdivide
+from eri3d.geometry.subdivision import loop_subdivide
 
 FM = load_face_model()
 
@@ -95,16 +95,19 @@ def test_expressions_move_the_face():
         assert np.abs(FM.expression_delta(name)).max() > 0.003
 
 
-@pytest.mark.parametrize("call, must_list", [
-    (lambda: FM.mesh("nobody"), "amara"),
-    (lambda: FM.mesh("amara", "grin"), "smile"),
-    (lambda: FM.mesh("amara", {"mouthSmile": 0.5}), "mouthSmileLeft"),
-    (lambda: FM.mesh("amara", {"jawOpen": 1.5}), "[0, 1]"),
-    (lambda: FM.mesh("amara", {"jawOpen": float("nan")}), "[0, 1]"),
-    (lambda: FM.mesh("amara", subdivisions=7), "0..3"),
-    (lambda: FM.mesh({"macros": {"age": 0.1}}), "[0.5, 1.0]"),
-    (lambda: FM.mesh({"shape": {"nose-big": 0.5}}), "nose-hump-incr"),
-])
+@pytest.mark.parametrize(
+    "call, must_list",
+    [
+        (lambda: FM.mesh("nobody"), "amara"),
+        (lambda: FM.mesh("amara", "grin"), "smile"),
+        (lambda: FM.mesh("amara", {"mouthSmile": 0.5}), "mouthSmileLeft"),
+        (lambda: FM.mesh("amara", {"jawOpen": 1.5}), "[0, 1]"),
+        (lambda: FM.mesh("amara", {"jawOpen": float("nan")}), "[0, 1]"),
+        (lambda: FM.mesh("amara", subdivisions=7), "0..3"),
+        (lambda: FM.mesh({"macros": {"age": 0.1}}), "[0.5, 1.0]"),
+        (lambda: FM.mesh({"shape": {"nose-big": 0.5}}), "nose-hump-incr"),
+    ],
+)
 def test_bad_names_and_weights_raise_input_error_listing_valid_values(call, must_list):
     with pytest.raises(InputError, match=None) as err:
         call()

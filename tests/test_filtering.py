@@ -4,8 +4,7 @@ import numpy as np
 import pytest
 from scipy.ndimage import gaussian_filter
 
-from eri3d.errors import InputError
-from eri3d.filtering import (
+from eri3d.core.filtering import (
     adaptive_filter,
     box_widths,
     fast_gaussian,
@@ -13,7 +12,8 @@ from eri3d.filtering import (
     normalized_cross_correlation,
     weight_map,
 )
-from eri3d.ratio import expression_ratio
+from eri3d.core.ratio import expression_ratio
+from eri3d.errors import InputError
 
 
 def texture(seed, shape=(64, 64)):

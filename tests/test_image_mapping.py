@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 from scipy.ndimage import gaussian_filter
 
+from eri3d.core.filtering import FilterSettings
+from eri3d.core.points import FeaturePoints
+from eri3d.core.warp import warp_image
 from eri3d.errors import InputError
-from eri3d.filtering import FilterSettings
-from eri3d.image_mapping import MappingResult, map_expression, map_with_ratio, precompute_ratio
-from eri3d.points import FeaturePoints
-from eri3d.warp import warp_image
+from eri3d.image.mapping import MappingResult, map_expression, map_with_ratio, precompute_ratio
 
 SIZE = 96
 LIGHTS = [((0.3, 0.4, 1.0), 0.9), ((-0.6, 0.1, 1.0), 0.4)]  # white lights, Lambert (Eq. 1)
@@ -116,9 +116,11 @@ def test_face_masks_leave_b_unchanged_off_the_face():
 
 @pytest.mark.parametrize(
     "masks, message",
-    [(np.zeros((SIZE, SIZE), bool), "expected a pair"),
-     ((np.zeros((SIZE, SIZE)), np.zeros((SIZE, SIZE), bool)), r"face_masks\[0\]"),
-     ((np.zeros((SIZE, SIZE), bool), np.zeros((4, 4), bool)), r"face_masks\[1\]")],
+    [
+        (np.zeros((SIZE, SIZE), bool), "expected a pair"),
+        ((np.zeros((SIZE, SIZE)), np.zeros((SIZE, SIZE), bool)), r"face_masks\[0\]"),
+        ((np.zeros((SIZE, SIZE), bool), np.zeros((4, 4), bool)), r"face_masks\[1\]"),
+    ],
 )
 def test_bad_face_masks_are_named(masks, message):
     a = render(albedo_a, False)

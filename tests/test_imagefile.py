@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from eri3d.color import linear_to_srgb, srgb_to_linear
+from eri3d.core.color import linear_to_srgb, srgb_to_linear
 from eri3d.errors import InputError
-from eri3d.imagefile import read_image, write_png, write_text
+from eri3d.io.images import read_image, write_png, write_text
 
 
 def test_srgb_curve_round_trips_and_hits_reference_values():

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from eri3d.camera import Camera, look_at
 from eri3d.errors import InputError
 from eri3d.faces import load_face_model
-from eri3d.landmarks import project_landmarks
+from eri3d.faces.landmarks import project_landmarks
+from eri3d.geometry.camera import Camera, look_at
 from eri3d.render import DirectionalLight
 
 FM = load_face_model()
@@ -25,11 +25,13 @@ def test_at_least_sixty_named_distinct_landmarks():
 def test_landmarks_sit_in_anatomical_order():
     pts = FM.landmarks(FM.mesh("kenji", "neutral", subdivisions=0))
     y = lambda n: _p(pts, n)[1]
-    assert y("left_brow_2") > y("left_eye_1") > y("nose_base_2") > y("outer_lip_3") > y("outer_lip_9") > y("jaw_8")
-    assert y("jaw_8") < pts[:17, 1].min() + 0.002  # the chin is the lowest jaw point (flat within 2 mm)
+    assert y("left_brow_3") > y("left_eye_2") > y("nose_base_3") > y("outer_lip_04") > y("outer_lip_10") > y("jaw_09")
+    assert y("jaw_09") < pts[:17, 1].min() + 0.002  # the chin is the lowest jaw point (flat within 2 mm)
     for side, sign in (("right", -1), ("left", 1)):
         assert all(sign * pts[i, 0] > 0 for i, n in enumerate(NAMES) if n.startswith(side))
-    assert _p(pts, "right_eye_0")[0] < _p(pts, "right_eye_3")[0] < 0 < _p(pts, "left_eye_0")[0] < _p(pts, "left_eye_3")[0]
+    assert (
+        _p(pts, "right_eye_1")[0] < _p(pts, "right_eye_4")[0] < 0 < _p(pts, "left_eye_1")[0] < _p(pts, "left_eye_4")[0]
+    )
 
 
 def test_landmarks_follow_identity_and_expression():
@@ -37,17 +39,18 @@ def test_landmarks_follow_identity_and_expression():
     smile = FM.mesh("priya", "smile")
     a, b = FM.landmarks(neutral), FM.landmarks(smile)
     np.testing.assert_array_equal(a, neutral.vertices[FM.landmark_indices])
-    for corner, sign in (("outer_lip_0", -1), ("outer_lip_6", 1)):
+    for corner, sign in (("outer_lip_01", -1), ("outer_lip_07", 1)):
         move = _p(b, corner) - _p(a, corner)
         assert move[1] > 0.003 and sign * move[0] > 0.002  # mouth corners go up and out
-    assert np.abs(_p(b, "nose_bridge_0") - _p(a, "nose_bridge_0")).max() < 5e-4
+    assert np.abs(_p(b, "nose_bridge_1") - _p(a, "nose_bridge_1")).max() < 5e-4
     other = FM.landmarks(FM.mesh("tunde", "neutral"))
     assert np.linalg.norm(other - a, axis=1).mean() > 0.002
 
 
-@pytest.mark.parametrize("identity, expression, azimuth", [("default", "neutral", 0.0),
-                                                          ("margaret", "smile", 30.0),
-                                                          ("amara", "surprise", -25.0)])
+@pytest.mark.parametrize(
+    "identity, expression, azimuth",
+    [("default", "neutral", 0.0), ("margaret", "smile", 30.0), ("amara", "surprise", -25.0)],
+)
 def test_projected_landmarks_land_on_the_rendered_vertex(renderer, identity, expression, azimuth):
     mesh = FM.mesh(identity, expression)
     az = np.radians(azimuth)

@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 from skimage.metrics import peak_signal_noise_ratio, structural_similarity
 
+from eri3d.core.metrics import masked_psnr, masked_ssim
 from eri3d.errors import InputError
-from eri3d.metrics import masked_psnr, masked_ssim
 
 
 def test_full_mask_equals_scikit_image():
@@ -29,7 +29,7 @@ def test_pixels_outside_the_mask_do_not_count():
 def test_bad_arguments_are_named():
     with pytest.raises(InputError, match="differs"):
         masked_psnr(np.zeros((3, 3)), np.zeros((3, 4)), np.ones((3, 3), bool))
-    with pytest.raises(InputError, match="mask shape"):
+    with pytest.raises(InputError, match="mask: expected a boolean"):
         masked_ssim(np.zeros((9, 9)), np.zeros((9, 9)), np.ones((3, 3), bool))
     with pytest.raises(InputError, match="no pixel"):
         masked_psnr(np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3), bool))

@@ -5,8 +5,9 @@ import json
 import numpy as np
 import pytest
 
+from eri3d.core.points import FeaturePoints, check_matching, check_points
 from eri3d.errors import InputError
-from eri3d.points import FeaturePoints, check_matching, check_points, load_points, save_points
+from eri3d.io.pointfiles import load_points, save_points
 
 SHAPE = (100, 120, 3)  # H, W, C
 
@@ -71,17 +72,32 @@ def test_pts_with_other_counts_gets_numbered_names(tmp_path):
         ("bad.json", '{"format": "eri3d-points", "version": 1, "points": [', "not valid JSON (line 1"),
         ("bad.json", '{"format": "other", "points": []}', 'expected a JSON object with "format": "eri3d-points"'),
         ("bad.json", '{"format": "eri3d-points", "version": 2, "points": []}', "version 2 is not supported"),
-        ("bad.json", '{"format": "eri3d-points", "version": 1, "points": [{"name": "a", "x": 1}]}',
-         'points[0] must be an object with "name", "x" and "y"'),
-        ("bad.json", '{"format": "eri3d-points", "version": 1, "points": [{"name": "a", "x": 1, "y": "2"}]}',
-         "points[0] ('a') has x=1, y='2'; expected numbers"),
-        ("bad.json", '{"format": "eri3d-points", "version": 1, "points": '
-                     '[{"name": "a", "x": 1, "y": 2}, {"name": "a", "x": 3, "y": 4}]}',
-         "points[1] repeats the name 'a'"),
-        ("bad.json", '{"format": "eri3d-points", "version": 1, "points": [{"name": "a", "x": NaN, "y": 2}]}',
-         "point 0 ('a') is [nan, 2.0]; coordinates must be finite"),
-        ("bad.json", '{"format": "eri3d-points", "version": 1, "image_size": [0, 5], "points": []}',
-         "image_size: [0, 5]; expected [W, H]"),
+        (
+            "bad.json",
+            '{"format": "eri3d-points", "version": 1, "points": [{"name": "a", "x": 1}]}',
+            'points[0] must be an object with "name", "x" and "y"',
+        ),
+        (
+            "bad.json",
+            '{"format": "eri3d-points", "version": 1, "points": [{"name": "a", "x": 1, "y": "2"}]}',
+            "points[0] ('a') has x=1, y='2'; expected numbers",
+        ),
+        (
+            "bad.json",
+            '{"format": "eri3d-points", "version": 1, "points": '
+            '[{"name": "a", "x": 1, "y": 2}, {"name": "a", "x": 3, "y": 4}]}',
+            "points[1] repeats the name 'a'",
+        ),
+        (
+            "bad.json",
+            '{"format": "eri3d-points", "version": 1, "points": [{"name": "a", "x": NaN, "y": 2}]}',
+            "point 0 ('a') is [nan, 2.0]; coordinates must be finite",
+        ),
+        (
+            "bad.json",
+            '{"format": "eri3d-points", "version": 1, "image_size": [0, 5], "points": []}',
+            "image_size: [0, 5]; expected [W, H]",
+        ),
         ("bad.pts", _pts_text([[1, 2], [3, 4]], n=68), "header says n_points: 68 but the file has 2 point lines"),
         ("bad.pts", "version: 1\n{\n1 2\n}\n", "not a .pts file"),
         ("bad.pts", _pts_text([[1, 2], [3, 4]]).replace("3 4", "3 x"), "point line 2 is '3 x'; expected two numbers"),

@@ -3,9 +3,8 @@
 import numpy as np
 import pytest
 
-from eri3d.color import luma, rgb_to_yuv
-from eri3d.errors import InputError
-from eri3d.ratio import (
+from eri3d.core.color import luma, rgb_to_yuv
+from eri3d.core.ratio import (
     ExpressionRatio,
     apply_ratio,
     compose_ratios,
@@ -13,6 +12,7 @@ from eri3d.ratio import (
     ratio_to_display,
     scale_ratio,
 )
+from eri3d.errors import InputError
 
 RTOL = 1e-5  # float32 arithmetic on values of order 1: a few ulps
 

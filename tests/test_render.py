@@ -12,10 +12,11 @@ import pytest
 import trimesh
 from scipy.ndimage import map_coordinates
 
-from eri3d.camera import Camera, look_at
 from eri3d.errors import InputError
-from eri3d.mesh import TexturedMesh
-from eri3d.render import CACHE_SIZE, DirectionalLight, PointLight, RenderResult
+from eri3d.geometry.camera import Camera, look_at
+from eri3d.geometry.mesh import TexturedMesh
+from eri3d.render import DirectionalLight, PointLight, RenderResult
+from eri3d.render.renderer import CACHE_SIZE
 
 RTOL = 1e-5  # float32 shader arithmetic vs float64 numpy, relative to the peak value
 
@@ -77,8 +78,14 @@ def numpy_lambert(mesh, res: RenderResult, lights, ambient):
 @pytest.mark.parametrize("orthographic", [False, True])
 def test_lambert_render_equals_numpy_lambert(renderer, orthographic):
     mesh = sphere()
-    res = renderer.render(mesh, oblique_camera(orthographic=orthographic), LIGHTS, ambient=AMBIENT,
-                          albedo=False, passes=("face_id", "bary"))
+    res = renderer.render(
+        mesh,
+        oblique_camera(orthographic=orthographic),
+        LIGHTS,
+        ambient=AMBIENT,
+        albedo=False,
+        passes=("face_id", "bary"),
+    )
     assert res.color.dtype == np.float32 and res.color.shape == (112, 96, 3)
     expected = numpy_lambert(mesh, res, LIGHTS, AMBIENT)
     assert (res.face_id >= 0).sum() > 3000
@@ -93,7 +100,7 @@ def test_lambert_render_equals_numpy_lambert(renderer, orthographic):
 def test_lambert_output_is_linear_and_unclamped(renderer):
     mesh, cam = sphere(3), oblique_camera()
     one = renderer.render(mesh, cam, LIGHTS, ambient=AMBIENT).color
-    two = renderer.render(mesh, cam, [scaled(l, 2.0) for l in LIGHTS], ambient=2 * np.array(AMBIENT)).color
+    two = renderer.render(mesh, cam, [scaled(light, 2.0) for light in LIGHTS], ambient=2 * np.array(AMBIENT)).color
     np.testing.assert_array_equal(two, 2 * one)  # scaling by 2 is exact in float arithmetic
     assert two.max() > 1.0  # no clamp
     # doubling one light adds that light's own render
@@ -260,8 +267,14 @@ def test_missing_gl_gives_clear_error(env):
         "from eri3d.errors import RenderingUnavailableError\n"
         "try:\n    Renderer(8, 8)\nexcept RenderingUnavailableError as e:\n    print('CLEAR:', e)\n"
     )
-    proc = subprocess.run([sys.executable, "-c", code], env={**os.environ, **env}, capture_output=True, text=True,
-                          cwd=os.path.dirname(os.path.dirname(__file__)), timeout=60)
+    proc = subprocess.run(
+        [sys.executable, "-c", code],
+        env={**os.environ, **env},
+        capture_output=True,
+        text=True,
+        cwd=os.path.dirname(os.path.dirname(__file__)),
+        timeout=60,
+    )
     assert "CLEAR:" in proc.stdout, proc.stdout + proc.stderr
     assert "apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri" in proc.stdout
 

@@ -5,8 +5,8 @@ import pytest
 from scipy.spatial import Delaunay
 from skimage.transform import AffineTransform, PiecewiseAffineTransform, warp
 
+from eri3d.core.warp import PiecewiseAffineWarp, warp_image
 from eri3d.errors import InputError
-from eri3d.warp import PiecewiseAffineWarp, warp_image
 
 H, W = 90, 120
 SKIMAGE_TOL = 1e-5  # max |ours - skimage| on [0, 1] images (float32 rounding only, ~2e-7 measured)

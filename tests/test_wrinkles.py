@@ -3,10 +3,11 @@
 import numpy as np
 import pytest
 
-from eri3d.camera import Camera, look_at
 from eri3d.faces import load_face_model
+from eri3d.faces.regions import expression_region_mask
+from eri3d.faces.wrinkles import wrinkle_region
+from eri3d.geometry.camera import Camera, look_at
 from eri3d.render import DirectionalLight, shared_renderer
-from eri3d.wrinkles import expression_region_mask, wrinkle_region
 
 FM = load_face_model()
 LEVEL = 2
@@ -30,8 +31,9 @@ def test_neutral_face_has_no_wrinkles():
     assert a.vertices.tobytes() == b.vertices.tobytes() and a.normals.tobytes() == b.normals.tobytes()
 
 
-@pytest.mark.parametrize("expression", ["smile", "sad", "frown", "raised_eyebrows", "thinking",
-                                        "surprise", "frown_on_smile"])
+@pytest.mark.parametrize(
+    "expression", ["smile", "sad", "frown", "raised_eyebrows", "thinking", "surprise", "frown_on_smile"]
+)
 def test_wrinkles_change_normals_only_inside_their_regions(expression):
     smooth = FM.mesh("margaret", expression, wrinkles=False, subdivisions=LEVEL)
     creased = FM.mesh("margaret", expression, wrinkles=True, subdivisions=LEVEL)
@@ -69,9 +71,9 @@ def test_wrinkle_depth_scales_with_blendshape_weight():
 
 def test_region_mask_is_empty_for_neutral_and_on_skin_for_expressions():
     _, part = FM.texel_map(256)
-    assert not expression_region_mask("neutral", 256).any()
+    assert not expression_region_mask(load_face_model(), "neutral", 256).any()
     for name in ("smile", "thinking", "raised_eyebrows"):
-        mask = expression_region_mask(name, 256)
+        mask = expression_region_mask(load_face_model(), name, 256)
         assert mask.dtype == bool and mask.shape == (256, 256)
         assert 50 < mask.sum() and np.all(part[mask] == 0)
 

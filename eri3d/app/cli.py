@@ -1,0 +1,219 @@
+"""The ``eri3d`` command line: a thin layer over the API.
+
+Each command is a function registered on :data:`app` with ``@app.command(...)`` and
+wrapped by :func:`guarded`, which turns an :class:`~eri3d.errors.InputError` (or an OS
+error on a file) into a one-line message on stderr and exit status 2, and Ctrl-C into
+exit status 130, never a traceback. Output folders are checked before any work starts
+(:class:`~eri3d.io.outputs.OutputFolder`). To add a command, write another such function.
+
+Exit codes: 0 success, 2 bad input (or a usage error), 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import functools
+from enum import Enum
+from pathlib import Path
+
+import typer
+
+from .. import __version__
+from ..core.filtering import FilterSettings
+from ..core.points import check_matching, check_points
+from ..errors import InputError
+from ..image.mapping import hull_mask, map_expression
+from ..io.images import read_image
+from ..io.outputs import OutputFolder
+from ..io.pointfiles import load_points
+from .results import stage_mapping
+
+EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
+
+app = typer.Typer(
+    name="eri3d",
+    help="Expression ratio images (Liu, Shan, Zhang, SIGGRAPH 2001) in 2D and 3D.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"eri3d {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    version: bool = typer.Option(
+        False, "--version", callback=_version, is_eager=True, help="Print the version and exit."
+    ),
+) -> None:
+    """eri3d: map facial expressions, with their creases, through expression ratio images."""
+
+
+def guarded(command):
+    """Run ``command``; bad input ends it with ``eri3d: error: <message>`` and exit status 2,
+    Ctrl-C with ``eri3d: interrupted`` and 130."""
+
+    @functools.wraps(command)
+    def run(*args, **kwargs):
+        try:
+            return command(*args, **kwargs)
+        except InputError as exc:
+            typer.echo(f"eri3d: error: {exc}", err=True)
+        except OSError as exc:
+            typer.echo(f"eri3d: error: {exc.filename or ''}: {exc.strerror or exc}", err=True)
+        except KeyboardInterrupt:
+            typer.echo("eri3d: interrupted", err=True)
+            raise typer.Exit(EXIT_INTERRUPTED) from None
+        raise typer.Exit(EXIT_BAD_INPUT)
+
+    return run
+
+
+class RatioMode(str, Enum):
+    luma = "luma"
+    rgb = "rgb"
+    single = "single"
+
+
+def _load_points(path: Path, image_shape, image_path: Path):
+    points = load_points(path)
+    check_points(points, image_shape, name=f"{path} (points of {image_path.name})")
+    return points
+
+
+@app.command("map2d")
+@guarded
+def map2d(
+    a: Path = typer.Argument(..., help="A: neutral face of person A (PNG, sRGB)."),
+    a_prime: Path = typer.Argument(..., help="A': the same person with the expression."),
+    b: Path = typer.Argument(..., help="B: neutral face of person B."),
+    points_a: Path = typer.Option(..., "--points-a", help="Feature points of A (.json or .pts)."),
+    points_a_prime: Path = typer.Option(..., "--points-a-prime", help="Feature points of A'."),
+    points_b: Path = typer.Option(..., "--points-b", help="Feature points of B."),
+    out: Path = typer.Option(..., "--out", help="Output folder (created if missing)."),
+    mode: RatioMode = typer.Option(RatioMode.luma, "--mode", help="Ratio of luma (paper), per channel, or one."),
+    match_histograms: bool = typer.Option(False, "--match-histograms", help="Match A, A' to B on the face first."),
+    no_filter: bool = typer.Option(False, "--no-filter", help="Skip Section 4's adaptive filter."),
+    whole_image: bool = typer.Option(
+        False,
+        "--whole-image",
+        help="Keep the ratio outside the face too (default: only inside the hull of "
+        "the points, so background and hair keep B_g's pixels).",
+    ),
+) -> None:
+    """Map A's expression onto B (paper Steps 1-5). Writes B_g.png, B_prime.png, ERI.png,
+    weight.png and B_g_points.json into OUT; never overwrites an input."""
+    inputs = (a, a_prime, b, points_a, points_a_prime, points_b)
+    folder = OutputFolder(out, protect=inputs)
+    try:
+        from .results import MAPPING_FILES
+
+        folder.check_names(MAPPING_FILES)
+        images = {p: read_image(p) for p in (a, a_prime, b)}
+        pa = _load_points(points_a, images[a].shape, a)
+        pap = _load_points(points_a_prime, images[a_prime].shape, a_prime)
+        pb = _load_points(points_b, images[b].shape, b)
+        check_matching((str(points_a), pa), (str(points_a_prime), pap), (str(points_b), pb))
+        masks = None if whole_image else (hull_mask(pa, images[a].shape), hull_mask(pap, images[a_prime].shape))
+        result = map_expression(
+            images[a],
+            images[a_prime],
+            images[b],
+            pa,
+            pap,
+            pb,
+            mode=mode.value,
+            histogram_matching="face" if match_histograms else None,
+            filtering=None if no_filter else FilterSettings(),
+            face_masks=masks,
+        )
+        stage_mapping(result, folder)
+    except BaseException:
+        folder.abort()
+        raise
+    written = folder.commit()
+    typer.echo("wrote " + ", ".join(str(p) for p in written))
+
+
+@app.command("demo")
+@guarded
+def demo(
+    out: Path = typer.Option(
+        Path("eri3d-out"), "--out", "-o", help="Output folder (created; files in it are replaced)."
+    ),
+    quick: bool = typer.Option(False, "--quick", help="Small renders (256 px) for tests and a first look."),
+    size: int | None = typer.Option(
+        None, "--size", show_default=False, help="Image size in pixels (default 512, or 256 with --quick)."
+    ),
+    mode: RatioMode = typer.Option(
+        RatioMode.single,
+        "--mode",
+        help="ERI mode (the demo's lights are white, so 'single' is exact; 'luma' is the paper's YUV mode).",
+    ),
+) -> None:
+    """The paper's Section 5 figures from the built-in faces, scored against ground truth.
+
+    Renders A, A' (person A neutral / with each expression), B and the ground truth B'
+    (person B) under fixed lights with exact Lambert and pyrender's PBR shading, maps each
+    expression with Steps 1-5, and writes one figure per expression and shading, a score
+    table (CSV, JSON) and an HTML page into OUT.
+    """
+    from dataclasses import replace
+
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.table import Table
+
+    from .demo import DemoSettings, run_demo, scores_table
+    from .report import write_report
+
+    settings = replace(DemoSettings.quick() if quick else DemoSettings(), mode=mode.value)
+    if size is not None:
+        if size < 64:
+            raise InputError(f"--size: {size}; expected at least 64 pixels")
+        settings = replace(settings, size=size)
+    folder = OutputFolder(out, last="index.html")  # checked before minutes of rendering
+    console = Console(stderr=True)
+    steps = len(settings.cases) * len(settings.shadings)
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
+    try:
+        with Progress(*columns, console=console, transient=False) as progress:
+            task = progress.add_task("rendering and mapping", total=steps)
+            outputs = run_demo(settings, on_step=lambda label: progress.update(task, advance=1, description=label))
+        page = write_report(outputs, folder, settings)
+    except BaseException:
+        folder.abort()
+        raise
+    folder.commit()
+    table = Table(title="ERI vs geometric warp (B_g), against the ground truth")
+    for col in ("case", "shading", "region", "PSNR B_g", "PSNR ERI", "SSIM B_g", "SSIM ERI"):
+        table.add_column(col, justify="left" if col in ("case", "shading", "region") else "right")
+    for r in scores_table(outputs):
+        table.add_row(
+            r["case"],
+            r["shading"],
+            r["region"],
+            f"{r['psnr_geometric']:.2f}",
+            f"{r['psnr_eri']:.2f}",
+            f"{r['ssim_geometric']:.4f}",
+            f"{r['ssim_eri']:.4f}",
+        )
+    Console().print(table)
+    typer.echo(
+        f"eri3d demo: wrote {len(outputs)} figures, scores.csv, scores.json and {page.name} to {page.parent.resolve()}"
+    )
+
+
+def main() -> None:
+    """Entry point of the ``eri3d`` script and ``python -m eri3d``."""
+    app()
+
+
+if __name__ == "__main__":
+    main()

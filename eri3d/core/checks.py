@@ -1,0 +1,100 @@
+"""Input validators shared by the whole package: one place that says what a valid image,
+mask, point array, shape or 3-vector is, and how the error for a bad one reads.
+
+Every function raises :class:`~eri3d.errors.InputError` naming ``name`` (the argument or
+file) and what a valid value looks like, and returns the validated value in the dtype
+the package computes with.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InputError
+
+COINCIDENT_PX = 1e-3
+"""Two feature points closer than this (pixels) are the same point: one tolerance for
+point files, warps and anchors alike."""
+
+
+def check_image(image, name: str, *, allow_negative: bool = False) -> np.ndarray:
+    """A linear-light image: real float dtype, shape ``(H, W)`` or ``(H, W, 3)``, finite,
+    non-negative (unless ``allow_negative``). Returned as float32."""
+    arr = np.asarray(image)
+    if arr.dtype.kind != "f":
+        raise InputError(
+            f"{name}: dtype {arr.dtype}; expected float linear light (read files with "
+            "eri3d.io.read_image, or divide 8-bit data by 255 and linearise)"
+        )
+    if not (arr.ndim == 2 or (arr.ndim == 3 and arr.shape[2] == 3)) or min(arr.shape[:2], default=0) < 1:
+        raise InputError(f"{name}: shape {arr.shape}; expected (H, W) or (H, W, 3)")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{name}: contains NaN or Inf; expected finite linear light")
+    if not allow_negative and arr.min() < 0:
+        raise InputError(f"{name}: has negative values (min {arr.min():.3g}); expected linear light >= 0")
+    return arr.astype(np.float32, copy=False)
+
+
+def check_rgb(rgb, name: str) -> np.ndarray:
+    """An ``(H, W, 3)`` array (any real values), returned as float32."""
+    arr = np.asarray(rgb)
+    if arr.ndim != 3 or arr.shape[2] != 3 or arr.dtype.kind not in "fiub":
+        raise InputError(f"{name}: shape {arr.shape}; expected (H, W, 3) RGB numbers, got {arr.dtype}")
+    return arr.astype(np.float32, copy=False)
+
+
+def check_mask(mask, shape, name: str, *, allow_empty: bool = False) -> np.ndarray:
+    """A boolean ``(H, W)`` mask matching ``shape[:2]``; ``None`` means all True."""
+    hw = tuple(int(s) for s in shape[:2])
+    if mask is None:
+        return np.ones(hw, dtype=bool)
+    m = np.asarray(mask)
+    if m.shape != hw or m.dtype != bool:
+        raise InputError(f"{name}: expected a boolean (H, W) mask of shape {hw}, got {m.dtype} {m.shape}")
+    if not allow_empty and not m.any():
+        raise InputError(f"{name}: mask selects no pixel; expected at least one True pixel")
+    return m
+
+
+def check_xy(points, name: str) -> np.ndarray:
+    """An ``(N, 2)`` array of finite ``(x, y)`` pixel coordinates, as float64."""
+    try:
+        arr = np.asarray(points, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected an (N, 2) array of (x, y) pixel coordinates") from None
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise InputError(f"{name}: shape {arr.shape}; expected (N, 2) (x, y) pixel coordinates")
+    if not np.all(np.isfinite(arr)):
+        bad = int(np.flatnonzero(~np.all(np.isfinite(arr), axis=1))[0])
+        raise InputError(f"{name}[{bad}] = {arr[bad].tolist()} is not finite; points must be finite pixels")
+    return arr
+
+
+def check_shape(shape, name: str) -> tuple[int, int]:
+    """``(H, W)`` positive integers from an ``(H, W)`` or ``(H, W, C)`` shape."""
+    try:
+        hw = tuple(int(s) for s in tuple(shape)[:2])
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: {shape!r}; expected (H, W) or (H, W, C) positive integers") from None
+    if len(hw) != 2 or min(hw) < 1:
+        raise InputError(f"{name}: {shape!r}; expected (H, W) or (H, W, C) positive integers")
+    return hw
+
+
+def check_vec3(value, name: str, *, non_negative: bool = False) -> np.ndarray:
+    """Three finite floats (a direction, position or linear RGB colour), as float64."""
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        arr = np.zeros(0)
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise InputError(f"{name} must be 3 finite floats, got {value!r}")
+    if non_negative and np.any(arr < 0):
+        raise InputError(f"{name} must be non-negative linear RGB floats, got {value!r}")
+    return arr
+
+
+def check_same_shape(image, reference, names=("image", "reference")) -> None:
+    """Two arrays of one shape."""
+    if np.shape(image) != np.shape(reference):
+        raise InputError(f"{names[0]}: shape {np.shape(image)} differs from {names[1]} shape {np.shape(reference)}")

@@ -1,0 +1,232 @@
+"""Expression ratio images: Eqs. (4), (5) and (10), Sections 3.1 and 3.2.
+
+An ERI is ``R = A' / A`` of two aligned linear-light images of the same face, neutral
+(A) and with an expression (A'). Under the Lambertian model (Eqs. 1-4) it depends only on
+normals and lights, not on albedo, so ``B' = R * B`` transfers the shading change to
+another face B (Eq. 10).
+
+Three modes:
+
+* ``"luma"`` (Section 3.2, the paper's preferred mode): one ratio of the Y of YUV
+  (:data:`eri3d.core.color.YUV_FROM_RGB`); applied by scaling B's Y and keeping its U, V.
+* ``"rgb"`` (Section 3.1, coloured lights): one ratio per R, G, B channel, each applied
+  to its own channel.
+* ``"single"`` (Section 3.1, lights that share one colour): one ratio of the channel
+  sums ``sum_c A'_c / sum_c A_c``, applied to every channel. Under lights of one colour
+  the three per-channel ratios are equal, and equal to this one.
+
+Ratios are float32 with a boolean validity mask: a pixel is invalid where a denominator
+is below ``dark_threshold`` (linear light); invalid pixels hold 1.0 ("no change").
+Finite inputs never give NaN or Inf: ratios are clipped to ``[0, max_ratio]``.
+"""
+
+from __future__ import annotations
+
+from typing import Literal, NamedTuple
+
+import numpy as np
+
+from ..errors import InputError
+from .checks import check_image
+from .color import luma, rgb_to_yuv, yuv_to_rgb
+
+Mode = Literal["luma", "rgb", "single"]
+MODES = ("luma", "rgb", "single")
+DARK_THRESHOLD = 1e-3
+MAX_RATIO = 1e3
+
+
+class ExpressionRatio(NamedTuple):
+    """An ERI: ``ratio`` float32 ``(H, W)`` (modes luma/single, or grey inputs) or
+    ``(H, W, 3)`` (mode rgb); ``valid`` bool ``(H, W)``; ``mode`` one of :data:`MODES`."""
+
+    ratio: np.ndarray
+    valid: np.ndarray
+    mode: str
+
+
+def _check_mode(mode) -> None:
+    if mode not in MODES:
+        raise InputError(f"mode: {mode!r}; expected one of {', '.join(MODES)}")
+
+
+def _reduce(image: np.ndarray, mode: str) -> np.ndarray:
+    """The quantity whose ratio the mode takes: Y (luma), channel sum (single), or RGB."""
+    if image.ndim == 2 or mode == "rgb":
+        return image
+    return luma(image) if mode == "luma" else image.sum(axis=2)
+
+
+def expression_ratio(
+    a, a_prime, *, mode: Mode = "luma", dark_threshold: float = DARK_THRESHOLD, max_ratio: float = MAX_RATIO
+) -> ExpressionRatio:
+    """The expression ratio image ``R = A' / A`` (Eq. 4, computed as in Step 4).
+
+    Parameters
+    ----------
+    a, a_prime : (H, W) or (H, W, 3) float array
+        Aligned neutral and expression images, linear light, same shape.
+    mode : {"luma", "rgb", "single"}
+        See the module docstring. Grey inputs give the same ``(H, W)`` ratio in every mode.
+    dark_threshold : float
+        A pixel is invalid where the denominator (Y, channel sum, or any RGB channel) is
+        below this linear value (default 1e-3, about 8-bit sRGB code 1): a ratio there is
+        noise. Invalid pixels hold 1.0.
+    max_ratio : float
+        Ratios are clipped to ``[0, max_ratio]`` (default 1e3) so no Inf can appear.
+
+    Returns
+    -------
+    ExpressionRatio
+        ``ratio`` float32 ``(H, W)`` or ``(H, W, 3)`` (mode rgb), ``valid`` bool ``(H, W)``.
+    """
+    _check_mode(mode)
+    a = check_image(a, "a")
+    a_prime = check_image(a_prime, "a_prime")
+    if a.shape != a_prime.shape:
+        raise InputError(f"a_prime: shape {a_prime.shape} differs from a {a.shape}; expected aligned images")
+    if not dark_threshold > 0:
+        raise InputError(f"dark_threshold: {dark_threshold}; expected a positive linear value such as 1e-3")
+    num = _reduce(a_prime, mode).astype(np.float64)
+    den = _reduce(a, mode).astype(np.float64)
+    ok = den >= dark_threshold
+    valid = ok if ok.ndim == 2 else ok.all(axis=2)
+    ratio = np.divide(num, den, out=np.ones_like(num), where=ok)
+    ratio = np.clip(ratio, 0.0, max_ratio)
+    ratio[~valid] = 1.0
+    return ExpressionRatio(ratio.astype(np.float32), valid, mode)
+
+
+def _check_finite_ratio(r: np.ndarray) -> None:
+    if not np.all(np.isfinite(r)) or r.min() < 0:
+        raise InputError("ratio: contains NaN, Inf or negative values; expected finite ratios >= 0")
+
+
+def _check_ratio(ratio, image: np.ndarray, mode: str) -> np.ndarray:
+    r = np.asarray(ratio, dtype=np.float32)
+    expected = image.shape if (mode == "rgb" and image.ndim == 3) else image.shape[:2]
+    if r.shape != expected:
+        raise InputError(f"ratio: shape {r.shape}; expected {expected} for a {image.shape} image in mode {mode!r}")
+    _check_finite_ratio(r)
+    return r
+
+
+def apply_ratio(image, ratio, *, mode: Mode | None = None) -> np.ndarray:
+    """``B' = R * B`` (Eqs. 5, 10; Step 5) in the ratio's mode.
+
+    * ``"rgb"``: each channel times its own ratio (Section 3.1).
+    * ``"single"``: every channel times the one ratio.
+    * ``"luma"``: B to YUV, ``Y' = R * Y`` with U, V kept, back to RGB (Section 3.2).
+      Since RGB is linear in YUV this adds ``(R - 1) Y`` to every channel, which can go
+      below zero for saturated colours under ``R < 1``; such values are clipped to 0.
+
+    Parameters
+    ----------
+    image : (H, W) or (H, W, 3) float array, linear light.
+    ratio : ExpressionRatio, or an array (H, W), or (H, W, 3) in mode rgb; float, finite, >= 0.
+    mode : {"luma", "rgb", "single"}, optional
+        Default: the ExpressionRatio's own mode, or "luma" for a bare array. An
+        ExpressionRatio of another mode is refused (its ratio means something else).
+
+    Returns
+    -------
+    float32 array, shape of ``image``, linear light (may exceed 1 where ``R > 1``).
+    """
+    if isinstance(ratio, ExpressionRatio):
+        if mode is not None and mode != ratio.mode:
+            raise InputError(
+                f"mode: {mode!r} differs from the ExpressionRatio's mode {ratio.mode!r}; "
+                "apply a ratio in the mode it was computed in"
+            )
+        mode, ratio = ratio.mode, ratio.ratio
+    mode = "luma" if mode is None else mode
+    _check_mode(mode)
+    img = check_image(image, "image")
+    r = _check_ratio(ratio, img, mode)
+    if img.ndim == 2 or mode == "rgb":
+        return img * r
+    if mode == "single":
+        return img * r[..., None]
+    yuv = rgb_to_yuv(img)
+    yuv[..., 0] *= r
+    return np.maximum(yuv_to_rgb(yuv), 0.0)
+
+
+def scale_ratio(ratio, intensity: float) -> np.ndarray:
+    """A partial (or exaggerated) expression: ``R ** t`` with ``t = intensity``.
+
+    ``t = 0`` is no change (all ones), ``t = 1`` the full ERI, ``0 < t < 1`` a partial
+    expression, ``t > 1`` an exaggerated one. Why a power and not ``1 + t (R - 1)``:
+    shading changes combine multiplicatively (Eq. 5), so the natural interpolation is
+    linear in ``log R``. The power stays positive for every ``t`` (the linear form goes
+    negative for ``t > 1 / (1 - R)``), treats darkening and brightening symmetrically
+    (``R = 1/2`` and ``R = 2`` move by equal log amounts), and its exponents add:
+    ``R**s * R**t = R**(s + t)``, so applying half an expression twice is the whole one.
+    Both forms agree to first order where ``R`` is near 1.
+
+    Returns float32, shape of ``ratio``; invalid pixels (1.0) stay 1.0.
+    """
+    r = np.asarray(ratio, dtype=np.float64)
+    _check_finite_ratio(r)
+    if not np.isfinite(intensity):
+        raise InputError(f"intensity: {intensity}; expected a finite number (0 = none, 1 = full)")
+    with np.errstate(divide="ignore"):  # 0 ** negative t is inf; clip it
+        out = np.power(r, float(intensity))
+    return np.clip(out, 0.0, MAX_RATIO).astype(np.float32)
+
+
+def compose_ratios(*ratios: ExpressionRatio, intensities=None) -> ExpressionRatio:
+    """Several expressions at once (the paper's Figure 8, a frown onto a smile):
+    ``R = prod_i R_i ** t_i``.
+
+    The ERIs must already be in one frame (warped onto the same feature points) and
+    share one mode. A product, because each ERI multiplies the shading it finds (Eq. 5):
+    applying ``R_1`` then ``R_2`` to B gives ``R_2 R_1 B``, and where the expressions
+    live in separate regions (each ratio 1 outside its own) the product is each
+    expression in its own region, the "sum of the two expressions" of Figure 8. A pixel
+    is valid only if it is valid in every ERI.
+
+    Parameters
+    ----------
+    *ratios : ExpressionRatio
+        At least one; same shape and mode.
+    intensities : sequence of float, optional
+        One ``t_i`` per ERI (see :func:`scale_ratio`); default all 1.
+    """
+    if not ratios:
+        raise InputError("ratios: expected at least one ExpressionRatio")
+    t = [1.0] * len(ratios) if intensities is None else [float(v) for v in intensities]
+    if len(t) != len(ratios):
+        raise InputError(f"intensities: {len(t)} values for {len(ratios)} ratios; expected one per ratio")
+    first = ratios[0]
+    for i, e in enumerate(ratios[1:], start=1):
+        if e.ratio.shape != first.ratio.shape or e.mode != first.mode:
+            raise InputError(
+                f"ratios[{i}]: shape {e.ratio.shape} mode {e.mode!r} differ from ratios[0] "
+                f"{first.ratio.shape} {first.mode!r}; expected ERIs in one frame and one mode"
+            )
+    product = np.ones(first.ratio.shape, dtype=np.float64)
+    valid = np.ones(first.valid.shape, dtype=bool)
+    for e, ti in zip(ratios, t):
+        product *= scale_ratio(e.ratio, ti)
+        valid &= e.valid
+    product = np.clip(product, 0.0, MAX_RATIO)
+    product[~valid] = 1.0
+    return ExpressionRatio(product.astype(np.float32), valid, first.mode)
+
+
+def ratio_to_display(ratio, *, max_ratio: float = 2.0) -> np.ndarray:
+    """A viewable picture of an ERI (as the paper's Figure 3, right).
+
+    Each channel is mapped log-scaled to display values in [0, 1]:
+    ``0.5 + 0.5 * clip(log(R) / log(max_ratio), -1, 1)``, so ratio 1 is mid grey (8-bit
+    code 128), ``max_ratio`` (default 2) and above white, ``1 / max_ratio`` and below
+    black. The values are display (sRGB-encoded) codes: write with
+    ``write_png(..., linear=False)``. A ``(H, W, 3)`` ratio gives a colour picture.
+    """
+    r = np.asarray(ratio, dtype=np.float64)
+    if not max_ratio > 1:
+        raise InputError(f"max_ratio: {max_ratio}; expected a number > 1 such as 2")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        logr = np.log(np.nan_to_num(r, nan=1.0, posinf=max_ratio, neginf=0.0))
+    return (0.5 + 0.5 * np.clip(logr / np.log(max_ratio), -1.0, 1.0)).astype(np.float32)

@@ -1,0 +1,329 @@
+"""Expression mapping in image space: the paper's Steps 1-5 (Section 3) and the
+precomputed-ratio variant.
+
+Given A (neutral), A' (expression) of one person and B (neutral) of another, with
+matching feature points on each (Step 1 is the caller's: the points are inputs):
+
+* Step 2: ``points_bg = points_b + (points_a_prime - points_a)``; ``B_g`` = B warped so
+  its points move to ``points_bg`` (classic geometric expression mapping).
+* Step 3: A and A' warped onto ``points_bg`` (aligned with ``B_g``).
+* Step 4: ``R = A' / A`` (:func:`eri3d.core.ratio.expression_ratio`), optionally filtered
+  (Section 4, :func:`eri3d.core.filtering.filter_ratio`).
+* Step 5: ``B' = R * B_g`` (:func:`eri3d.core.ratio.apply_ratio`).
+
+Optionally, before all this, A and A' are histogram-matched to B (Section 3.2).
+
+The precomputed variant (end of Section 3) computes R once in A's (or A''s) frame;
+each target then needs two warps (B -> B_g, R -> B_g) instead of three.
+
+Images are float32 linear light, ``(H, W)`` or ``(H, W, 3)``. A and A' must have the
+same size (one camera); B may have another size but the same channel count. Points are
+``(x, y)`` pixels (:class:`eri3d.core.points.FeaturePoints` or ``(N, 2)`` arrays).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal
+
+import cv2
+import numpy as np
+
+from ..core.checks import check_image
+from ..core.color import match_histograms_shared
+from ..core.filtering import FilterSettings, filter_ratio, weight_map
+from ..core.points import FeaturePoints, check_matching, check_points
+from ..core.ratio import DARK_THRESHOLD, Mode, apply_ratio, expression_ratio
+from ..core.warp import warp_image
+from ..errors import InputError
+
+WarpFn = Callable[..., np.ndarray]
+"""``warp(image, src_points, dst_points, *, output_shape) -> image`` moving the content at
+``src_points`` to ``dst_points`` (the signature of :func:`eri3d.core.warp.warp_image`)."""
+
+HistogramMatching = Literal["face", "image"]
+VALID_WARPED = 0.999  # a warped pixel is valid when valid inputs carry this much of its weight
+
+
+@dataclass(frozen=True)
+class MappingResult:
+    """The products of Steps 2-5, all in B_g's frame (B's image size).
+
+    Attributes
+    ----------
+    b_geometric : (H, W[, 3]) float32
+        ``B_g``, B warped by the expression's point motion (geometric mapping alone).
+    b_prime : (H, W[, 3]) float32
+        ``B' = R * B_g``; linear light, may exceed 1 where R > 1.
+    ratio : (H, W) or (H, W, 3) float32
+        The ERI applied (after filtering, if any); invalid pixels 1.0.
+    valid : (H, W) bool
+        Where the ratio is valid (denominator not too dark, sampled inside A).
+    weight : (H, W) float32 in [0, 1]
+        Section 4's weight ``1 - c`` (computed even when filtering is off).
+    a_aligned, a_prime_aligned : (H, W[, 3]) float32 or None
+        A and A' warped onto ``points_bg`` (Step 3); None in the precomputed variant.
+    points_bg : FeaturePoints
+        B_g's feature points, ``points_b + (points_a_prime - points_a)``.
+    mode : str
+        The ratio mode (``"luma"``, ``"rgb"``, ``"single"``).
+    """
+
+    b_geometric: np.ndarray
+    b_prime: np.ndarray
+    ratio: np.ndarray
+    valid: np.ndarray
+    weight: np.ndarray
+    a_aligned: np.ndarray | None
+    a_prime_aligned: np.ndarray | None
+    points_bg: FeaturePoints
+    mode: str
+
+
+@dataclass(frozen=True)
+class PrecomputedRatio:
+    """An ERI computed once in the frame of A (``frame="a"``) or A' (``"a_prime"``).
+
+    ``ratio`` / ``valid`` / ``weight`` as in :class:`MappingResult`, sized as A;
+    ``frame_points`` are the points of that frame; ``points_a`` and ``points_a_prime``
+    give the expression's point motion for each target; ``channels`` is A's channel
+    count, which targets must share.
+    """
+
+    ratio: np.ndarray
+    valid: np.ndarray
+    weight: np.ndarray
+    frame_points: FeaturePoints
+    points_a: FeaturePoints
+    points_a_prime: FeaturePoints
+    mode: str
+    channels: int
+
+
+def _feature_points(points, name: str) -> FeaturePoints:
+    if isinstance(points, FeaturePoints):
+        return points
+    try:
+        arr = np.asarray(points, dtype=np.float64)
+    except (TypeError, ValueError):
+        arr = np.zeros(0)
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise InputError(
+            f"{name}: expected FeaturePoints or an (N, 2) array of (x, y) pixels, got {type(points).__name__}"
+        )
+    return FeaturePoints(names=tuple(f"p{i}" for i in range(len(arr))), xy=arr)
+
+
+def _moved(points_b: FeaturePoints, points_a: FeaturePoints, points_a_prime: FeaturePoints) -> FeaturePoints:
+    """Step 2's target points: B's points moved by the difference vector A' - A."""
+    return FeaturePoints(points_b.names, points_b.xy + (points_a_prime.xy - points_a.xy), points_b.image_size)
+
+
+def _channels(image: np.ndarray) -> int:
+    return 1 if image.ndim == 2 else image.shape[2]
+
+
+def _check_inputs(a, a_prime, b, points_a, points_a_prime, points_b):
+    """All up-front checks of Steps 1-5; returns validated arrays and FeaturePoints."""
+    a, a_prime = check_image(a, "a"), check_image(a_prime, "a_prime")
+    if a.shape != a_prime.shape:
+        raise InputError(f"a_prime: shape {a_prime.shape} differs from a {a.shape}; A and A' must have the same size")
+    pa, pap = _feature_points(points_a, "points_a"), _feature_points(points_a_prime, "points_a_prime")
+    check_points(pa, a.shape, name="points_a")
+    check_points(pap, a.shape, name="points_a_prime")
+    if b is None:
+        check_matching(("points_a", pa), ("points_a_prime", pap))
+        return a, a_prime, None, pa, pap, None, None
+    b, pb, pbg = _check_target(b, points_b, pa, pap, _channels(a), ("points_a_prime", pap))
+    return a, a_prime, b, pa, pap, pb, pbg
+
+
+def _check_target(b, points_b, pa: FeaturePoints, pap: FeaturePoints, channels: int, *also_matched):
+    """Checks of target B and its points against A's: returns ``(b, points_b, points_bg)``.
+
+    ``also_matched`` are further ``(name, FeaturePoints)`` that ``points_b`` must match,
+    after ``pa`` (as in :func:`eri3d.core.points.check_matching`).
+    """
+    b = check_image(b, "b")
+    if _channels(b) != channels:
+        raise InputError(f"b: {_channels(b)} channel(s) but a has {channels}; expected the same channel count")
+    pb = _feature_points(points_b, "points_b")
+    check_points(pb, b.shape, name="points_b")
+    check_matching(("points_a", pa), *also_matched, ("points_b", pb))
+    pbg = _moved(pb, pa, pap)
+    check_points(pbg, b.shape, name="points_b + (points_a_prime - points_a)")
+    return b, pb, pbg
+
+
+def hull_mask(points: FeaturePoints, shape) -> np.ndarray:
+    """(H, W) bool: pixels inside the convex hull of the points (the face region)."""
+    mask = np.zeros(tuple(shape[:2]), np.uint8)
+    hull = cv2.convexHull(np.round(points.xy * 16).astype(np.int32))
+    cv2.fillConvexPoly(mask, hull, 1, lineType=cv2.LINE_8, shift=4)
+    return mask.astype(bool)
+
+
+def _match(a, a_prime, b, pa, pb, how):
+    if how is None:
+        return a, a_prime
+    if how not in ("face", "image"):
+        raise InputError(f"histogram_matching: {how!r}; expected None, 'face' or 'image'")
+    masks = (hull_mask(pa, a.shape), hull_mask(pb, b.shape)) if how == "face" else (None, None)
+    a_m, ap_m = match_histograms_shared([a, a_prime], b, mask=masks[0], reference_mask=masks[1])
+    return a_m, ap_m
+
+
+def _ratio_and_weight(a_al, ap_al, mode, dark_threshold, filtering):
+    """Step 4 (+ Section 4): ``(ratio, valid, weight)`` of aligned A, A'."""
+    eri = expression_ratio(a_al, ap_al, mode=mode, dark_threshold=dark_threshold)
+    if filtering is None:
+        return eri.ratio, eri.valid, weight_map(a_al, ap_al, window=FilterSettings().window)
+    ratio, weight = filter_ratio(eri.ratio, a_al, ap_al, valid=eri.valid, settings=filtering)
+    return ratio, eri.valid, weight
+
+
+def map_expression(
+    a,
+    a_prime,
+    b,
+    points_a,
+    points_a_prime,
+    points_b,
+    *,
+    mode: Mode = "luma",
+    histogram_matching: HistogramMatching | None = None,
+    filtering: FilterSettings | None = FilterSettings(),
+    dark_threshold: float = DARK_THRESHOLD,
+    face_masks=None,
+    warp: WarpFn = warp_image,
+) -> MappingResult:
+    """Map A's expression onto B: Steps 2-5 of the paper (three warps).
+
+    Parameters
+    ----------
+    a, a_prime : (H, W) or (H, W, 3) float32, linear light, same shape
+        Neutral and expression images of person A (not aligned with each other).
+    b : (H2, W2) or (H2, W2, 3) float32, linear light
+        Neutral image of person B; same channel count as A.
+    points_a, points_a_prime, points_b : FeaturePoints or (N, 2) arrays
+        Matching ``(x, y)`` pixel feature points of each image (Step 1).
+    mode : {"luma", "rgb", "single"}
+        Ratio mode, see :mod:`eri3d.core.ratio`; luma is the paper's choice (Section 3.2).
+    histogram_matching : {None, "face", "image"}
+        Section 3.2: match A, A' to B first (one mapping estimated on A, shared by A';
+        see :func:`eri3d.core.color.match_histograms_shared`), on the points' convex hulls
+        (``"face"``) or whole images.
+    filtering : FilterSettings or None
+        Section 4's adaptive filter of R; None for none.
+    dark_threshold : float
+        Linear value below which a ratio's denominator makes the pixel invalid.
+    face_masks : (mask_a, mask_a_prime), optional
+        (H, W) bool masks of the face in A and A'. The ERI is a property of the face:
+        where either, warped onto B_g, does not cover a pixel (weight below
+        :data:`VALID_WARPED`; background, silhouettes), the filtered ratio is set to 1
+        ("no change") and the pixel is invalid.
+    warp : callable
+        The warp used for all three warps (default :func:`eri3d.core.warp.warp_image`), e.g.
+        scikit-image's for the benchmark.
+
+    Returns
+    -------
+    MappingResult
+
+    Raises
+    ------
+    InputError
+        Naming the argument: non-float, NaN/Inf or negative images, A and A' of different
+        sizes, different channel counts, point sets that are invalid for their image or
+        do not match, or moved points that leave B.
+    """
+    a, a_prime, b, pa, pap, pb, pbg = _check_inputs(a, a_prime, b, points_a, points_a_prime, points_b)
+    a, a_prime = _match(a, a_prime, b, pa, pb, histogram_matching)
+    shape = b.shape[:2]
+    b_g = warp(b, pb.xy, pbg.xy, output_shape=shape)  # Step 2
+    a_al = warp(a, pa.xy, pbg.xy, output_shape=shape)  # Step 3
+    ap_al = warp(a_prime, pap.xy, pbg.xy, output_shape=shape)
+    ratio, valid, weight = _ratio_and_weight(a_al, ap_al, mode, dark_threshold, filtering)  # Step 4
+    if face_masks is not None:
+        ratio, valid = _restrict_to_face(ratio, valid, face_masks, a.shape, (pa, pap), pbg, shape, warp)
+    b_prime = apply_ratio(b_g, ratio, mode=mode)  # Step 5
+    return MappingResult(b_g, b_prime, ratio, valid, weight, a_al, ap_al, pbg, mode)
+
+
+def _restrict_to_face(ratio, valid, face_masks, a_shape, points, pbg, shape, warp):
+    """``ratio`` set to 1 and ``valid`` False where a face mask of A or A', warped onto
+    ``pbg``, does not cover the pixel (see ``face_masks`` in :func:`map_expression`)."""
+    try:
+        masks = [np.asarray(m) for m in face_masks]
+    except TypeError:
+        masks = []
+    if len(masks) != 2:
+        raise InputError("face_masks: expected a pair (mask_a, mask_a_prime) of (H, W) bool arrays")
+    on_face = np.ones(shape, bool)
+    for name, m, p in zip(("face_masks[0]", "face_masks[1]"), masks, points):
+        if m.dtype != bool or m.shape != tuple(a_shape[:2]):
+            raise InputError(f"{name}: {m.dtype} {m.shape}; expected a bool (H, W) = {tuple(a_shape[:2])} mask")
+        on_face &= warp(m.astype(np.float32), p.xy, pbg.xy, output_shape=shape) >= VALID_WARPED
+    out = np.where(on_face if ratio.ndim == 2 else on_face[..., None], ratio, np.float32(1.0))
+    return out.astype(np.float32, copy=False), valid & on_face
+
+
+def precompute_ratio(
+    a,
+    a_prime,
+    points_a,
+    points_a_prime,
+    *,
+    frame: Literal["a", "a_prime"] = "a",
+    mode: Mode = "luma",
+    filtering: FilterSettings | None = FilterSettings(),
+    dark_threshold: float = DARK_THRESHOLD,
+    warp: WarpFn = warp_image,
+) -> PrecomputedRatio:
+    """The ERI of A, A' computed once, in A's frame (A' warped onto A's points) or in A''s
+    (A warped onto A''s points), for mapping the same expression to many faces with
+    :func:`map_with_ratio` (end of the paper's Section 3). Arguments as
+    :func:`map_expression`; histogram matching depends on B and is not available here.
+    """
+    a, a_prime, _, pa, pap, _, _ = _check_inputs(a, a_prime, None, points_a, points_a_prime, None)
+    if frame == "a":
+        a_al, ap_al, frame_points = a, warp(a_prime, pap.xy, pa.xy, output_shape=a.shape[:2]), pa
+    elif frame == "a_prime":
+        a_al, ap_al, frame_points = warp(a, pa.xy, pap.xy, output_shape=a.shape[:2]), a_prime, pap
+    else:
+        raise InputError(f"frame: {frame!r}; expected 'a' or 'a_prime'")
+    ratio, valid, weight = _ratio_and_weight(a_al, ap_al, mode, dark_threshold, filtering)
+    return PrecomputedRatio(ratio, valid, weight, frame_points, pa, pap, mode, _channels(a))
+
+
+def map_with_ratio(pre: PrecomputedRatio, b, points_b, *, warp: WarpFn = warp_image) -> MappingResult:
+    """Steps 2 and 5 with a precomputed ERI: two warps per target.
+
+    ``B_g`` = B warped to ``points_bg``; the ratio (as ``R - 1``, so samples beyond A's
+    edge mean "no change"), its validity and weight are warped from the ratio's frame to
+    ``points_bg`` in one call; ``B' = R_g * B_g``. A warped pixel is valid when valid
+    ratio pixels carry at least 99.9 % of its interpolation weight.
+
+    Agreement with :func:`map_expression`: where each Delaunay triangle of the ratio's
+    frame corresponds to the same triangle of ``points_bg``, the composed affine maps
+    equal the direct ones, and the two results differ only by one more bilinear
+    resampling (about 2e-3 on smooth images of values ~0.5, see the tests). Where the
+    triangulations differ (large or shearing point motions) they also differ by the
+    difference of two piecewise-affine geometries, up to about 2e-2 in our tests.
+    """
+    if not isinstance(pre, PrecomputedRatio):
+        raise InputError(f"pre: {type(pre).__name__}; expected a PrecomputedRatio from precompute_ratio")
+    b, pb, pbg = _check_target(b, points_b, pre.points_a, pre.points_a_prime, pre.channels)
+    shape = b.shape[:2]
+    b_g = warp(b, pb.xy, pbg.xy, output_shape=shape)
+    ratio = pre.ratio if pre.ratio.ndim == 3 else pre.ratio[..., None]
+    stack = np.dstack([ratio - 1.0, pre.valid.astype(np.float32), pre.weight])
+    moved = warp(stack, pre.frame_points.xy, pbg.xy, output_shape=shape)
+    valid = moved[..., -2] >= VALID_WARPED
+    ratio_g = np.maximum(moved[..., :-2] + 1.0, 0.0)
+    ratio_g[~valid] = 1.0
+    ratio_g = ratio_g[..., 0] if pre.ratio.ndim == 2 else ratio_g
+    b_prime = apply_ratio(b_g, ratio_g, mode=pre.mode)
+    weight = np.clip(moved[..., -1], 0.0, 1.0)
+    return MappingResult(b_g, b_prime, ratio_g, valid, weight, None, None, pbg, pre.mode)

@@ -1,0 +1,129 @@
+"""Image files at the package edge: read as linear float32, write PNG atomically.
+
+Reading converts 8/16-bit sRGB to linear float32 in [0, 1] with the exact sRGB curve
+(:func:`eri3d.core.color.srgb_to_linear`). Writing converts linear float to 8-bit sRGB, writes
+to a temporary file in the destination folder and renames it into place, so a reader
+never sees a half-written file. Writers refuse to overwrite any path passed as
+``protect`` (the inputs of a run).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import warnings
+from pathlib import Path
+
+import imageio.v3 as iio
+import numpy as np
+
+from ..core.color import linear_to_srgb, srgb_to_linear
+from ..errors import InputError
+
+
+def read_image(path, *, linear: bool = True) -> np.ndarray:
+    """Read an 8- or 16-bit image file.
+
+    Returns
+    -------
+    (H, W) or (H, W, 3) float32
+        Linear light in [0, 1] if ``linear`` (the default), else the file's sRGB values
+        scaled to [0, 1]. An alpha channel is dropped.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: image file not found")
+    try:
+        with warnings.catch_warnings():  # imageio's legacy plugins warn while probing bad files
+            warnings.simplefilter("ignore", DeprecationWarning)
+            img = iio.imread(path)
+    except Exception as exc:  # imageio raises many types for unreadable files
+        raise InputError(f"{path}: cannot read as an image ({exc.__class__.__name__}: {exc})") from None
+    if img.dtype == np.uint8:
+        arr = img.astype(np.float32) / 255.0
+    elif img.dtype == np.uint16:
+        arr = img.astype(np.float32) / 65535.0
+    elif img.dtype == bool:
+        arr = img.astype(np.float32)
+    else:
+        raise InputError(f"{path}: unsupported pixel type {img.dtype}; expected 8- or 16-bit")
+    if arr.ndim == 3:
+        if arr.shape[2] == 4:
+            arr = arr[..., :3]
+        elif arr.shape[2] == 2:
+            arr = arr[..., 0]
+        elif arr.shape[2] == 1:
+            arr = arr[..., 0]
+        elif arr.shape[2] != 3:
+            raise InputError(f"{path}: {arr.shape[2]} channels; expected 1, 3 or 4")
+    elif arr.ndim != 2:
+        raise InputError(f"{path}: image has shape {img.shape}; expected (H, W) or (H, W, C)")
+    return srgb_to_linear(arr) if linear else arr
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def _atomic_write(path: Path, data: bytes, protect=()) -> Path:
+    path = Path(path)
+    resolved = path.resolve()
+    for p in protect:
+        if Path(p).resolve() == resolved:
+            raise InputError(f"{path}: refusing to overwrite an input file; choose another output path")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp creates 0600; give the usual permissions
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def to_uint8_srgb(image, *, linear: bool = True) -> np.ndarray:
+    """Linear (or already-sRGB if ``linear=False``) float image -> uint8 sRGB, clipped to [0, 1]."""
+    arr = np.asarray(image, dtype=np.float32)
+    if not np.all(np.isfinite(arr)):
+        raise InputError("image to write contains NaN or Inf")
+    if linear:
+        arr = linear_to_srgb(np.clip(arr, 0.0, 1.0))
+    return np.round(np.clip(arr, 0.0, 1.0) * 255.0).astype(np.uint8)
+
+
+def encode_png(image, *, linear: bool = True, bits: int = 8) -> bytes:
+    """PNG bytes of a float image (linear light unless ``linear=False``: then values are
+    already display-encoded in [0, 1]) or of a uint8 / uint16 image, as 8- or 16-bit sRGB.
+
+    Floats are clipped to [0, 1]; 16 bits keep 65536 levels, for textures that will be
+    read back and computed with (still sRGB-encoded: :func:`read_image` decodes them).
+    """
+    arr = np.asarray(image)
+    if bits not in (8, 16):
+        raise InputError(f"bits: {bits!r}; expected 8 or 16")
+    if arr.dtype.kind == "f":
+        if not np.all(np.isfinite(arr)):
+            raise InputError("image to write contains NaN or Inf")
+        enc = linear_to_srgb(np.clip(arr, 0.0, 1.0)) if linear else np.clip(arr, 0.0, 1.0)
+        scale = 255.0 if bits == 8 else 65535.0
+        arr = np.round(enc.astype(np.float64) * scale).astype(np.uint8 if bits == 8 else np.uint16)
+    elif arr.dtype not in (np.uint8, np.uint16):
+        raise InputError(f"image to write has dtype {arr.dtype}; expected float, uint8 or uint16")
+    return iio.imwrite("<bytes>", arr, extension=".png")
+
+
+def write_png(path, image, *, linear: bool = True, bits: int = 8, protect=()) -> Path:
+    """Write an image as PNG (:func:`encode_png`), atomically. ``protect`` lists paths that
+    must not be overwritten (the inputs)."""
+    return _atomic_write(Path(path), encode_png(image, linear=linear, bits=bits), protect)
+
+
+def write_text(path, text: str, *, protect=()) -> Path:
+    """Write a UTF-8 text file atomically (reports, JSON, CSV, HTML)."""
+    return _atomic_write(Path(path), text.encode("utf-8"), protect)

@@ -1,0 +1,164 @@
+"""Feature-point files: the eri3d JSON format and iBUG ``.pts`` (read and write).
+
+The eri3d JSON format (version 1)
+---------------------------------
+::
+
+    {
+      "format": "eri3d-points",
+      "version": 1,
+      "image_size": [W, H],            // optional (null or absent): the image the points are on
+      "points": [
+        {"name": "left_eye_outer", "x": 101.5, "y": 230.25},
+        ...
+      ]
+    }
+
+``name`` is a non-empty string, unique within the file; ``x``, ``y`` are finite numbers,
+pixels with centres at integers (:mod:`eri3d.core.points`). Other keys are ignored.
+
+iBUG / 300-W ``.pts`` files
+---------------------------
+::
+
+    version: 1
+    n_points:  68
+    {
+    x1 y1
+    ...
+    }
+
+These coordinates are 1-based (Matlab; the top-left pixel's centre is ``(1, 1)``), as
+menpo reads them; **1 is subtracted** on reading to reach our convention. 68 points are
+named :data:`eri3d.core.points.IBUG68_NAMES`; other counts ``pt_001``, ``pt_002``, ...
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+
+from ..core.points import FeaturePoints, _image_size, ibug_names
+from ..errors import InputError
+from .images import write_text
+
+__all__ = ["load_points", "save_points", "encode_points"]
+
+FORMAT = "eri3d-points"
+VERSION = 1
+
+
+def load_points(path) -> FeaturePoints:
+    """Read feature points from an eri3d ``.json`` file or an iBUG ``.pts`` file.
+
+    The format is chosen by the suffix (see the module docstring for both). ``.pts``
+    coordinates are shifted by -1 (1-based to 0-based pixel centres).
+
+    Raises
+    ------
+    InputError
+        The file is missing, unreadable or malformed, or holds NaN/Inf coordinates; the
+        message names the file and the problem.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in (".json", ".pts"):
+        raise InputError(f"{path}: unknown points file type {path.suffix!r}; expected .json or .pts")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(f"{path}: points file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: cannot read points file ({exc.__class__.__name__}: {exc})") from None
+    points = _parse_json(text, path) if suffix == ".json" else _parse_pts(text, path)
+    bad = ~np.all(np.isfinite(points.xy), axis=1)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise InputError(
+            f"{path}: point {i} ({points.names[i]!r}) is {points.xy[i].tolist()}; coordinates must be finite numbers"
+        )
+    return points
+
+
+def _parse_json(text: str, path: Path) -> FeaturePoints:
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{path}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") from None
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        raise InputError(f'{path}: not an eri3d points file; expected a JSON object with "format": "{FORMAT}"')
+    if doc.get("version") != VERSION:
+        raise InputError(f"{path}: version {doc.get('version')!r} is not supported; expected {VERSION}")
+    entries = doc.get("points")
+    if not isinstance(entries, list):
+        raise InputError(f'{path}: "points" must be a list of {{"name", "x", "y"}} objects')
+    names, xy = [], []
+    for i, entry in enumerate(entries):
+        if not isinstance(entry, dict) or not {"name", "x", "y"} <= entry.keys():
+            raise InputError(f'{path}: points[{i}] must be an object with "name", "x" and "y"')
+        name, x, y = entry["name"], entry["x"], entry["y"]
+        if not isinstance(name, str) or not name:
+            raise InputError(f"{path}: points[{i}] has name {name!r}; expected a non-empty string")
+        if name in names:
+            raise InputError(f"{path}: points[{i}] repeats the name {name!r}; names must be unique")
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (x, y)):
+            raise InputError(f"{path}: points[{i}] ({name!r}) has x={x!r}, y={y!r}; expected numbers")
+        names.append(name)
+        xy.append((float(x), float(y)))
+    size = doc.get("image_size")
+    size = None if size is None else _image_size(size, f"{path}: image_size")
+    return FeaturePoints(tuple(names), np.array(xy, dtype=np.float64).reshape(-1, 2), size)
+
+
+def _parse_pts(text: str, path: Path) -> FeaturePoints:
+    match = re.fullmatch(r"\s*version:\s*(\S+)\s*\n\s*n_points:\s*(\d+)\s*\n\s*\{(.*)\}\s*", text, re.S)
+    if match is None:
+        raise InputError(
+            f"{path}: not a .pts file; expected 'version: 1', 'n_points: N', then N 'x y' lines between '{{' and '}}'"
+        )
+    n = int(match.group(2))
+    rows = [line.split() for line in match.group(3).splitlines() if line.strip()]
+    if len(rows) != n:
+        raise InputError(f"{path}: header says n_points: {n} but the file has {len(rows)} point lines")
+    try:
+        xy = np.array([[float(a), float(b)] for a, b in rows]) if rows else np.zeros((0, 2))
+    except ValueError:
+        bad = next(i for i, r in enumerate(rows) if len(r) != 2 or not all(_is_number(v) for v in r))
+        raise InputError(
+            f"{path}: point line {bad + 1} is {' '.join(rows[bad])!r}; expected two numbers 'x y'"
+        ) from None
+    return FeaturePoints(ibug_names(n), xy.reshape(-1, 2) - 1.0)
+
+
+def _is_number(s: str) -> bool:
+    try:
+        float(s)
+    except ValueError:
+        return False
+    return True
+
+
+def encode_points(points: FeaturePoints, *, image_size=None) -> str:
+    """The eri3d JSON text of ``points`` (full precision, so :func:`load_points` returns them
+    exactly). ``image_size`` (``(W, H)``) overrides ``points.image_size``; with neither it is null."""
+    if not isinstance(points, FeaturePoints):
+        raise InputError(f"points: expected FeaturePoints, got {type(points).__name__}")
+    size = points.image_size if image_size is None else _image_size(tuple(image_size), "image_size")
+    if not np.all(np.isfinite(points.xy)):
+        raise InputError("points: refusing to save NaN/Inf coordinates")
+    doc = {
+        "format": FORMAT,
+        "version": VERSION,
+        "image_size": None if size is None else list(size),
+        "points": [{"name": n, "x": float(x), "y": float(y)} for n, (x, y) in zip(points.names, points.xy)],
+    }
+    return json.dumps(doc, indent=1) + "\n"
+
+
+def save_points(path, points: FeaturePoints, *, image_size=None, protect=()) -> Path:
+    """Write ``points`` as an eri3d JSON file (:func:`encode_points`), atomically.
+    ``protect`` lists paths that must not be overwritten (the inputs of a run)."""
+    return write_text(path, encode_points(points, image_size=image_size), protect=protect)

@@ -1,0 +1,67 @@
+"""The package's architecture is enforced, not only described: the import contracts of
+``pyproject.toml`` hold (and do catch a violation), ruff is clean, and the public API is
+importable from the top level."""
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _lint_imports(cwd: Path) -> subprocess.CompletedProcess:
+    exe = shutil.which("lint-imports")
+    if exe is None:  # pragma: no cover - the [test] extra installs import-linter
+        pytest.fail("lint-imports not found; install the test extra: pip install -e '.[test]'")
+    return subprocess.run([exe, "--no-cache"], cwd=cwd, capture_output=True, text=True, env=_env(cwd))
+
+
+def _env(path: Path) -> dict:
+    import os
+
+    return {**os.environ, "PYTHONPATH": str(path)}
+
+
+def test_import_contracts_hold():
+    result = _lint_imports(ROOT)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "broken" in result.stdout and " 0 broken" in result.stdout
+
+
+def test_contract_fails_when_core_imports_the_renderer(tmp_path):
+    """Prove the layer contract bites: a copy of the package whose core imports the
+    renderer is refused."""
+    shutil.copytree(ROOT / "eri3d", tmp_path / "eri3d", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copy(ROOT / "pyproject.toml", tmp_path / "pyproject.toml")
+    ratio = tmp_path / "eri3d" / "core" / "ratio.py"
+    ratio.write_text(ratio.read_text() + "\nfrom ..render import renderer as _renderer  # noqa\n")
+    result = _lint_imports(tmp_path)
+    assert result.returncode != 0
+    assert "eri3d.core.ratio -> eri3d.render" in result.stdout
+
+
+@pytest.mark.parametrize("args", [["check", "."], ["format", "--check", "."]])
+def test_ruff_is_clean(args):
+    exe = shutil.which("ruff")
+    if exe is None:  # pragma: no cover
+        pytest.fail("ruff not found; install the test extra: pip install -e '.[test]'")
+    result = subprocess.run([exe, *args], cwd=ROOT, capture_output=True, text=True)
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_public_api_and_module_entry_point():
+    import eri3d
+
+    for name in ("expression_ratio", "apply_ratio", "map_expression", "load_face_model", "Renderer", "Scene"):
+        assert hasattr(eri3d, name), name
+    out = subprocess.run([sys.executable, "-m", "eri3d", "--version"], capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode == 0 and out.stdout.strip() == f"eri3d {eri3d.__version__}"
+
+
+def test_importing_eri3d_does_not_start_opengl():
+    code = "import sys, eri3d; print('pyrender' in sys.modules, 'OpenGL' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert out.stdout.split() == ["False", "False"], out.stdout + out.stderr
