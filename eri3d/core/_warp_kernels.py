@@ -1,18 +1,14 @@
 """Compiled per-pixel loops of :mod:`eri3d.core.warp` (numba, parallel over rows, cached on disk).
 
-Two kernels, both exact in float64 geometry:
+The triangle of each output pixel comes from the package's one rasteriser
+(:mod:`eri3d.core.raster`); this module holds the sampling kernel:
 
-* :func:`rasterize` -- the Delaunay triangle containing each output pixel centre, with
-  scipy's ``find_simplex`` barycentric test and tolerance (the test scikit-image's
-  ``PiecewiseAffineTransform`` uses); a pixel inside several triangles (within the
-  tolerance of a shared edge, where their affine maps agree up to rounding) takes the
-  lowest index.
 * :func:`sample` -- each output pixel's source position from its triangle's affine map,
   then a nearest or bilinear sample of the input; samples beyond the input's edge are
   ``cval`` and are interpolated like any other value (scipy's ``'grid-constant'``,
   scikit-image's ``mode='constant'``).
 
-numba compiles them on first use (a few seconds) and caches the machine code next to
+numba compiles it on first use (a few seconds) and caches the machine code next to
 this file, so later processes start at once.
 """
 
@@ -20,36 +16,6 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit, prange
-
-INSIDE_EPS = 100 * np.finfo(np.float64).eps  # scipy's find_simplex tolerance on barycentrics
-
-
-@njit(parallel=True, cache=True, nogil=True)
-def rasterize(lo, hi, r, inv, ok, h, w):  # pragma: no cover - compiled
-    """labels (h, w) int32: lowest containing triangle per pixel centre, -1 outside.
-
-    ``lo``/``hi``: (T, 2) int64 pixel bounding box (x, y) of each triangle, clipped to the
-    image; ``r`` (T, 2) a vertex, ``inv`` (T, 4) the inverse edge matrix, ``ok`` (T,)
-    whether the triangle is non-degenerate (see ``eri3d.core.warp._barycentric_transforms``).
-    """
-    labels = np.full((h, w), -1, np.int32)
-    e = INSIDE_EPS
-    n = r.shape[0]
-    for y in prange(h):
-        for t in range(n):
-            if not ok[t] or y < lo[t, 1] or y > hi[t, 1]:
-                continue
-            dy = y - r[t, 1]
-            for x in range(lo[t, 0], hi[t, 0] + 1):
-                if labels[y, x] >= 0:
-                    continue
-                dx = x - r[t, 0]
-                c0 = inv[t, 0] * dx + inv[t, 1] * dy
-                c1 = inv[t, 2] * dx + inv[t, 3] * dy
-                c2 = 1.0 - c0 - c1
-                if -e <= c0 <= 1 + e and -e <= c1 <= 1 + e and -e <= c2 <= 1 + e:
-                    labels[y, x] = t
-    return labels
 
 
 @njit(parallel=True, cache=True, nogil=True)

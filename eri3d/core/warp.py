@@ -55,6 +55,7 @@ from scipy.spatial import Delaunay, QhullError, cKDTree
 from ..errors import InputError
 from . import _warp_kernels as _kernels
 from .checks import COINCIDENT_PX, check_shape, check_xy
+from .raster import rasterize
 
 __all__ = ["PiecewiseAffineWarp", "warp_image"]
 
@@ -70,44 +71,12 @@ def _border_anchors(shape: tuple[int, int]) -> np.ndarray:
     return np.array(pts)
 
 
-_RCOND_LIMIT = 1000 * np.finfo(np.float64).eps  # scipy's cut-off for a degenerate simplex
-
-
-def _barycentric_transforms(tri: Delaunay):
-    """Per simplex: the vertex ``r`` (T, 2) and inverse (T, 4) = (a, b, c, d) of the 2 x 2
-    matrix of edge vectors, so barycentrics are ``c0 = a dx + b dy``, ``c1 = c dx + d dy``
-    and ``c2 = 1 - c0 - c1`` with ``(dx, dy) = q - r`` -- scipy's ``Delaunay.transform``
-    computed in closed form. scipy builds that array lazily with one LAPACK call per
-    simplex, which can stall for a second when the BLAS threads compete for the CPU;
-    this is plain numpy. Degenerate simplices (scipy's condition test) get ``ok=False``."""
-    p = tri.points[tri.simplices]
-    r = p[:, 2]
-    a, b = p[:, 0, 0] - r[:, 0], p[:, 1, 0] - r[:, 0]
-    c, d = p[:, 0, 1] - r[:, 1], p[:, 1, 1] - r[:, 1]
-    det = a * d - b * c
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv = np.stack([d, -b, -c, a], axis=1) / det[:, None]
-        norm = np.maximum(np.abs(a) + np.abs(c), np.abs(b) + np.abs(d))
-        inv_norm = np.maximum(np.abs(inv[:, 0]) + np.abs(inv[:, 2]), np.abs(inv[:, 1]) + np.abs(inv[:, 3]))
-        ok = (det != 0) & np.isfinite(inv).all(axis=1) & (1.0 / (norm * inv_norm) >= _RCOND_LIMIT)
-    return r, inv, ok
-
-
 def _triangle_of_pixels(tri: Delaunay, shape: tuple[int, int]) -> np.ndarray:
-    """(H, W) int32 index of the Delaunay simplex containing each pixel centre, -1 outside.
-
-    Every pixel centre in a triangle's bounding box is tested with the barycentric test
-    (and tolerance) of scipy's ``find_simplex``, the test scikit-image uses; a pixel
-    inside several triangles (within the tolerance of a shared edge, where their affine
-    maps agree up to rounding) goes to the lowest index. Compiled:
-    :func:`eri3d.core._warp_kernels.rasterize`.
-    """
-    h, w = shape
-    r, inv, ok = _barycentric_transforms(tri)
-    pts = tri.points[tri.simplices]
-    lo = np.maximum(np.ceil(pts.min(axis=1) - 1e-6), 0).astype(np.int64)  # (T, 2) x, y
-    hi = np.minimum(np.floor(pts.max(axis=1) + 1e-6), [w - 1, h - 1]).astype(np.int64)
-    return _kernels.rasterize(lo, hi, r, inv, ok, h, w)
+    """(H, W) int32 index of the Delaunay simplex containing each pixel centre, -1 outside:
+    :func:`eri3d.core.raster.rasterize` (scipy's ``find_simplex`` test and tolerance, the
+    test scikit-image uses; a pixel within the tolerance of a shared edge, where the
+    affine maps agree up to rounding, goes to the lowest index)."""
+    return rasterize(tri.points[tri.simplices], shape, barycentrics=False)
 
 
 def _coefficient_table(tri: Delaunay, src_all: np.ndarray) -> np.ndarray:

@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ..core.raster import interpolate, rasterize
 from ..errors import InputError
 from ..geometry.mesh import TexturedMesh
 from ..geometry.subdivision import SubdividedTopology, loop_subdivide, vertex_normals
@@ -255,31 +256,19 @@ class FaceModel:
             interpolated over the base triangles; 0 on texels no triangle covers.
         part : (H, W) int64   part index (:attr:`part_names`), -1 on uncovered texels.
         """
-        import cv2
-
         if not isinstance(size, (int, np.integer)) or not 8 <= size <= 8192:
             raise InputError(f"texture size must be an integer in 8..8192, got {size!r}")
         lv = self.level(0)
-        # texel centre convention: (row, col) = ((1 - v) H - 0.5, u W - 0.5)
+        # texel centre convention: (row, col) = ((1 - v) H - 0.5, u W - 0.5); rule: eri3d.core.raster
         xy = np.c_[self._uv[:, 0] * size - 0.5, (1 - self._uv[:, 1]) * size - 0.5]
-        face_id = np.full((size, size), -1, np.int32)
-        shift = 8
-        pts = np.rint(xy * (1 << shift)).astype(np.int32)
-        for k, tri in enumerate(lv.topology.faces):
-            cv2.fillConvexPoly(face_id, pts[tri], k, lineType=cv2.LINE_8, shift=shift)
-        rows, cols = np.nonzero(face_id >= 0)
-        f = lv.topology.faces[face_id[rows, cols]]
-        a, b, c = xy[f[:, 0]], xy[f[:, 1]], xy[f[:, 2]]
-        q = np.c_[cols, rows].astype(float)
-        m = np.stack([b - a, c - a], axis=2)  # (N, 2, 2)
-        l12 = np.linalg.solve(m, (q - a)[..., None])[..., 0]
-        bary = np.clip(np.c_[1 - l12.sum(1), l12], 0.0, 1.0)
-        bary /= bary.sum(1, keepdims=True)
+        faces = lv.topology.faces
+        face_id, bary = rasterize(xy[faces], (size, size))
         canon = self.canonical_positions(0)[lv.topology.weld]
-        positions = np.zeros((size, size, 3))
-        positions[rows, cols] = np.einsum("nk,nkj->nj", bary, canon[f])
+        positions = interpolate(face_id, bary, faces, canon)
+        covered = face_id >= 0
         part = np.full((size, size), -1, np.int64)
-        part[rows, cols] = self._part[f[np.arange(len(f)), np.argmax(bary, axis=1)]]
+        corner = np.argmax(bary[covered], axis=1)
+        part[covered] = self._part[faces[face_id[covered], corner]]
         return positions, part
 
     @property

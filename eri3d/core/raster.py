@@ -1,0 +1,105 @@
+"""The package's one triangle rasteriser: which 2D triangle covers each pixel centre, and
+its barycentric coordinates there.
+
+Used by the Delaunay warp (:mod:`eri3d.core.warp`: output pixels -> triangles of the
+destination points) and by the texture-space pipeline (:mod:`eri3d.texture`: texels ->
+triangles of a mesh's UV layout).
+
+Rule
+----
+Pixel centres are at integer ``(x, y)``. A centre belongs to a triangle when its three
+barycentric coordinates are all within ``[-INSIDE_EPS, 1 + INSIDE_EPS]`` (the test and
+tolerance of scipy's ``Delaunay.find_simplex``, which scikit-image uses). A centre inside
+several triangles -- on or within the tolerance of a shared edge or vertex -- goes to the
+one with the **lowest index**. Degenerate triangles (scipy's condition-number test) cover
+nothing. Barycentrics are computed in float64 and returned as float64: on a covered
+centre they reproduce its position as ``sum_k b_k v_k`` to float64 rounding.
+
+Cost: the triangles are bucketed by the rows they span, then one compiled pass per row
+tests only that row's triangles, parallel over rows (:mod:`eri3d.core._raster_kernels`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import _raster_kernels as _kernels
+from ._raster_kernels import INSIDE_EPS
+from .checks import check_shape
+
+__all__ = ["rasterize", "interpolate", "barycentric_transforms", "INSIDE_EPS"]
+
+_RCOND_LIMIT = 1000 * np.finfo(np.float64).eps  # scipy's cut-off for a degenerate simplex
+
+
+def barycentric_transforms(corners: np.ndarray):
+    """Per triangle of ``corners`` (T, 3, 2): the third vertex ``r`` (T, 2) and the inverse
+    (T, 4) = (a, b, c, d) of the 2 x 2 matrix of edge vectors, so barycentrics are
+    ``c0 = a dx + b dy``, ``c1 = c dx + d dy``, ``c2 = 1 - c0 - c1`` with ``(dx, dy) = q - r``
+    (scipy's ``Delaunay.transform`` in closed form), and ``ok`` (T,) False for degenerate
+    triangles (scipy's condition test)."""
+    p = np.asarray(corners, dtype=np.float64)
+    r = p[:, 2]
+    a, b = p[:, 0, 0] - r[:, 0], p[:, 1, 0] - r[:, 0]
+    c, d = p[:, 0, 1] - r[:, 1], p[:, 1, 1] - r[:, 1]
+    det = a * d - b * c
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = np.stack([d, -b, -c, a], axis=1) / det[:, None]
+        norm = np.maximum(np.abs(a) + np.abs(c), np.abs(b) + np.abs(d))
+        inv_norm = np.maximum(np.abs(inv[:, 0]) + np.abs(inv[:, 2]), np.abs(inv[:, 1]) + np.abs(inv[:, 3]))
+        ok = (det != 0) & np.isfinite(inv).all(axis=1) & (1.0 / (norm * inv_norm) >= _RCOND_LIMIT)
+    inv[~ok] = 0.0
+    return np.ascontiguousarray(r), np.ascontiguousarray(inv), ok
+
+
+def rasterize(corners, shape, *, barycentrics: bool = True):
+    """Rasterise 2D triangles at pixel centres (see the module docstring for the rule).
+
+    Parameters
+    ----------
+    corners : (T, 3, 2) array_like of float
+        Triangle corners in ``(x, y)`` pixel coordinates, centres at integers.
+    shape : tuple
+        ``(H, W)`` (or ``(H, W, C)``) of the raster.
+    barycentrics : bool
+        Also return the barycentric coordinates.
+
+    Returns
+    -------
+    labels : (H, W) int32
+        Index of the covering triangle, -1 where no triangle covers the centre.
+    bary : (H, W, 3) float64, only with ``barycentrics=True``
+        Barycentric coordinates of each centre in its triangle (0 where uncovered).
+    """
+    h, w = check_shape(shape, "shape")
+    pts = np.asarray(corners, dtype=np.float64)
+    if pts.ndim != 3 or pts.shape[1:] != (3, 2):
+        raise ValueError(f"corners: shape {pts.shape}; expected (T, 3, 2)")
+    r, inv, ok = barycentric_transforms(pts)
+    finite = np.isfinite(pts).all(axis=(1, 2))
+    ok &= finite
+    safe = np.where(finite[:, None, None], pts, 0.0)
+    lo = np.maximum(np.ceil(safe.min(axis=1) - 1e-6), 0).astype(np.int64)  # (T, 2) x, y
+    hi = np.minimum(np.floor(safe.max(axis=1) + 1e-6), [w - 1, h - 1]).astype(np.int64)
+    ok &= (lo <= hi).all(axis=1)
+    ids = np.flatnonzero(ok)
+    # bucket triangles by row: CSR (row_start, tri) with triangles in ascending index per row
+    spans = hi[ids, 1] - lo[ids, 1] + 1
+    rows = np.repeat(lo[ids, 1], spans) + (np.arange(spans.sum()) - np.repeat(np.cumsum(spans) - spans, spans))
+    tri = np.repeat(ids, spans)
+    order = np.lexsort((tri, rows))
+    rows, tri = rows[order], tri[order]
+    start = np.searchsorted(rows, np.arange(h + 1)).astype(np.int64)
+    labels, bary = _kernels.rasterize(start, tri.astype(np.int64), lo, hi, r, inv, h, w, barycentrics)
+    return (labels, bary) if barycentrics else labels
+
+
+def interpolate(labels, bary, faces, attribute, *, normalize: bool = False) -> np.ndarray:
+    """Per-vertex ``attribute`` (V, C) interpolated at every pixel of a raster: (H, W, C)
+    float64, ``sum_k bary_k attribute[faces[labels, k]]``, 0 where ``labels < 0``; with
+    ``normalize`` each vector is scaled to unit length (zero vectors stay zero)."""
+    attr = np.ascontiguousarray(attribute, dtype=np.float64)
+    f = np.ascontiguousarray(faces, dtype=np.int64)
+    return _kernels.interpolate(
+        np.ascontiguousarray(labels, dtype=np.int32), np.ascontiguousarray(bary, np.float64), f, attr, bool(normalize)
+    )
