@@ -9,6 +9,8 @@ from typer.testing import CliRunner
 from eri3d.app.cli import app
 from eri3d.app.demo import CASES, DemoSettings
 
+pytestmark = [pytest.mark.gl, pytest.mark.slow]
+
 
 @pytest.fixture(scope="module")
 def demo_out(tmp_path_factory):

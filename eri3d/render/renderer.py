@@ -42,6 +42,7 @@ place.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import os
 from collections import OrderedDict
@@ -398,6 +399,7 @@ class Renderer:
         ambient=(0.0, 0.0, 0.0),
         albedo: bool = True,
         passes: Sequence[str] = ("color",),
+        supersample: int = 1,
     ) -> RenderResult:
         """Render meshes seen by ``camera`` under fixed ``lights``.
 
@@ -420,11 +422,28 @@ class Renderer:
             Any of ``"color", "uv", "normal", "depth", "face_id", "bary"``; colour and mask
             are always returned, the others are ``None`` unless asked for (``face_id``
             also fills ``mesh_index``).
+        supersample : odd int >= 1
+            Antialiasing for ``shading="lambert"``: render at ``k`` times the size and
+            average each ``k x k`` block of colour. The average is linear, so the render
+            stays an exact linear function of albedo and lights (Eq. 5 and Section 3.2
+            hold for it as for a single-sample render); with ``k`` odd the centre
+            sub-sample lies on the pixel centre, and every pass (uv, normal, depth, face
+            id, barycentrics) is that centre sub-sample's. A pixel is in ``mask`` when
+            all its sub-samples are.
 
         Returns
         -------
         RenderResult
         """
+        k = supersample
+        if not isinstance(k, (int, np.integer)) or k < 1 or k % 2 == 0:
+            raise InputError(f"supersample: {k!r}; expected an odd integer >= 1 (1 = no antialiasing)")
+        if k > 1:
+            if shading != "lambert":
+                raise InputError("supersample: only for shading='lambert' (pyrender's PBR output is 8-bit)")
+            big = dataclasses.replace(camera, width=camera.width * k, height=camera.height * k)
+            res = self.render(meshes, big, lights, shading=shading, ambient=ambient, albedo=albedo, passes=passes)
+            return _downsample(res, camera, int(k))
         if self._r is None:
             raise RuntimeError("this Renderer was closed; use eri3d.render.renderer.shared_renderer()")
         meshes = [meshes] if isinstance(meshes, TexturedMesh) else list(meshes)
@@ -525,6 +544,34 @@ class Renderer:
         self._textures.clear()
         self._r.delete()
         self._r = None
+
+
+def _downsample(res: RenderResult, camera: Camera, k: int) -> RenderResult:
+    """A ``k``-times supersampled render reduced to ``camera``'s size: colour averaged over
+    each ``k x k`` block (in float64, then float32), passes from the centre sub-sample,
+    mask where the whole block is masked."""
+    h, w = camera.height, camera.width
+    c = k // 2
+
+    def block(a):
+        return a.reshape(h, k, w, k, *a.shape[2:])
+
+    def centre(a):
+        return None if a is None else np.ascontiguousarray(a[c::k, c::k])
+
+    color = block(res.color.astype(np.float64)).mean(axis=(1, 3)).astype(np.float32)
+    mask = block(res.mask).all(axis=(1, 3))
+    return RenderResult(
+        color,
+        mask,
+        centre(res.uv),
+        centre(res.normal),
+        centre(res.depth),
+        centre(res.face_id),
+        centre(res.bary),
+        centre(res.mesh_index),
+        res.shading,
+    )
 
 
 _SHARED: Renderer | None = None

@@ -91,6 +91,8 @@ class Studio:
     support : bool
         Use the model's support points (forehead, scalp, cheeks) besides the 68 landmarks
         as feature points.
+    supersample : odd int
+        Antialiasing of Lambert renders (:meth:`eri3d.render.Renderer.render`).
     """
 
     def __init__(
@@ -102,12 +104,14 @@ class Studio:
         subdivisions: int = 2,
         texture_size: int = 1024,
         support: bool = True,
+        supersample: int = 1,
     ):
         self.scene = scene
         self.model = model or load_face_model()
         self.renderer = renderer or shared_renderer(scene.camera.width, scene.camera.height)
         self.subdivisions = subdivisions
         self.texture_size = texture_size
+        self.supersample = supersample
         extra = support_points(self.model) if support else np.zeros(0, np.int64)
         self.point_index = np.r_[self.model.landmark_indices, extra].astype(np.int64)
         self.point_names = LANDMARK_NAMES + tuple(f"support_{i}" for i in range(len(extra)))
@@ -121,21 +125,35 @@ class Studio:
         """The person's linear albedo texture (cached by tone and seed)."""
         return self._albedo(person.resolved_tone(self.model), person.seed)
 
-    def _make_mesh(self, person: Person, expression) -> TexturedMesh:
+    def _make_mesh(self, person: Person, expression, wrinkles: bool) -> TexturedMesh:
         expr = list(expression) if isinstance(expression, tuple) else expression
-        return self.model.mesh(person.identity_spec(), expr, subdivisions=self.subdivisions, albedo=self.albedo(person))
+        return self.model.mesh(
+            person.identity_spec(), expr, subdivisions=self.subdivisions, albedo=self.albedo(person), wrinkles=wrinkles
+        )
 
-    def mesh(self, person: Person, expression) -> TexturedMesh:
+    def mesh(self, person: Person, expression, *, wrinkles: bool = True) -> TexturedMesh:
         """The person's mesh with ``expression`` (a preset name, or a tuple of them), with
-        wrinkles and albedo (cached)."""
-        return self._mesh(person, expression)
+        (or without) its wrinkles, and the person's albedo (cached)."""
+        return self._mesh(person, expression, wrinkles)
 
-    def shoot(self, person: Person, expression, shading: str = "lambert", *, region_expression=None) -> Shot:
-        """Render ``person`` with ``expression`` under the scene (``shading`` "lambert" or
-        "pbr"); with ``region_expression``, also the pixels of that expression's region."""
-        mesh = self.mesh(person, expression)
-        res = self.scene.render(self.renderer, mesh, shading=shading, passes=("depth", "face_id", "bary"))
-        xy, visible = project_landmarks(mesh.vertices[self.point_index], self.scene.camera, res.depth)
+    def shoot(
+        self,
+        person: Person,
+        expression,
+        shading: str = "lambert",
+        *,
+        region_expression=None,
+        scene: Scene | None = None,
+        mesh: TexturedMesh | None = None,
+    ) -> Shot:
+        """Render ``person`` with ``expression`` under the studio's scene (or ``scene``), with
+        ``shading`` "lambert" or "pbr"; with ``region_expression``, also the pixels of that
+        expression's region. ``mesh`` replaces the person's mesh (e.g. another albedo)."""
+        mesh = self.mesh(person, expression) if mesh is None else mesh
+        scene = scene or self.scene
+        k = self.supersample if shading == "lambert" else 1
+        res = scene.render(self.renderer, mesh, shading=shading, passes=("depth", "face_id", "bary"), supersample=k)
+        xy, visible = project_landmarks(mesh.vertices[self.point_index], scene.camera, res.depth)
         region = None
         if region_expression is not None:
             inside = region_vertices(self.model, region_expression, self.subdivisions)

@@ -1,0 +1,76 @@
+"""Islands and gutters of a UV layout.
+
+An *island* is a connected piece of the UV layout (triangles sharing UV edges); the
+*gutter* is the texels no triangle covers. Before any filter or mip-map runs on a
+texture, :func:`fill_gutters` gives every gutter texel the value of the nearest covered
+texel (exact Euclidean distance transform, ties broken by scipy's scan order), so a
+bilinear lookup at an island's edge -- the renderer samples textures with ``GL_LINEAR`` --
+reads only that island's colour, and a mip level ``L`` (2^L x 2^L box) stays clean where
+islands are at least ``2^L`` texels apart.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from scipy import ndimage
+from scipy.sparse.csgraph import connected_components
+
+from ..errors import InputError
+from .rasterize import UVMap
+
+__all__ = ["island_of_faces", "island_map", "fill_gutters", "mip_level"]
+
+
+def island_of_faces(faces: np.ndarray) -> np.ndarray:
+    """(F,) int64 island index of each triangle: connected components of the triangles
+    through shared (split, i.e. UV) vertices."""
+    f = np.asarray(faces, dtype=np.int64)
+    n = int(f.max()) + 1 if f.size else 0
+    rows = np.r_[f[:, 0], f[:, 1], f[:, 2]]
+    cols = np.r_[f[:, 1], f[:, 2], f[:, 0]]
+    graph = sp.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
+    _, vertex_island = connected_components(graph, directed=False)
+    return vertex_island[f[:, 0]].astype(np.int64)
+
+
+def island_map(uvmap: UVMap) -> np.ndarray:
+    """(N, N) int64 island index of every texel, -1 in the gutter."""
+    isl = island_of_faces(uvmap.faces)
+    return np.where(uvmap.coverage, isl[np.maximum(uvmap.face_id, 0)], -1)
+
+
+def fill_gutters(texture, covered) -> np.ndarray:
+    """Every texel where ``covered`` is False takes the value of the nearest covered texel.
+
+    Parameters
+    ----------
+    texture : (N, M) or (N, M, C) array
+    covered : (N, M) bool
+        Texels with real values (e.g. ``UVMap.coverage``, or the texels a camera saw).
+
+    Returns
+    -------
+    array of ``texture``'s shape and dtype; covered texels unchanged.
+    """
+    tex = np.asarray(texture)
+    cov = np.asarray(covered, dtype=bool)
+    if cov.shape != tex.shape[:2]:
+        raise InputError(f"covered: shape {cov.shape}; expected the texture's (H, W) = {tex.shape[:2]}")
+    if not cov.any():
+        raise InputError("covered: no texel is covered; nothing to fill the gutters from")
+    if cov.all():
+        return tex.copy()
+    idx = ndimage.distance_transform_edt(~cov, return_distances=False, return_indices=True)
+    return tex[idx[0], idx[1]]
+
+
+def mip_level(texture, level: int) -> np.ndarray:
+    """The ``level``-th mip-map of a texture: means over 2^level x 2^level blocks (sides
+    must be divisible), as GPU mip chains are built."""
+    tex = np.asarray(texture, dtype=np.float64)
+    k = 2 ** int(level)
+    h, w = tex.shape[:2]
+    if h % k or w % k:
+        raise InputError(f"texture: {h}x{w} is not divisible by 2^{level}")
+    return tex.reshape(h // k, k, w // k, k, *tex.shape[2:]).mean(axis=(1, 3))
