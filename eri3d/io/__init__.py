@@ -1,8 +1,22 @@
 """Files at the package edge: images (linear float in memory, sRGB in files), feature-point
-files, the face assets, and the one atomic writer of results."""
+files, mesh files (OBJ/glTF/PLY), the face assets, and the one atomic writer of results."""
 
 from .assets import assets_dir
 from .images import read_image, write_png, write_text
+from .meshfiles import MeshData, read_mesh, write_glb, write_mesh, write_obj, write_ply
 from .pointfiles import load_points, save_points
 
-__all__ = ["assets_dir", "read_image", "write_png", "write_text", "load_points", "save_points"]
+__all__ = [
+    "assets_dir",
+    "read_image",
+    "write_png",
+    "write_text",
+    "load_points",
+    "save_points",
+    "MeshData",
+    "read_mesh",
+    "write_mesh",
+    "write_obj",
+    "write_glb",
+    "write_ply",
+]

@@ -1,0 +1,561 @@
+"""Mesh files (issue 10, item 1): OBJ/GLB/PLY survive a round trip through eri3d's reader
+and writers; a texture path that leaves the mesh's folder is refused; every bad mesh gets a
+clear error naming the file; no broken file makes the reader crash with anything but an
+:class:`InputError`.
+
+Tolerances, from the file formats: OBJ is written with 8 decimals (positions, UVs and
+normals within 5e-9 + float64 rounding); GLB and PLY store float32 (within 2**-24 relative);
+textures and vertex colours are 8-bit sRGB (within half an sRGB code of the float input,
+and a file that was read is written back to the same codes).
+"""
+
+import json
+import os
+import struct
+
+import numpy as np
+import pytest
+import trimesh
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from eri3d.core.color import linear_to_srgb, srgb_to_linear
+from eri3d.errors import InputError
+from eri3d.io import MeshData, read_mesh, write_glb, write_mesh, write_obj, write_ply
+from eri3d.io.images import read_image, write_png
+from eri3d.io.meshfiles import welded_normals
+
+OBJ_DECIMALS = 5e-9 + 1e-15  # half the last of 8 written decimals (+ float64 rounding)
+HALF_CODE = 0.5 / 255 + 1e-6  # half an 8-bit sRGB code (+ float32 curve rounding)
+
+
+def _sphere(subdivisions=2, radius=0.1, seed=0, texture_size=(16, 32)):
+    """An icosphere with spherical UVs (u = longitude, v = latitude), its exact normals and
+    a random linear texture; no seam split, so some faces wrap in u (fine for I/O)."""
+    ico = trimesh.creation.icosphere(subdivisions=subdivisions)
+    unit = np.asarray(ico.vertices)
+    uv = np.column_stack(
+        [0.5 + np.arctan2(unit[:, 0], unit[:, 2]) / (2 * np.pi), 0.5 + np.arcsin(np.clip(unit[:, 1], -1, 1)) / np.pi]
+    )
+    texture = np.random.default_rng(seed).random((*texture_size, 3), dtype=np.float32)
+    return MeshData(unit * radius, np.asarray(ico.faces), uv, unit, texture)
+
+
+def _srgb_codes_apart(a, b) -> float:
+    return float(np.max(np.abs(linear_to_srgb(a) - linear_to_srgb(b))))
+
+
+# --- round trips -------------------------------------------------------------------------
+
+
+def test_obj_round_trip_of_the_builtin_face_keeps_geometry_uvs_and_texture(tmp_path):
+    from eri3d.faces import load_face_model, skin_albedo
+
+    face = load_face_model().mesh("erik", subdivisions=0, albedo=skin_albedo("light", size=256))
+    first = read_mesh(write_obj(tmp_path / "a", face, name="erik"))
+    assert sorted(p.name for p in (tmp_path / "a").iterdir()) == ["erik.mtl", "erik.obj", "erik.png"]
+    # Every vertex has its own vt and vn, so the seam duplicates come back in order.
+    assert first.vertices.shape == face.vertices.shape
+    np.testing.assert_array_equal(first.faces, face.faces)
+    assert np.max(np.abs(first.vertices - face.vertices)) <= OBJ_DECIMALS
+    assert np.max(np.abs(first.uv - face.uv)) <= OBJ_DECIMALS
+    assert np.max(np.abs(first.normals - face.normals)) <= 2 * OBJ_DECIMALS  # then renormalised
+    assert first.texture.shape == face.texture.shape and first.texture.dtype == np.float32
+    assert _srgb_codes_apart(first.texture, face.texture) <= HALF_CODE
+    # load -> save -> load: what was read is written back exactly.
+    second = read_mesh(write_obj(tmp_path / "b" / "erik.obj", first))
+    np.testing.assert_array_equal(second.faces, first.faces)
+    np.testing.assert_array_equal(second.vertices, first.vertices)
+    np.testing.assert_array_equal(second.uv, first.uv)
+    np.testing.assert_array_equal(second.texture, first.texture)
+    assert second.source == tmp_path / "b" / "erik.obj"
+
+
+def test_obj_texture_is_the_png_next_to_it_with_row_0_at_the_top(tmp_path):
+    mesh = _sphere()
+    back = read_mesh(write_obj(tmp_path / "s.obj", mesh))
+    png = read_image(tmp_path / "s.png")  # row 0 of the file = row 0 of the texture = v = 1
+    np.testing.assert_array_equal(back.texture, png)
+    assert _srgb_codes_apart(png, mesh.texture) <= HALF_CODE
+    assert "Kd 1 1 1" in (tmp_path / "s.mtl").read_text()
+
+
+def test_obj_16_bit_texture_keeps_16_bits(tmp_path):
+    import cv2
+
+    mesh = _sphere()
+    back = read_mesh(write_obj(tmp_path / "s.obj", mesh, texture_bits=16))
+    codes = cv2.imread(str(tmp_path / "s.png"), cv2.IMREAD_UNCHANGED)[..., ::-1]
+    assert codes.dtype == np.uint16
+    np.testing.assert_allclose(codes / 65535.0, linear_to_srgb(mesh.texture), atol=0.5 / 65535 + 1e-6)
+    assert _srgb_codes_apart(back.texture, mesh.texture) <= 0.5 / 65535 + 1e-6
+
+
+def test_glb_round_trip_keeps_geometry_uvs_normals_and_texture(tmp_path):
+    mesh = _sphere()
+    first = read_mesh(write_glb(tmp_path / "s.glb", mesh))
+    np.testing.assert_array_equal(first.faces, mesh.faces)
+    f32 = 2.0**-24
+    assert np.max(np.abs(first.vertices - mesh.vertices)) <= f32 * 0.1
+    assert np.max(np.abs(first.uv - mesh.uv)) <= 2 * f32  # stored as float32 1 - v
+    assert np.max(np.abs(first.normals - mesh.normals)) <= 4 * f32
+    assert _srgb_codes_apart(first.texture, mesh.texture) <= HALF_CODE
+    second = read_mesh(write_glb(tmp_path / "again.glb", first))
+    np.testing.assert_array_equal(second.vertices, first.vertices)
+    assert np.max(np.abs(second.uv - first.uv)) <= f32
+    np.testing.assert_array_equal(second.texture, first.texture)
+
+
+def _glb_chunks(path):
+    data = path.read_bytes()
+    n_json = struct.unpack("<I", data[12:16])[0]
+    tree = json.loads(data[20 : 20 + n_json])
+    return tree, data[20 + n_json + 8 :]
+
+
+def _glb_accessor(tree, binary, index):
+    acc = tree["accessors"][index]
+    view = tree["bufferViews"][acc["bufferView"]]
+    width = {"VEC2": 2, "VEC3": 3, "VEC4": 4, "SCALAR": 1}[acc["type"]]
+    dtype = {5126: np.float32, 5121: np.uint8, 5125: np.uint32}[acc["componentType"]]
+    start = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
+    return np.frombuffer(binary, dtype, acc["count"] * width, start).reshape(acc["count"], width)
+
+
+def test_glb_is_a_white_dielectric_with_normals_and_gltf_uv_convention(tmp_path):
+    """What a glTF viewer sees: baseColorFactor 1, metallic 0 (trimesh's default material
+    would be 0.4 grey and metallic), NORMAL present, TEXCOORD_0 = (u, 1 - v) (glTF's origin
+    is the top-left of the image) and the embedded image's first row is the texture's row 0."""
+    from PIL import Image
+
+    mesh = _sphere()
+    tree, binary = _glb_chunks(write_glb(tmp_path / "s.glb", mesh))
+    pbr = tree["materials"][0]["pbrMetallicRoughness"]
+    assert pbr["baseColorFactor"] == [1.0, 1.0, 1.0, 1.0]
+    assert pbr["metallicFactor"] == 0.0 and pbr["roughnessFactor"] == 0.85
+    attributes = tree["meshes"][0]["primitives"][0]["attributes"]
+    np.testing.assert_allclose(_glb_accessor(tree, binary, attributes["NORMAL"]), mesh.normals, atol=1e-7)
+    texcoord = _glb_accessor(tree, binary, attributes["TEXCOORD_0"])
+    np.testing.assert_allclose(texcoord, np.column_stack([mesh.uv[:, 0], 1 - mesh.uv[:, 1]]), atol=1e-7)
+    view = tree["bufferViews"][tree["images"][0]["bufferView"]]
+    start = view.get("byteOffset", 0)
+    import io
+
+    image = np.asarray(Image.open(io.BytesIO(binary[start : start + view["byteLength"]])).convert("RGB"))
+    assert np.max(np.abs(image / 255.0 - linear_to_srgb(mesh.texture))) <= HALF_CODE
+
+
+def test_ply_round_trip_keeps_geometry_and_vertex_colours(tmp_path):
+    sphere = _sphere()
+    colors = np.random.default_rng(1).random((len(sphere.vertices), 3), dtype=np.float32)
+    mesh = MeshData(sphere.vertices, sphere.faces, normals=sphere.normals, vertex_colors=colors)
+    first = read_mesh(write_ply(tmp_path / "s.ply", mesh))
+    np.testing.assert_array_equal(first.faces, mesh.faces)
+    assert np.max(np.abs(first.vertices - mesh.vertices)) <= 2.0**-24 * 0.1
+    assert np.max(np.abs(first.normals - mesh.normals)) <= 4 * 2.0**-24
+    assert first.uv is None and first.texture is None
+    assert _srgb_codes_apart(first.vertex_colors, colors) <= HALF_CODE
+    second = read_mesh(write_ply(tmp_path / "again.ply", first))
+    np.testing.assert_array_equal(second.vertices, first.vertices)
+    np.testing.assert_array_equal(second.vertex_colors, first.vertex_colors)
+
+
+def test_vertex_colours_are_srgb_in_ply_and_linear_in_gltf(tmp_path):
+    ply = tmp_path / "c.ply"
+    ply.write_text(
+        "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+        "property uchar red\nproperty uchar green\nproperty uchar blue\nelement face 1\n"
+        "property list uchar int vertex_indices\nend_header\n0 0 0 188 188 188\n1 0 0 188 188 188\n"
+        "0 1 0 255 0 0\n3 0 1 2\n"
+    )
+    mesh = read_mesh(ply)
+    np.testing.assert_allclose(mesh.vertex_colors[0], srgb_to_linear(188 / 255), rtol=1e-6)  # 0.5029
+    tree, binary = _glb_chunks(write_glb(tmp_path / "c.glb", mesh))
+    color = _glb_accessor(tree, binary, tree["meshes"][0]["primitives"][0]["attributes"]["COLOR_0"])
+    np.testing.assert_array_equal(color[0], [128, 128, 128, 255])  # linear 0.5029 * 255 -> 128
+    np.testing.assert_array_equal(color[2], [255, 0, 0, 255])
+    np.testing.assert_allclose(read_mesh(tmp_path / "c.glb").vertex_colors[0], 128 / 255, rtol=1e-6)
+
+
+def test_vertex_colours_round_trip_through_obj_and_an_untextured_gltf_colour_is_kept(tmp_path):
+    from trimesh.visual import TextureVisuals
+    from trimesh.visual.material import PBRMaterial
+
+    sphere = _sphere(1)
+    colors = np.random.default_rng(3).random((len(sphere.vertices), 3), dtype=np.float32)
+    back = read_mesh(write_obj(tmp_path / "c.obj", MeshData(sphere.vertices, sphere.faces, vertex_colors=colors)))
+    assert back.uv is None and _srgb_codes_apart(back.vertex_colors, colors) <= HALF_CODE
+    # glTF: an untextured material's baseColorFactor (linear) is the surface colour.
+    red = PBRMaterial(baseColorFactor=[255, 64, 0, 255], metallicFactor=0.0)
+    tm = trimesh.Trimesh(sphere.vertices, sphere.faces, visual=TextureVisuals(material=red), process=False)
+    (tmp_path / "red.glb").write_bytes(tm.export(file_type="glb"))
+    np.testing.assert_allclose(read_mesh(tmp_path / "red.glb").vertex_colors, [[1.0, 64 / 255, 0.0]] * 42, rtol=1e-6)
+
+
+def test_obj_reader_splits_seams_keeps_v_order_and_face_order(tmp_path):
+    """One vertex per distinct v/vt pair, in v order; unused v dropped; usemtl groups do not
+    reorder faces (trimesh alone would load them group by group, last group first)."""
+    (tmp_path / "m.obj").write_text(
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nv 5 5 5\n"
+        "vt 0 0\nvt 1 0\nvt 0 1\nvt 1 1\nvt 0.5 0.5\n"
+        "usemtl a\nf 1/1 2/2 3/3\nusemtl b\nf 2/5 4/4 3/3\nf 1/1 3/3 4/4\n"
+    )
+    mesh = read_mesh(tmp_path / "m.obj")
+    # v 2 has two UVs (a seam) -> two vertices next to each other; v 5 is unused.
+    np.testing.assert_array_equal(mesh.vertices[:, :2], [[0, 0], [1, 0], [1, 0], [0, 1], [1, 1]])
+    corners_uv = mesh.uv[mesh.faces]
+    np.testing.assert_array_equal(corners_uv[0], [[0, 0], [1, 0], [0, 1]])
+    np.testing.assert_array_equal(corners_uv[1], [[0.5, 0.5], [1, 1], [0, 1]])
+    np.testing.assert_array_equal(
+        mesh.vertices[mesh.faces][:, :, :2],
+        [[[0, 0], [1, 0], [0, 1]], [[1, 0], [1, 1], [0, 1]], [[0, 0], [0, 1], [1, 1]]],
+    )
+    assert mesh.normals is None  # the file had none
+
+
+def test_gltf_nodes_are_concatenated_with_their_transforms(tmp_path):
+    """Two nodes with one mesh each: positions moved by each node's transform, normals by its
+    inverse transpose (trimesh's own Scene.dump() drops the file's normals)."""
+    a, b = _sphere(1), _sphere(1, radius=0.05)
+    transform = np.diag([2.0, 1.0, 1.0, 1.0])
+    transform[:3, 3] = [0.3, 0.0, 0.0]
+    scene = trimesh.Scene()
+    for name, m, t in (("a", a, np.eye(4)), ("b", b, transform)):
+        tm = trimesh.Trimesh(m.vertices, m.faces, vertex_normals=m.normals, process=False)
+        scene.add_geometry(tm, node_name=name, geom_name=name, transform=t)
+    path = tmp_path / "two.glb"
+    path.write_bytes(scene.export(file_type="glb", include_normals=True))
+    mesh = read_mesh(path)
+    n_a = len(a.vertices)
+    np.testing.assert_array_equal(mesh.faces, np.vstack([a.faces, b.faces + n_a]))
+    expected = np.vstack([a.vertices, b.vertices * [2, 1, 1] + [0.3, 0, 0]])
+    np.testing.assert_allclose(mesh.vertices, expected, atol=1e-7)
+    nb = b.normals / [2, 1, 1]
+    np.testing.assert_allclose(mesh.normals[n_a:], nb / np.linalg.norm(nb, axis=1, keepdims=True), atol=1e-6)
+
+
+def test_writers_weld_normals_across_seams_when_the_mesh_has_none(tmp_path):
+    face_model_like = _sphere(1)
+    v = np.vstack([face_model_like.vertices, face_model_like.vertices[:1]])  # a seam copy of vertex 0
+    f = face_model_like.faces.copy()
+    f[f[:, 0] == 0, 0] = len(v) - 1  # some faces use the copy
+    n = welded_normals(v, f)
+    np.testing.assert_array_equal(n[0], n[-1])
+    np.testing.assert_allclose(n[0], face_model_like.normals[0], atol=0.02)  # a coarse sphere's normal
+    back = read_mesh(write_glb(tmp_path / "w.glb", MeshData(v, f)))
+    np.testing.assert_allclose(back.normals, n, atol=1e-7)
+
+
+def test_write_mesh_picks_the_writer_by_suffix_and_refuses_others(tmp_path):
+    mesh = MeshData(_sphere(1).vertices, _sphere(1).faces)
+    for suffix in (".obj", ".glb", ".ply"):
+        assert read_mesh(write_mesh(tmp_path / f"m{suffix}", mesh)).faces.shape == mesh.faces.shape
+    with pytest.raises(InputError, match=r"m\.stl: cannot write '\.stl'; supported: \.obj, \.glb, \.ply"):
+        write_mesh(tmp_path / "m.stl", mesh)
+
+
+def test_writers_never_overwrite_a_protected_path_and_leave_no_temporaries(tmp_path):
+    mesh = _sphere(1)
+    obj = write_obj(tmp_path / "m.obj", mesh)
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    bigger = MeshData(mesh.vertices * 2, mesh.faces, mesh.uv, mesh.normals, mesh.texture)
+    with pytest.raises(InputError, match="m.mtl: refusing to overwrite an input"):
+        write_obj(obj, bigger, protect=[tmp_path / "m.mtl"])  # the PNG, written first, is not touched either
+    with pytest.raises(InputError, match="refusing to overwrite"):
+        write_glb(tmp_path / "m.glb", mesh, protect=[tmp_path / "m.glb"])
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+    with pytest.raises(InputError, match="plain file stem"):
+        write_obj(tmp_path, mesh, name="../evil")
+    with pytest.raises(InputError, match="PLY is written without textures"):
+        write_ply(tmp_path / "t.ply", mesh)
+    with pytest.raises(InputError, match="mesh: 1 of .* vertices are NaN"):
+        write_glb(tmp_path / "n.glb", MeshData(np.vstack([[np.nan, 0, 0], mesh.vertices[1:]]), mesh.faces))
+
+
+# --- refused texture paths -----------------------------------------------------------------
+
+
+def _obj_with_texture(folder, map_kd: str, *, name="m"):
+    """A one-triangle OBJ whose MTL's map_Kd is ``map_kd`` (as written)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / f"{name}.obj").write_text(
+        f"mtllib {name}.mtl\nusemtl skin\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\n"
+    )
+    (folder / f"{name}.mtl").write_text(f"newmtl skin\nKd 0.8 0.8 0.8\nmap_Kd {map_kd}\n")
+    return folder / f"{name}.obj"
+
+
+@pytest.fixture
+def secret_png(tmp_path):
+    """A texture outside the mesh folder, and a decoy with the same name inside it (trimesh's
+    resolver falls back to a file of the same base name, which would hide the refusal)."""
+    write_png(tmp_path / "elsewhere" / "secret.png", np.ones((2, 2, 3), np.float32))
+    write_png(tmp_path / "meshes" / "secret.png", np.zeros((2, 2, 3), np.float32))
+    return tmp_path / "elsewhere" / "secret.png"
+
+
+@pytest.mark.parametrize("how", ["dotdot", "absolute", "symlink"])
+def test_a_texture_path_leaving_the_mesh_folder_is_refused(tmp_path, secret_png, how):
+    mesh_dir = tmp_path / "meshes"
+    if how == "symlink":
+        os.symlink(secret_png, mesh_dir / "link.png")
+        ref = "link.png"
+    else:
+        ref = "../elsewhere/secret.png" if how == "dotdot" else str(secret_png)
+    obj = _obj_with_texture(mesh_dir, ref)
+    with pytest.raises(InputError, match="outside the mesh's folder") as err:
+        read_mesh(obj)
+    assert str(obj) in str(err.value) and repr(ref) in str(err.value)
+
+
+def test_map_kd_options_and_subfolders_are_understood(tmp_path):
+    write_png(tmp_path / "m" / "tex" / "skin.png", np.full((2, 2, 3), 0.5, np.float32))
+    mesh = read_mesh(_obj_with_texture(tmp_path / "m", "-s 1 1 1 -bm 0.5 tex/skin.png"))
+    np.testing.assert_allclose(mesh.texture, srgb_to_linear(np.round(linear_to_srgb(0.5) * 255) / 255))
+
+
+def test_escaping_mtllib_gltf_uri_and_ply_texture_file_are_refused(tmp_path, secret_png):
+    mesh_dir = tmp_path / "meshes"
+    (tmp_path / "elsewhere" / "x.mtl").write_text("newmtl a\n")
+    (mesh_dir / "a.obj").write_text("mtllib ../elsewhere/x.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    with pytest.raises(InputError, match=r"a\.obj: material library \(mtllib\) '\.\./elsewhere/x\.mtl'.*outside"):
+        read_mesh(mesh_dir / "a.obj")
+
+    gltf = write_glb(mesh_dir / "s.glb", _sphere(1))
+    tree, binary = _glb_chunks(gltf)
+    (mesh_dir / "s.bin").write_bytes(binary)
+    tree["buffers"][0]["uri"] = "s.bin"
+    tree["images"] = [{"uri": "../elsewhere/secret.png"}]
+    (mesh_dir / "s.gltf").write_text(json.dumps(tree))
+    with pytest.raises(InputError, match=r"s\.gltf: glTF image uri '\.\./elsewhere/secret\.png'.*outside"):
+        read_mesh(mesh_dir / "s.gltf")
+
+    ply = mesh_dir / "t.ply"
+    ply.write_text(
+        "ply\nformat ascii 1.0\ncomment TextureFile ../elsewhere/secret.png\nelement vertex 3\n"
+        "property float x\nproperty float y\nproperty float z\nproperty float s\nproperty float t\n"
+        "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0 0 0\n1 0 0 1 0\n0 1 0 0 1\n3 0 1 2\n"
+    )
+    with pytest.raises(InputError, match=r"t\.ply: texture \(comment TextureFile\).*outside"):
+        read_mesh(ply)
+
+
+def test_a_gltf_with_its_buffer_and_texture_in_the_folder_loads(tmp_path):
+    mesh = _sphere(1)
+    tree, binary = _glb_chunks(write_glb(tmp_path / "s.glb", mesh))
+    (tmp_path / "s.bin").write_bytes(binary)
+    tree["buffers"][0]["uri"] = "s.bin"
+    (tmp_path / "s.gltf").write_text(json.dumps(tree))
+    back = read_mesh(tmp_path / "s.gltf")
+    np.testing.assert_allclose(back.vertices, mesh.vertices, atol=1e-8)
+    assert _srgb_codes_apart(back.texture, mesh.texture) <= HALF_CODE
+
+
+# --- bad meshes ----------------------------------------------------------------------------
+
+TRI = "v 0 0 0\nv 1 0 0\nv 0 1 0\n"
+PLY_HEAD = (
+    "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+    "element face 1\nproperty list uchar int vertex_indices\nend_header\n"
+)
+
+BAD_MESHES = {
+    "no faces (obj)": ("m.obj", TRI, r"m\.obj: no faces"),
+    "no faces (ply)": (
+        "m.ply",
+        PLY_HEAD.replace("element face 1\nproperty list uchar int vertex_indices\n", "") + "0 0 0\n1 0 0\n0 1 0\n",
+        r"m\.ply: no faces",
+    ),
+    "nan vertex (obj)": (
+        "m.obj",
+        TRI.replace("v 1 0 0", "v 1 nan 0") + "f 1 2 3\n",
+        r"m\.obj: 1 of 3 vertices are NaN or Inf \(first: index 1\)",
+    ),
+    "inf vertex (ply)": (
+        "m.ply",
+        PLY_HEAD + "0 0 0\n1 0 inf\n0 1 0\n3 0 1 2\n",
+        r"m\.ply: 1 of 3 vertices are NaN or Inf",
+    ),
+    "index out of range (obj)": (
+        "m.obj",
+        TRI + "f 1 2 4\n",
+        r"m\.obj: a face uses v index 4 but the file has 3 v lines",
+    ),
+    "index 0 (obj)": ("m.obj", TRI + "f 0 1 2\n", r"m\.obj: a face uses v index 0 but the file has 3 v lines"),
+    "vt index out of range (obj)": (
+        "m.obj",
+        TRI + "vt 0 0\nf 1/1 2/1 3/2\n",
+        r"m\.obj: a face uses vt index 2 but the file has 1 vt lines",
+    ),
+    "index out of range (ply)": (
+        "m.ply",
+        PLY_HEAD + "0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n",
+        r"m\.ply: a face uses vertex index 7, outside the 3 vertices \(0\.\.2\)",
+    ),
+    "degenerate only (obj)": (
+        "m.obj",
+        "v 0 0 0\nv 1 0 0\nv 2 0 0\nv 0 1 0\nf 1 2 3\nf 1 1 4\n",
+        r"m\.obj: all 2 faces have zero area \(degenerate\)",
+    ),
+    "degenerate only (ply)": (
+        "m.ply",
+        PLY_HEAD + "0 0 0\n0 0 0\n0 0 0\n3 0 1 2\n",
+        r"m\.ply: all 1 faces have zero area",
+    ),
+    "empty": ("m.obj", "", r"m\.obj: empty file; expected OBJ mesh data"),
+    "binary garbage": ("m.obj", b"\x00\x01\xfe" * 30, r"m\.obj: binary data; an OBJ file is text"),
+    "unparseable number": ("m.obj", TRI + "f 1 2 x\n", r"m\.obj: cannot read as OBJ \(ValueError"),
+    "wrong ply header": ("m.ply", "plx" + PLY_HEAD[3:], r"m\.ply: not a PLY file \(it must start with 'ply'\)"),
+    "wrong glb header": ("m.glb", b"gLTF" + b"\x00" * 40, r"m\.glb: not a readable binary glTF"),
+    "unsupported format": (
+        "m.stl",
+        "solid x\n",
+        r"m\.stl: unsupported mesh format '\.stl'; supported: \.obj, \.glb, \.gltf, \.ply",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", BAD_MESHES, ids=list(BAD_MESHES))
+def test_each_bad_mesh_gets_its_clear_error(tmp_path, case):
+    name, content, message = BAD_MESHES[case]
+    path = tmp_path / name
+    path.write_bytes(content if isinstance(content, bytes) else content.encode())
+    with pytest.raises(InputError, match=message):
+        read_mesh(path)
+
+
+def test_bad_glb_contents_get_their_clear_errors(tmp_path):
+    good = write_glb(tmp_path / "tri.glb", MeshData([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]]))
+    tree, binary = _glb_chunks(good)
+    start = len(good.read_bytes()) - len(binary)
+    prim = tree["meshes"][0]["primitives"][0]
+
+    def patched(name, accessor, value):
+        view = tree["bufferViews"][tree["accessors"][accessor]["bufferView"]]
+        data = _overwrite(good.read_bytes(), start + view.get("byteOffset", 0), value)
+        (tmp_path / name).write_bytes(data)
+        return tmp_path / name
+
+    with pytest.raises(InputError, match=r"oor\.glb: a face uses vertex index 9, outside the 3 vertices"):
+        read_mesh(patched("oor.glb", prim["indices"], np.uint32(9).tobytes()))
+    with pytest.raises(InputError, match=r"nan\.glb: 1 of 3 vertices are NaN or Inf"):
+        read_mesh(patched("nan.glb", prim["attributes"]["POSITION"], np.float32(np.nan).tobytes()))
+
+
+def test_missing_files_and_textures_are_named(tmp_path):
+    with pytest.raises(InputError, match=r"nothere\.obj: mesh file not found"):
+        read_mesh(tmp_path / "nothere.obj")
+    with pytest.raises(InputError, match=r"m\.obj: texture \(map_Kd in m\.mtl\) 'gone\.png' not found in"):
+        read_mesh(_obj_with_texture(tmp_path / "a", "gone.png"))
+    obj = _obj_with_texture(tmp_path / "b", "broken.png")
+    (tmp_path / "b" / "broken.png").write_bytes(b"\x89PNG not really")
+    with pytest.raises(InputError, match=r"m\.obj: texture \(map_Kd in m\.mtl\) 'broken\.png' is unreadable"):
+        read_mesh(obj)
+    (tmp_path / "c").mkdir()
+    (tmp_path / "c" / "m.obj").write_text("mtllib lost.mtl\n" + TRI + "f 1 2 3\n")
+    with pytest.raises(InputError, match=r"m\.obj: material library \(mtllib\) 'lost\.mtl' not found"):
+        read_mesh(tmp_path / "c" / "m.obj")
+
+
+def test_textures_without_uvs_and_several_textures_are_refused(tmp_path):
+    obj = _obj_with_texture(tmp_path / "a", "t.png")
+    write_png(tmp_path / "a" / "t.png", np.zeros((2, 2, 3), np.float32))
+    obj.write_text("mtllib m.mtl\nusemtl skin\n" + TRI + "f 1 2 3\n")
+    with pytest.raises(InputError, match=r"m\.obj: has a texture \(t\.png\) but no usable UVs"):
+        read_mesh(obj)
+    write_png(tmp_path / "a" / "u.png", np.zeros((2, 2, 3), np.float32))
+    (tmp_path / "a" / "m.mtl").write_text("newmtl skin\nmap_Kd t.png\nnewmtl eyes\nmap_Kd u.png\n")
+    obj.write_text("mtllib m.mtl\n" + TRI + "vt 0 0\nusemtl skin\nf 1/1 2/1 3/1\nusemtl eyes\nf 1/1 3/1 2/1\n")
+    with pytest.raises(InputError, match=r"m\.obj: its materials use 2 textures \(t\.png, u\.png\); supported is one"):
+        read_mesh(obj)
+
+
+# --- no crash on broken files --------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def valid_files(tmp_path_factory):
+    """Valid small OBJ(+MTL+PNG), GLB and PLY files, as bytes, and a folder to break them in."""
+    folder = tmp_path_factory.mktemp("valid")
+    sphere = _sphere(1, texture_size=(4, 4))
+    colors = np.random.default_rng(2).random((len(sphere.vertices), 3), dtype=np.float32)
+    write_obj(folder / "v.obj", sphere)
+    write_glb(folder / "v.glb", sphere)
+    write_ply(folder / "v.ply", MeshData(sphere.vertices, sphere.faces, vertex_colors=colors))
+    return folder, {s: (folder / f"v{s}").read_bytes() for s in (".obj", ".glb", ".ply")}
+
+
+def _read_or_refuse(path):
+    """read_mesh either refuses with an InputError naming the file, or returns a valid mesh."""
+    try:
+        mesh = read_mesh(path)
+    except InputError as exc:
+        assert str(path) in str(exc)
+        return
+    assert len(mesh.faces) and mesh.faces.min() >= 0 and mesh.faces.max() < len(mesh.vertices)
+    assert np.all(np.isfinite(mesh.vertices))
+
+
+def _overwrite(data: bytes, at: int, new: bytes) -> bytes:
+    return data[:at] + new + data[at + len(new) :]
+
+
+BROKEN = {
+    "truncated obj": (".obj", lambda b: b[: len(b) // 2]),
+    "truncated obj face line": (".obj", lambda b: b[: b.rindex(b"f ") + 9]),  # 'f 12/12/12 1'
+    "obj face corner cut": (".obj", lambda b: b[: b.rindex(b"f ") + 2] + b"7/7/7 8/8/8 9"),
+    "truncated glb": (".glb", lambda b: b[: len(b) // 2]),
+    "glb header only": (".glb", lambda b: b[:12]),
+    "truncated ply": (".ply", lambda b: b[: len(b) // 2]),
+    "ply header only": (".ply", lambda b: b[: b.index(b"end_header") + 11]),
+    "glb with the ply's bytes": (".ply", lambda b: b),
+    "nan in ply": (".ply", lambda b: _overwrite(b, b.index(b"end_header\n") + 11, np.float32([np.nan] * 3).tobytes())),
+}
+
+
+@pytest.mark.parametrize("case", BROKEN, ids=list(BROKEN))
+def test_broken_corpus_is_refused_not_crashed(valid_files, case):
+    folder, files = valid_files
+    suffix, damage = BROKEN[case]
+    path = folder / f"broken{'.glb' if case.startswith('glb with') else suffix}"
+    path.write_bytes(damage(files[suffix]))
+    with pytest.raises(InputError, match=str(path)):
+        read_mesh(path)
+
+
+_SETTINGS = settings(
+    max_examples=60, derandomize=True, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+
+
+@_SETTINGS
+@given(suffix=st.sampled_from([".obj", ".glb", ".ply"]), data=st.binary(max_size=600))
+def test_random_bytes_never_crash_the_reader(valid_files, suffix, data):
+    folder, _ = valid_files
+    path = folder / f"random{suffix}"
+    path.write_bytes(data)
+    _read_or_refuse(path)
+
+
+@_SETTINGS
+@given(suffix=st.sampled_from([".obj", ".glb", ".ply"]), cut=st.floats(0.0, 1.0))
+def test_random_truncations_never_crash_the_reader(valid_files, suffix, cut):
+    folder, files = valid_files
+    path = folder / f"cut{suffix}"
+    path.write_bytes(files[suffix][: int(cut * len(files[suffix]))])
+    _read_or_refuse(path)
+
+
+@_SETTINGS
+@given(
+    suffix=st.sampled_from([".obj", ".glb", ".ply"]),
+    flips=st.lists(st.tuples(st.floats(0.0, 1.0, exclude_max=True), st.integers(0, 255)), min_size=1, max_size=8),
+)
+def test_random_byte_changes_never_crash_the_reader(valid_files, suffix, flips):
+    folder, files = valid_files
+    data = bytearray(files[suffix])
+    for where, value in flips:
+        data[int(where * len(data))] = value
+    path = folder / f"flip{suffix}"
+    path.write_bytes(bytes(data))
+    _read_or_refuse(path)
