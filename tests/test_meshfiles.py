@@ -559,3 +559,25 @@ def test_random_byte_changes_never_crash_the_reader(valid_files, suffix, flips):
     path = folder / f"flip{suffix}"
     path.write_bytes(bytes(data))
     _read_or_refuse(path)
+
+
+_number = st.one_of(st.floats(allow_nan=True, allow_infinity=True).map(repr), st.sampled_from(["x", "", "1e999", "-0"]))
+_index = st.one_of(st.integers(-6, 8).map(str), st.sampled_from(["", "x", "99999999999999999999"]))
+_corner = st.tuples(_index, st.sampled_from(["", "/", "//"]), _index).map("".join)
+_obj_line = st.one_of(
+    st.lists(_number, min_size=2, max_size=4).map(lambda xs: "v " + " ".join(xs)),
+    st.lists(_number, min_size=1, max_size=3).map(lambda xs: "vt " + " ".join(xs)),
+    st.lists(_number, min_size=2, max_size=3).map(lambda xs: "vn " + " ".join(xs)),
+    st.lists(_corner, min_size=0, max_size=5).map(lambda cs: "f " + " ".join(cs)),
+    st.sampled_from(["usemtl a", "mtllib v.mtl", "o x", "g y", "s 1", "# c", "vp 1", "l 1 2"]),
+)
+
+
+@_SETTINGS
+@given(lines=st.lists(_obj_line, max_size=14))
+def test_random_obj_text_never_crashes_the_reader(valid_files, lines):
+    """OBJ-shaped text (v/vt/vn/f lines with bad numbers, bad and out-of-range indices)."""
+    folder, _ = valid_files
+    path = folder / "text.obj"
+    path.write_text("\n".join(lines) + "\n")
+    _read_or_refuse(path)

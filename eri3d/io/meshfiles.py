@@ -57,7 +57,16 @@ from ..core.color import linear_to_srgb, srgb_to_linear
 from ..errors import InputError
 from .images import _atomic_write, encode_png, read_image, to_uint8_srgb
 
-__all__ = ["MeshData", "MESH_FORMATS", "read_mesh", "write_mesh", "write_obj", "write_glb", "write_ply"]
+__all__ = [
+    "MeshData",
+    "MESH_FORMATS",
+    "read_mesh",
+    "write_mesh",
+    "write_obj",
+    "write_glb",
+    "write_ply",
+    "welded_normals",
+]
 
 MESH_FORMATS = {".obj": "obj", ".glb": "glb", ".gltf": "gltf", ".ply": "ply"}
 """File suffixes :func:`read_mesh` reads (case-insensitive) and trimesh's name for each."""
@@ -167,13 +176,17 @@ def _inside(mesh_path: Path, ref: str, what: str, *, must_exist: bool = True) ->
     folder = mesh_path.parent.resolve()
     if not ref or "\x00" in ref:
         raise InputError(f"{mesh_path}: {what} has an empty or invalid file name {ref!r}")
-    target = (folder / ref).resolve()
+    try:
+        target = (folder / ref).resolve()
+        exists = target.is_file()
+    except OSError as exc:  # e.g. a name too long for the file system
+        raise InputError(f"{mesh_path}: {what} {ref[:80]!r} cannot be looked up ({exc.strerror or exc})") from None
     if not target.is_relative_to(folder):
         raise InputError(
             f"{mesh_path}: {what} {ref!r} resolves to {target}, outside the mesh's folder {folder}; "
             "referenced files must be inside the mesh's folder"
         )
-    if must_exist and not target.is_file():
+    if must_exist and not exists:
         raise InputError(f"{mesh_path}: {what} {ref!r} not found in {folder}")
     return target
 
@@ -181,7 +194,7 @@ def _inside(mesh_path: Path, ref: str, what: str, *, must_exist: bool = True) ->
 def _read_texture(mesh_path: Path, file: Path, what: str) -> np.ndarray:
     try:
         img = _read_png16(file) if _png_bit_depth(file) == 16 else read_image(file)
-    except InputError as exc:
+    except (InputError, OSError) as exc:
         raise InputError(f"{mesh_path}: {what} {file.name!r} is unreadable: {exc}") from None
     return _rgb(img)
 
@@ -254,7 +267,7 @@ def _mtl_textures(obj_path: Path, text: str) -> dict:
     material of every MTL library the OBJ names."""
     materials: dict = {}
     for line in _obj_lines(text, "mtllib"):
-        whole = (obj_path.parent / line).is_file()
+        whole = " " in line and _inside(obj_path, line, "material library (mtllib)", must_exist=False).is_file()
         for ref in [line] if whole else line.split():
             mtl = _inside(obj_path, ref, "material library (mtllib)")
             try:
@@ -514,19 +527,25 @@ def _visuals(g, n_vertices: int, srgb_colors: bool):
 
 
 def _one_texture(path: Path, images: list, uv) -> np.ndarray | None:
+    """The one texture (times its linear factor) shared by every part, or None."""
     found = [im for im in images if im is not None]
     if not found:
         return None
-    distinct = {id(pil) for pil, _ in found}
-    if len(distinct) > 1 or len(found) < len(images):
+    decoded = {}
+    for pil, factor in found:
+        key = (id(pil), tuple(factor))
+        if key not in decoded:
+            decoded[key] = _pil_to_linear(path, pil) * factor
+    first = next(iter(decoded.values()))
+    n_distinct = 1 + sum(not (t.shape == first.shape and np.array_equal(t, first)) for t in decoded.values())
+    if n_distinct > 1 or len(found) < len(images):
         raise InputError(
-            f"{path}: its parts use {len(distinct)} textures and {len(images) - len(found)} parts have none; "
+            f"{path}: its parts use {n_distinct} textures and {len(images) - len(found)} parts have none; "
             "supported is one texture shared by every part (bake them into one atlas)"
         )
     if uv is None:
         raise InputError(f"{path}: has a texture but no texture coordinates (TEXCOORD_0)")
-    pil, factor = found[0]
-    return _pil_to_linear(path, pil) * factor
+    return first
 
 
 def _pil_to_linear(path: Path, pil) -> np.ndarray:
