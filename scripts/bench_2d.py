@@ -8,6 +8,11 @@
    same steps with scikit-image's warp injected.
 3. NCC weight map and adaptive filter at a small, the default and a large window
    (goal: large / default <= 1.5).
+4. Peak memory per pixel of the full 2D mapping (Steps 2-5, filter and face masks, A, A'
+   and B of one size) at 1 and 4 megapixels, each in a fresh process: the growth of
+   ``ru_maxrss`` over the same process after a small warm-up mapping, divided by the
+   pixel count. ``eri3d.image.mapping.MAPPING_BYTES_PER_PIXEL``, which the CLI uses to
+   refuse inputs that would not fit in memory, must be at least the largest of these.
 
 Timings are the median of several repeats (``time.perf_counter``). Run:
 ``python scripts/bench_2d.py [--repeats N]``.
@@ -16,7 +21,10 @@ Timings are the median of several repeats (``time.perf_counter``). Run:
 from __future__ import annotations
 
 import argparse
+import resource
 import statistics
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -25,9 +33,10 @@ from skimage.transform import PiecewiseAffineTransform, warp
 from eri3d.core.filtering import FilterSettings, adaptive_filter, weight_map
 from eri3d.core.points import FeaturePoints
 from eri3d.core.warp import _border_anchors, warp_image
-from eri3d.image.mapping import hull_mask, map_expression
+from eri3d.image.mapping import MAPPING_BYTES_PER_PIXEL, hull_mask, map_expression
 
 SIZE = 1024
+MEMORY_SIDES = (1000, 2000)  # 1 and 4 megapixels
 
 
 def median_times(fns, repeats: int) -> list[float]:
@@ -121,11 +130,70 @@ def bench_filter(repeats: int):
     return rows
 
 
+def memory_scene(side: int):
+    """A, A', B (side x side RGB float32) and their points, scaled from :func:`scene`."""
+    rng = np.random.default_rng(4)
+    g = np.linspace(0.12, 0.88, 9) * side
+    src = np.array([(x, y) for y in g for x in g]) + rng.uniform(-0.015, 0.015, (81, 2)) * side
+    dst = src + rng.uniform(-0.008, 0.008, src.shape) * side
+    y, x = np.mgrid[0:side, 0:side].astype(np.float32) / side
+    a = (0.5 + 0.2 * np.sin(2 * np.pi * (3 * x + 2 * y))[..., None] * np.float32([1.0, 0.8, 0.6])).astype(np.float32)
+    a_prime = (a * (1 + 0.1 * np.sin(np.arange(side, dtype=np.float32) / 3.0))[:, None, None]).astype(np.float32)
+    b = np.ascontiguousarray(a[::-1, ::-1] * 0.8)
+    names = tuple(f"p{i}" for i in range(len(src)))
+    pa, pap = FeaturePoints(names, src), FeaturePoints(names, dst)
+    return a, a_prime, b, pa, pap, FeaturePoints(names, 0.9 * src + 0.04 * side)
+
+
+def _map_once(side: int) -> None:
+    a, a_prime, b, pa, pap, pb = memory_scene(side)
+    masks = (hull_mask(pa, a.shape), hull_mask(pap, a.shape))
+    map_expression(a, a_prime, b, pa, pap, pb, face_masks=masks)
+
+
+def memory_child(side: int) -> None:
+    """In a fresh process: print the peak-RSS growth (bytes) of one mapping at ``side``."""
+    _map_once(64)  # imports, numba kernels and thread pools loaded before the baseline
+    base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    _map_once(side)
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    print((peak - base) * 1024)  # ru_maxrss is in KiB on Linux
+
+
+def bench_memory():
+    """(pixels, peak bytes) per size, each measured in its own process."""
+    rows = []
+    for side in MEMORY_SIDES:
+        cmd = [sys.executable, __file__, "--memory-child", str(side)]
+        out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+        rows.append((side * side, int(out.split()[-1])))
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=7, help="repeats per timing (median); default 7")
-    repeats = parser.parse_args().repeats
+    parser.add_argument("--memory-only", action="store_true", help="run only the memory benchmark (4.)")
+    parser.add_argument("--memory-child", type=int, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.memory_child:
+        memory_child(args.memory_child)
+        return
+    if not args.memory_only:
+        run_timings(args.repeats)
+    print("\n4. peak memory of the full 2D mapping (Steps 2-5 + filter + face masks; A, A', B of one size)")
+    print(f"{'   size':<34}{'peak MB':>10}{'bytes/pixel':>13}")
+    print("-" * 57)
+    rows = bench_memory()
+    for pixels, peak in rows:
+        print(f"{f'   {pixels / 1e6:.0f} megapixels':<34}{peak / 1e6:>10.0f}{peak / pixels:>13.0f}")
+    worst = max(peak / pixels for pixels, peak in rows)
+    verdict = "covers" if MAPPING_BYTES_PER_PIXEL >= worst else "DOES NOT cover"
+    print(f"   MAPPING_BYTES_PER_PIXEL = {MAPPING_BYTES_PER_PIXEL} {verdict} the measured {worst:.0f} bytes/pixel")
 
+
+def run_timings(repeats: int) -> None:
+    """Benchmarks 1-3."""
     t_ours, t_sk, diff = bench_warp(repeats)
     print(f"{'benchmark (1024x1024 RGB float32, 81 points)':<58}{'ours s':>9}{'skimage s':>11}{'ratio':>9}")
     print("-" * 87)

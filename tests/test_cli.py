@@ -2,12 +2,15 @@
 
 import numpy as np
 import pytest
+from test_imagefile import png_header
 from typer.testing import CliRunner
 
 from eri3d.app.cli import app
 from eri3d.core.points import FeaturePoints
+from eri3d.image.mapping import MAPPING_BYTES_PER_PIXEL
+from eri3d.io.assets import assets_dir
 from eri3d.io.images import read_image, write_png
-from eri3d.io.pointfiles import save_points
+from eri3d.io.pointfiles import load_points, save_points
 
 SIZE = 64
 NAMES = tuple(f"p{i}" for i in range(9))
@@ -129,3 +132,100 @@ def test_bad_input_exits_with_a_one_line_message_naming_it(inputs, tmp_path, bre
 def test_unknown_mode_is_a_usage_error(inputs, tmp_path):
     result = CliRunner().invoke(app, argv(inputs, tmp_path / "out", "--mode", "hsv"))
     assert result.exit_code == 2 and "hsv" in result.output
+
+
+# --- Defects found when the CLI was tried as a new user would (issue 8, Section 3) -------
+
+
+def example_argv(out, *extra, points_b=None):
+    ex = assets_dir() / "examples"
+    return [
+        "map2d",
+        *(str(ex / f"{n}.png") for n in ("a", "a_prime", "b")),
+        "--points-a",
+        str(ex / "a.json"),
+        "--points-a-prime",
+        str(ex / "a_prime.json"),
+        "--points-b",
+        str(points_b or ex / "b.json"),
+        "--out",
+        str(out),
+        *extra,
+    ]
+
+
+def chromaticity(rgb):
+    return rgb / np.maximum(rgb.sum(axis=2, keepdims=True), 1e-12)
+
+
+MAX_CHROMA_SHIFT = 0.03  # measured 0.011 for the default (8-bit rounding); 0.28 for the yuv reading
+
+
+def test_default_map2d_keeps_b_s_colours_on_the_bundled_example(tmp_path):
+    """The default mode changes B's shading, not its colour: no lit pixel of B' has a
+    chromaticity (r, g, b) / (r + g + b) more than 0.03 from B_g's. The literal YUV
+    reading, once the default, made dark-red and orange streaks here (creases, ear shadows)."""
+    result = CliRunner().invoke(app, example_argv(tmp_path / "out"))
+    assert result.exit_code == 0, result.output
+    b_prime, b_g = read_image(tmp_path / "out" / "B_prime.png"), read_image(tmp_path / "out" / "B_g.png")
+    lit = (b_g.sum(axis=2) > 0.03) & (b_prime.sum(axis=2) > 0.03)  # 8-bit rounding dominates below
+    assert lit.sum() > 20000
+    shift = np.abs(chromaticity(b_prime) - chromaticity(b_g)).max(axis=2)[lit]
+    assert shift.max() < MAX_CHROMA_SHIFT, f"{(shift >= MAX_CHROMA_SHIFT).sum()} pixels changed colour"
+    assert np.abs(b_prime - b_g)[lit].max() > 0.05  # and the expression's shading did change
+
+
+def test_mirrored_points_of_b_give_a_warning_and_still_exit_0(tmp_path):
+    pb = load_points(assets_dir() / "examples" / "b.json")
+    mirrored = FeaturePoints(pb.names, np.column_stack([pb.image_size[0] - 1 - pb.xy[:, 0], pb.xy[:, 1]]))
+    path = save_points(tmp_path / "b_mirrored.json", mirrored)
+    result = CliRunner().invoke(app, example_argv(tmp_path / "out", points_b=path))
+    assert result.exit_code == 0, result.output
+    warning = [line for line in result.stderr.splitlines() if line.startswith("eri3d: warning:")]
+    assert len(warning) == 1 and "mirrored" in warning[0] and "do not correspond" in warning[0]
+    assert (tmp_path / "out" / "B_prime.png").is_file()
+    plain = CliRunner().invoke(app, example_argv(tmp_path / "out2"))
+    assert "warning" not in plain.stderr
+
+
+def test_a_huge_image_is_refused_from_its_header_before_any_work(inputs, tmp_path, monkeypatch):
+    """A 12000 x 12000 PNG (under Pillow's bomb limit) once ran minutes at 18.8 GB. With
+    16 GB available it is refused at once, naming the file, the need and the override."""
+    monkeypatch.setattr("eri3d.app.cli.available_memory", lambda: 16 * 10**9)
+    inputs["b"] = png_header(tmp_path / "huge.png", 12000, 12000)
+    result = CliRunner().invoke(app, argv(inputs, tmp_path / "out"))
+    assert result.exit_code == 2
+    assert "huge.png: 12000x12000 image (144.0 megapixels) needs about" in result.output
+    assert "16.0 GB of memory is available" in result.output and "--max-pixels 144000000" in result.output
+    assert "cannot decode" not in result.output  # refused from the header, never decoded
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
+def test_the_memory_estimate_is_measured_peak_per_pixel(inputs, tmp_path, monkeypatch):
+    """The refusal threshold is MAPPING_BYTES_PER_PIXEL x the largest input's pixels: just
+    enough memory maps, a byte less is refused."""
+    need = MAPPING_BYTES_PER_PIXEL * SIZE * SIZE
+    monkeypatch.setattr("eri3d.app.cli.available_memory", lambda: need - 1)
+    refused = CliRunner().invoke(app, argv(inputs, tmp_path / "out"))
+    assert refused.exit_code == 2 and "--max-pixels 4096 to try anyway" in refused.output
+    monkeypatch.setattr("eri3d.app.cli.available_memory", lambda: need)
+    assert CliRunner().invoke(app, argv(inputs, tmp_path / "out")).exit_code == 0
+
+
+def test_max_pixels_overrides_the_memory_check_both_ways(inputs, tmp_path, monkeypatch):
+    monkeypatch.setattr("eri3d.app.cli.available_memory", lambda: 1000)  # far too little
+    result = CliRunner().invoke(app, argv(inputs, tmp_path / "out", "--max-pixels", str(SIZE * SIZE)))
+    assert result.exit_code == 0, result.output
+    result = CliRunner().invoke(app, argv(inputs, tmp_path / "out2", "--max-pixels", "4095"))
+    assert result.exit_code == 2
+    assert "A.png: 64x64 image" in result.output and "larger than --max-pixels = 4095" in result.output
+
+
+@pytest.mark.parametrize("content", [b"", b"this is text, not a picture\n"])
+def test_a_file_that_is_not_an_image_is_named_as_such(inputs, tmp_path, content):
+    (tmp_path / "fake.png").write_bytes(content)
+    inputs["ap"] = tmp_path / "fake.png"
+    result = CliRunner().invoke(app, argv(inputs, tmp_path / "out"))
+    assert result.exit_code == 2
+    assert "fake.png:" in result.output and "not a readable image" in result.output
+    assert "pip install" not in result.output and "pyav" not in result.output

@@ -5,9 +5,11 @@ import pytest
 from scipy.ndimage import gaussian_filter
 
 from eri3d.core.filtering import (
+    FilterSettings,
     adaptive_filter,
     box_widths,
     fast_gaussian,
+    filter_ratio,
     level_sigmas,
     normalized_cross_correlation,
     weight_map,
@@ -163,3 +165,19 @@ def test_ncc_window_must_be_an_odd_integer(window):
 def test_ncc_rejects_unaligned_images():
     with pytest.raises(InputError, match=r"a_prime: shape \(64, 60\) differs from a \(64, 64\)"):
         normalized_cross_correlation(texture(0), texture(1, (64, 60)))
+
+
+def test_filter_ratio_uses_every_field_of_its_settings():
+    """``FilterSettings(window=...)`` and the rest reach the NCC and the filter: the result
+    is the two steps run by hand with those values, and differs from the defaults'."""
+    a, a_prime, _ = crease_example()
+    eri = expression_ratio(a, a_prime)
+    settings = FilterSettings(window=11, levels=3, sigma_detail=1.0, sigma_smooth=4.0, full_weight=0.3)
+    ratio, weight = filter_ratio(eri.ratio, a, a_prime, valid=eri.valid, settings=settings)
+    expected_weight = weight_map(a, a_prime, window=11)
+    np.testing.assert_array_equal(weight, expected_weight)
+    expected = adaptive_filter(
+        eri.ratio, expected_weight, valid=eri.valid, levels=3, sigma_detail=1.0, sigma_smooth=4.0, full_weight=0.3
+    )
+    np.testing.assert_array_equal(ratio, expected)
+    assert np.abs(weight - weight_map(a, a_prime)).max() > 0.1  # window 11 is not the default 7

@@ -5,11 +5,12 @@ import numpy as np
 import pytest
 from scipy.ndimage import gaussian_filter
 
-from eri3d.core.filtering import FilterSettings
+from eri3d.core.filtering import FilterSettings, adaptive_filter, weight_map
 from eri3d.core.points import FeaturePoints
+from eri3d.core.ratio import expression_ratio
 from eri3d.core.warp import warp_image
 from eri3d.errors import InputError
-from eri3d.image.mapping import MappingResult, map_expression, map_with_ratio, precompute_ratio
+from eri3d.image.mapping import MappingResult, hull_mask, map_expression, map_with_ratio, precompute_ratio
 
 SIZE = 96
 LIGHTS = [((0.3, 0.4, 1.0), 0.9), ((-0.6, 0.1, 1.0), 0.4)]  # white lights, Lambert (Eq. 1)
@@ -57,7 +58,7 @@ def interior(margin=24):
     return m
 
 
-@pytest.mark.parametrize("mode", ["rgb", "single"])
+@pytest.mark.parametrize("mode", ["rgb", "single", "luma"])
 def test_same_geometry_gives_the_lambertian_ground_truth_exactly(mode):
     """Eq. (10) with n_a = n_b: B' = R B is B's rendered expression (white light)."""
     a, a_prime = render(albedo_a, False), render(albedo_a, True)
@@ -84,11 +85,11 @@ def test_translated_target_gets_its_ground_truth_through_the_warps():
     assert err < 0.01 and err < 0.1 * geometric_err, f"ERI error {err:.4f} vs geometric {geometric_err:.4f}"
 
 
-def test_luma_mode_maps_the_shading_and_keeps_b_s_colour():
+def test_yuv_mode_maps_the_shading_to_b_s_luma():
     a, a_prime = render(albedo_a, False), render(albedo_a, True)
     b, truth = render(albedo_b, False), render(albedo_b, True)
     p = grid_points()
-    res = map_expression(a, a_prime, b, p, p, p, mode="luma", filtering=None)
+    res = map_expression(a, a_prime, b, p, p, p, mode="yuv", filtering=None)
     y = np.float32([0.299, 0.587, 0.114])
     ok = (res.b_prime > 0).all(axis=2)  # away from the documented clip at 0
     np.testing.assert_allclose((res.b_prime @ y)[ok], (truth @ y)[ok], rtol=1e-4, atol=1e-5)
@@ -139,10 +140,10 @@ def test_point_motion_moves_b_s_points_by_the_difference_vector():
     assert res.points_bg.names == pb.names
 
 
-def smooth_image(seed, channels=3):
+def smooth_image(seed, channels=3, shape=(SIZE, SIZE)):
     rng = np.random.default_rng(seed)
-    y, x = np.mgrid[0:SIZE, 0:SIZE] / SIZE
-    out = np.zeros((SIZE, SIZE, channels))
+    y, x = np.mgrid[0 : shape[0], 0 : shape[1]] / SIZE
+    out = np.zeros(shape + (channels,))
     for _ in range(4):
         fx, fy, ph = rng.uniform(0.5, 3, 3)
         out += rng.uniform(0.02, 0.08, channels) * np.sin(2 * np.pi * (fx * x + fy * y) + 6 * ph)[..., None]
@@ -258,7 +259,7 @@ def _args(**over):
         (dict(a_prime=-smooth_image(10)), "a_prime: has negative values"),
         (dict(points_b="points.json"), "points_b: expected FeaturePoints or an (N, 2) array"),
         (dict(histogram_matching="yes"), "histogram_matching: 'yes'; expected None, 'face' or 'image'"),
-        (dict(mode="hsv"), "mode: 'hsv'; expected one of luma, rgb, single"),
+        (dict(mode="hsv"), "mode: 'hsv'; expected one of luma, yuv, rgb, single"),
     ],
 )
 def test_bad_input_gives_a_clear_error_naming_the_argument(over, message):
@@ -298,3 +299,156 @@ def test_precompute_rejects_an_unknown_frame_and_map_with_ratio_a_wrong_target()
         map_with_ratio(pre, img[..., 0], p)
     with pytest.raises(InputError, match="pre: dict; expected a PrecomputedRatio"):
         map_with_ratio({}, img, p)
+
+
+# --- Wiring: A, A' and B with their own sizes, positions and point motions -------------
+#
+# Fixtures where A, A' and B share sizes, points and defaults hide wiring bugs (a mask
+# built from the wrong point set, an option not passed on). Here B is another size, its
+# face smaller and elsewhere, and A' moves its points.
+
+B_SHAPE = (112, 136)  # (H, W): neither A's size nor A's aspect ratio
+MOVED = 0.7  # px, the scale of A''s point motion (non-integer, so warped masks get soft edges)
+
+
+def wiring_points():
+    """``(pa, pap, pb)``: A's lattice, A' with its points moved, B's face 0.6 x A's, elsewhere."""
+    pa = lattice_points()
+    motion = np.random.default_rng(21).uniform(-1, 1, pa.xy.shape) * MOVED + (0.0, 1.3)
+    pap = FeaturePoints(pa.names, pa.xy + motion)
+    pb = FeaturePoints(pa.names, 0.6 * pa.xy + (47.0, 30.0))
+    return pa, pap, pb
+
+
+def wiring_images():
+    a = smooth_image(22)
+    a_prime = (a * (0.8 + 0.4 * smooth_image(23)[..., :1])).astype(np.float32)
+    return a, a_prime, smooth_image(24, shape=B_SHAPE)
+
+
+def test_histogram_matching_on_the_face_uses_each_image_s_own_points():
+    """Section 3.2, matched on the face: the mapping from A to B is estimated on A's face
+    (hull of A's points) and B's face (hull of B's points). So B's pixels off its own
+    face, and A's off its own, cannot change the matched A and A'."""
+    pa, pap, pb = wiring_points()
+    a, a_prime, b = wiring_images()
+    off_b = ~hull_mask(pb, B_SHAPE)
+    assert (hull_mask(pa, B_SHAPE) & off_b).mean() > 0.1  # A's points in B's frame cover B's background
+    run = lambda a_, b_: map_expression(  # noqa: E731
+        a_, a_prime, b_, pa, pap, pb, filtering=None, histogram_matching="face"
+    )
+    ref = run(a, b)
+    bright, dark = b.copy(), b.copy()
+    bright[off_b], dark[off_b] = 0.95, 0.02
+    for other in (bright, dark):
+        np.testing.assert_array_equal(run(a, other).a_aligned, ref.a_aligned)
+        np.testing.assert_array_equal(run(a, other).a_prime_aligned, ref.a_prime_aligned)
+    assert np.abs(ref.a_aligned - map_expression(a, a_prime, b, pa, pap, pb).a_aligned).max() > 0.02  # it matched
+    a_off = a.copy()
+    a_off[~hull_mask(pa, a.shape)] = 0.02  # A's background: its warped pixels change, not the mapping
+    inside = hull_mask(FeaturePoints(pb.names, 0.8 * ref.points_bg.xy + 0.2 * ref.points_bg.xy.mean(0)), B_SHAPE)
+    np.testing.assert_array_equal(run(a_off, b).a_prime_aligned[inside], ref.a_prime_aligned[inside])
+
+
+def _soft_edge(warped):
+    """Pixels whose warped mask value is fractional in [0.5, 0.999): where a looser
+    validity threshold would differ from the documented one."""
+    return (warped >= 0.5) & (warped < 0.999)
+
+
+def test_face_masks_keep_only_pixels_the_warped_faces_cover_fully():
+    """``face_masks``, documented: a pixel of B_g is on the face when the face masks of A
+    and of A', each warped onto B_g's points, carry at least 99.9 % of its bilinear weight;
+    elsewhere the ratio is 1 and the pixel invalid. Points move (A -> A' -> B_g), so the
+    warped masks have soft edges where the threshold decides."""
+    pa, pap, pb = wiring_points()
+    a, a_prime, b = wiring_images()
+    face = np.zeros(a.shape[:2], bool)
+    face[28:70, 26:72] = True
+    face_prime = face.copy()
+    face_prime[45:51, 40:61] = False  # A' shows less face than A
+    plain = map_expression(a, a_prime, b, pa, pap, pb)
+    masked = map_expression(a, a_prime, b, pa, pap, pb, face_masks=(face, face_prime))
+    w_a = warp_image(face.astype(np.float32), pa.xy, masked.points_bg.xy, output_shape=B_SHAPE)
+    w_ap = warp_image(face_prime.astype(np.float32), pap.xy, masked.points_bg.xy, output_shape=B_SHAPE)
+    on = (w_a >= 0.999) & (w_ap >= 0.999)
+    assert _soft_edge(w_a).sum() > 20 and _soft_edge(w_ap).sum() > 20
+    np.testing.assert_array_equal(masked.valid, plain.valid & on)
+    assert np.all(masked.ratio[~on] == 1.0)
+    np.testing.assert_array_equal(masked.b_prime[~on], masked.b_geometric[~on])
+    np.testing.assert_array_equal(masked.ratio[on], plain.ratio[on])
+
+
+def test_precomputed_ratio_is_valid_where_valid_pixels_carry_its_whole_weight():
+    """``map_with_ratio``, documented: a warped pixel is valid when valid ratio pixels
+    carry at least 99.9 % of its interpolation weight (B another size, points moved)."""
+    pa, pap, pb = wiring_points()
+    a, a_prime, b = wiring_images()
+    a[40:52, 35:60] = 1e-4  # too dark: an invalid patch of the ratio
+    pre = precompute_ratio(a, a_prime, pa, pap, frame="a_prime")
+    assert not pre.valid.all()
+    res = map_with_ratio(pre, b, pb)
+    w = warp_image(pre.valid.astype(np.float32), pre.frame_points.xy, res.points_bg.xy, output_shape=B_SHAPE)
+    assert _soft_edge(w).sum() > 10
+    np.testing.assert_array_equal(res.valid, w >= 0.999)
+    assert np.all(res.ratio[~res.valid] == 1.0)
+
+
+FILTER = FilterSettings(window=15, levels=3, sigma_detail=1.0, sigma_smooth=3.0, full_weight=0.4)  # none default
+
+
+def _expected_filtering(a_al, ap_al, settings):
+    eri = expression_ratio(a_al, ap_al)
+    weight = weight_map(a_al, ap_al, window=settings.window)
+    ratio = adaptive_filter(
+        eri.ratio,
+        weight,
+        valid=eri.valid,
+        levels=settings.levels,
+        sigma_detail=settings.sigma_detail,
+        sigma_smooth=settings.sigma_smooth,
+        full_weight=settings.full_weight,
+    )
+    return ratio, weight
+
+
+def test_every_filter_setting_reaches_section_4s_filter():
+    """``filtering=FilterSettings(...)`` with no default value: the weight is the NCC over
+    the given window, the filter uses the given levels and sigmas (three warps, and the
+    precomputed variant)."""
+    pa, pap, pb = wiring_points()
+    a, a_prime, b = wiring_images()
+    res = map_expression(a, a_prime, b, pa, pap, pb, filtering=FILTER)
+    ratio, weight = _expected_filtering(res.a_aligned, res.a_prime_aligned, FILTER)
+    np.testing.assert_array_equal(res.weight, weight)
+    np.testing.assert_array_equal(res.ratio, ratio)
+    default_window = weight_map(res.a_aligned, res.a_prime_aligned)
+    assert np.abs(res.weight - default_window).max() > 0.1  # the window matters on these images
+    pre = precompute_ratio(a, a_prime, pa, pap, filtering=FILTER)
+    a_frame = warp_image(a_prime, pap.xy, pa.xy)
+    ratio, weight = _expected_filtering(a, a_frame, FILTER)
+    np.testing.assert_array_equal(pre.weight, weight)
+    np.testing.assert_array_equal(pre.ratio, ratio)
+
+
+def test_mirrored_points_of_b_are_flagged_as_flipped_triangles():
+    """B's points mirrored left-right (each name on the other side of the face) still map,
+    but every warp from A onto B_g mirrors its triangles: the result says so."""
+    pa, pap, pb = wiring_points()
+    a, a_prime, b = wiring_images()
+    assert map_expression(a, a_prime, b, pa, pap, pb).flipped_triangles == 0
+    mirrored = FeaturePoints(pb.names, np.column_stack([B_SHAPE[1] - 1 - pb.xy[:, 0], pb.xy[:, 1]]))
+    res = map_expression(a, a_prime, b, pa, pap, mirrored)
+    assert res.flipped_triangles >= len(pa.xy)  # most of the face's triangles
+    pre = precompute_ratio(a, a_prime, pa, pap)
+    assert map_with_ratio(pre, b, pb).flipped_triangles == 0
+    assert map_with_ratio(pre, b, mirrored).flipped_triangles >= len(pa.xy)
+
+
+def test_swapping_two_points_of_b_flips_their_triangles():
+    pa, pap, pb = wiring_points()
+    a, a_prime, b = wiring_images()
+    xy = pb.xy.copy()
+    xy[[6, 7]] = xy[[7, 6]]  # two neighbours swapped
+    res = map_expression(a, a_prime, b, pa, pap, FeaturePoints(pb.names, xy))
+    assert 0 < res.flipped_triangles < 20

@@ -58,23 +58,49 @@ def albedo(seed, size=64):
     return rng.uniform(0.2, 0.9, (size, size, 3))
 
 
-@pytest.mark.parametrize("mode", ["rgb", "single"])
+@pytest.mark.parametrize("mode", ["rgb", "single", "luma"])
 def test_ratio_times_neutral_is_expression_on_aligned_images(mode):
+    """Eq. (5) under white lights: every mode that scales R, G, B alike (luma's reading
+    (ii) of Section 3.2 included) gives A' back from A exactly."""
     a, a_prime = pair(WHITE, albedo(0))
     eri = expression_ratio(a, a_prime, mode=mode)
     assert eri.valid.all()
     np.testing.assert_allclose(apply_ratio(a, eri.ratio, mode=mode), a_prime, rtol=RTOL, atol=1e-7)
 
 
-def test_luma_ratio_times_neutral_gives_the_expression_luma_and_keeps_chroma():
-    """Section 3.2: the Y ratio maps Y exactly; U, V stay those of the input."""
+def test_yuv_ratio_times_neutral_gives_the_expression_luma_and_keeps_u_and_v():
+    """Section 3.2, reading (i): the Y ratio maps Y exactly; U, V stay those of the input."""
     a, a_prime = pair(WHITE, albedo(0))
-    eri = expression_ratio(a, a_prime, mode="luma")
-    out = apply_ratio(a, eri.ratio, mode="luma")
+    eri = expression_ratio(a, a_prime, mode="yuv")
+    out = apply_ratio(a, eri.ratio, mode="yuv")
     clipped = (out == 0).any(axis=2)  # (R - 1) Y < -channel: clipped at 0, documented
     assert clipped.mean() < 0.05
     np.testing.assert_allclose(luma(out)[~clipped], luma(a_prime)[~clipped], rtol=RTOL, atol=1e-6)
     np.testing.assert_allclose(rgb_to_yuv(out)[~clipped][:, 1:], rgb_to_yuv(a)[~clipped][:, 1:], atol=1e-6)
+
+
+def chromaticity(rgb):
+    return rgb / rgb.sum(axis=-1, keepdims=True)
+
+
+def test_luma_ratio_maps_y_and_keeps_chromaticity_where_yuv_shifts_it():
+    """Section 3.2, reading (ii): ``R_Y * B`` has Y = R_Y * Y(B) and B's chromaticity, on
+    saturated skin too. Reading (i) keeps U, V instead, which changes the chromaticity as
+    Y changes: creases (R_Y < 1) on red skin turn redder (the dark-red streaks of the
+    bundled example)."""
+    rng = np.random.default_rng(7)
+    skin = np.float32([0.6, 0.25, 0.15]) * rng.uniform(0.5, 1.0, (32, 32, 1)).astype(np.float32)
+    a, a_prime = pair(WHITE, albedo(8, size=32))
+    eri = expression_ratio(a, a_prime, mode="luma")
+    assert eri.ratio.min() < 0.7  # deep creases
+    out = apply_ratio(skin, eri)
+    np.testing.assert_allclose(luma(out), eri.ratio * luma(skin), rtol=RTOL, atol=1e-7)
+    np.testing.assert_allclose(chromaticity(out), chromaticity(skin), atol=1e-6)
+    literal = apply_ratio(skin, expression_ratio(a, a_prime, mode="yuv"))
+    lit = (literal > 0).all(axis=2)
+    shift = np.abs(chromaticity(literal[lit]) - chromaticity(skin[lit])).max()
+    assert shift > 0.05, f"reading (i) moved chromaticity by only {shift:.3f}"
+    np.testing.assert_array_equal(expression_ratio(a, a_prime, mode="yuv").ratio, eri.ratio)  # one ratio
 
 
 def test_per_channel_ratio_times_neutral_is_expression_under_coloured_lights():
@@ -83,7 +109,7 @@ def test_per_channel_ratio_times_neutral_is_expression_under_coloured_lights():
     np.testing.assert_allclose(apply_ratio(a, eri.ratio, mode="rgb"), a_prime, rtol=RTOL, atol=1e-7)
 
 
-@pytest.mark.parametrize("mode,lights", [("rgb", COLOURED), ("luma", WHITE), ("single", ONE_COLOUR)])
+@pytest.mark.parametrize("mode,lights", [("rgb", COLOURED), ("luma", WHITE), ("yuv", WHITE), ("single", ONE_COLOUR)])
 def test_eri_is_independent_of_albedo(mode, lights):
     r1 = expression_ratio(*pair(lights, albedo(1)), mode=mode).ratio
     r2 = expression_ratio(*pair(lights, albedo(2)), mode=mode).ratio
@@ -91,7 +117,7 @@ def test_eri_is_independent_of_albedo(mode, lights):
     np.testing.assert_allclose(r1, r2, rtol=RTOL)
 
 
-@pytest.mark.parametrize("mode", ["luma", "rgb", "single"])
+@pytest.mark.parametrize("mode", ["luma", "yuv", "rgb", "single"])
 def test_eri_is_invariant_to_light_intensity_scaling(mode):
     """Section 3.2: a pure intensity scaling of the lights leaves the ERI unchanged."""
     brighter = [(d, tuple(3.7 * c for c in rgb)) for d, rgb in COLOURED]
@@ -132,6 +158,32 @@ def test_dark_denominator_is_invalid_and_holds_one():
     assert np.all(eri.ratio[5] == 0.0)
     np.testing.assert_allclose(eri.ratio[3:5], 0.5)
     assert expression_ratio(a, a_prime, dark_threshold=1e-4).valid[2].all()
+
+
+THRESHOLD = 2.0**-10  # exactly representable in float32 and float64, so "exactly at" is exact
+BELOW = float(np.nextafter(np.float32(THRESHOLD), np.float32(0)))  # one float32 step below
+
+
+@pytest.mark.parametrize(
+    "mode, at, below",
+    [
+        ("luma", THRESHOLD, BELOW),  # grey images: the denominator is the pixel itself
+        ("yuv", THRESHOLD, BELOW),
+        ("single", (THRESHOLD / 4, THRESHOLD / 4, THRESHOLD / 2), (0.0, 0.0, BELOW)),  # channel sums
+        ("rgb", (THRESHOLD, 0.5, 0.5), (0.5, BELOW, 0.5)),
+    ],
+)
+def test_denominator_exactly_at_dark_threshold_is_valid_and_just_below_is_not(mode, at, below):
+    """The documented rule: a pixel is invalid where the denominator (the grey value, the
+    channel sum, or any RGB channel) is *below* dark_threshold. Exactly at it, the pixel
+    keeps its ratio; one float32 step below, it holds 1.0."""
+    shape = (3, 4) if np.ndim(at) == 0 else (3, 4, 3)
+    a = np.full(shape, 0.5, np.float32)
+    a[0], a[1] = at, below
+    eri = expression_ratio(a, 1.5 * a, mode=mode, dark_threshold=THRESHOLD)
+    assert eri.valid[0].all() and not eri.valid[1].any() and eri.valid[2].all()
+    np.testing.assert_allclose(eri.ratio[0], 1.5, rtol=RTOL)
+    assert np.all(eri.ratio[1] == 1.0)
 
 
 def test_rgb_pixel_is_invalid_if_any_channel_is_dark():
@@ -203,7 +255,7 @@ def test_ratio_picture_maps_one_to_mid_grey_on_a_log_scale():
 @pytest.mark.parametrize(
     "kwargs,message",
     [
-        (dict(mode="yuv"), "mode: 'yuv'; expected one of luma, rgb, single"),
+        (dict(mode="hsv"), "mode: 'hsv'; expected one of luma, yuv, rgb, single"),
         (dict(a_prime=np.zeros((4, 5), np.float32)), "a_prime: shape (4, 5) differs from a (4, 4)"),
         (dict(a=np.full((4, 4), np.nan, np.float32)), "a: contains NaN or Inf"),
         (dict(a=np.zeros((4, 4), np.uint8)), "a: dtype uint8; expected float linear light"),

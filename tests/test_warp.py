@@ -5,7 +5,7 @@ import pytest
 from scipy.spatial import Delaunay
 from skimage.transform import AffineTransform, PiecewiseAffineTransform, warp
 
-from eri3d.core.warp import PiecewiseAffineWarp, warp_image
+from eri3d.core.warp import PiecewiseAffineWarp, flipped_triangles, warp_image
 from eri3d.errors import InputError
 
 H, W = 90, 120
@@ -101,6 +101,77 @@ def test_border_anchors_map_output_border_to_input_border_across_sizes():
     expected = (_pixel_grid((H, W)) + 0.5) * 2 - 0.5  # one scaling everywhere, anchors included
     np.testing.assert_allclose(ours.source_coordinates().reshape(-1, 2), expected, atol=COORD_TOL)
     assert ours(_image(10, (2 * H, 2 * W, 3))).shape == (H, W, 3)
+
+
+def documented_anchors(shape):
+    """The 16 border anchors as the module docstring states them, for an (H, W) image: the
+    corners of the pixel extent (-0.5, -0.5) .. (W - 0.5, H - 0.5) and 3 points on each
+    side at 1/4, 1/2 and 3/4 of its length."""
+    h, w = shape
+    xs, ys = (
+        (-0.5, w / 4 - 0.5, w / 2 - 0.5, 3 * w / 4 - 0.5, w - 0.5),
+        (-0.5, h / 4 - 0.5, h / 2 - 0.5, 3 * h / 4 - 0.5, h - 0.5),
+    )
+    border = {(x, y) for x in xs for y in ys if x in (xs[0], xs[-1]) or y in (ys[0], ys[-1])}
+    return np.array(sorted(border))
+
+
+def _sorted_rows(a):
+    return a[np.lexsort(a.T[::-1])]
+
+
+# 128 x 80 (W x H) input, 64 x 80 output: x halves, y stays, so a swap of the x and y
+# scales of the anchors' sources shows.
+IN_SHAPE, OUT_SHAPE = (80, 128), (80, 64)
+SCALE = np.array([128 / 64, 80 / 80])  # input / output, per (x, y)
+
+
+def test_border_anchors_are_the_documented_points_and_map_to_the_same_spots_on_the_input():
+    _, dst = _points(15, n=8)
+    dst = dst * (64 / W, 80 / H)  # inside the 64 x 80 output
+    src = (dst + 0.5) * SCALE - 0.5 + np.random.default_rng(16).normal(0, 2.0, dst.shape)
+    ours = PiecewiseAffineWarp(src, dst, OUT_SHAPE, input_shape=IN_SHAPE)
+    expected = documented_anchors(OUT_SHAPE)
+    assert len(ours.dst_points) == len(dst) + 16
+    np.testing.assert_allclose(_sorted_rows(ours.dst_points[len(dst) :]), expected, atol=1e-12)
+    np.testing.assert_allclose(
+        _sorted_rows(ours.src_points[len(dst) :]), _sorted_rows(documented_anchors(IN_SHAPE)), atol=1e-12
+    )
+    # and the warp is scikit-image's with those anchors, everywhere (corners included)
+    tform = PiecewiseAffineTransform.from_estimate(
+        np.vstack([dst, expected]), np.vstack([src, (expected + 0.5) * SCALE - 0.5])
+    )
+    np.testing.assert_allclose(ours.source_coordinates().reshape(-1, 2), tform(_pixel_grid(OUT_SHAPE)), atol=COORD_TOL)
+
+
+def test_corner_pixels_of_a_128x80_to_64x80_warp_sample_the_input_corners():
+    """Points that follow the one scaling x * 2, y * 1: every output pixel, the four corner
+    pixels among them, samples ``((x + 0.5) * 2 - 0.5, y)`` of the 128 x 80 input."""
+    _, dst = _points(17, n=12)
+    dst = dst * (64 / W, 80 / H)
+    ours = PiecewiseAffineWarp((dst + 0.5) * SCALE - 0.5, dst, OUT_SHAPE, input_shape=IN_SHAPE)
+    coords = ours.source_coordinates()
+    corners = {(0, 0): (0.5, 0.0), (0, 63): (126.5, 0.0), (79, 0): (0.5, 79.0), (79, 63): (126.5, 79.0)}
+    for (row, col), xy in corners.items():
+        np.testing.assert_allclose(coords[row, col], xy, atol=COORD_TOL)
+    np.testing.assert_allclose(coords.reshape(-1, 2), (_pixel_grid(OUT_SHAPE) + 0.5) * SCALE - 0.5, atol=COORD_TOL)
+    ramp = np.tile(np.arange(128, dtype=np.float32), (80, 1))  # value = input x
+    np.testing.assert_allclose(ours(ramp)[:, [0, -1]], np.tile([0.5, 126.5], (80, 1)), atol=1e-5)
+
+
+def test_flipped_counts_the_triangles_a_mirrored_point_set_folds():
+    """Mirrored sources (x -> W - 1 - x) invert every triangle of the user's points; the
+    identity and a mild warp flip none. ``flipped_triangles`` agrees with the warp's own."""
+    src, dst = _points(18, jitter=1.5)
+    assert not PiecewiseAffineWarp(src, dst, (H, W)).flipped.any()
+    assert not PiecewiseAffineWarp(dst, dst, (H, W)).flipped.any()
+    mirrored = np.column_stack([W - 1 - dst[:, 0], dst[:, 1]])
+    ours = PiecewiseAffineWarp(mirrored, dst, (H, W), border=False)
+    assert ours.flipped.all() and ours.flipped.shape == (len(ours.triangulation.simplices),)
+    with_border = PiecewiseAffineWarp(mirrored, dst, (H, W))
+    np.testing.assert_array_equal(flipped_triangles(mirrored, dst, (H, W)), with_border.flipped)
+    inner = np.all(with_border.triangulation.simplices < len(dst), axis=1)  # triangles of user points only
+    assert with_border.flipped[inner].all() and 0 < with_border.flipped.mean() < 1
 
 
 def test_one_warp_gives_the_same_result_per_channel_and_for_masks():

@@ -21,8 +21,8 @@ from .. import __version__
 from ..core.filtering import FilterSettings
 from ..core.points import check_matching, check_points
 from ..errors import InputError
-from ..image.mapping import hull_mask, map_expression
-from ..io.images import read_image
+from ..image.mapping import MAPPING_BYTES_PER_PIXEL, hull_mask, map_expression, mapping_memory
+from ..io.images import available_memory, check_pixel_count, image_shape, read_image
 from ..io.outputs import OutputFolder
 from ..io.pointfiles import load_points
 from .results import stage_mapping
@@ -77,14 +77,46 @@ def guarded(command):
 
 class RatioMode(str, Enum):
     luma = "luma"
+    yuv = "yuv"
     rgb = "rgb"
     single = "single"
 
 
-def _load_points(path: Path, image_shape, image_path: Path):
+def _load_points(path: Path, shape, image_path: Path):
     points = load_points(path)
-    check_points(points, image_shape, name=f"{path} (points of {image_path.name})")
+    check_points(points, shape, name=f"{path} (points of {image_path.name})")
     return points
+
+
+def _check_sizes(paths, max_pixels: int | None) -> None:
+    """Refuse, from the files' headers alone, inputs larger than ``--max-pixels`` or (when it
+    is not given) inputs whose mapping would not fit in the available memory."""
+    shapes = {p: image_shape(p) for p in paths}
+    if max_pixels is not None:
+        for p, shape in shapes.items():
+            check_pixel_count(p, shape, max_pixels, option="--max-pixels")
+        return
+    available = available_memory()
+    if available is None:
+        return
+    need = mapping_memory(*shapes.values())
+    if need > available:
+        p, (h, w) = max(shapes.items(), key=lambda item: item[1][0] * item[1][1])
+        raise InputError(
+            f"{p}: {w}x{h} image ({h * w / 1e6:.1f} megapixels) needs about {need / 1e9:.1f} GB for the 2D "
+            f"mapping ({MAPPING_BYTES_PER_PIXEL} bytes per pixel) but {available / 1e9:.1f} GB of memory is "
+            f"available; downscale the images, or pass --max-pixels {h * w} to try anyway"
+        )
+
+
+def _warn_if_folded(result) -> None:
+    if result.flipped_triangles:
+        typer.echo(
+            f"eri3d: warning: {result.flipped_triangles} triangles of the warp onto B_g are mirrored: the "
+            "points of A, A' and B do not correspond (a point set mirrored left-right, or points swapped?); "
+            "B_prime.png is wrong there",
+            err=True,
+        )
 
 
 @app.command("map2d")
@@ -97,7 +129,13 @@ def map2d(
     points_a_prime: Path = typer.Option(..., "--points-a-prime", help="Feature points of A'."),
     points_b: Path = typer.Option(..., "--points-b", help="Feature points of B."),
     out: Path = typer.Option(..., "--out", help="Output folder (created if missing)."),
-    mode: RatioMode = typer.Option(RatioMode.luma, "--mode", help="Ratio of luma (paper), per channel, or one."),
+    mode: RatioMode = typer.Option(
+        RatioMode.luma,
+        "--mode",
+        help="luma: the paper's Y ratio applied to R, G, B alike (B's colours kept); yuv: Y ratio "
+        "with U, V kept (the literal reading, shifts hue in creases); rgb: one ratio per channel; "
+        "single: one ratio of the channel sums.",
+    ),
     match_histograms: bool = typer.Option(False, "--match-histograms", help="Match A, A' to B on the face first."),
     no_filter: bool = typer.Option(False, "--no-filter", help="Skip Section 4's adaptive filter."),
     whole_image: bool = typer.Option(
@@ -105,6 +143,14 @@ def map2d(
         "--whole-image",
         help="Keep the ratio outside the face too (default: only inside the hull of "
         "the points, so background and hair keep B_g's pixels).",
+    ),
+    max_pixels: int | None = typer.Option(
+        None,
+        "--max-pixels",
+        min=1,
+        metavar="N",
+        show_default=False,
+        help="Refuse images with more pixels than this (default: automatic, whatever fits in the available memory).",
     ),
 ) -> None:
     """Map A's expression onto B (paper Steps 1-5). Writes B_g.png, B_prime.png, ERI.png,
@@ -115,6 +161,7 @@ def map2d(
         from .results import MAPPING_FILES
 
         folder.check_names(MAPPING_FILES)
+        _check_sizes((a, a_prime, b), max_pixels)
         images = {p: read_image(p) for p in (a, a_prime, b)}
         pa = _load_points(points_a, images[a].shape, a)
         pap = _load_points(points_a_prime, images[a_prime].shape, a_prime)
@@ -133,6 +180,7 @@ def map2d(
             filtering=None if no_filter else FilterSettings(),
             face_masks=masks,
         )
+        _warn_if_folded(result)
         stage_mapping(result, folder)
     except BaseException:
         folder.abort()

@@ -5,15 +5,28 @@ An ERI is ``R = A' / A`` of two aligned linear-light images of the same face, ne
 normals and lights, not on albedo, so ``B' = R * B`` transfers the shading change to
 another face B (Eq. 10).
 
-Three modes:
+Four modes. Section 3.2 (the paper's preferred mode) takes "the ratio image only for the
+Y component" of YUV (:data:`eri3d.core.color.YUV_FROM_RGB`), maps it "to the Y component
+of the input image" and converts back to RGB. In linear light that sentence has two
+readings, which differ only in how the one Y ratio ``R_Y = Y(A') / Y(A)`` is applied:
 
-* ``"luma"`` (Section 3.2, the paper's preferred mode): one ratio of the Y of YUV
-  (:data:`eri3d.core.color.YUV_FROM_RGB`); applied by scaling B's Y and keeping its U, V.
+* ``"luma"``, reading (ii): ``B' = R_Y * B`` on every RGB channel. B's Y is scaled by
+  ``R_Y`` and its chromaticity (``R : G : B``) is kept; U and V scale with Y. This is what
+  a change of shading does to a Lambertian surface under white light (Eq. 5), and the
+  default of :func:`eri3d.image.mapping.map_expression` and of ``eri3d map2d``.
+* ``"yuv"``, reading (i), the literal one: B to YUV, ``Y' = R_Y * Y`` with U and V kept,
+  back to RGB. Keeping U, V while Y changes is a chroma shift in linear light: where B
+  darkens (``R_Y < 1``) saturated skin turns more saturated, red channels go negative and
+  are clipped, so creases and shadows turn dark red / orange.
 * ``"rgb"`` (Section 3.1, coloured lights): one ratio per R, G, B channel, each applied
   to its own channel.
 * ``"single"`` (Section 3.1, lights that share one colour): one ratio of the channel
   sums ``sum_c A'_c / sum_c A_c``, applied to every channel. Under lights of one colour
-  the three per-channel ratios are equal, and equal to this one.
+  the three per-channel ratios are equal, and equal to this one (and to ``R_Y``).
+
+``"luma"`` and ``"yuv"`` compute the same ratio array; the mode recorded in the
+:class:`ExpressionRatio` says how it is applied. ``scripts/pair_sweep.py`` and the demo
+score the modes against rendered ground truth.
 
 Ratios are float32 with a boolean validity mask: a pixel is invalid where a denominator
 is below ``dark_threshold`` (linear light); invalid pixels hold 1.0 ("no change").
@@ -30,14 +43,15 @@ from ..errors import InputError
 from .checks import check_image
 from .color import luma, rgb_to_yuv, yuv_to_rgb
 
-Mode = Literal["luma", "rgb", "single"]
-MODES = ("luma", "rgb", "single")
+Mode = Literal["luma", "yuv", "rgb", "single"]
+MODES = ("luma", "yuv", "rgb", "single")
+_LUMA_MODES = ("luma", "yuv")  # modes whose ratio is the ratio of Y
 DARK_THRESHOLD = 1e-3
 MAX_RATIO = 1e3
 
 
 class ExpressionRatio(NamedTuple):
-    """An ERI: ``ratio`` float32 ``(H, W)`` (modes luma/single, or grey inputs) or
+    """An ERI: ``ratio`` float32 ``(H, W)`` (modes luma/yuv/single, or grey inputs) or
     ``(H, W, 3)`` (mode rgb); ``valid`` bool ``(H, W)``; ``mode`` one of :data:`MODES`."""
 
     ratio: np.ndarray
@@ -51,10 +65,10 @@ def _check_mode(mode) -> None:
 
 
 def _reduce(image: np.ndarray, mode: str) -> np.ndarray:
-    """The quantity whose ratio the mode takes: Y (luma), channel sum (single), or RGB."""
+    """The quantity whose ratio the mode takes: Y (luma, yuv), channel sum (single), or RGB."""
     if image.ndim == 2 or mode == "rgb":
         return image
-    return luma(image) if mode == "luma" else image.sum(axis=2)
+    return luma(image) if mode in _LUMA_MODES else image.sum(axis=2)
 
 
 def expression_ratio(
@@ -66,7 +80,7 @@ def expression_ratio(
     ----------
     a, a_prime : (H, W) or (H, W, 3) float array
         Aligned neutral and expression images, linear light, same shape.
-    mode : {"luma", "rgb", "single"}
+    mode : {"luma", "yuv", "rgb", "single"}
         See the module docstring. Grey inputs give the same ``(H, W)`` ratio in every mode.
     dark_threshold : float
         A pixel is invalid where the denominator (Y, channel sum, or any RGB channel) is
@@ -115,16 +129,18 @@ def apply_ratio(image, ratio, *, mode: Mode | None = None) -> np.ndarray:
     """``B' = R * B`` (Eqs. 5, 10; Step 5) in the ratio's mode.
 
     * ``"rgb"``: each channel times its own ratio (Section 3.1).
-    * ``"single"``: every channel times the one ratio.
-    * ``"luma"``: B to YUV, ``Y' = R * Y`` with U, V kept, back to RGB (Section 3.2).
-      Since RGB is linear in YUV this adds ``(R - 1) Y`` to every channel, which can go
-      below zero for saturated colours under ``R < 1``; such values are clipped to 0.
+    * ``"single"`` and ``"luma"``: every channel times the one ratio (for ``"luma"``,
+      reading (ii) of Section 3.2: Y scaled, chromaticity kept).
+    * ``"yuv"``: B to YUV, ``Y' = R * Y`` with U, V kept, back to RGB (reading (i) of
+      Section 3.2). Since RGB is linear in YUV this adds ``(R - 1) Y`` to every channel,
+      which goes below zero for saturated colours under ``R < 1``; such values are
+      clipped to 0.
 
     Parameters
     ----------
     image : (H, W) or (H, W, 3) float array, linear light.
     ratio : ExpressionRatio, or an array (H, W), or (H, W, 3) in mode rgb; float, finite, >= 0.
-    mode : {"luma", "rgb", "single"}, optional
+    mode : {"luma", "yuv", "rgb", "single"}, optional
         Default: the ExpressionRatio's own mode, or "luma" for a bare array. An
         ExpressionRatio of another mode is refused (its ratio means something else).
 
@@ -145,7 +161,7 @@ def apply_ratio(image, ratio, *, mode: Mode | None = None) -> np.ndarray:
     r = _check_ratio(ratio, img, mode)
     if img.ndim == 2 or mode == "rgb":
         return img * r
-    if mode == "single":
+    if mode != "yuv":
         return img * r[..., None]
     yuv = rgb_to_yuv(img)
     yuv[..., 0] *= r

@@ -26,6 +26,14 @@ triangulated hull, so the whole output is defined. An anchor closer than :data:`
 ``dst_points`` entry is dropped (the user's point wins). With ``border=False`` output
 pixels outside the hull of ``dst_points`` get ``cval`` and NaN source coordinates.
 
+Folds
+-----
+Nothing in a piecewise-affine warp stops a triangle from being mirrored: if the two point
+sets do not correspond (points swapped, one set mirrored left-right), some triangles of
+``dst_points`` have source triangles of the opposite orientation and the warp folds the
+image over itself. :func:`flipped_triangles` (and :attr:`PiecewiseAffineWarp.flipped`)
+say which; the warp itself still runs.
+
 Sampling and agreement with scikit-image
 ----------------------------------------
 Bilinear sampling (``order=1``) is exact, in float32: samples beyond the input's edge are
@@ -56,7 +64,7 @@ from ..errors import InputError
 from . import _warp_kernels as _kernels
 from .checks import COINCIDENT_PX, check_shape, check_xy
 
-__all__ = ["PiecewiseAffineWarp", "warp_image"]
+__all__ = ["PiecewiseAffineWarp", "flipped_triangles", "warp_image"]
 
 _ANCHOR_FRACTIONS = (0.0, 0.25, 0.5, 0.75)  # along each side, walking round the border
 
@@ -164,6 +172,10 @@ class PiecewiseAffineWarp:
         (pass these to scikit-image to reproduce this warp exactly).
     triangulation : scipy.spatial.Delaunay
         Delaunay triangulation of ``dst_points``.
+    flipped : (T,) bool
+        Per triangle of ``triangulation``: its source triangle has the opposite orientation
+        (see :func:`flipped_triangles`). ``flipped.sum()`` counts the folds, ``flipped.mean()``
+        is their fraction; all False for point sets that correspond.
 
     Raises
     ------
@@ -173,24 +185,12 @@ class PiecewiseAffineWarp:
     """
 
     def __init__(self, src_points, dst_points, output_shape, *, input_shape=None, border=True):
-        src = check_xy(src_points, "src_points")
-        dst = check_xy(dst_points, "dst_points")
-        if len(src) != len(dst):
-            raise InputError(
-                f"src_points has {len(src)} points but dst_points has {len(dst)}; they must correspond one to one"
-            )
+        src, dst = _check_pair(src_points, dst_points)
         self.output_shape = check_shape(output_shape, "output_shape")
         self.input_shape = None if input_shape is None else check_shape(input_shape, "input_shape")
-        _check_distinct(dst)
-        if border:
-            src, dst = _with_anchors(src, dst, self.output_shape, self.input_shape or self.output_shape)
-        if len(dst) < 3:
-            raise InputError(f"dst_points: {len(dst)} points cannot be triangulated; need at least 3 (or border=True)")
-        try:
-            self.triangulation = Delaunay(dst)
-        except QhullError:
-            raise InputError("dst_points: cannot triangulate; the points are collinear") from None
+        src, dst, self.triangulation = _triangulate(src, dst, self.output_shape, self.input_shape, border)
         self.src_points, self.dst_points = src, dst  # including anchors
+        self.flipped = _flipped(self.triangulation, src)
         self._labels = _triangle_of_pixels(self.triangulation, self.output_shape)
         self._table = _coefficient_table(self.triangulation, src)
         self._affine = np.ascontiguousarray(self._table[:, :-1].T)  # (T, 6) for the kernel
@@ -233,6 +233,61 @@ class PiecewiseAffineWarp:
         out = _kernels.sample(chans, self._labels, self._affine, float(cval), order)
         out = out[..., 0] if img.ndim == 2 else out
         return out >= 0.5 if is_mask else out
+
+
+def _check_pair(src_points, dst_points):
+    src = check_xy(src_points, "src_points")
+    dst = check_xy(dst_points, "dst_points")
+    if len(src) != len(dst):
+        raise InputError(
+            f"src_points has {len(src)} points but dst_points has {len(dst)}; they must correspond one to one"
+        )
+    return src, dst
+
+
+def _triangulate(src, dst, output_shape, input_shape, border):
+    """``(src, dst, Delaunay(dst))`` with the border anchors appended if ``border``."""
+    _check_distinct(dst)
+    if border:
+        src, dst = _with_anchors(src, dst, output_shape, input_shape or output_shape)
+    if len(dst) < 3:
+        raise InputError(f"dst_points: {len(dst)} points cannot be triangulated; need at least 3 (or border=True)")
+    try:
+        return src, dst, Delaunay(dst)
+    except QhullError:
+        raise InputError("dst_points: cannot triangulate; the points are collinear") from None
+
+
+def _signed_areas(points: np.ndarray, simplices: np.ndarray) -> np.ndarray:
+    """Twice the signed area of each triangle (positive counter-clockwise in x, y)."""
+    p = points[simplices]
+    e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+    return e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+
+
+def _flipped(tri: Delaunay, src_all: np.ndarray) -> np.ndarray:
+    return _signed_areas(tri.points, tri.simplices) * _signed_areas(src_all, tri.simplices) < 0
+
+
+def flipped_triangles(src_points, dst_points, output_shape, *, input_shape=None, border=True) -> np.ndarray:
+    """Which triangles of a warp fold over: (T,) bool per Delaunay triangle of ``dst_points``.
+
+    A piecewise-affine warp is one-to-one only if every triangle keeps its orientation. A
+    triangle of ``dst_points`` whose corresponding ``src_points`` triangle has the
+    opposite signed area is mirrored by its affine map: the point sets do not correspond
+    there (points swapped, a point set mirrored left-right, a fold). Such a warp still
+    runs, and silently gives a wrong image (a puckered mouth). Collapsed source triangles
+    (zero area) are not counted.
+
+    Arguments, triangulation and border anchors as :class:`PiecewiseAffineWarp`, which
+    reports the same array as its ``flipped`` attribute; this function skips the
+    per-pixel work, so it can check a warp done by another function (e.g. scikit-image's).
+    """
+    src, dst = _check_pair(src_points, dst_points)
+    out_shape = check_shape(output_shape, "output_shape")
+    in_shape = None if input_shape is None else check_shape(input_shape, "input_shape")
+    src, _, tri = _triangulate(src, dst, out_shape, in_shape, border)
+    return _flipped(tri, src)
 
 
 def _check_distinct(dst: np.ndarray) -> None:

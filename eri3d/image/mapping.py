@@ -35,7 +35,7 @@ from ..core.color import match_histograms_shared
 from ..core.filtering import FilterSettings, filter_ratio, weight_map
 from ..core.points import FeaturePoints, check_matching, check_points
 from ..core.ratio import DARK_THRESHOLD, Mode, apply_ratio, expression_ratio
-from ..core.warp import warp_image
+from ..core.warp import flipped_triangles, warp_image
 from ..errors import InputError
 
 WarpFn = Callable[..., np.ndarray]
@@ -44,6 +44,17 @@ WarpFn = Callable[..., np.ndarray]
 
 HistogramMatching = Literal["face", "image"]
 VALID_WARPED = 0.999  # a warped pixel is valid when valid inputs carry this much of its weight
+MAPPING_BYTES_PER_PIXEL = 200
+"""Peak memory of :func:`map_expression` (filter and face masks on) per pixel of its
+largest image, RGB: an upper bound of what ``scripts/bench_2d.py`` (part 4) measures,
+with a margin. Used by :func:`mapping_memory` to refuse inputs that cannot fit."""
+
+
+def mapping_memory(*shapes) -> int:
+    """Estimated peak memory in bytes of :func:`map_expression` on images of ``shapes``
+    (``(H, W)`` or ``(H, W, C)`` of A, A' and B): :data:`MAPPING_BYTES_PER_PIXEL` times the
+    largest pixel count. Conservative when B is much smaller than A (most buffers are B's size)."""
+    return MAPPING_BYTES_PER_PIXEL * max(int(s[0]) * int(s[1]) for s in shapes)
 
 
 @dataclass(frozen=True)
@@ -67,7 +78,13 @@ class MappingResult:
     points_bg : FeaturePoints
         B_g's feature points, ``points_b + (points_a_prime - points_a)``.
     mode : str
-        The ratio mode (``"luma"``, ``"rgb"``, ``"single"``).
+        The ratio mode (``"luma"``, ``"yuv"``, ``"rgb"``, ``"single"``).
+    flipped_triangles : int
+        How many triangles of B_g's Delaunay triangulation (``points_bg`` and the border
+        anchors, :func:`eri3d.core.warp.flipped_triangles`) are mirrored by at least one
+        of the warps onto B_g (from B, A, A' or the precomputed ratio's frame). 0 when the
+        point sets correspond; more means folded or mirrored point sets (e.g. B's points
+        mirrored left-right), whose result is wrong however it looks.
     """
 
     b_geometric: np.ndarray
@@ -79,6 +96,7 @@ class MappingResult:
     a_prime_aligned: np.ndarray | None
     points_bg: FeaturePoints
     mode: str
+    flipped_triangles: int = 0
 
 
 @dataclass(frozen=True)
@@ -164,6 +182,13 @@ def hull_mask(points: FeaturePoints, shape) -> np.ndarray:
     return mask.astype(bool)
 
 
+def _count_flipped(pbg: FeaturePoints, shape, *sources) -> int:
+    """Triangles of ``pbg``'s triangulation (output ``shape``) mirrored by the warp from any
+    of ``sources``, each ``(points, input_shape)``; see ``MappingResult.flipped_triangles``."""
+    flipped = [flipped_triangles(p.xy, pbg.xy, shape, input_shape=s[:2]) for p, s in sources]
+    return int(np.count_nonzero(np.logical_or.reduce(flipped)))
+
+
 def _match(a, a_prime, b, pa, pb, how):
     if how is None:
         return a, a_prime
@@ -208,8 +233,10 @@ def map_expression(
         Neutral image of person B; same channel count as A.
     points_a, points_a_prime, points_b : FeaturePoints or (N, 2) arrays
         Matching ``(x, y)`` pixel feature points of each image (Step 1).
-    mode : {"luma", "rgb", "single"}
-        Ratio mode, see :mod:`eri3d.core.ratio`; luma is the paper's choice (Section 3.2).
+    mode : {"luma", "yuv", "rgb", "single"}
+        Ratio mode, see :mod:`eri3d.core.ratio`. Default ``"luma"``: the paper's Y ratio
+        (Section 3.2), applied to all of B's channels so its chromaticity is kept
+        (reading (ii)); ``"yuv"`` keeps U and V instead (reading (i)).
     histogram_matching : {None, "face", "image"}
         Section 3.2: match A, A' to B first (one mapping estimated on A, shared by A';
         see :func:`eri3d.core.color.match_histograms_shared`), on the points' convex hulls
@@ -230,6 +257,7 @@ def map_expression(
     Returns
     -------
     MappingResult
+        Its ``flipped_triangles`` is above 0 when the point sets fold (do not correspond).
 
     Raises
     ------
@@ -248,7 +276,8 @@ def map_expression(
     if face_masks is not None:
         ratio, valid = _restrict_to_face(ratio, valid, face_masks, a.shape, (pa, pap), pbg, shape, warp)
     b_prime = apply_ratio(b_g, ratio, mode=mode)  # Step 5
-    return MappingResult(b_g, b_prime, ratio, valid, weight, a_al, ap_al, pbg, mode)
+    flipped = _count_flipped(pbg, shape, (pb, b.shape), (pa, a.shape), (pap, a.shape))
+    return MappingResult(b_g, b_prime, ratio, valid, weight, a_al, ap_al, pbg, mode, flipped)
 
 
 def _restrict_to_face(ratio, valid, face_masks, a_shape, points, pbg, shape, warp):
@@ -326,4 +355,5 @@ def map_with_ratio(pre: PrecomputedRatio, b, points_b, *, warp: WarpFn = warp_im
     ratio_g = ratio_g[..., 0] if pre.ratio.ndim == 2 else ratio_g
     b_prime = apply_ratio(b_g, ratio_g, mode=pre.mode)
     weight = np.clip(moved[..., -1], 0.0, 1.0)
-    return MappingResult(b_g, b_prime, ratio_g, valid, weight, None, None, pbg, pre.mode)
+    flipped = _count_flipped(pbg, shape, (pb, b.shape), (pre.frame_points, pre.ratio.shape))
+    return MappingResult(b_g, b_prime, ratio_g, valid, weight, None, None, pbg, pre.mode, flipped)

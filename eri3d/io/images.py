@@ -1,6 +1,7 @@
 """Image files at the package edge: read as linear float32, write PNG atomically.
 
-Reading converts 8/16-bit sRGB to linear float32 in [0, 1] with the exact sRGB curve
+Reading checks the file's header first (:func:`image_shape`: is it an image, how large),
+then converts 8/16-bit sRGB to linear float32 in [0, 1] with the exact sRGB curve
 (:func:`eri3d.core.color.srgb_to_linear`). Writing converts linear float to 8-bit sRGB, writes
 to a temporary file in the destination folder and renames it into place, so a reader
 never sees a half-written file. Writers refuse to overwrite any path passed as
@@ -16,29 +17,87 @@ from pathlib import Path
 
 import imageio.v3 as iio
 import numpy as np
+from PIL import Image, UnidentifiedImageError
 
 from ..core.color import linear_to_srgb, srgb_to_linear
 from ..errors import InputError
 
 
-def read_image(path, *, linear: bool = True) -> np.ndarray:
+def image_shape(path) -> tuple[int, int]:
+    """``(H, W)`` of an image file from its header, without decoding the pixels.
+
+    Raises
+    ------
+    InputError
+        Naming the file: missing, empty, or not an image format Pillow reads (PNG, JPEG,
+        TIFF, BMP, ...), e.g. a text file renamed ``.png``.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: image file not found")
+    if path.stat().st_size == 0:
+        raise InputError(f"{path}: empty file (0 bytes), not a readable image; expected a PNG, JPEG or TIFF image")
+    try:
+        with warnings.catch_warnings():  # the size is checked by the caller, not by Pillow's warning
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            with Image.open(path) as im:
+                width, height = im.size
+    except Image.DecompressionBombError as exc:
+        raise InputError(f"{path}: {exc}; expected a smaller image") from None
+    except (UnidentifiedImageError, OSError, SyntaxError, ValueError):
+        raise InputError(
+            f"{path}: not a readable image: its content is not PNG, JPEG, TIFF, BMP or another image format "
+            "Pillow reads"
+        ) from None
+    return int(height), int(width)
+
+
+def check_pixel_count(path, shape, max_pixels: int, *, option: str = "max_pixels") -> None:
+    """Refuse an image of ``shape`` ``(H, W)`` read from ``path`` with more than ``max_pixels``
+    pixels; the message names the file, its size and ``option`` (the override to raise)."""
+    h, w = shape
+    if h * w > max_pixels:
+        raise InputError(
+            f"{path}: {w}x{h} image ({h * w / 1e6:.1f} megapixels) is larger than {option} = {max_pixels}; "
+            f"downscale it, or raise {option} to at least {h * w}"
+        )
+
+
+def read_image(path, *, linear: bool = True, max_pixels: int | None = None) -> np.ndarray:
     """Read an 8- or 16-bit image file.
+
+    Parameters
+    ----------
+    path : str or Path
+    linear : bool
+        Convert sRGB to linear light (default), else return the file's values.
+    max_pixels : int, optional
+        Refuse (before decoding anything: the size comes from the file's header) an image
+        of more pixels than this. Default: no limit beyond Pillow's decompression-bomb one.
 
     Returns
     -------
     (H, W) or (H, W, 3) float32
         Linear light in [0, 1] if ``linear`` (the default), else the file's sRGB values
         scaled to [0, 1]. An alpha channel is dropped.
+
+    Raises
+    ------
+    InputError
+        Naming the file: missing, empty, not an image, too large, or of an unsupported
+        pixel type.
     """
     path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: image file not found")
+    shape = image_shape(path)
+    if max_pixels is not None:
+        check_pixel_count(path, shape, max_pixels)
     try:
         with warnings.catch_warnings():  # imageio's legacy plugins warn while probing bad files
             warnings.simplefilter("ignore", DeprecationWarning)
-            img = iio.imread(path)
-    except Exception as exc:  # imageio raises many types for unreadable files
-        raise InputError(f"{path}: cannot read as an image ({exc.__class__.__name__}: {exc})") from None
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            img = iio.imread(path, plugin="pillow")
+    except Exception as exc:  # Pillow raises several types for damaged files
+        raise InputError(f"{path}: not a readable image: cannot decode it ({exc})") from None
     if img.dtype == np.uint8:
         arr = img.astype(np.float32) / 255.0
     elif img.dtype == np.uint16:
@@ -59,6 +118,22 @@ def read_image(path, *, linear: bool = True) -> np.ndarray:
     elif arr.ndim != 2:
         raise InputError(f"{path}: image has shape {img.shape}; expected (H, W) or (H, W, C)")
     return srgb_to_linear(arr) if linear else arr
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available to a new computation without swapping: ``MemAvailable`` of
+    ``/proc/meminfo`` (Linux), else free physical pages (``os.sysconf``), else None."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (AttributeError, OSError, ValueError):
+        return None
 
 
 def _umask() -> int:
