@@ -258,6 +258,9 @@ def demo(
     )
 
 
+from . import map3d as _map3d  # noqa: E402,F401  (registers ``eri3d map3d`` on ``app``)
+
+
 def main() -> None:
     """Entry point of the ``eri3d`` script and ``python -m eri3d``."""
     app()

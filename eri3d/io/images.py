@@ -15,6 +15,7 @@ import tempfile
 import warnings
 from pathlib import Path
 
+import cv2
 import imageio.v3 as iio
 import numpy as np
 from PIL import Image, UnidentifiedImageError
@@ -92,10 +93,13 @@ def read_image(path, *, linear: bool = True, max_pixels: int | None = None) -> n
     if max_pixels is not None:
         check_pixel_count(path, shape, max_pixels)
     try:
-        with warnings.catch_warnings():  # imageio's legacy plugins warn while probing bad files
-            warnings.simplefilter("ignore", DeprecationWarning)
-            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
-            img = iio.imread(path, plugin="pillow")
+        if _png_bit_depth(path) == 16:  # Pillow reduces 16-bit RGB PNGs to 8 bits; OpenCV keeps them
+            img = _read_png16(path)
+        else:
+            with warnings.catch_warnings():  # imageio's legacy plugins warn while probing bad files
+                warnings.simplefilter("ignore", DeprecationWarning)
+                warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+                img = iio.imread(path, plugin="pillow")
     except Exception as exc:  # Pillow raises several types for damaged files
         raise InputError(f"{path}: not a readable image: cannot decode it ({exc})") from None
     if img.dtype == np.uint8:
@@ -190,7 +194,29 @@ def encode_png(image, *, linear: bool = True, bits: int = 8) -> bytes:
         arr = np.round(enc.astype(np.float64) * scale).astype(np.uint8 if bits == 8 else np.uint16)
     elif arr.dtype not in (np.uint8, np.uint16):
         raise InputError(f"image to write has dtype {arr.dtype}; expected float, uint8 or uint16")
+    if arr.dtype == np.uint16:  # Pillow cannot write 16-bit RGB; OpenCV can (it wants BGR)
+        ok, buf = cv2.imencode(".png", np.ascontiguousarray(arr[..., ::-1] if arr.ndim == 3 else arr))
+        if not ok:  # pragma: no cover - OpenCV encodes any uint16 (H, W[, 3]) array
+            raise InputError("image: OpenCV could not encode a 16-bit PNG")
+        return buf.tobytes()
     return iio.imwrite("<bytes>", arr, extension=".png")
+
+
+def _png_bit_depth(path: Path) -> int | None:
+    """Bit depth from a PNG's IHDR chunk, None for other files."""
+    with open(path, "rb") as fh:
+        head = fh.read(26)
+    return head[24] if head[:8] == b"\x89PNG\r\n\x1a\n" and head[12:16] == b"IHDR" else None
+
+
+def _read_png16(path: Path) -> np.ndarray:
+    """A 16-bit PNG as uint16 (H, W) or (H, W, 3|4) in RGB(A) order."""
+    arr = cv2.imdecode(np.fromfile(path, np.uint8), cv2.IMREAD_UNCHANGED)
+    if arr is None:
+        raise ValueError("OpenCV cannot decode it")
+    if arr.ndim == 3:
+        arr = arr[..., [2, 1, 0, 3]] if arr.shape[2] == 4 else arr[..., 2::-1]
+    return arr
 
 
 def write_png(path, image, *, linear: bool = True, bits: int = 8, protect=()) -> Path:

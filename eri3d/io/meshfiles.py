@@ -193,7 +193,7 @@ def _inside(mesh_path: Path, ref: str, what: str, *, must_exist: bool = True) ->
 
 def _read_texture(mesh_path: Path, file: Path, what: str) -> np.ndarray:
     try:
-        img = _read_png16(file) if _png_bit_depth(file) == 16 else read_image(file)
+        img = read_image(file)
     except (InputError, OSError) as exc:
         raise InputError(f"{mesh_path}: {what} {file.name!r} is unreadable: {exc}") from None
     return _rgb(img)
@@ -201,33 +201,6 @@ def _read_texture(mesh_path: Path, file: Path, what: str) -> np.ndarray:
 
 # 16-bit colour PNGs: imageio's pillow plugin writes none and reads them as 8 bits, so
 # textures of 16 bits go through OpenCV here (grey 16-bit PNGs pillow handles).
-
-
-def _png_bit_depth(file: Path) -> int | None:
-    with open(file, "rb") as fh:
-        head = fh.read(26)
-    return head[24] if head[:8] == b"\x89PNG\r\n\x1a\n" and head[12:16] == b"IHDR" else None
-
-
-def _read_png16(file: Path) -> np.ndarray:
-    import cv2
-
-    arr = cv2.imdecode(np.fromfile(file, np.uint8), cv2.IMREAD_UNCHANGED)
-    if arr is None or arr.dtype != np.uint16:
-        raise InputError(f"{file}: cannot read as a 16-bit PNG")
-    if arr.ndim == 3:
-        arr = arr[..., 2::-1] if arr.shape[2] >= 3 else arr[..., 0]
-    return srgb_to_linear(arr.astype(np.float32) / 65535.0)
-
-
-def _encode_png16(texture: np.ndarray) -> bytes:
-    import cv2
-
-    codes = np.round(linear_to_srgb(np.clip(texture, 0.0, 1.0)).astype(np.float64) * 65535.0).astype(np.uint16)
-    ok, buf = cv2.imencode(".png", np.ascontiguousarray(codes[..., ::-1]))
-    if not ok:  # pragma: no cover - OpenCV encodes any uint16 (H, W, 3) array
-        raise InputError("texture: OpenCV could not encode a 16-bit PNG")
-    return buf.tobytes()
 
 
 def _rgb(img: np.ndarray) -> np.ndarray:
@@ -696,7 +669,7 @@ def write_obj(dest, mesh, *, name: str | None = None, texture_bits: int = 8, pro
         tm, include_normals=True, include_texture=m.uv is not None, return_texture=True, mtl_name=mtl_path.name
     )
     if m.texture is not None:
-        png = encode_png(m.texture) if texture_bits == 8 else _encode_png16(m.texture)
+        png = encode_png(m.texture, bits=texture_bits)
         _atomic_write(png_path, png, protect)
     if m.uv is not None:
         mtl = [f"# eri3d: Kd 1 (the texture is the albedo)\nnewmtl {stem}", "Ka 0 0 0", "Kd 1 1 1", "Ks 0 0 0"]

@@ -99,6 +99,22 @@ class OutputFolder:
         """The staged file of ``name`` (for writers that need a path, e.g. mesh exporters)."""
         return self._target(name)
 
+    def stage_dir(self) -> Path:
+        """The staging folder, for writers that write several files themselves (e.g.
+        OBJ + MTL + PNG); call :meth:`adopt_staged` afterwards."""
+        return self._stage
+
+    def adopt_staged(self) -> list[str]:
+        """Register the files written directly into :meth:`stage_dir`; returns their names."""
+        new = sorted(
+            p.name
+            for p in self._stage.iterdir()
+            if p.is_file() and p.name not in self._names and not p.name.endswith(".tmp")
+        )
+        for name in new:
+            self._target(name)
+        return new
+
     def commit(self) -> list[Path]:
         """Move every staged file into the folder (``last`` at the end); returns the paths."""
         order = [n for n in self._names if n != self.last] + [n for n in self._names if n == self.last]

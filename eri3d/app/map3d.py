@@ -1,0 +1,132 @@
+"""``eri3d map3d``: texture-space expression mapping on the built-in faces (Section 6).
+
+Registered on the command line by :mod:`eri3d.app.cli`. Writes into the output folder:
+
+* ``texture.png`` -- B's new texture, 16-bit sRGB PNG (lossless enough to compute with;
+  ``read_image`` decodes it to linear), and ``texture_linear.npz`` (float32 linear,
+  ``numpy.load(...)["texture"]``);
+* ``eri.png`` (the ERI as :func:`~eri3d.core.ratio.ratio_to_display` shows it) and
+  ``eri.npz`` (float32 ratio and bool validity);
+* ``B_prime.obj`` + ``.mtl`` + texture PNG, and ``B_prime.glb``: the textured mesh;
+* ``renders.png``: front and 3/4 views, geometry only | with ERI | ground truth;
+* ``scores.json``: PSNR/SSIM of geometry only and with the ERI against the ground truth.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+import typer
+
+from ..core.ratio import ratio_to_display
+from ..faces.model import load_face_model
+from ..faces.presets import EXPRESSIONS, IDENTITIES
+from ..faces.regions import pixel_region, region_vertices
+from ..io.images import to_uint8_srgb
+from ..io.meshfiles import write_glb, write_obj
+from ..io.outputs import OutputFolder
+from ..render.renderer import shared_renderer
+from ..render.scene import Scene, default_scene, front_camera
+from ..texture.builtin import map_builtin
+from ..validate.scoring import compare_to_truth
+from .cli import app, guarded
+
+VIEWS = {"front": 0.0, "three_quarter": 35.0}
+
+
+def _npz(**arrays) -> bytes:
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    return buf.getvalue()
+
+
+def _render_views(result, model, expression, size: int, subdivisions: int, supersample: int):
+    renderer = shared_renderer(size, size)
+    rows, tiles = [], []
+    base = default_scene(size)
+    inside = region_vertices(model, expression, subdivisions)
+    for view, yaw in VIEWS.items():
+        lit = base.with_camera(front_camera(size, yaw_deg=yaw))
+        shown = Scene(lit.camera, lights=(), ambient=(1.0, 1.0, 1.0)) if result.unlit else lit
+        geo = shown.render(renderer, result.geometry_only, supersample=supersample)
+        eri = shown.render(renderer, result.mesh, supersample=supersample)
+        truth = lit.render(renderer, result.truth, supersample=supersample, passes=("face_id", "bary"))
+        face = truth.mask & geo.mask & eri.mask
+        region = face & pixel_region(inside, result.truth.faces, truth.face_id, truth.bary)
+        scores = compare_to_truth(
+            expression, view, geo.display, eri.display, truth.display, {"face": face, "expression": region}
+        )
+        rows += [{**s.__dict__, "view": s.__dict__.pop("shading")} for s in scores]
+        tiles.append(np.concatenate([geo.display, eri.display, truth.display], axis=1))
+    return rows, np.concatenate(tiles, axis=0)
+
+
+@app.command("map3d")
+@guarded
+def map3d(
+    source: str = typer.Option(
+        "erik", "--source", help=f"Person A, whose expression is mapped: {', '.join(IDENTITIES)}"
+    ),
+    expression: str = typer.Option("smile", "--expression", help=f"A's expression: {', '.join(EXPRESSIONS)}."),
+    target: str = typer.Option("diego", "--target", help="Person B, who receives it (a built-in identity)."),
+    out: Path = typer.Option(Path("eri3d-map3d"), "--out", "-o", help="Output folder (created if missing)."),
+    use: str = typer.Option(
+        "shaded",
+        "--use",
+        help="'shaded': B's albedo times the detail ERI, for a renderer that lights the mesh; "
+        "'appearance': B's lit texture times the ERI, shown unlit.",
+    ),
+    texture_size: int = typer.Option(1024, "--texture-size", help="Texture size in texels."),
+    size: int = typer.Option(512, "--size", help="Render size in pixels."),
+    subdivisions: int = typer.Option(2, "--subdivisions", help="Loop subdivision level of the meshes (0-3)."),
+) -> None:
+    """Map a built-in person's expression, with its creases, onto another built-in person in
+    texture space (the paper's Section 6): new texture, textured mesh (OBJ, GLB) and renders."""
+    from ..errors import InputError
+
+    for name, value in (("--source", source), ("--target", target)):
+        if value not in IDENTITIES:
+            raise InputError(f"{name}: unknown identity {value!r}; valid: {', '.join(IDENTITIES)}")
+    if expression not in EXPRESSIONS:
+        raise InputError(f"--expression: unknown expression {expression!r}; valid: {', '.join(EXPRESSIONS)}")
+    if use not in ("shaded", "appearance"):
+        raise InputError(f"--use: {use!r}; expected 'shaded' or 'appearance'")
+    if size < 64:
+        raise InputError(f"--size: {size}; expected at least 64 pixels")
+    folder = OutputFolder(out, last="scores.json")
+    try:
+        model = load_face_model()
+        result = map_builtin(
+            model,
+            source,
+            expression,
+            target,
+            default_scene(size),
+            use=use,
+            texture_size=texture_size,
+            subdivisions=subdivisions,
+        )
+        folder.write_png("texture.png", result.texture, bits=16)
+        folder.write_bytes("texture_linear.npz", _npz(texture=result.texture))
+        folder.write_png("eri.png", ratio_to_display(result.eri.ratio), linear=False)
+        folder.write_bytes("eri.npz", _npz(ratio=result.eri.ratio, valid=result.eri.valid))
+        write_obj(folder.stage_dir() / "B_prime.obj", result.mesh, texture_bits=8)
+        write_glb(folder.stage_dir() / "B_prime.glb", result.mesh)
+        folder.adopt_staged()
+        rows, picture = _render_views(result, model, expression, size, subdivisions, supersample=3)
+        folder.write_png("renders.png", to_uint8_srgb(picture, linear=False))
+        doc = {"source": source, "expression": expression, "target": target, "use": use, "scores": rows}
+        folder.write_text("scores.json", json.dumps(doc, indent=2) + "\n")
+    except BaseException:
+        folder.abort()
+        raise
+    written = folder.commit()
+    front = next(r for r in rows if r["view"] == "front" and r["region"] == "expression")
+    typer.echo(
+        f"eri3d map3d: {source} -> {target}, {expression} ({use}): in the expression's region, front view, "
+        f"PSNR {front['psnr_geometric']:.2f} dB geometry only -> {front['psnr_eri']:.2f} dB with the ERI; "
+        f"wrote {len(written)} files to {Path(out).resolve()}"
+    )
