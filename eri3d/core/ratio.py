@@ -40,8 +40,9 @@ from typing import Literal, NamedTuple
 import numpy as np
 
 from ..errors import InputError
+from . import _ratio_kernels as _kernels
 from .checks import check_image
-from .color import luma, rgb_to_yuv, yuv_to_rgb
+from .color import luma
 
 Mode = Literal["luma", "yuv", "rgb", "single"]
 MODES = ("luma", "yuv", "rgb", "single")
@@ -157,15 +158,26 @@ def apply_ratio(image, ratio, *, mode: Mode | None = None) -> np.ndarray:
         mode, ratio = ratio.mode, ratio.ratio
     mode = "luma" if mode is None else mode
     _check_mode(mode)
-    img = check_image(image, "image")
-    r = _check_ratio(ratio, img, mode)
-    if img.ndim == 2 or mode == "rgb":
-        return img * r
-    if mode != "yuv":
-        return img * r[..., None]
-    yuv = rgb_to_yuv(img)
-    yuv[..., 0] *= r
-    return np.maximum(yuv_to_rgb(yuv), 0.0)
+    img = np.asarray(image)
+    r = np.asarray(ratio)
+    if img.dtype != np.float32 or r.dtype != np.float32 or img.ndim not in (2, 3) or r.ndim not in (2, 3):
+        img = check_image(image, "image")  # the slow path: full checks and conversions
+        r = _check_ratio(ratio, img, mode)
+    expected = img.shape if (mode == "rgb" and img.ndim == 3) else img.shape[:2]
+    if r.shape != expected or not (img.ndim == 2 or img.shape[2] == 3) or min(img.shape[:2]) < 1:
+        check_image(image, "image")
+        _check_ratio(ratio, img, mode)  # raises with the message naming the shapes
+    planes = np.ascontiguousarray(img[..., None] if img.ndim == 2 else img)
+    rr = np.ascontiguousarray(r[..., None] if r.ndim == 2 else r)
+    yuv = mode == "yuv" and img.ndim == 3
+    out, worst_image, worst_ratio = _kernels.apply(
+        planes, rr, planes.view(np.uint32), rr.view(np.uint32), 1 if yuv else 0
+    )
+    if worst_image >= _kernels.BAD_BITS:
+        check_image(image, "image")  # raises, naming what is wrong (or passes for -0.0)
+    if worst_ratio >= _kernels.BAD_BITS:
+        _check_finite_ratio(r)
+    return out[..., 0] if img.ndim == 2 else out
 
 
 def scale_ratio(ratio, intensity: float) -> np.ndarray:

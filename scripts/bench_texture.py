@@ -1,0 +1,131 @@
+"""Texture-space benchmarks, each against a baseline measured in the same run.
+
+1. Applying an ERI to a 4096x4096 RGB texture in every mode vs a bare numpy multiply of
+   the same arrays (goal <= 1.3x: the operation is memory-bound and the multiply is its
+   floor). Variants are interleaved and the median of ``--repeats`` taken.
+2. UV rasterisation + bake of the baked ERI (152k-triangle head) at 2048^2 and 4096^2:
+   time, and peak resident memory of a fresh process doing only that.
+3. The ERI projected from 4 rendered views at 2048^2 vs the bake at the same size.
+
+Run: ``python scripts/bench_texture.py [--repeats 5]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from eri3d.core.ratio import apply_ratio  # noqa: E402
+
+
+def median_times(fns: dict, repeats: int) -> dict:
+    times = {k: [] for k in fns}
+    for _ in range(repeats):
+        for k, fn in fns.items():
+            t = time.perf_counter()
+            fn()
+            times[k].append(time.perf_counter() - t)
+    return {k: float(np.median(v)) for k, v in times.items()}
+
+
+def bench_apply(repeats: int) -> list[tuple]:
+    rng = np.random.default_rng(0)
+    n = 4096
+    img = rng.uniform(0.05, 1.0, (n, n, 3)).astype(np.float32)
+    r1 = rng.uniform(0.5, 1.5, (n, n)).astype(np.float32)
+    r3 = rng.uniform(0.5, 1.5, (n, n, 3)).astype(np.float32)
+    apply_ratio(img[:8, :8], r1[:8, :8], mode="yuv")  # compile
+    fns = {
+        "bare multiply (H,W,3)*(H,W,1)": lambda: img * r1[..., None],
+        "bare multiply (H,W,3)*(H,W,3)": lambda: img * r3,
+        "single": lambda: apply_ratio(img, r1, mode="single"),
+        "luma": lambda: apply_ratio(img, r1, mode="luma"),
+        "yuv": lambda: apply_ratio(img, r1, mode="yuv"),
+        "rgb": lambda: apply_ratio(img, r3, mode="rgb"),
+    }
+    t = median_times(fns, repeats)
+    base1, base3 = t["bare multiply (H,W,3)*(H,W,1)"], t["bare multiply (H,W,3)*(H,W,3)"]
+    return [(m, t[m], base3 if m == "rgb" else base1) for m in ("single", "luma", "yuv", "rgb")]
+
+
+BAKE = """
+import json, resource, sys, time
+sys.path.insert(0, {root!r})
+from eri3d.faces import load_face_model
+from eri3d.render import default_scene
+from eri3d.texture import bake_ratio, uv_rasterize
+m = load_face_model(); sc = default_scene(512)
+a, ap = m.mesh("erik", "neutral"), m.mesh("erik", "smile")
+uv_rasterize(a, 64); bake_ratio(a, ap, sc.lights, 64, ambient=sc.ambient)  # compile
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+t = time.perf_counter(); uvm = uv_rasterize(a, {n}); t_raster = time.perf_counter() - t
+t = time.perf_counter(); bake_ratio(a, ap, sc.lights, uvm, ambient=sc.ambient); t_bake = time.perf_counter() - t
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print(json.dumps(dict(raster=t_raster, bake=t_bake, peak_mb=peak / 1024, before_mb=before / 1024)))
+"""
+
+
+def bench_bake() -> list[dict]:
+    out = []
+    for n in (2048, 4096):
+        res = subprocess.run(
+            [sys.executable, "-c", BAKE.format(root=str(ROOT), n=n)], capture_output=True, text=True, check=True
+        )
+        out.append({"size": n, **json.loads(res.stdout.strip().splitlines()[-1])})
+    return out
+
+
+def bench_projection(repeats: int) -> dict:
+    from eri3d.faces import load_face_model
+    from eri3d.render import default_scene, front_camera, shared_renderer
+    from eri3d.texture import View, bake_ratio, project_to_uv, uv_rasterize
+
+    m, sc, r = load_face_model(), default_scene(512), shared_renderer()
+    a, ap = m.mesh("erik", "neutral"), m.mesh("erik", "smile")
+    uvm = uv_rasterize(a, 2048)
+    cams = [front_camera(512, yaw_deg=y) for y in (0.0, 40.0, -40.0, 80.0)]
+    views = {
+        k: [View.from_render(c, sc.with_camera(c).render(r, mesh, albedo=False, passes=("depth",))) for c in cams]
+        for k, mesh in (("a", a), ("ap", ap))
+    }
+
+    def project():
+        project_to_uv(uvm, a, views["a"])
+        project_to_uv(uvm, ap, views["ap"])
+
+    t = median_times(
+        {"bake": lambda: bake_ratio(a, ap, sc.lights, uvm, ambient=sc.ambient), "project": project}, repeats
+    )
+    return t
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    args = ap.parse_args()
+    print("1. apply an ERI to a 4096x4096 RGB texture (median of", args.repeats, "interleaved runs)")
+    print(f"{'mode':<10}{'eri3d s':>10}{'bare s':>10}{'ratio':>8}  goal <= 1.3")
+    for mode, t, base in bench_apply(args.repeats):
+        print(f"{mode:<10}{t:>10.3f}{base:>10.3f}{t / base:>8.2f}")
+    print("\n2. UV rasterisation + bake (152k triangles), fresh process per size")
+    print(f"{'size':<8}{'raster s':>10}{'bake s':>10}{'peak RSS MB':>13}{'before MB':>11}")
+    for row in bench_bake():
+        print(
+            f"{row['size']:<8}{row['raster']:>10.2f}{row['bake']:>10.2f}{row['peak_mb']:>13.0f}{row['before_mb']:>11.0f}"
+        )
+    print("\n3. ERI from 4 rendered views (512 px) projected into 2048^2, vs the bake at 2048^2")
+    t = bench_projection(max(2, args.repeats // 2))
+    print(f"bake {t['bake']:.2f} s, projection (A and A') {t['project']:.2f} s, ratio {t['project'] / t['bake']:.2f}")
+
+
+if __name__ == "__main__":
+    main()
