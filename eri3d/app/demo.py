@@ -1,30 +1,26 @@
-"""The main job: the paper's Section 5 figures from the built-in faces, with ground truth.
+"""The main job: the paper's figures from the built-in faces, in image space and in texture
+space, every result scored against rendered ground truth.
 
-For each case (an expression of :data:`CASES`) and each shading model, four renders under
-the same fixed lights and camera (:func:`eri3d.render.default_scene`):
+For each case (an expression of :data:`CASES`):
 
-* A  = person A neutral,        A' = person A with the expression (wrinkles included),
-* B  = person B neutral (or smiling, for Figure 8's frown on a smile),
-* B'_true = person B with the expression: the ground truth the 2D method never sees.
+* **Image space** (the paper's Steps 1-5), per shading model: A = person A neutral, A' =
+  A with the expression (wrinkles included), B = person B neutral (or smiling, for Figure
+  8's frown on a smile), and the ground truth B' = B with the expression, rendered under
+  one scene (:func:`eri3d.render.default_scene`). Feature points are the 68 landmarks
+  plus support points (:func:`eri3d.faces.support_points`) projected into each image;
+  Steps 2-5 run through :func:`eri3d.image.mapping.map_expression` with Section 4
+  filtering and the renders' face masks. B_g (warp only) and B' (with the ERI) are scored.
+* **Texture space** (Section 6, :mod:`eri3d.validate.texture_space`): the ERI baked in UV,
+  both uses -- (a) appearance textures, (b) the detail ERI as a wrinkle map on B's smooth
+  expression -- scored in texture space and in front and 3/4 renders.
 
-Feature points are the model's 68 landmarks plus support points on the forehead, scalp,
-temples and cheeks (:func:`eri3d.faces.support_points`), projected into each image (Step 1,
-automatic; only points visible in A, A' and B are used). Steps 2-5 run through
-:func:`eri3d.image.mapping.map_expression` with Section 4 filtering and the renders' face
-masks, so background and silhouette pixels carry no ratio. B_g (geometric warp only) and
-B' (with the ERI) are scored against the ground truth with PSNR and SSIM on the face mask
-and on the expression's region (where its wrinkles are).
+Then the paper's lighting limitation (Section 7) and its 3D fix (the ERI re-baked under
+B's lights), and a 3D viewer of B' (geometry only | with ERI | ground truth).
 
 The ERI mode defaults to ``"single"``: the lights are white, so one ratio is exact
-(Section 3.1) and, applied to all channels, it scales the linear RGB as shading does.
-The paper's ``"luma"`` mode (scale Y, keep U and V) was designed for gamma-encoded
-photographs; in linear light, keeping U and V while Y changes shifts hue, which measured
-0.05-1.1 dB worse than ``"single"`` in the wrinkle regions (quick setting, erik -> diego).
-
-Scores are computed on display-encoded images in [0, 1]: the exact-Lambert renders
-(linear float) are clipped to [0, 1] and sRGB-encoded; pyrender's PBR renders are its own
-8-bit gamma-2.2 output. The 2D mapping itself always runs in linear light (PBR output is
-decoded with ``c ** 2.2`` first).
+(Section 3.1). Scores are computed on display-encoded images in [0, 1]: exact-Lambert
+renders (linear float, 3x supersampled) clipped and sRGB-encoded; pyrender's PBR renders
+its own 8-bit gamma-2.2 output. The mappings run in linear light.
 """
 
 from __future__ import annotations
@@ -38,8 +34,9 @@ from ..core.points import FeaturePoints
 from ..image.mapping import map_expression
 from ..render.renderer import linear_to_pbr
 from ..render.scene import default_scene
-from ..validate.groundtruth import Person, Studio
+from ..validate.groundtruth import Person, Shot, Studio
 from ..validate.scoring import CaseScores, compare_to_truth
+from ..validate.texture_space import TextureCase, evaluate_texture_case, relighting_case, relit_scenes
 
 
 @dataclass(frozen=True)
@@ -82,6 +79,10 @@ class DemoSettings:
     mode: str = "single"
     shadings: tuple[str, ...] = ("lambert", "pbr")
     cases: tuple[Case, ...] = CASES
+    texture_space: bool = True
+    relighting: tuple[str, ...] = ("smile", "frown")  # cases measured under changed lights
+    viewer_case: str | None = "smile"  # the case shown in the 3D viewer (None: no viewer)
+    supersample: int = 3
 
     @classmethod
     def quick(cls, **kw) -> DemoSettings:
@@ -97,7 +98,15 @@ class DemoSettings:
 
     def studio(self, **kw) -> Studio:
         """The studio these settings render with (default scene at ``size``)."""
+        kw = {"supersample": self.supersample, **kw}
         return Studio(default_scene(self.size), subdivisions=self.subdivisions, texture_size=self.texture_size, **kw)
+
+    def steps(self) -> int:
+        """How many progress steps :func:`run_demo` reports."""
+        n = len(self.cases) * len(self.shadings)
+        if self.texture_space:
+            n += len(self.cases) + 2 * len(self.relighting) + (self.viewer_case is not None)
+        return n
 
 
 @dataclass
@@ -107,6 +116,8 @@ class CaseOutput:
 
     case: Case
     shading: str
+    a: np.ndarray
+    a_prime: np.ndarray
     b: np.ndarray
     b_geometric: np.ndarray
     b_eri: np.ndarray
@@ -139,11 +150,48 @@ def run_case(studio: Studio, settings: DemoSettings, case: Case, shading: str) -
     bg = _display(result.b_geometric, shading)
     eri = _display(result.b_prime, shading)
     face = truth.mask & b.mask
-    out = CaseOutput(case, shading, b.display, bg, eri, truth.display, result.ratio, result.weight)
+    out = CaseOutput(case, shading, a.display, a_prime.display, b.display, bg, eri, truth.display, result.ratio,
+                     result.weight)
     out.scores = compare_to_truth(
         case.name, shading, bg, eri, truth.display, {"face": face, "expression": face & truth.region}
     )
     return out
+
+
+@dataclass
+class DemoResult:
+    """Everything the demo made: ``image`` (one :class:`CaseOutput` per case and shading),
+    ``texture`` (case name -> :class:`~eri3d.validate.texture_space.TextureCase`),
+    ``relighting`` (score rows of the lighting limitation), ``viewer`` (variant name ->
+    GLB bytes of B' for the 3D viewer, or empty)."""
+
+    settings: DemoSettings
+    image: list[CaseOutput] = field(default_factory=list)
+    texture: dict[str, TextureCase] = field(default_factory=dict)
+    relighting: list[dict] = field(default_factory=list)
+    viewer: dict[str, bytes] = field(default_factory=dict)
+
+
+def viewer_glbs(studio: Studio, settings: DemoSettings, case: Case, tc: TextureCase, *, size: int = 512) -> dict:
+    """B' of ``case`` as GLBs for the report's viewer: geometry only (B's smooth expression,
+    own albedo), with the detail ERI (same geometry, new albedo) and the ground truth
+    (wrinkled), textures reduced to ``size`` texels to keep the page light."""
+    import cv2
+
+    from ..io.meshfiles import encode_glb
+
+    pb = settings.person_b
+    smooth = studio.mesh(pb, case.truth_expression, wrinkles=False)
+    truth = studio.mesh(pb, case.truth_expression)
+
+    def small(tex):
+        return cv2.resize(tex, (size, size), interpolation=cv2.INTER_AREA) if tex.shape[0] > size else tex
+
+    return {
+        "geometry only": encode_glb(smooth.with_texture(small(smooth.texture))),
+        "with ERI": encode_glb(smooth.with_texture(small(tc.albedo_b_prime))),
+        "ground truth": encode_glb(truth.with_texture(small(truth.texture))),
+    }
 
 
 def run_demo(
@@ -151,19 +199,41 @@ def run_demo(
     *,
     on_step: Callable[[str], None] | None = None,
     studio: Studio | None = None,
-) -> list[CaseOutput]:
-    """Every case under every shading model of ``settings``; ``on_step(label)`` is called
-    after each (case, shading) pair, e.g. to advance a progress bar."""
+) -> DemoResult:
+    """Every case of ``settings``: image space under every shading model, then texture
+    space, the lighting limitation and the viewer's GLBs. ``on_step(label)`` is called
+    after each of :meth:`DemoSettings.steps` steps, e.g. to advance a progress bar."""
     studio = studio or settings.studio()
-    outputs = []
+    step = on_step or (lambda label: None)
+    out = DemoResult(settings)
     for case in settings.cases:
         for shading in settings.shadings:
-            outputs.append(run_case(studio, settings, case, shading))
-            if on_step is not None:
-                on_step(f"{case.name} ({shading})")
-    return outputs
+            out.image.append(run_case(studio, settings, case, shading))
+            step(f"{case.name} ({shading})")
+    if not settings.texture_space:
+        return out
+    pa, pb = settings.person_a, settings.person_b
+    for case in settings.cases:
+        out.texture[case.name] = evaluate_texture_case(studio, pa, pb, case.name, case.expression, case.target_base,
+                                                       case.truth_expression)
+        step(f"{case.name} (texture space)")
+    for name in settings.relighting:
+        for change, scene in relit_scenes(studio.scene).items():
+            out.relighting += relighting_case(studio, pa, pb, name, name, scene, change=change,
+                                              mode="rgb" if change == "colour" else "single")
+            step(f"{name} (lights changed: {change})")
+    if settings.viewer_case is not None:
+        case = next(c for c in settings.cases if c.name == settings.viewer_case)
+        out.viewer = viewer_glbs(studio, settings, case, out.texture[case.name])
+        step("3D viewer")
+    return out
 
 
 def scores_table(outputs: Sequence[CaseOutput]) -> list[dict]:
-    """All scores as plain dicts (one per case, shading and region), for CSV/JSON."""
+    """All image-space scores as plain dicts (one per case, shading and region)."""
     return [asdict(s) for o in outputs for s in o.scores]
+
+
+def texture_rows(result: DemoResult) -> list[dict]:
+    """All texture-space score rows (case, method, view, region, ...)."""
+    return [row for tc in result.texture.values() for row in tc.rows]

@@ -1,11 +1,15 @@
-"""Figures and the HTML report of the demo (:mod:`eri3d.app.demo`).
+"""The demo's report: figures (PNG), plots, score tables (CSV, JSON) and one self-contained
+``index.html`` that works offline from the file system, with an interactive 3D viewer.
 
-Each case and shading model gives one PNG row like the paper's figures:
-``B | geometric warp only (B_g) | with ERI (B') | ground truth | ERI | weight``. The ERI
-panel uses :func:`eri3d.core.ratio.ratio_to_display` (ratio 1 = mid grey, log scale, 2 and
-above white, 1/2 and below black); the weight panel shows Section 4's ``1 - c`` (white =
-expressional, little smoothing). The HTML page embeds every figure (so it is
-self-contained), links each PNG file by name, and holds the score table.
+Figures:
+
+* image space, one row per case and shading, like the paper's figures:
+  ``A | A' | B | B_g (warp only) | B' (with ERI) | ground truth | ERI | weight``;
+* texture space, one row per case: ``ERI (UV) | B's new albedo (UV) | front: geometry
+  only, with ERI, ground truth | 3/4 view: the same``.
+
+ERI panels use :func:`eri3d.core.ratio.ratio_to_display` (ratio 1 = mid grey, log scale,
+2 and above white, 1/2 and below black); the weight panel shows Section 4's ``1 - c``.
 """
 
 from __future__ import annotations
@@ -24,29 +28,47 @@ import numpy as np
 from ..core.ratio import ratio_to_display
 from ..io.images import encode_png, to_uint8_srgb
 from ..io.outputs import OutputFolder
-from .demo import CaseOutput, DemoSettings, scores_table
+from .demo import CaseOutput, DemoResult, DemoSettings, scores_table, texture_rows
+from .viewer import copy_vendor_files, viewer_head_html, viewer_snippet_html
 
-PANELS = ("B", "B_g (warp only)", "B' (with ERI)", "ground truth", "ERI", "weight 1-c")
+PANELS = ("A", "A'", "B", "B_g (warp only)", "B' (with ERI)", "ground truth", "ERI", "weight 1-c")
+TEXTURE_PANELS = ("ERI (UV)", "B's albedo x ERI (UV)", "front: geometry only", "front: with ERI",
+                  "front: ground truth", "3/4: geometry only", "3/4: with ERI", "3/4: ground truth")
 HEADER = 28
 
 
-def figure_row(out: CaseOutput) -> np.ndarray:
-    """(HEADER + H, 6 W, 3) uint8 figure of one case, display-encoded."""
-    ratio = ratio_to_display(out.ratio)
-    if ratio.ndim == 2:
-        ratio = np.repeat(ratio[..., None], 3, axis=2)
-    weight = np.repeat(np.clip(out.weight, 0, 1)[..., None], 3, axis=2)
-    panels = [out.b, out.b_geometric, out.b_eri, out.truth, ratio, weight]
-    tiles = [to_uint8_srgb(p, linear=False) for p in panels]
-    h, w = tiles[0].shape[:2]
+def _grey3(a: np.ndarray) -> np.ndarray:
+    return np.repeat(a[..., None], 3, axis=2) if a.ndim == 2 else a
+
+
+def _row(panels: Sequence[np.ndarray], labels: Sequence[str]) -> np.ndarray:
+    """(HEADER + H, n W, 3) uint8: display-encoded panels side by side with a label each."""
+    h, w = panels[0].shape[:2]
+    tiles = [to_uint8_srgb(cv2.resize(p, (w, h), interpolation=cv2.INTER_AREA) if p.shape[:2] != (h, w) else p,
+                           linear=False) for p in panels]
     row = np.zeros((HEADER + h, w * len(tiles), 3), np.uint8)
-    scale = max(0.35, min(0.6, w / 500))
-    for i, (tile, label) in enumerate(zip(tiles, PANELS)):
-        row[HEADER:, i * w : (i + 1) * w] = tile
-        cv2.putText(
-            row, label, (i * w + 6, HEADER - 9), cv2.FONT_HERSHEY_SIMPLEX, scale, (235, 235, 235), 1, cv2.LINE_AA
-        )
+    scale = max(0.35, min(0.5, w / 560))
+    for i, (tile, label) in enumerate(zip(tiles, labels)):
+        row[HEADER:, i * w:(i + 1) * w] = tile
+        cv2.putText(row, label, (i * w + 6, HEADER - 9), cv2.FONT_HERSHEY_SIMPLEX, scale, (235, 235, 235), 1,
+                    cv2.LINE_AA)
     return row
+
+
+def figure_row(out: CaseOutput) -> np.ndarray:
+    """The image-space figure of one case and shading (uint8)."""
+    panels = [out.a, out.a_prime, out.b, out.b_geometric, out.b_eri, out.truth,
+              _grey3(ratio_to_display(out.ratio)), _grey3(np.clip(out.weight, 0, 1))]
+    return _row(panels, PANELS)
+
+
+def texture_figure(tc) -> np.ndarray:
+    """The texture-space figure of one case (uint8)."""
+    eri = _grey3(ratio_to_display(tc.eri))
+    im = tc.images
+    panels = [eri, im["albedo_b_prime"], im["front_geometry"], im["front_eri"], im["front_truth"],
+              im["three_quarter_geometry"], im["three_quarter_eri"], im["three_quarter_truth"]]
+    return _row(panels, TEXTURE_PANELS)
 
 
 def figure_name(out: CaseOutput) -> str:
@@ -63,66 +85,202 @@ def _csv(rows: list[dict]) -> str:
 
 
 def markdown_table(rows: list[dict], region: str = "expression") -> str:
-    """The scores of one region as a Markdown table (for the README and the terminal)."""
+    """The image-space scores of one region as a Markdown table (README, terminal)."""
     lines = [
-        "| case | shading | PSNR B_g | PSNR ERI | SSIM B_g | SSIM ERI |",
+        "| case | shading | PSNR B_g (dB) | PSNR ERI (dB) | SSIM B_g | SSIM ERI |",
         "|---|---|---:|---:|---:|---:|",
     ]
     for r in rows:
         if r["region"] == region:
-            lines.append(
-                f"| {r['case']} | {r['shading']} | {r['psnr_geometric']:.2f} | {r['psnr_eri']:.2f} "
-                f"| {r['ssim_geometric']:.4f} | {r['ssim_eri']:.4f} |"
-            )
+            lines.append(f"| {r['case']} | {r['shading']} | {r['psnr_geometric']:.2f} | {r['psnr_eri']:.2f} "
+                         f"| {r['ssim_geometric']:.4f} | {r['ssim_eri']:.4f} |")
     return "\n".join(lines)
 
 
-def _html(outputs: Sequence[CaseOutput], rows: list[dict], pngs: dict[str, bytes], settings: DemoSettings) -> str:
-    head = "".join(f"<th>{html.escape(k)}</th>" for k in rows[0])
-    body = "".join(
-        "<tr>"
-        + "".join(
-            f"<td>{v:.4f}</td>" if isinstance(v, float) else f"<td>{html.escape(str(v))}</td>" for v in r.values()
-        )
-        + "</tr>"
-        for r in rows
-    )
-    figs = []
-    for o in outputs:
+def headline(result: DemoResult) -> list[dict]:
+    """Per case, in the expression's region, Lambert, front view: PSNR / SSIM of geometry
+    only (image-space warp B_g), the image-space ERI, and the texture-space detail ERI (b)
+    with its own geometry-only baseline."""
+    out = []
+    img = {r["case"]: r for r in scores_table(result.image) if r["shading"] == "lambert" and r["region"] == "expression"}
+    tex = {r["case"]: r for r in texture_rows(result)
+           if r["method"] == "shaded (b)" and r["view"] == "front" and r["region"] == "expression"}
+    for case in result.settings.cases:
+        i, t = img.get(case.name), tex.get(case.name)
+        if i is None:
+            continue
+        row = {"case": case.name, "image: warp only": i["psnr_geometric"], "image: ERI": i["psnr_eri"]}
+        if t is not None:
+            row.update({"texture: geometry only": t["psnr_geometric"], "texture: ERI": t["psnr_eri"]})
+        row.update({"SSIM image: warp only": i["ssim_geometric"], "SSIM image: ERI": i["ssim_eri"]})
+        if t is not None:
+            row.update({"SSIM texture: geometry only": t["ssim_geometric"], "SSIM texture: ERI": t["ssim_eri"]})
+        out.append(row)
+    return out
+
+
+def markdown_headline(rows: list[dict]) -> str:
+    """:func:`headline` as Markdown, the best PSNR and SSIM of each row in bold."""
+    if not rows:
+        return ""
+    keys = [k for k in rows[0] if k != "case"]
+    lines = ["| case | " + " | ".join(k.replace("SSIM ", "SSIM, ") + ("" if k.startswith("SSIM") else " (dB)")
+                                       for k in keys) + " |",
+             "|---|" + "---:|" * len(keys)]
+    for r in rows:
+        cells = []
+        for k in keys:
+            group = [c for c in keys if c.startswith("SSIM") == k.startswith("SSIM")]
+            best = max(r[c] for c in group)
+            fmt = f"{r[k]:.4f}" if k.startswith("SSIM") else f"{r[k]:.2f}"
+            cells.append(f"**{fmt}**" if r[k] == best else fmt)
+        lines.append(f"| {r['case']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _html_table(rows: list[dict], *, best_groups: Sequence[Sequence[str]] = (), caption: str = "") -> str:
+    if not rows:
+        return ""
+    keys = list(rows[0])
+    head = "".join(f"<th>{html.escape(k)}</th>" for k in keys)
+    body = []
+    for r in rows:
+        best = {k for g in best_groups for k in g
+                if isinstance(r.get(k), float) and r[k] == max(r[c] for c in g if isinstance(r.get(c), float))}
+        cells = []
+        for k in keys:
+            v = r[k]
+            text = f"{v:.4f}" if isinstance(v, float) and abs(v) < 2 else f"{v:.2f}" if isinstance(v, float) else v
+            text = html.escape(str(text))
+            cells.append(f"<td class=\"best\">{text}</td>" if k in best else f"<td>{text}</td>")
+        body.append("<tr>" + "".join(cells) + "</tr>")
+    cap = f"<caption>{caption}</caption>" if caption else ""
+    return f"<table>{cap}<tr>{head}</tr>{''.join(body)}</table>"
+
+
+def gain_plot(result: DemoResult) -> bytes:
+    """PNG bar chart: PSNR gain (dB) over geometry alone in each expression's region, per
+    method (image space Lambert / PBR, texture space (a) and (b) front)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    methods = {}
+    for r in scores_table(result.image):
+        if r["region"] == "expression":
+            methods.setdefault(f"image space, {r['shading']}", {})[r["case"]] = r["psnr_eri"] - r["psnr_geometric"]
+    for r in texture_rows(result):
+        if r["region"] == "expression" and r["view"] in ("front", "texture"):
+            label = f"texture space, {r['method']}, {r['view']}"
+            methods.setdefault(label, {})[r["case"]] = r["psnr_eri"] - r["psnr_geometric"]
+    cases = [c.name for c in result.settings.cases]
+    fig, ax = plt.subplots(figsize=(9, 3.6), dpi=110)
+    width = 0.8 / max(len(methods), 1)
+    for k, (label, gains) in enumerate(methods.items()):
+        x = np.arange(len(cases)) + (k - (len(methods) - 1) / 2) * width
+        ax.bar(x, [gains.get(c, np.nan) for c in cases], width, label=label)
+    ax.axhline(0, color="k", lw=0.8)
+    ax.set_xticks(np.arange(len(cases)), [c.replace("_", " ") for c in cases])
+    ax.set_ylabel("PSNR gain over geometry only (dB)")
+    ax.set_title("What the ERI adds, in each expression's wrinkle region")
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def _img(name: str, data: bytes, alt: str) -> str:
+    b64 = base64.b64encode(data).decode("ascii")
+    return f'<a href="{name}"><img src="data:image/png;base64,{b64}" alt="{html.escape(alt)}"></a>'
+
+
+_CSS = """body{font-family:system-ui,sans-serif;margin:2em auto;max-width:1400px;padding:0 1em;background:#fafafa;color:#222}
+img{max-width:100%} table{border-collapse:collapse;margin:.5em 0 1.5em} caption{text-align:left;color:#555;padding:.3em 0}
+td,th{border:1px solid #ccc;padding:2px 8px;text-align:right} th{background:#eee} td:first-child{text-align:left}
+td.best{font-weight:bold;background:#e3f4e3} figure{margin:1.2em 0} .note{color:#555;max-width:60em}"""
+
+
+def _page(result: DemoResult, pngs: dict[str, bytes]) -> str:
+    s: DemoSettings = result.settings
+    head_rows = headline(result)
+    groups = [[k for k in head_rows[0] if k != "case" and not k.startswith("SSIM")],
+              [k for k in head_rows[0] if k.startswith("SSIM")]] if head_rows else []
+    parts = [f"""<h1>Expression ratio images, in images and in texture space</h1>
+<p class="note">An <b>expression ratio image</b> (ERI) is the per-point ratio R = A'/A of a face's shading with and without an
+expression (Liu, Shan, Zhang, SIGGRAPH 2001, Eq. 4). Under Lambertian light it does not depend on the skin's reflectance,
+so multiplying it onto another face B carries the creases a geometric warp alone misses (Eq. 10). Here person A
+({html.escape(s.identity_a)}) and person B ({html.escape(s.identity_b)}) are rendered, so every result is scored against
+B's true expression. {s.size}&times;{s.size} px renders, {s.texture_size}&times;{s.texture_size} textures, subdivision
+level {s.subdivisions}.</p>
+<h2>Headline: PSNR (dB) and SSIM in each expression's wrinkle region</h2>
+<p class="note">Exact Lambert shading, front view. <i>image</i>: the paper's Steps 1-5 (warp only = B<sub>g</sub>).
+<i>texture</i>: the detail ERI baked in UV and multiplied into B's albedo (use (b)), rendered on B's smooth expression
+(geometry only = the same without the ERI). Best per row in bold.</p>
+{_html_table(head_rows, best_groups=groups)}
+{_img("gain.png", pngs["gain.png"], "PSNR gain per expression")}"""]
+    if result.viewer:
+        parts.append("<h2>B' in 3D</h2>" + viewer_snippet_html(result.viewer, viewer_id="viewer-b-prime",
+                                                                   title=f"{s.viewer_case}: {s.identity_b}"))
+    if result.relighting:
+        rows = [{"case": r["case"], "lights changed": r["view"], "method": r["method"],
+                 "PSNR geometry only (dB)": r["psnr_geometric"], "PSNR with ERI (dB)": r["psnr_eri"],
+                 "SSIM geometry only": r["ssim_geometric"], "SSIM with ERI": r["ssim_eri"]}
+                for r in result.relighting if r["region"] == "expression"]
+        parts.append("<h2>The paper's lighting limitation (Section 7) and its 3D fix</h2>"
+                     "<p class='note'>A and A' lit by L1, B and its truth by L2 (key light turned 40&deg;, or warm key "
+                     "and cool fill). An ERI from L1 is wrong under L2; in texture space it can be baked again under "
+                     "L2. Wrinkle region.</p>"
+                     + _html_table(rows, best_groups=[["PSNR geometry only (dB)", "PSNR with ERI (dB)"]]))
+    parts.append("<h2>Image space (the paper's Steps 1-5)</h2>")
+    for o in result.image:
         name = figure_name(o)
-        data = base64.b64encode(pngs[name]).decode("ascii")
-        figs.append(
-            f'<figure><a href="{name}"><img src="data:image/png;base64,{data}" alt="{name}"></a>'
-            f"<figcaption>{html.escape(o.case.name)} &mdash; {o.shading} shading "
-            f'(<a href="{name}">{name}</a>)</figcaption></figure>'
-        )
-    return f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>eri3d demo: expression ratio images</title>
-<style>body{{font-family:sans-serif;margin:2em;background:#fafafa}} img{{max-width:100%}}
-table{{border-collapse:collapse}} td,th{{border:1px solid #ccc;padding:2px 8px;text-align:right}}
-figure{{margin:1.5em 0}}</style></head><body>
-<h1>Expression mapping with expression ratio images</h1>
-<p>Person A ({html.escape(settings.identity_a)}) neutral and with each expression; person B
-({html.escape(settings.identity_b)}) neutral (smiling for <i>frown_on_smile</i>). Each row:
-B | B<sub>g</sub> (geometric warp only) | B' with the ERI | ground truth render | ERI (log scale,
-grey = 1) | NCC weight 1&minus;c. {settings.size}&times;{settings.size} px, subdivision level
-{settings.subdivisions}. Scores against the ground truth on display-encoded images: the whole face,
-and the expression's wrinkle region.</p>
-<h2>Scores</h2><table><tr>{head}</tr>{body}</table>
-<h2>Figures</h2>{"".join(figs)}
-</body></html>
-"""
+        parts.append(f"<figure>{_img(name, pngs[name], name)}<figcaption>{html.escape(o.case.name)} &mdash; "
+                     f"{o.shading} shading (<a href=\"{name}\">{name}</a>)</figcaption></figure>")
+    if result.texture:
+        parts.append("<h2>Texture space (the paper's Section 6)</h2>")
+        for case in result.texture:
+            name = f"{case}_texture.png"
+            parts.append(f"<figure>{_img(name, pngs[name], name)}<figcaption>{html.escape(case)} &mdash; "
+                         f"texture space, use (b) (<a href=\"{name}\">{name}</a>)</figcaption></figure>")
+    parts.append("<h2>All scores</h2><p class='note'>Also in <a href='scores.csv'>scores.csv</a>, "
+                 "<a href='texture_scores.csv'>texture_scores.csv</a> and <a href='scores.json'>scores.json</a>. "
+                 "PSNR in dB, SSIM unitless; display-encoded images in [0, 1].</p>")
+    parts.append(_html_table(scores_table(result.image), best_groups=[["psnr_geometric", "psnr_eri"],
+                                                                       ["ssim_geometric", "ssim_eri"]],
+                             caption="image space"))
+    parts.append(_html_table(texture_rows(result), best_groups=[["psnr_geometric", "psnr_eri"],
+                                                                 ["ssim_geometric", "ssim_eri"]],
+                             caption="texture space"))
+    viewer_head = viewer_head_html() if result.viewer else ""
+    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+            "<title>eri3d demo: expression ratio images</title>"
+            f"<style>{_CSS}</style>{viewer_head}</head><body>\n" + "\n".join(parts) + "\n</body></html>\n")
 
 
-def write_report(outputs: Sequence[CaseOutput], folder: OutputFolder, settings: DemoSettings) -> Path:
-    """Stage every figure PNG, ``scores.csv``, ``scores.json`` and ``index.html`` in
-    ``folder`` (committed by the caller); returns the HTML path."""
-    rows = scores_table(outputs)
+def write_report(result: DemoResult, folder: OutputFolder) -> Path:
+    """Stage every figure, the plots, the score tables and ``index.html`` (plus the viewer's
+    vendored three.js with its licence) in ``folder``; returns the HTML path."""
     pngs = {}
-    for o in outputs:
-        name = figure_name(o)
-        pngs[name] = encode_png(figure_row(o))
-        folder.write_bytes(name, pngs[name])
+    for o in result.image:
+        pngs[figure_name(o)] = encode_png(figure_row(o))
+    for case, tc in result.texture.items():
+        pngs[f"{case}_texture.png"] = encode_png(texture_figure(tc))
+    pngs["gain.png"] = gain_plot(result)
+    for name, data in pngs.items():
+        folder.write_bytes(name, data)
+    rows = scores_table(result.image)
     folder.write_text("scores.csv", _csv(rows))
-    folder.write_text("scores.json", json.dumps(rows, indent=2) + "\n")
-    return folder.write_text("index.html", _html(outputs, rows, pngs, settings))
+    trows = texture_rows(result)
+    if trows:
+        folder.write_text("texture_scores.csv", _csv(trows))
+    doc = {"image_space": rows, "texture_space": trows, "relighting": result.relighting,
+           "headline": headline(result)}
+    folder.write_text("scores.json", json.dumps(doc, indent=2) + "\n")
+    if result.viewer:
+        copy_vendor_files(folder)
+        for name, glb in result.viewer.items():
+            folder.write_bytes(f"B_prime_{name.replace(' ', '_')}.glb", glb)
+    return folder.write_text("index.html", _page(result, pngs))

@@ -64,6 +64,7 @@ __all__ = [
     "write_mesh",
     "write_obj",
     "write_glb",
+    "encode_glb",
     "write_ply",
     "welded_normals",
 ]
@@ -685,18 +686,14 @@ def _rgba8(colors: np.ndarray, *, srgb: bool) -> np.ndarray:
     return np.column_stack([rgb, np.full(len(rgb), 255, np.uint8)])
 
 
-def write_glb(path, mesh, *, protect=()) -> Path:
-    """Write a mesh as binary glTF (GLB), the texture embedded as an 8-bit sRGB PNG.
+def encode_glb(mesh) -> bytes:
+    """A mesh as binary glTF (GLB) bytes, the texture embedded as an 8-bit sRGB PNG.
 
     The material is glTF's metallic-roughness with ``baseColorFactor`` 1, ``metallicFactor``
     0 and ``roughnessFactor`` 0.85 (trimesh's default material would export a 0.4 grey and
     glTF's default metallic 1, which render nearly black). Positions, UVs and normals are
     float32 (glTF's type); normals are the mesh's or :func:`welded_normals`. Vertex
     colours go to ``COLOR_0`` as 8-bit *linear* values (glTF's colour space for it).
-
-    Returns
-    -------
-    Path of the written file.
     """
     import trimesh
     from PIL import Image
@@ -704,10 +701,6 @@ def write_glb(path, mesh, *, protect=()) -> Path:
     from trimesh.visual.material import PBRMaterial
 
     m = _as_meshdata(mesh)
-    path = Path(path)
-    if path.suffix.lower() != ".glb":
-        raise InputError(f"{path}: expected a .glb path")
-    _check_protect([path], protect)
     image = None if m.texture is None else Image.fromarray(to_uint8_srgb(m.texture))
     material = PBRMaterial(
         baseColorTexture=image, baseColorFactor=[255] * 4, metallicFactor=0.0, roughnessFactor=0.85, name="eri3d"
@@ -717,7 +710,16 @@ def write_glb(path, mesh, *, protect=()) -> Path:
         visual.vertex_attributes["color"] = _rgba8(m.vertex_colors, srgb=False)
     normals = m.normals if m.normals is not None else welded_normals(m.vertices, m.faces)
     tm = trimesh.Trimesh(m.vertices, m.faces, vertex_normals=normals, visual=visual, process=False)
-    return _atomic_write(path, tm.export(file_type="glb", include_normals=True), protect)
+    return tm.export(file_type="glb", include_normals=True)
+
+
+def write_glb(path, mesh, *, protect=()) -> Path:
+    """Write a mesh as binary glTF (GLB), atomically (:func:`encode_glb`); returns the path."""
+    path = Path(path)
+    if path.suffix.lower() != ".glb":
+        raise InputError(f"{path}: expected a .glb path")
+    _check_protect([path], protect)
+    return _atomic_write(path, encode_glb(mesh), protect)
 
 
 def write_ply(path, mesh, *, protect=()) -> Path:

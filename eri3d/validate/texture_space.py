@@ -46,6 +46,7 @@ class TextureCase:
     images: dict[str, np.ndarray] = field(default_factory=dict)
     eri: np.ndarray | None = None  # the detail ERI (b), (N, N) or (N, N, 3)
     appearance_eri: np.ndarray | None = None  # the ERI of use (a)
+    albedo_b_prime: np.ndarray | None = None  # (N, N, 3) linear: B's albedo times the detail ERI
 
 
 def _display(linear):
@@ -118,6 +119,7 @@ def evaluate_texture_case(
     r_detail = detail_ratio(a_p_smooth, a_p, scene_a.lights, uvmap, ambient=scene_a.ambient)
     result.eri = r_detail.ratio
     albedo_b_prime = fill_gutters(apply_texture_ratio(albedo_b, r_detail), uvmap.coverage)
+    result.albedo_b_prime = albedo_b_prime
     result.images["albedo_b_prime"] = _display(albedo_b_prime)
     for view, yaw in views.items():
         scene = scene_b.with_camera(front_camera(scene_a.camera.width, yaw_deg=yaw))
