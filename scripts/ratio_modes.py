@@ -37,6 +37,10 @@ def scores(size: int, identity_a: str, identity_b: str):
     return out
 
 
+def _cell(psnr: float, ssim: float) -> str:
+    return f"{psnr:.2f}/{ssim:.4f}".rjust(14)
+
+
 def print_table(table, identity_a: str, identity_b: str, size: int) -> None:
     modes = list(table)
     keys = list(table[modes[0]])
@@ -48,14 +52,15 @@ def print_table(table, identity_a: str, identity_b: str, size: int) -> None:
         rows = [k for k in keys if k[1] == region]
         for key in rows:
             g = table[modes[0]][key]
-            cells = "".join(
-                f"{table[m][key].psnr_eri:>7.2f}/{table[m][key].ssim_eri:.4f}"[-14:].rjust(14) for m in modes
-            )
-            print(f"{key[0]:<17}{region:<11}{f'{g.psnr_geometric:.2f}/{g.ssim_geometric:.4f}':>14}{cells}")
-        mean = lambda m, attr: float(np.mean([getattr(table[m][k], attr) for k in rows]))  # noqa: E731
-        g_mean = f"{mean(modes[0], 'psnr_geometric'):.2f}/{mean(modes[0], 'ssim_geometric'):.4f}"
-        cells = "".join(f"{mean(m, 'psnr_eri'):.2f}/{mean(m, 'ssim_eri'):.4f}".rjust(14) for m in modes)
-        print(f"{'mean':<17}{region:<11}{g_mean:>14}{cells}")
+            cells = "".join(_cell(table[m][key].psnr_eri, table[m][key].ssim_eri) for m in modes)
+            print(f"{key[0]:<17}{region:<11}{_cell(g.psnr_geometric, g.ssim_geometric)}{cells}")
+
+        def mean(mode, attr, rows=rows):
+            return float(np.mean([getattr(table[mode][k], attr) for k in rows]))
+
+        geometric = _cell(mean(modes[0], "psnr_geometric"), mean(modes[0], "ssim_geometric"))
+        cells = "".join(_cell(mean(m, "psnr_eri"), mean(m, "ssim_eri")) for m in modes)
+        print(f"{'mean':<17}{region:<11}{geometric}{cells}")
 
 
 def main() -> None:

@@ -452,3 +452,27 @@ def test_swapping_two_points_of_b_flips_their_triangles():
     xy[[6, 7]] = xy[[7, 6]]  # two neighbours swapped
     res = map_expression(a, a_prime, b, pa, pap, FeaturePoints(pb.names, xy))
     assert 0 < res.flipped_triangles < 20
+
+
+def test_a_pixel_covered_99_5_percent_is_off_the_face():
+    """The threshold itself: B = A's geometry and A' moves every point 0.005 px right, so the
+    edge column of A's warped face mask (and of the precomputed ratio's validity) is
+    covered about 99.5 % (the border anchors stay, so a little more near them): below the
+    documented 99.9 %, off the face and invalid."""
+    a, a_prime, _ = wiring_images()
+    p = lattice_points()
+    pap = FeaturePoints(p.names, p.xy + (0.005, 0.0))
+    face = np.zeros(a.shape[:2], bool)
+    face[28:70, 26:72] = True
+    res = map_expression(a, a_prime, a, p, pap, p, face_masks=(face, np.ones_like(face)))
+    w = warp_image(face.astype(np.float32), p.xy, res.points_bg.xy)
+    edge = (w > 0.99) & (w < 0.999)
+    assert edge.sum() >= 30 and np.all(np.abs(w[edge] - 0.995) < 1e-3)  # the face's left column
+    assert not res.valid[edge].any() and res.valid[w >= 0.999].mean() > 0.9
+    dark = a.copy()
+    dark[~face] = 1e-4  # the ratio is invalid off the face
+    pre = precompute_ratio(dark, dark, p, p)
+    shifted = map_with_ratio(pre, a, FeaturePoints(p.names, p.xy - (0.005, 0.0)))
+    w = warp_image(pre.valid.astype(np.float32), p.xy, shifted.points_bg.xy)
+    edge = (w > 0.99) & (w < 0.999)
+    assert edge.sum() >= 40 and not shifted.valid[edge].any()

@@ -15,9 +15,11 @@ readings, which differ only in how the one Y ratio ``R_Y = Y(A') / Y(A)`` is app
   a change of shading does to a Lambertian surface under white light (Eq. 5), and the
   default of :func:`eri3d.image.mapping.map_expression` and of ``eri3d map2d``.
 * ``"yuv"``, reading (i), the literal one: B to YUV, ``Y' = R_Y * Y`` with U and V kept,
-  back to RGB. Keeping U, V while Y changes is a chroma shift in linear light: where B
-  darkens (``R_Y < 1``) saturated skin turns more saturated, red channels go negative and
-  are clipped, so creases and shadows turn dark red / orange.
+  back to RGB. Keeping U, V while Y changes adds ``(R_Y - 1) Y`` to every channel, a
+  shift of chromaticity in linear light: where B darkens (``R_Y < 1``) the same amount
+  leaves every channel, so skin turns more saturated (its blue channel goes below 0 and
+  is clipped) and creases and shadows turn dark red or orange; where it brightens, skin
+  turns whitish.
 * ``"rgb"`` (Section 3.1, coloured lights): one ratio per R, G, B channel, each applied
   to its own channel.
 * ``"single"`` (Section 3.1, lights that share one colour): one ratio of the channel
@@ -25,8 +27,8 @@ readings, which differ only in how the one Y ratio ``R_Y = Y(A') / Y(A)`` is app
   the three per-channel ratios are equal, and equal to this one (and to ``R_Y``).
 
 ``"luma"`` and ``"yuv"`` compute the same ratio array; the mode recorded in the
-:class:`ExpressionRatio` says how it is applied. ``scripts/pair_sweep.py`` and the demo
-score the modes against rendered ground truth.
+:class:`ExpressionRatio` says how it is applied. ``scripts/ratio_modes.py`` scores every
+mode against rendered ground truth.
 
 Ratios are float32 with a boolean validity mask: a pixel is invalid where a denominator
 is below ``dark_threshold`` (linear light); invalid pixels hold 1.0 ("no change").

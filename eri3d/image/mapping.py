@@ -247,9 +247,9 @@ def map_expression(
         Linear value below which a ratio's denominator makes the pixel invalid.
     face_masks : (mask_a, mask_a_prime), optional
         (H, W) bool masks of the face in A and A'. The ERI is a property of the face:
-        where either, warped onto B_g, does not cover a pixel (weight below
-        :data:`VALID_WARPED`; background, silhouettes), the filtered ratio is set to 1
-        ("no change") and the pixel is invalid.
+        where either, warped onto B_g, does not cover a pixel (carries less than 99.9 %
+        of its bilinear weight, :data:`VALID_WARPED`; background, silhouettes), the
+        filtered ratio is set to 1 ("no change") and the pixel is invalid.
     warp : callable
         The warp used for all three warps (default :func:`eri3d.core.warp.warp_image`), e.g.
         scikit-image's for the benchmark.
