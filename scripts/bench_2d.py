@@ -9,9 +9,9 @@
 3. NCC weight map and adaptive filter at a small, the default and a large window
    (goal: large / default <= 1.5).
 4. Peak memory per pixel of the full 2D mapping (Steps 2-5, filter and face masks, A, A'
-   and B of one size) at 1 and 4 megapixels, each in a fresh process: the growth of
-   ``ru_maxrss`` over the same process after a small warm-up mapping, divided by the
-   pixel count. ``eri3d.image.mapping.MAPPING_BYTES_PER_PIXEL``, which the CLI uses to
+   and B of one size) at 1 and 4 megapixels, each in a fresh process: the growth of the
+   peak resident set (``VmHWM``) over the same process after a small warm-up mapping,
+   divided by the pixel count. ``eri3d.image.mapping.MAPPING_BYTES_PER_PIXEL``, which the CLI uses to
    refuse inputs that would not fit in memory, must be at least the largest of these.
 
 Timings are the median of several repeats (``time.perf_counter``). Run:
@@ -151,13 +151,31 @@ def _map_once(side: int) -> None:
     map_expression(a, a_prime, b, pa, pap, pb, face_masks=masks)
 
 
+def _status_kb(field: str) -> int:
+    with open("/proc/self/status") as fh:
+        return next(int(line.split()[1]) for line in fh if line.startswith(field + ":"))
+
+
 def memory_child(side: int) -> None:
-    """In a fresh process: print the peak-RSS growth (bytes) of one mapping at ``side``."""
+    """In a fresh process: print the peak-RSS growth (bytes) of one mapping at ``side``.
+
+    Linux keeps ``getrusage``'s ``ru_maxrss`` across ``execve``, so a child of a large
+    process (a test run) would inherit its parent's peak; the peak is therefore read from
+    ``/proc/self/status`` (``VmHWM``) after resetting it (``/proc/self/clear_refs``) to the
+    current RSS once imports, numba kernels and thread pools are loaded.
+    """
     _map_once(64)  # imports, numba kernels and thread pools loaded before the baseline
-    base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    _map_once(side)
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    print((peak - base) * 1024)  # ru_maxrss is in KiB on Linux
+    try:
+        with open("/proc/self/clear_refs", "w") as fh:
+            fh.write("5")  # reset the peak RSS to the current RSS
+        base = _status_kb("VmRSS")
+        _map_once(side)
+        peak = _status_kb("VmHWM")
+    except OSError:  # no /proc: ru_maxrss (KiB on Linux), right when the parent is small
+        base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+        _map_once(side)
+        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    print((peak - base) * 1024)
 
 
 def bench_memory():

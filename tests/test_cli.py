@@ -201,7 +201,7 @@ def test_a_huge_image_is_refused_from_its_header_before_any_work(inputs, tmp_pat
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
 
 
-def test_the_memory_estimate_is_measured_peak_per_pixel(inputs, tmp_path, monkeypatch):
+def test_inputs_are_refused_exactly_when_the_estimate_exceeds_available_memory(inputs, tmp_path, monkeypatch):
     """The refusal threshold is MAPPING_BYTES_PER_PIXEL x the largest input's pixels: just
     enough memory maps, a byte less is refused."""
     need = MAPPING_BYTES_PER_PIXEL * SIZE * SIZE

@@ -10,7 +10,14 @@ from eri3d.core.points import FeaturePoints
 from eri3d.core.ratio import expression_ratio
 from eri3d.core.warp import warp_image
 from eri3d.errors import InputError
-from eri3d.image.mapping import MappingResult, hull_mask, map_expression, map_with_ratio, precompute_ratio
+from eri3d.image.mapping import (
+    MAPPING_BYTES_PER_PIXEL,
+    MappingResult,
+    hull_mask,
+    map_expression,
+    map_with_ratio,
+    precompute_ratio,
+)
 
 SIZE = 96
 LIGHTS = [((0.3, 0.4, 1.0), 0.9), ((-0.6, 0.1, 1.0), 0.4)]  # white lights, Lambert (Eq. 1)
@@ -476,3 +483,21 @@ def test_a_pixel_covered_99_5_percent_is_off_the_face():
     w = warp_image(pre.valid.astype(np.float32), p.xy, shifted.points_bg.xy)
     edge = (w > 0.99) & (w < 0.999)
     assert edge.sum() >= 40 and not shifted.valid[edge].any()
+
+
+@pytest.mark.slow
+def test_peak_memory_per_pixel_is_within_the_constant_inputs_are_refused_by():
+    """``MAPPING_BYTES_PER_PIXEL`` (what ``eri3d map2d`` refuses too-large inputs by) bounds
+    the measured peak memory of a 1-megapixel mapping (``scripts/bench_2d.py``, part 4, in
+    a fresh process), and is not so loose that it refuses what would fit by far."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(root), os.environ.get("PYTHONPATH", "")])}
+    cmd = [sys.executable, str(root / "scripts" / "bench_2d.py"), "--memory-child", "1000"]
+    peak = int(subprocess.run(cmd, check=True, capture_output=True, text=True, env=env).stdout.split()[-1])
+    per_pixel = peak / 1e6
+    assert 0.5 * MAPPING_BYTES_PER_PIXEL < per_pixel <= MAPPING_BYTES_PER_PIXEL, f"{per_pixel:.0f} bytes/pixel"
