@@ -1,8 +1,15 @@
-"""The main job end to end (quick setting): files, report, and the paper's claim measured."""
+"""The main job end to end (quick setting): files, report, the paper's claim measured, and
+the report opened from the file system in a real browser (headless Chromium)."""
 
+import io
 import json
 import re
+import shutil
+import tempfile
+import time
+from pathlib import Path
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -10,6 +17,22 @@ from eri3d.app.cli import app
 from eri3d.app.demo import CASES, DemoSettings
 
 pytestmark = [pytest.mark.gl, pytest.mark.slow]
+
+CHROMIUM, CHROMEDRIVER = "/usr/bin/chromium", "/usr/bin/chromedriver"
+FLAGS = [
+    "--headless=new",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--enable-unsafe-swiftshader",  # WebGL on SwiftShader, without the fallback deprecation warning
+    "--window-size=1200,1000",
+    "--force-device-scale-factor=1",
+]
+ALLOWED_WARNINGS = [re.compile(r"GPU stall due to ReadPixels")]  # a performance note of software WebGL
 
 
 @pytest.fixture(scope="module")
@@ -23,28 +46,131 @@ def demo_out(tmp_path_factory):
 def test_demo_writes_every_figure_and_table(demo_out):
     out, output = demo_out
     shadings = DemoSettings().shadings
-    names = {f"{c.name}_{s}.png" for c in CASES for s in shadings}
+    names = {f"{c.name}_{s}.png" for c in CASES for s in shadings} | {f"{c.name}_texture.png" for c in CASES}
     assert names <= {p.name for p in out.glob("*.png")}
-    rows = json.loads((out / "scores.json").read_text())
-    assert len(rows) == len(CASES) * len(shadings) * 2  # face and expression region
-    assert (out / "scores.csv").read_text().count("\n") == len(rows) + 1
+    doc = json.loads((out / "scores.json").read_text())
+    assert len(doc["image_space"]) == len(CASES) * len(shadings) * 2  # face and expression region
+    assert {r["case"] for r in doc["texture_space"]} == {c.name for c in CASES}
+    assert len(doc["headline"]) == len(CASES) and doc["relighting"]
+    assert (out / "scores.csv").read_text().count("\n") == len(doc["image_space"]) + 1
+    assert {p.name for p in out.glob("*.glb")} == {
+        f"B_prime_{v}.glb" for v in ("geometry_only", "with_ERI", "ground_truth")
+    }
+    assert (out / "vendor_three-0.170.0_LICENSE").read_text().startswith("The MIT License")
     assert output.strip().splitlines()[-1].endswith(str(out.resolve()))
+    assert not list(out.parent.glob(".eri3d-partial-*"))  # the staging folder is gone
 
 
-def test_html_references_every_figure(demo_out):
+def test_html_references_and_embeds_every_figure(demo_out):
     out, _ = demo_out
     page = (out / "index.html").read_text()
     linked = set(re.findall(r'href="([^"]+\.png)"', page))
     assert linked == {p.name for p in out.glob("*.png")}
-    assert page.count("data:image/png;base64,") == len(linked)  # self-contained
+    assert page.count("data:image/") == len(linked)  # self-contained
+    assert "http://" not in page.replace("http://www.w3.org", "") and "https://" not in page
 
 
 @pytest.mark.parametrize("case", ["smile", "frown"])
 def test_eri_beats_geometric_warp_in_the_expression_region_under_lambert(demo_out, case):
     """The paper's claim on ground truth: with the ERI, B' is closer to the rendered truth
-    than B_g (geometric warping alone) where the expression's wrinkles are."""
+    than B_g (geometric warping alone) where the expression's wrinkles are -- in image
+    space and in texture space."""
     out, _ = demo_out
-    rows = json.loads((out / "scores.json").read_text())
-    (row,) = [r for r in rows if r["case"] == case and r["shading"] == "lambert" and r["region"] == "expression"]
+    doc = json.loads((out / "scores.json").read_text())
+    (row,) = [
+        r for r in doc["image_space"] if r["case"] == case and r["shading"] == "lambert" and r["region"] == "expression"
+    ]
     assert row["pixels"] > 100
     assert row["psnr_eri"] > row["psnr_geometric"] + 0.5, row
+    (tex,) = [
+        r
+        for r in doc["texture_space"]
+        if r["case"] == case and r["method"] == "shaded (b)" and r["view"] == "front" and r["region"] == "expression"
+    ]
+    assert tex["psnr_eri"] > tex["psnr_geometric"] + 1.0, tex
+
+
+def test_rebaking_removes_the_lighting_limitation(demo_out):
+    """Section 7: under B's changed lights, the ERI re-baked under them beats the one baked
+    under A's lights, for every measured case and change."""
+    out, _ = demo_out
+    rows = [r for r in json.loads((out / "scores.json").read_text())["relighting"] if r["region"] == "expression"]
+    by = {(r["case"], r["view"], r["method"]): r["psnr_eri"] for r in rows}
+    keys = {(c, v) for c, v, _ in by}
+    assert keys
+    for c, v in keys:
+        assert by[(c, v, "texture, re-baked under L2")] > by[(c, v, "texture, ERI under L1")], (c, v)
+
+
+def _browser(profile):
+    webdriver = pytest.importorskip("selenium.webdriver", reason="the browser test needs selenium (test extra)")
+    from selenium.webdriver.chrome.service import Service
+
+    if not (Path(CHROMIUM).exists() and Path(CHROMEDRIVER).exists()):
+        pytest.skip("needs Debian's chromium and chromium-driver (.ci/run installs them)")
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = CHROMIUM
+    for f in FLAGS + [f"--user-data-dir={profile}"]:
+        opts.add_argument(f)
+    opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+    return webdriver.Chrome(service=Service(CHROMEDRIVER), options=opts)
+
+
+def _wait(driver, js, timeout=90.0):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        if driver.execute_script(js):
+            return
+        time.sleep(0.1)
+    raise AssertionError(f"timed out waiting for {js!r}; log: {driver.get_log('browser')}")
+
+
+def test_report_opens_offline_in_chromium_with_a_live_3d_viewer(demo_out):
+    """index.html from file://: the 3D canvas is not blank (against the background), the
+    toggle switches B' between geometry only, with ERI and ground truth, nothing is
+    fetched from the network and no console error is logged."""
+    from PIL import Image
+    from selenium.webdriver.common.by import By
+
+    from eri3d.app.viewer import DEFAULT_BACKGROUND
+
+    out, _ = demo_out
+    profile = Path(tempfile.mkdtemp(prefix="eri3d-chromium-"))
+    driver = _browser(profile)
+    try:
+        driver.get((out / "index.html").as_uri())
+        _wait(driver, "return window.viewerReady === true")
+        viewer = "#viewer-b-prime"
+        bg = np.array([int(DEFAULT_BACKGROUND[i : i + 2], 16) for i in (1, 3, 5)])
+        shots = {}
+        for variant in ("geometry only", "with ERI", "ground truth"):
+            driver.find_element(By.CSS_SELECTOR, f'{viewer} input.eri3d-variant[value="{variant}"]').click()
+            _wait(
+                driver,
+                f"const e = document.querySelector('{viewer}');"
+                f"return e.dataset.state === 'ready' && e.dataset.variant === {variant!r}",
+            )
+            png = driver.find_element(By.CSS_SELECTOR, f"{viewer} canvas").screenshot_as_png
+            shots[variant] = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
+        Image.fromarray(shots["with ERI"].astype(np.uint8)).save(out / "viewer_screenshot.png")
+        for variant, img in shots.items():
+            assert np.abs(img[2, 2] - bg).max() <= 3, variant  # the corner is background
+            assert (np.abs(img - bg).max(axis=2) > 12).mean() > 0.15, variant  # the face fills the canvas
+        h = min(img.shape[0] for img in shots.values())
+        w = min(img.shape[1] for img in shots.values())
+        diff = np.abs(shots["geometry only"][:h, :w] - shots["ground truth"][:h, :w]).max(axis=2)
+        assert (diff > 6).mean() > 0.002  # the toggle shows another B' (measured 0.004: creases only)
+
+        urls = driver.execute_script("return performance.getEntriesByType('resource').map(e => e.name)")
+        assert not [u for u in urls if not u.startswith(("data:", "blob:", "file:"))], urls
+        log = driver.get_log("browser")
+        bad = [
+            e
+            for e in log
+            if e["level"] == "SEVERE"
+            or (e["level"] == "WARNING" and not any(p.search(e["message"]) for p in ALLOWED_WARNINGS))
+        ]
+        assert not bad, bad
+    finally:
+        driver.quit()
+        shutil.rmtree(profile, ignore_errors=True)

@@ -200,17 +200,18 @@ def demo(
         None, "--size", show_default=False, help="Image size in pixels (default 512, or 256 with --quick)."
     ),
     mode: RatioMode = typer.Option(
-        RatioMode.single,
-        "--mode",
-        help="ERI mode (the demo's lights are white, so 'single' is exact; 'luma' is the paper's YUV mode).",
+        RatioMode.luma, "--mode", help="Image-space ERI mode ('luma': the Y ratio on R, G and B; see map2d)."
     ),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar or table; only the last line."),
 ) -> None:
-    """The paper's Section 5 figures from the built-in faces, scored against ground truth.
+    """The paper's figures from the built-in faces, in image space and in texture space,
+    every result scored against rendered ground truth.
 
     Renders A, A' (person A neutral / with each expression), B and the ground truth B'
-    (person B) under fixed lights with exact Lambert and pyrender's PBR shading, maps each
-    expression with Steps 1-5, and writes one figure per expression and shading, a score
-    table (CSV, JSON) and an HTML page into OUT.
+    (person B) under fixed lights, maps each expression with Steps 1-5 (exact Lambert and
+    pyrender's PBR shading) and in texture space (Section 6), measures the lighting
+    limitation and its 3D fix, and writes figures, plots, score tables (CSV, JSON), a 3D
+    viewer and a self-contained index.html into OUT.
     """
     from dataclasses import replace
 
@@ -218,8 +219,8 @@ def demo(
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
     from rich.table import Table
 
-    from .demo import DemoSettings, run_demo, scores_table
-    from .report import write_report
+    from .demo import DemoSettings, run_demo
+    from .report import headline, write_report
 
     settings = replace(DemoSettings.quick() if quick else DemoSettings(), mode=mode.value)
     if size is not None:
@@ -227,35 +228,33 @@ def demo(
             raise InputError(f"--size: {size}; expected at least 64 pixels")
         settings = replace(settings, size=size)
     folder = OutputFolder(out, last="index.html")  # checked before minutes of rendering
-    console = Console(stderr=True)
-    steps = len(settings.cases) * len(settings.shadings)
+    console = Console(stderr=True, quiet=quiet)
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
     try:
-        with Progress(*columns, console=console, transient=False) as progress:
-            task = progress.add_task("rendering and mapping", total=steps)
-            outputs = run_demo(settings, on_step=lambda label: progress.update(task, advance=1, description=label))
-        page = write_report(outputs, folder, settings)
+        with Progress(*columns, console=console, transient=False, disable=quiet) as progress:
+            task = progress.add_task("rendering and mapping", total=settings.steps())
+            result = run_demo(settings, on_step=lambda label: progress.update(task, advance=1, description=label))
+        page = write_report(result, folder)
     except BaseException:
         folder.abort()
         raise
     folder.commit()
-    table = Table(title="ERI vs geometric warp (B_g), against the ground truth")
-    for col in ("case", "shading", "region", "PSNR B_g", "PSNR ERI", "SSIM B_g", "SSIM ERI"):
-        table.add_column(col, justify="left" if col in ("case", "shading", "region") else "right")
-    for r in scores_table(outputs):
-        table.add_row(
-            r["case"],
-            r["shading"],
-            r["region"],
-            f"{r['psnr_geometric']:.2f}",
-            f"{r['psnr_eri']:.2f}",
-            f"{r['ssim_geometric']:.4f}",
-            f"{r['ssim_eri']:.4f}",
-        )
-    Console().print(table)
-    typer.echo(
-        f"eri3d demo: wrote {len(outputs)} figures, scores.csv, scores.json and {page.name} to {page.parent.resolve()}"
-    )
+    rows = headline(result)
+    if rows and not quiet:
+        table = Table(title="PSNR (dB) in each expression's wrinkle region, against the ground truth (Lambert, front)")
+        keys = [k for k in rows[0] if not k.startswith("SSIM")]
+        for k in keys:
+            table.add_column(k, justify="left" if k == "case" else "right")
+        for r in rows:
+            best = max(r[k] for k in keys if k != "case")
+            table.add_row(
+                *[
+                    r[k] if k == "case" else (f"[bold]{r[k]:.2f}[/bold]" if r[k] == best else f"{r[k]:.2f}")
+                    for k in keys
+                ]
+            )
+        Console().print(table)
+    typer.echo(f"eri3d demo: wrote the report {page.name} and its figures to {page.parent.resolve()}")
 
 
 from . import map3d as _map3d  # noqa: E402,F401  (registers ``eri3d map3d`` on ``app``)

@@ -17,10 +17,11 @@ For each case (an expression of :data:`CASES`):
 Then the paper's lighting limitation (Section 7) and its 3D fix (the ERI re-baked under
 B's lights), and a 3D viewer of B' (geometry only | with ERI | ground truth).
 
-The ERI mode defaults to ``"single"``: the lights are white, so one ratio is exact
-(Section 3.1). Scores are computed on display-encoded images in [0, 1]: exact-Lambert
-renders (linear float, 3x supersampled) clipped and sRGB-encoded; pyrender's PBR renders
-its own 8-bit gamma-2.2 output. The mappings run in linear light.
+The image-space ERI mode defaults to ``"luma"`` (the Y ratio applied to R, G and B, reading
+(ii) of Section 3.2; under the demo's white lights it equals ``"single"`` in the wrinkle
+regions, ``scripts/ratio_modes.py`` compares the modes). Scores are computed on
+display-encoded images in [0, 1]: exact-Lambert renders (linear float, 3x supersampled)
+clipped and sRGB-encoded; pyrender's PBR renders its own 8-bit gamma-2.2 output. The mappings run in linear light.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ from ..core.points import FeaturePoints
 from ..image.mapping import map_expression
 from ..render.renderer import linear_to_pbr
 from ..render.scene import default_scene
-from ..validate.groundtruth import Person, Shot, Studio
+from ..validate.groundtruth import Person, Studio
 from ..validate.scoring import CaseScores, compare_to_truth
 from ..validate.texture_space import TextureCase, evaluate_texture_case, relighting_case, relit_scenes
 
@@ -76,7 +77,7 @@ class DemoSettings:
     tone_b: str | None = None
     texture_size: int = 1024
     seed: int = 0
-    mode: str = "single"
+    mode: str = "luma"
     shadings: tuple[str, ...] = ("lambert", "pbr")
     cases: tuple[Case, ...] = CASES
     texture_space: bool = True
@@ -150,8 +151,9 @@ def run_case(studio: Studio, settings: DemoSettings, case: Case, shading: str) -
     bg = _display(result.b_geometric, shading)
     eri = _display(result.b_prime, shading)
     face = truth.mask & b.mask
-    out = CaseOutput(case, shading, a.display, a_prime.display, b.display, bg, eri, truth.display, result.ratio,
-                     result.weight)
+    out = CaseOutput(
+        case, shading, a.display, a_prime.display, b.display, bg, eri, truth.display, result.ratio, result.weight
+    )
     out.scores = compare_to_truth(
         case.name, shading, bg, eri, truth.display, {"face": face, "expression": face & truth.region}
     )
@@ -174,14 +176,17 @@ class DemoResult:
 
 def viewer_glbs(studio: Studio, settings: DemoSettings, case: Case, tc: TextureCase, *, size: int = 512) -> dict:
     """B' of ``case`` as GLBs for the report's viewer: geometry only (B's smooth expression,
-    own albedo), with the detail ERI (same geometry, new albedo) and the ground truth
-    (wrinkled), textures reduced to ``size`` texels to keep the page light."""
+    own albedo) and with the detail ERI (same geometry, new albedo), both at subdivision
+    level 1 (the ERI carries the creases in the texture), and the ground truth (wrinkled,
+    the studio's level, which the creases need); textures reduced to ``size`` texels, so
+    the page stays under about 10 MB."""
     import cv2
 
     from ..io.meshfiles import encode_glb
 
     pb = settings.person_b
-    smooth = studio.mesh(pb, case.truth_expression, wrinkles=False)
+    expr = list(case.truth_expression) if isinstance(case.truth_expression, tuple) else case.truth_expression
+    smooth = studio.model.mesh(pb.identity_spec(), expr, subdivisions=1, wrinkles=False, albedo=studio.albedo(pb))
     truth = studio.mesh(pb, case.truth_expression)
 
     def small(tex):
@@ -214,13 +219,15 @@ def run_demo(
         return out
     pa, pb = settings.person_a, settings.person_b
     for case in settings.cases:
-        out.texture[case.name] = evaluate_texture_case(studio, pa, pb, case.name, case.expression, case.target_base,
-                                                       case.truth_expression)
+        out.texture[case.name] = evaluate_texture_case(
+            studio, pa, pb, case.name, case.expression, case.target_base, case.truth_expression
+        )
         step(f"{case.name} (texture space)")
     for name in settings.relighting:
         for change, scene in relit_scenes(studio.scene).items():
-            out.relighting += relighting_case(studio, pa, pb, name, name, scene, change=change,
-                                              mode="rgb" if change == "colour" else "single")
+            out.relighting += relighting_case(
+                studio, pa, pb, name, name, scene, change=change, mode="rgb" if change == "colour" else "single"
+            )
             step(f"{name} (lights changed: {change})")
     if settings.viewer_case is not None:
         case = next(c for c in settings.cases if c.name == settings.viewer_case)

@@ -32,9 +32,20 @@ from .demo import CaseOutput, DemoResult, DemoSettings, scores_table, texture_ro
 from .viewer import copy_vendor_files, viewer_head_html, viewer_snippet_html
 
 PANELS = ("A", "A'", "B", "B_g (warp only)", "B' (with ERI)", "ground truth", "ERI", "weight 1-c")
-TEXTURE_PANELS = ("ERI (UV)", "B's albedo x ERI (UV)", "front: geometry only", "front: with ERI",
-                  "front: ground truth", "3/4: geometry only", "3/4: with ERI", "3/4: ground truth")
+TEXTURE_PANELS = (
+    "ERI (UV)",
+    "B's albedo x ERI (UV)",
+    "front: geometry only",
+    "front: with ERI",
+    "front: ground truth",
+    "3/4: geometry only",
+    "3/4: with ERI",
+    "3/4: ground truth",
+)
 HEADER = 28
+EMBED_MAX_WIDTH = 2400
+"""Figures wider than this (pixels) are embedded in the page scaled down; their PNG files
+keep the full size."""
 
 
 def _grey3(a: np.ndarray) -> np.ndarray:
@@ -44,21 +55,32 @@ def _grey3(a: np.ndarray) -> np.ndarray:
 def _row(panels: Sequence[np.ndarray], labels: Sequence[str]) -> np.ndarray:
     """(HEADER + H, n W, 3) uint8: display-encoded panels side by side with a label each."""
     h, w = panels[0].shape[:2]
-    tiles = [to_uint8_srgb(cv2.resize(p, (w, h), interpolation=cv2.INTER_AREA) if p.shape[:2] != (h, w) else p,
-                           linear=False) for p in panels]
+    tiles = [
+        to_uint8_srgb(cv2.resize(p, (w, h), interpolation=cv2.INTER_AREA) if p.shape[:2] != (h, w) else p, linear=False)
+        for p in panels
+    ]
     row = np.zeros((HEADER + h, w * len(tiles), 3), np.uint8)
     scale = max(0.35, min(0.5, w / 560))
     for i, (tile, label) in enumerate(zip(tiles, labels)):
-        row[HEADER:, i * w:(i + 1) * w] = tile
-        cv2.putText(row, label, (i * w + 6, HEADER - 9), cv2.FONT_HERSHEY_SIMPLEX, scale, (235, 235, 235), 1,
-                    cv2.LINE_AA)
+        row[HEADER:, i * w : (i + 1) * w] = tile
+        cv2.putText(
+            row, label, (i * w + 6, HEADER - 9), cv2.FONT_HERSHEY_SIMPLEX, scale, (235, 235, 235), 1, cv2.LINE_AA
+        )
     return row
 
 
 def figure_row(out: CaseOutput) -> np.ndarray:
     """The image-space figure of one case and shading (uint8)."""
-    panels = [out.a, out.a_prime, out.b, out.b_geometric, out.b_eri, out.truth,
-              _grey3(ratio_to_display(out.ratio)), _grey3(np.clip(out.weight, 0, 1))]
+    panels = [
+        out.a,
+        out.a_prime,
+        out.b,
+        out.b_geometric,
+        out.b_eri,
+        out.truth,
+        _grey3(ratio_to_display(out.ratio)),
+        _grey3(np.clip(out.weight, 0, 1)),
+    ]
     return _row(panels, PANELS)
 
 
@@ -66,8 +88,16 @@ def texture_figure(tc) -> np.ndarray:
     """The texture-space figure of one case (uint8)."""
     eri = _grey3(ratio_to_display(tc.eri))
     im = tc.images
-    panels = [eri, im["albedo_b_prime"], im["front_geometry"], im["front_eri"], im["front_truth"],
-              im["three_quarter_geometry"], im["three_quarter_eri"], im["three_quarter_truth"]]
+    panels = [
+        eri,
+        im["albedo_b_prime"],
+        im["front_geometry"],
+        im["front_eri"],
+        im["front_truth"],
+        im["three_quarter_geometry"],
+        im["three_quarter_eri"],
+        im["three_quarter_truth"],
+    ]
     return _row(panels, TEXTURE_PANELS)
 
 
@@ -92,8 +122,10 @@ def markdown_table(rows: list[dict], region: str = "expression") -> str:
     ]
     for r in rows:
         if r["region"] == region:
-            lines.append(f"| {r['case']} | {r['shading']} | {r['psnr_geometric']:.2f} | {r['psnr_eri']:.2f} "
-                         f"| {r['ssim_geometric']:.4f} | {r['ssim_eri']:.4f} |")
+            lines.append(
+                f"| {r['case']} | {r['shading']} | {r['psnr_geometric']:.2f} | {r['psnr_eri']:.2f} "
+                f"| {r['ssim_geometric']:.4f} | {r['ssim_eri']:.4f} |"
+            )
     return "\n".join(lines)
 
 
@@ -102,9 +134,14 @@ def headline(result: DemoResult) -> list[dict]:
     only (image-space warp B_g), the image-space ERI, and the texture-space detail ERI (b)
     with its own geometry-only baseline."""
     out = []
-    img = {r["case"]: r for r in scores_table(result.image) if r["shading"] == "lambert" and r["region"] == "expression"}
-    tex = {r["case"]: r for r in texture_rows(result)
-           if r["method"] == "shaded (b)" and r["view"] == "front" and r["region"] == "expression"}
+    img = {
+        r["case"]: r for r in scores_table(result.image) if r["shading"] == "lambert" and r["region"] == "expression"
+    }
+    tex = {
+        r["case"]: r
+        for r in texture_rows(result)
+        if r["method"] == "shaded (b)" and r["view"] == "front" and r["region"] == "expression"
+    }
     for case in result.settings.cases:
         i, t = img.get(case.name), tex.get(case.name)
         if i is None:
@@ -124,9 +161,12 @@ def markdown_headline(rows: list[dict]) -> str:
     if not rows:
         return ""
     keys = [k for k in rows[0] if k != "case"]
-    lines = ["| case | " + " | ".join(k.replace("SSIM ", "SSIM, ") + ("" if k.startswith("SSIM") else " (dB)")
-                                       for k in keys) + " |",
-             "|---|" + "---:|" * len(keys)]
+    lines = [
+        "| case | "
+        + " | ".join(k.replace("SSIM ", "SSIM, ") + ("" if k.startswith("SSIM") else " (dB)") for k in keys)
+        + " |",
+        "|---|" + "---:|" * len(keys),
+    ]
     for r in rows:
         cells = []
         for k in keys:
@@ -145,14 +185,18 @@ def _html_table(rows: list[dict], *, best_groups: Sequence[Sequence[str]] = (), 
     head = "".join(f"<th>{html.escape(k)}</th>" for k in keys)
     body = []
     for r in rows:
-        best = {k for g in best_groups for k in g
-                if isinstance(r.get(k), float) and r[k] == max(r[c] for c in g if isinstance(r.get(c), float))}
+        best = {
+            k
+            for g in best_groups
+            for k in g
+            if isinstance(r.get(k), float) and r[k] == max(r[c] for c in g if isinstance(r.get(c), float))
+        }
         cells = []
         for k in keys:
             v = r[k]
             text = f"{v:.4f}" if isinstance(v, float) and abs(v) < 2 else f"{v:.2f}" if isinstance(v, float) else v
             text = html.escape(str(text))
-            cells.append(f"<td class=\"best\">{text}</td>" if k in best else f"<td>{text}</td>")
+            cells.append(f'<td class="best">{text}</td>' if k in best else f"<td>{text}</td>")
         body.append("<tr>" + "".join(cells) + "</tr>")
     cap = f"<caption>{caption}</caption>" if caption else ""
     return f"<table>{cap}<tr>{head}</tr>{''.join(body)}</table>"
@@ -192,26 +236,44 @@ def gain_plot(result: DemoResult) -> bytes:
     return buf.getvalue()
 
 
-def _img(name: str, data: bytes, alt: str) -> str:
+def _img(name: str, data: bytes, alt: str, *, jpeg: bool = True) -> str:
+    """An embedded picture linking to its PNG file. Figures are embedded as JPEG (quality
+    92) to keep the page light; the linked PNG files are exact."""
+    kind = "png"
+    if jpeg:
+        img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+        if img.shape[1] > EMBED_MAX_WIDTH:
+            h = round(img.shape[0] * EMBED_MAX_WIDTH / img.shape[1])
+            img = cv2.resize(img, (EMBED_MAX_WIDTH, h), interpolation=cv2.INTER_AREA)
+        data, kind = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 92])[1].tobytes(), "jpeg"
     b64 = base64.b64encode(data).decode("ascii")
-    return f'<a href="{name}"><img src="data:image/png;base64,{b64}" alt="{html.escape(alt)}"></a>'
+    return f'<a href="{name}"><img src="data:image/{kind};base64,{b64}" alt="{html.escape(alt)}"></a>'
 
 
-_CSS = """body{font-family:system-ui,sans-serif;margin:2em auto;max-width:1400px;padding:0 1em;background:#fafafa;color:#222}
-img{max-width:100%} table{border-collapse:collapse;margin:.5em 0 1.5em} caption{text-align:left;color:#555;padding:.3em 0}
-td,th{border:1px solid #ccc;padding:2px 8px;text-align:right} th{background:#eee} td:first-child{text-align:left}
+_CSS = """body{font-family:system-ui,sans-serif;margin:2em auto;max-width:1400px;padding:0 1em;
+background:#fafafa;color:#222} img{max-width:100%} table{border-collapse:collapse;margin:.5em 0 1.5em}
+caption{text-align:left;color:#555;padding:.3em 0} td,th{border:1px solid #ccc;padding:2px 8px;text-align:right}
+th{background:#eee} td:first-child{text-align:left}
 td.best{font-weight:bold;background:#e3f4e3} figure{margin:1.2em 0} .note{color:#555;max-width:60em}"""
 
 
 def _page(result: DemoResult, pngs: dict[str, bytes]) -> str:
     s: DemoSettings = result.settings
     head_rows = headline(result)
-    groups = [[k for k in head_rows[0] if k != "case" and not k.startswith("SSIM")],
-              [k for k in head_rows[0] if k.startswith("SSIM")]] if head_rows else []
-    parts = [f"""<h1>Expression ratio images, in images and in texture space</h1>
-<p class="note">An <b>expression ratio image</b> (ERI) is the per-point ratio R = A'/A of a face's shading with and without an
-expression (Liu, Shan, Zhang, SIGGRAPH 2001, Eq. 4). Under Lambertian light it does not depend on the skin's reflectance,
-so multiplying it onto another face B carries the creases a geometric warp alone misses (Eq. 10). Here person A
+    groups = (
+        [
+            [k for k in head_rows[0] if k != "case" and not k.startswith("SSIM")],
+            [k for k in head_rows[0] if k.startswith("SSIM")],
+        ]
+        if head_rows
+        else []
+    )
+    parts = [
+        f"""<h1>Expression ratio images, in images and in texture space</h1>
+<p class="note">An <b>expression ratio image</b> (ERI) is the per-point ratio R = A'/A of a face's shading
+with and without an expression (Liu, Shan, Zhang, SIGGRAPH 2001, Eq. 4). Under Lambertian light it does not
+depend on the skin's reflectance, so multiplying it onto another face B carries the creases a geometric warp
+alone misses (Eq. 10). Here person A
 ({html.escape(s.identity_a)}) and person B ({html.escape(s.identity_b)}) are rendered, so every result is scored against
 B's true expression. {s.size}&times;{s.size} px renders, {s.texture_size}&times;{s.texture_size} textures, subdivision
 level {s.subdivisions}.</p>
@@ -220,44 +282,74 @@ level {s.subdivisions}.</p>
 <i>texture</i>: the detail ERI baked in UV and multiplied into B's albedo (use (b)), rendered on B's smooth expression
 (geometry only = the same without the ERI). Best per row in bold.</p>
 {_html_table(head_rows, best_groups=groups)}
-{_img("gain.png", pngs["gain.png"], "PSNR gain per expression")}"""]
+{_img("gain.png", pngs["gain.png"], "PSNR gain per expression", jpeg=False)}"""
+    ]
     if result.viewer:
-        parts.append("<h2>B' in 3D</h2>" + viewer_snippet_html(result.viewer, viewer_id="viewer-b-prime",
-                                                                   title=f"{s.viewer_case}: {s.identity_b}"))
+        parts.append(
+            "<h2>B' in 3D</h2>"
+            + viewer_snippet_html(result.viewer, viewer_id="viewer-b-prime", title=f"{s.viewer_case}: {s.identity_b}")
+        )
     if result.relighting:
-        rows = [{"case": r["case"], "lights changed": r["view"], "method": r["method"],
-                 "PSNR geometry only (dB)": r["psnr_geometric"], "PSNR with ERI (dB)": r["psnr_eri"],
-                 "SSIM geometry only": r["ssim_geometric"], "SSIM with ERI": r["ssim_eri"]}
-                for r in result.relighting if r["region"] == "expression"]
-        parts.append("<h2>The paper's lighting limitation (Section 7) and its 3D fix</h2>"
-                     "<p class='note'>A and A' lit by L1, B and its truth by L2 (key light turned 40&deg;, or warm key "
-                     "and cool fill). An ERI from L1 is wrong under L2; in texture space it can be baked again under "
-                     "L2. Wrinkle region.</p>"
-                     + _html_table(rows, best_groups=[["PSNR geometry only (dB)", "PSNR with ERI (dB)"]]))
+        rows = [
+            {
+                "case": r["case"],
+                "lights changed": r["view"],
+                "method": r["method"],
+                "PSNR geometry only (dB)": r["psnr_geometric"],
+                "PSNR with ERI (dB)": r["psnr_eri"],
+                "SSIM geometry only": r["ssim_geometric"],
+                "SSIM with ERI": r["ssim_eri"],
+            }
+            for r in result.relighting
+            if r["region"] == "expression"
+        ]
+        parts.append(
+            "<h2>The paper's lighting limitation (Section 7) and its 3D fix</h2>"
+            "<p class='note'>A and A' lit by L1, B and its truth by L2 (key light turned 40&deg;, or warm key "
+            "and cool fill). An ERI from L1 is wrong under L2; in texture space it can be baked again under "
+            "L2. Wrinkle region.</p>"
+            + _html_table(rows, best_groups=[["PSNR geometry only (dB)", "PSNR with ERI (dB)"]])
+        )
     parts.append("<h2>Image space (the paper's Steps 1-5)</h2>")
     for o in result.image:
         name = figure_name(o)
-        parts.append(f"<figure>{_img(name, pngs[name], name)}<figcaption>{html.escape(o.case.name)} &mdash; "
-                     f"{o.shading} shading (<a href=\"{name}\">{name}</a>)</figcaption></figure>")
+        parts.append(
+            f"<figure>{_img(name, pngs[name], name)}<figcaption>{html.escape(o.case.name)} &mdash; "
+            f'{o.shading} shading (<a href="{name}">{name}</a>)</figcaption></figure>'
+        )
     if result.texture:
         parts.append("<h2>Texture space (the paper's Section 6)</h2>")
         for case in result.texture:
             name = f"{case}_texture.png"
-            parts.append(f"<figure>{_img(name, pngs[name], name)}<figcaption>{html.escape(case)} &mdash; "
-                         f"texture space, use (b) (<a href=\"{name}\">{name}</a>)</figcaption></figure>")
-    parts.append("<h2>All scores</h2><p class='note'>Also in <a href='scores.csv'>scores.csv</a>, "
-                 "<a href='texture_scores.csv'>texture_scores.csv</a> and <a href='scores.json'>scores.json</a>. "
-                 "PSNR in dB, SSIM unitless; display-encoded images in [0, 1].</p>")
-    parts.append(_html_table(scores_table(result.image), best_groups=[["psnr_geometric", "psnr_eri"],
-                                                                       ["ssim_geometric", "ssim_eri"]],
-                             caption="image space"))
-    parts.append(_html_table(texture_rows(result), best_groups=[["psnr_geometric", "psnr_eri"],
-                                                                 ["ssim_geometric", "ssim_eri"]],
-                             caption="texture space"))
+            parts.append(
+                f"<figure>{_img(name, pngs[name], name)}<figcaption>{html.escape(case)} &mdash; "
+                f'texture space, use (b) (<a href="{name}">{name}</a>)</figcaption></figure>'
+            )
+    parts.append(
+        "<h2>All scores</h2><p class='note'>Also in <a href='scores.csv'>scores.csv</a>, "
+        "<a href='texture_scores.csv'>texture_scores.csv</a> and <a href='scores.json'>scores.json</a>. "
+        "PSNR in dB, SSIM unitless; display-encoded images in [0, 1].</p>"
+    )
+    parts.append(
+        _html_table(
+            scores_table(result.image),
+            best_groups=[["psnr_geometric", "psnr_eri"], ["ssim_geometric", "ssim_eri"]],
+            caption="image space",
+        )
+    )
+    parts.append(
+        _html_table(
+            texture_rows(result),
+            best_groups=[["psnr_geometric", "psnr_eri"], ["ssim_geometric", "ssim_eri"]],
+            caption="texture space",
+        )
+    )
     viewer_head = viewer_head_html() if result.viewer else ""
-    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
-            "<title>eri3d demo: expression ratio images</title>"
-            f"<style>{_CSS}</style>{viewer_head}</head><body>\n" + "\n".join(parts) + "\n</body></html>\n")
+    return (
+        '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
+        "<title>eri3d demo: expression ratio images</title>"
+        f"<style>{_CSS}</style>{viewer_head}</head><body>\n" + "\n".join(parts) + "\n</body></html>\n"
+    )
 
 
 def write_report(result: DemoResult, folder: OutputFolder) -> Path:
@@ -276,8 +368,7 @@ def write_report(result: DemoResult, folder: OutputFolder) -> Path:
     trows = texture_rows(result)
     if trows:
         folder.write_text("texture_scores.csv", _csv(trows))
-    doc = {"image_space": rows, "texture_space": trows, "relighting": result.relighting,
-           "headline": headline(result)}
+    doc = {"image_space": rows, "texture_space": trows, "relighting": result.relighting, "headline": headline(result)}
     folder.write_text("scores.json", json.dumps(doc, indent=2) + "\n")
     if result.viewer:
         copy_vendor_files(folder)

@@ -21,12 +21,12 @@ For a bigger report page: put :func:`viewer_head_html` once in ``<head>``
 (the import map must come before any module script) and
 :func:`viewer_snippet_html` wherever a viewer goes (any number of them).
 """
+
 from __future__ import annotations
 
 import base64
 import html
 import json
-import shutil
 from pathlib import Path
 
 THREE_VERSION = "0.170.0"
@@ -44,8 +44,7 @@ _MODULES = {
 _VENDOR_FILES = list(_MODULES.values()) + ["LICENSE"]
 # relative imports inside the vendored addons -> bare specifiers
 _REWRITES = {
-    "GLTFLoader.js": [("from '../utils/BufferGeometryUtils.js'",
-                       "from 'three/addons/utils/BufferGeometryUtils.js'")],
+    "GLTFLoader.js": [("from '../utils/BufferGeometryUtils.js'", "from 'three/addons/utils/BufferGeometryUtils.js'")],
 }
 
 DEFAULT_BACKGROUND = "#6b6b6b"  # neutral mid-grey
@@ -85,15 +84,21 @@ def viewer_head_html() -> str:
     imports = {spec: _data_url(_module_source(f)) for spec, f in _MODULES.items()}
     imports["eri3d/viewer"] = _data_url(APP_JS.read_text(encoding="utf-8"))
     return (
-        f'<style>{_CSS}</style>\n'
+        f"<style>{_CSS}</style>\n"
         f'<script type="importmap">{_script_json({"imports": imports})}</script>\n'
         '<script type="module">import { mountAll } from "eri3d/viewer"; mountAll();</script>\n'
     )
 
 
-def viewer_snippet_html(glbs: dict[str, bytes], *, viewer_id: str, title: str | None = None,
-                        initial: str | None = None, background: str = DEFAULT_BACKGROUND,
-                        force_dielectric: bool = True) -> str:
+def viewer_snippet_html(
+    glbs: dict[str, bytes],
+    *,
+    viewer_id: str,
+    title: str | None = None,
+    initial: str | None = None,
+    background: str = DEFAULT_BACKGROUND,
+    force_dielectric: bool = True,
+) -> str:
     """One viewer: radio buttons (one per GLB, in dict order) + canvas + embedded GLBs."""
     if not glbs:
         raise ValueError("no GLB given")
@@ -110,7 +115,8 @@ def viewer_snippet_html(glbs: dict[str, bytes], *, viewer_id: str, title: str | 
     radios = "\n".join(
         f'<label><input type="radio" class="eri3d-variant" name="{vid}-variant" '
         f'value="{html.escape(k, quote=True)}"{" checked" if k == initial else ""}> {html.escape(k)}</label>'
-        for k in labels)
+        for k in labels
+    )
     heading = f"<h3>{html.escape(title)}</h3>\n" if title else ""
     return (
         f'<figure class="eri3d-viewer" id="{vid}">\n{heading}'
@@ -120,8 +126,8 @@ def viewer_snippet_html(glbs: dict[str, bytes], *, viewer_id: str, title: str | 
         '<div class="eri3d-canvas"><p class="eri3d-status">loading 3D view …</p></div>\n'
         '<figcaption class="eri3d-hint">drag: rotate · wheel: zoom · right-drag / shift-drag: pan</figcaption>\n'
         f'<script type="application/json" class="eri3d-viewer-data">{_script_json(cfg)}</script>\n'
-        '<noscript>The 3D view needs JavaScript.</noscript>\n'
-        '</figure>\n'
+        "<noscript>The 3D view needs JavaScript.</noscript>\n"
+        "</figure>\n"
     )
 
 
@@ -131,7 +137,9 @@ def copy_vendor_files(folder) -> None:
     folder takes plain file names), so the licence travels with the report."""
     for f in _VENDOR_FILES:
         folder.write_bytes(f"vendor_three-{THREE_VERSION}_{f}", (VENDOR_DIR / f).read_bytes())
-    folder.write_text(f"vendor_three-{THREE_VERSION}_README.txt",
-                      f"three.js {THREE_VERSION} (npm package 'three'), MIT licence: see the LICENSE file beside this.\n"
-                      "These files are embedded in index.html as data: URLs; the page does not load them from here\n"
-                      "(file:// pages cannot import module files).\n")
+    folder.write_text(
+        f"vendor_three-{THREE_VERSION}_README.txt",
+        f"three.js {THREE_VERSION} (npm package 'three'), MIT licence: see the LICENSE file beside this.\n"
+        "These files are embedded in index.html as data: URLs; the page does not load them from here\n"
+        "(file:// pages cannot import module files).\n",
+    )
