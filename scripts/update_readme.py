@@ -1,9 +1,10 @@
-"""Regenerate the README's demo figure and score tables from a fresh run of the demo.
+"""Regenerate the README's pictures and numbers from a fresh run of the demo.
 
     python scripts/update_readme.py
 
-Runs ``eri3d demo`` (default settings) into a temporary folder, writes the smile figure
-(half size) to ``assets/readme/``, and rewrites the README between the markers
+Runs ``eri3d demo`` (default settings) into a temporary folder, writes the smile figures
+(image space and texture space, half size) and a screenshot of the report's 3D viewer
+(headless Chromium) to ``assets/readme/``, and rewrites the README between the markers
 ``<!-- demo:start -->`` and ``<!-- demo:end -->``. Nothing in that block is typed by hand.
 """
 
@@ -17,46 +18,95 @@ from pathlib import Path
 
 import cv2
 import imageio.v3 as iio
+import numpy as np
 from typer.testing import CliRunner
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from eri3d.app import browser  # noqa: E402
 from eri3d.app.cli import app  # noqa: E402
 from eri3d.app.demo import DemoSettings  # noqa: E402
-from eri3d.app.report import markdown_table  # noqa: E402
+from eri3d.app.report import markdown_headline, markdown_table  # noqa: E402
 from eri3d.io.images import write_png, write_text  # noqa: E402
 
-FIGURE = "smile_lambert.png"
+FIGURES = ("smile_lambert.png", "smile_texture.png")
 START, END = "<!-- demo:start -->", "<!-- demo:end -->"
 
 
+def _half(path: Path) -> np.ndarray:
+    fig = iio.imread(path)
+    return cv2.resize(fig, (fig.shape[1] // 2, fig.shape[0] // 2), interpolation=cv2.INTER_AREA)
+
+
+def _relighting_table(rows: list[dict]) -> str:
+    lines = [
+        "| case | lights changed | method | PSNR geometry only (dB) | PSNR with ERI (dB) |",
+        "|---|---|---|---:|---:|",
+    ]
+    for r in rows:
+        if r["region"] == "expression":
+            lines.append(
+                f"| {r['case']} | {r['view']} | {r['method']} | {r['psnr_geometric']:.2f} | {r['psnr_eri']:.2f} |"
+            )
+    return "\n".join(lines)
+
+
 def main() -> None:
+    out = ROOT / "assets" / "readme"
     with tempfile.TemporaryDirectory() as tmp:
-        result = CliRunner().invoke(app, ["demo", "--out", tmp])
+        result = CliRunner().invoke(app, ["demo", "--out", tmp, "--quiet"])
         if result.exit_code != 0:
             raise SystemExit(result.output)
-        rows = json.loads((Path(tmp) / "scores.json").read_text())
-        fig = iio.imread(Path(tmp) / FIGURE)
-    half = cv2.resize(fig, (fig.shape[1] // 2, fig.shape[0] // 2), interpolation=cv2.INTER_AREA)
-    write_png(ROOT / "assets" / "readme" / FIGURE, half)
+        doc = json.loads((Path(tmp) / "scores.json").read_text())
+        for name in FIGURES:
+            write_png(out / name, _half(Path(tmp) / name))
+        write_png(out / "gain.png", iio.imread(Path(tmp) / "gain.png"))
+        reason = browser.available()
+        if reason is None:
+            with browser.chromium() as driver:
+                driver.get((Path(tmp) / "index.html").as_uri())
+                browser.wait_for(driver, "return window.viewerReady === true")
+                shot = browser.show_variant(driver, "#viewer-b-prime", "with ERI")
+            write_png(out / "viewer.png", shot.astype(np.uint8))
+        else:
+            print(f"viewer screenshot not updated: {reason}")
     s = DemoSettings()
     block = "\n".join(
         [
             START,
-            f"![smile: B, B_g, B' with ERI, ground truth, ERI, weight](assets/readme/{FIGURE})",
+            f"![smile in image space](assets/readme/{FIGURES[0]})",
             "",
-            f"*Smile of {s.identity_a} mapped onto {s.identity_b}, exact Lambert shading, {s.size} px. "
-            "Panels: B | B_g (geometric warp only) | B' with the ERI | ground-truth render | ERI "
-            "(grey = 1, log scale) | NCC weight 1 - c.*",
+            f"*Image space, the paper's Steps 1-5: smile of {s.identity_a} mapped onto {s.identity_b}, exact Lambert, "
+            f"{s.size} px. A | A' | B | B_g (warp only) | B' with the ERI | ground truth | ERI (grey = 1, log scale) "
+            "| NCC weight 1 - c.*",
             "",
-            "PSNR (dB) and SSIM against the ground-truth render, **in the expression's wrinkle region**:",
+            f"![smile in texture space](assets/readme/{FIGURES[1]})",
             "",
-            markdown_table(rows, "expression"),
+            "*Texture space (Section 6): the detail ERI in UV | B's albedo times it | front view: geometry only, "
+            "with the ERI, ground truth | the same from a 3/4 view.*",
             "",
-            "The same, **over the whole face**:",
+            "![the report's 3D viewer](assets/readme/viewer.png)",
             "",
-            markdown_table(rows, "face"),
+            "*The report's 3D viewer (three.js, offline), B' with the ERI; a toggle switches to geometry only "
+            "and to the ground truth.*",
+            "",
+            "PSNR (dB) and SSIM against the ground truth **in each expression's wrinkle region** (exact Lambert, "
+            "front view; best in bold). *image*: Steps 1-5, warp only = B_g. *texture*: use (b), the detail ERI "
+            "multiplied into B's albedo on B's smooth expression; geometry only = without it.",
+            "",
+            markdown_headline(doc["headline"]),
+            "",
+            "![PSNR gain per expression](assets/readme/gain.png)",
+            "",
+            "The paper's lighting limitation (Section 7): A, A' lit by L1, B and its truth by L2. An ERI from L1 "
+            "is wrong under L2; in texture space it can be baked again under L2 (wrinkle region):",
+            "",
+            _relighting_table(doc["relighting"]),
+            "",
+            "Image space, both shading models, wrinkle region:",
+            "",
+            markdown_table(doc["image_space"], "expression"),
             END,
         ]
     )
@@ -66,7 +116,7 @@ def main() -> None:
         raise SystemExit(f"{readme}: markers {START} / {END} not found")
     text = re.sub(re.escape(START) + ".*?" + re.escape(END), lambda _: block, text, flags=re.S)
     write_text(readme, text)
-    print(f"updated {readme} and assets/readme/{FIGURE}")
+    print(f"updated {readme} and assets/readme/")
 
 
 if __name__ == "__main__":

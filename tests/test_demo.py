@@ -1,13 +1,8 @@
 """The main job end to end (quick setting): files, report, the paper's claim measured, and
 the report opened from the file system in a real browser (headless Chromium)."""
 
-import io
 import json
 import re
-import shutil
-import tempfile
-import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -102,56 +97,25 @@ def test_rebaking_removes_the_lighting_limitation(demo_out):
         assert by[(c, v, "texture, re-baked under L2")] > by[(c, v, "texture, ERI under L1")], (c, v)
 
 
-def _browser(profile):
-    webdriver = pytest.importorskip("selenium.webdriver", reason="the browser test needs selenium (test extra)")
-    from selenium.webdriver.chrome.service import Service
-
-    if not (Path(CHROMIUM).exists() and Path(CHROMEDRIVER).exists()):
-        pytest.skip("needs Debian's chromium and chromium-driver (.ci/run installs them)")
-    opts = webdriver.ChromeOptions()
-    opts.binary_location = CHROMIUM
-    for f in FLAGS + [f"--user-data-dir={profile}"]:
-        opts.add_argument(f)
-    opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
-    return webdriver.Chrome(service=Service(CHROMEDRIVER), options=opts)
-
-
-def _wait(driver, js, timeout=90.0):
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < timeout:
-        if driver.execute_script(js):
-            return
-        time.sleep(0.1)
-    raise AssertionError(f"timed out waiting for {js!r}; log: {driver.get_log('browser')}")
-
-
 def test_report_opens_offline_in_chromium_with_a_live_3d_viewer(demo_out):
     """index.html from file://: the 3D canvas is not blank (against the background), the
     toggle switches B' between geometry only, with ERI and ground truth, nothing is
     fetched from the network and no console error is logged."""
     from PIL import Image
-    from selenium.webdriver.common.by import By
 
+    from eri3d.app import browser
     from eri3d.app.viewer import DEFAULT_BACKGROUND
 
+    reason = browser.available()
+    if reason:
+        pytest.skip(reason)
     out, _ = demo_out
-    profile = Path(tempfile.mkdtemp(prefix="eri3d-chromium-"))
-    driver = _browser(profile)
-    try:
+    viewer = "#viewer-b-prime"
+    bg = np.array([int(DEFAULT_BACKGROUND[i : i + 2], 16) for i in (1, 3, 5)])
+    with browser.chromium() as driver:
         driver.get((out / "index.html").as_uri())
-        _wait(driver, "return window.viewerReady === true")
-        viewer = "#viewer-b-prime"
-        bg = np.array([int(DEFAULT_BACKGROUND[i : i + 2], 16) for i in (1, 3, 5)])
-        shots = {}
-        for variant in ("geometry only", "with ERI", "ground truth"):
-            driver.find_element(By.CSS_SELECTOR, f'{viewer} input.eri3d-variant[value="{variant}"]').click()
-            _wait(
-                driver,
-                f"const e = document.querySelector('{viewer}');"
-                f"return e.dataset.state === 'ready' && e.dataset.variant === {variant!r}",
-            )
-            png = driver.find_element(By.CSS_SELECTOR, f"{viewer} canvas").screenshot_as_png
-            shots[variant] = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
+        browser.wait_for(driver, "return window.viewerReady === true")
+        shots = {v: browser.show_variant(driver, viewer, v) for v in ("geometry only", "with ERI", "ground truth")}
         Image.fromarray(shots["with ERI"].astype(np.uint8)).save(out / "viewer_screenshot.png")
         for variant, img in shots.items():
             assert np.abs(img[2, 2] - bg).max() <= 3, variant  # the corner is background
@@ -160,17 +124,5 @@ def test_report_opens_offline_in_chromium_with_a_live_3d_viewer(demo_out):
         w = min(img.shape[1] for img in shots.values())
         diff = np.abs(shots["geometry only"][:h, :w] - shots["ground truth"][:h, :w]).max(axis=2)
         assert (diff > 6).mean() > 0.002  # the toggle shows another B' (measured 0.004: creases only)
-
-        urls = driver.execute_script("return performance.getEntriesByType('resource').map(e => e.name)")
-        assert not [u for u in urls if not u.startswith(("data:", "blob:", "file:"))], urls
-        log = driver.get_log("browser")
-        bad = [
-            e
-            for e in log
-            if e["level"] == "SEVERE"
-            or (e["level"] == "WARNING" and not any(p.search(e["message"]) for p in ALLOWED_WARNINGS))
-        ]
-        assert not bad, bad
-    finally:
-        driver.quit()
-        shutil.rmtree(profile, ignore_errors=True)
+        assert not browser.external_requests(driver)
+        assert not browser.console_problems(driver)
