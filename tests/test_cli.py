@@ -229,3 +229,19 @@ def test_a_file_that_is_not_an_image_is_named_as_such(inputs, tmp_path, content)
     assert result.exit_code == 2
     assert "fake.png:" in result.output and "not a readable image" in result.output
     assert "pip install" not in result.output and "pyav" not in result.output
+
+
+def test_map2d_keeps_the_ratio_inside_the_face_by_default(inputs, tmp_path):
+    """Issue 8, defect 7: on a photo the ratio outside the face (the hull of the points)
+    must not streak the background: by default the ERI is 1 there; --whole-image lifts it."""
+    noisy = read_image(inputs["ap"]) * np.float32(1.0)
+    rng = np.random.default_rng(0)
+    noisy[:6] *= rng.uniform(0.5, 1.5, noisy[:6].shape).astype(np.float32)  # texture change above the face
+    inputs["ap"] = write_png(tmp_path / "A_prime_noisy.png", noisy)
+    out, whole = tmp_path / "out", tmp_path / "whole"
+    assert CliRunner().invoke(app, argv(inputs, out)).exit_code == 0
+    assert CliRunner().invoke(app, argv(inputs, whole, "--whole-image")).exit_code == 0
+    eri, eri_whole = read_image(out / "ERI.png", linear=False), read_image(whole / "ERI.png", linear=False)
+    band = (slice(0, 6), slice(None))  # outside the hull of the points (y >= 12)
+    assert np.abs(eri[band] - 128 / 255).max() < 1e-6  # ratio 1 exactly: mid grey
+    assert np.abs(eri_whole[band] - 128 / 255).max() > 0.05

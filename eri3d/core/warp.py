@@ -40,9 +40,9 @@ Bilinear sampling (``order=1``) is exact, in float32: samples beyond the input's
 ``cval`` and are interpolated like any other value, as scikit-image does with
 ``mode='constant'`` (scipy's ``'grid-constant'``). Inside the hull our result agrees with
 scikit-image's ``warp(..., order=1, mode='constant', preserve_range=True)`` to
-``|diff| <= 1e-5`` on images with values in [0, 1] (measured ~1e-7: float32 rounding
-only), and :meth:`PiecewiseAffineWarp.source_coordinates` agrees with scikit-image's
-transform to 1e-9 px. ``order=0`` takes the nearest input pixel.
+``|diff| <= 1e-5`` on images with values in [0, 1] (float32 rounding only; the tests and
+``scripts/bench_2d.py`` measure it), and :meth:`PiecewiseAffineWarp.source_coordinates`
+agrees with scikit-image's transform to 1e-9 px. ``order=0`` takes the nearest input pixel.
 
 Speed
 -----

@@ -1,0 +1,88 @@
+"""The one writer of results (eri3d.io.outputs.OutputFolder) and the commands that use it:
+a bad output folder fails before any work, an interrupted run leaves nothing half done,
+and a run interrupted while committing is completed by the next one."""
+
+import os
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from eri3d.app import cli
+from eri3d.errors import InputError
+from eri3d.io.outputs import OutputFolder
+
+
+def test_a_folder_that_cannot_be_created_is_refused_at_once(tmp_path):
+    blocker = tmp_path / "file.txt"
+    blocker.write_text("x")
+    with pytest.raises(InputError, match="cannot create or write the output folder"):
+        OutputFolder(blocker / "out")
+    with pytest.raises(InputError, match="exists and is not a folder"):
+        OutputFolder(blocker)
+
+
+def test_demo_with_a_bad_out_fails_before_rendering(tmp_path, monkeypatch):
+    import eri3d.app.demo as demo
+
+    def boom(*args, **kwargs):  # pragma: no cover - must not be reached
+        raise AssertionError("rendering started before the output folder was checked")
+
+    monkeypatch.setattr(demo, "run_demo", boom)
+    (tmp_path / "file.txt").write_text("x")
+    result = CliRunner().invoke(cli.app, ["demo", "--quick", "--out", str(tmp_path / "file.txt" / "out")])
+    assert result.exit_code == 2 and "cannot create or write the output folder" in result.output
+
+
+def test_an_interrupted_demo_leaves_the_folder_as_it_was(tmp_path, monkeypatch):
+    import eri3d.app.demo as demo
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "index.html").write_text("old report")
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(demo, "run_demo", interrupted)
+    result = CliRunner().invoke(cli.app, ["demo", "--quick", "--out", str(out)])
+    assert result.exit_code == 130 and "interrupted" in result.output
+    assert (out / "index.html").read_text() == "old report"
+    assert [p.name for p in tmp_path.iterdir()] == ["out"]  # no staging folder left
+
+
+def test_a_commit_cut_short_leaves_no_index_and_the_next_run_completes(tmp_path, monkeypatch):
+    out = tmp_path / "out"
+    folder = OutputFolder(out, last="index.html")
+    for name in ("a.png", "b.csv"):
+        folder.write_text(name, name)
+    folder.write_text("index.html", "report")
+    real, calls = os.replace, []
+
+    def flaky(src, dst):
+        calls.append(dst)
+        if len(calls) == 2:
+            raise OSError("power lost")
+        real(src, dst)
+
+    monkeypatch.setattr(os, "replace", flaky)
+    with pytest.raises(OSError):
+        folder.commit()
+    monkeypatch.setattr(os, "replace", real)
+    assert (out / "a.png").exists() and not (out / "index.html").exists()  # incomplete: no index
+    again = OutputFolder(out, last="index.html")  # the next run removes the stale staging folder
+    for name in ("a.png", "b.csv", "index.html"):
+        again.write_text(name, name)
+    again.commit()
+    assert sorted(p.name for p in out.iterdir()) == ["a.png", "b.csv", "index.html"]
+    assert [p.name for p in tmp_path.iterdir()] == ["out"]
+
+
+def test_protected_inputs_are_never_written(tmp_path):
+    src = tmp_path / "B.png"
+    src.write_bytes(b"input")
+    folder = OutputFolder(tmp_path, protect=[src])
+    with pytest.raises(InputError, match="refusing to overwrite an input file"):
+        folder.write_png("B.png", np.zeros((4, 4, 3), np.float32))
+    folder.abort()
+    assert src.read_bytes() == b"input"
