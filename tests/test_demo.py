@@ -13,22 +13,6 @@ from eri3d.app.demo import CASES, DemoSettings
 
 pytestmark = [pytest.mark.gl, pytest.mark.slow]
 
-CHROMIUM, CHROMEDRIVER = "/usr/bin/chromium", "/usr/bin/chromedriver"
-FLAGS = [
-    "--headless=new",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--enable-unsafe-swiftshader",  # WebGL on SwiftShader, without the fallback deprecation warning
-    "--window-size=1200,1000",
-    "--force-device-scale-factor=1",
-]
-ALLOWED_WARNINGS = [re.compile(r"GPU stall due to ReadPixels")]  # a performance note of software WebGL
-
 
 @pytest.fixture(scope="module")
 def demo_out(tmp_path_factory):
