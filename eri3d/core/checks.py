@@ -98,3 +98,15 @@ def check_same_shape(image, reference, names=("image", "reference")) -> None:
     """Two arrays of one shape."""
     if np.shape(image) != np.shape(reference):
         raise InputError(f"{names[0]}: shape {np.shape(image)} differs from {names[1]} shape {np.shape(reference)}")
+
+
+def check_triangles(vertices, faces, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(V, 3)`` float64 vertices and ``(F, 3)`` int64 triangles (shapes only; index range
+    and finiteness are the caller's, which knows what its file or object may hold)."""
+    v = np.ascontiguousarray(vertices, dtype=np.float64)
+    f = np.ascontiguousarray(faces, dtype=np.int64)
+    if v.ndim != 2 or v.shape[1] != 3:
+        raise InputError(f"{name}.vertices must be (V, 3), got {v.shape}")
+    if f.ndim != 2 or f.shape[1] != 3:
+        raise InputError(f"{name}.faces must be (F, 3), got {f.shape}")
+    return v, f

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core.checks import check_triangles
 from ..errors import InputError
 
 
@@ -42,14 +43,9 @@ class TexturedMesh:
     texture: np.ndarray | None = None
 
     def __post_init__(self):
-        v = np.ascontiguousarray(self.vertices, dtype=np.float64)
-        f = np.ascontiguousarray(self.faces, dtype=np.int64)
+        v, f = check_triangles(self.vertices, self.faces, "TexturedMesh")
         uv = np.ascontiguousarray(self.uv, dtype=np.float64)
         n = np.ascontiguousarray(self.normals, dtype=np.float64)
-        if v.ndim != 2 or v.shape[1] != 3:
-            raise InputError(f"TexturedMesh.vertices must be (V, 3), got {v.shape}")
-        if f.ndim != 2 or f.shape[1] != 3:
-            raise InputError(f"TexturedMesh.faces must be (F, 3), got {f.shape}")
         if len(f) and (f.min() < 0 or f.max() >= len(v)):
             raise InputError(f"TexturedMesh.faces index outside [0, {len(v)})")
         if uv.shape != (len(v), 2):

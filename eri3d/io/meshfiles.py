@@ -53,6 +53,7 @@ from urllib.parse import unquote
 
 import numpy as np
 
+from ..core.checks import check_triangles
 from ..core.color import linear_to_srgb, srgb_to_linear
 from ..errors import InputError
 from .images import _atomic_write, encode_png, read_image, to_uint8_srgb
@@ -101,12 +102,7 @@ class MeshData:
     source: Path | None = None
 
     def __post_init__(self):
-        v = np.ascontiguousarray(self.vertices, dtype=np.float64)
-        f = np.ascontiguousarray(self.faces, dtype=np.int64)
-        if v.ndim != 2 or v.shape[1] != 3:
-            raise InputError(f"MeshData.vertices must be (V, 3), got {v.shape}")
-        if f.ndim != 2 or f.shape[1] != 3:
-            raise InputError(f"MeshData.faces must be (F, 3), got {f.shape}")
+        v, f = check_triangles(self.vertices, self.faces, "MeshData")
         fields = {"vertices": v, "faces": f}
         for name, width, dtype in (("uv", 2, np.float64), ("normals", 3, np.float64), ("vertex_colors", 3, np.float32)):
             arr = getattr(self, name)
