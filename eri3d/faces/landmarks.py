@@ -41,25 +41,73 @@ def _nearest(p, normals, ok, xy, min_nz=0.2):
     return cand[np.argmin(d, axis=0)]
 
 
-def _jaw(p, normals, skin):
-    """Frontal occluding contour of the face at 17 angles from the right temple to the left."""
-    centre = np.array([0.0, 0.012])
-    out = []
+OUTLINE_NZ = 0.2
+"""The face's outline in a frontal view: where the surface normal's z component (towards
+the viewer) falls below this (78 degrees from the view direction), the side of the head
+begins."""
+
+VISIBLE_NZ = 0.35
+"""Jaw landmarks sit on base vertices whose normal z exceeds this, a few millimetres inside
+the outline: grazing points further out are hidden by their own cheek or chin in many
+renders (measured at 256 px over the built-in identities and expressions)."""
+
+
+def _contour_vertex(p, normals, front, centre, angle, r_start):
+    """The frontal occluding contour of the face along one ray of the frontal projection.
+
+    Walks outwards from ``centre`` (x, y) at ``angle`` (radians) in 2 mm steps of radius,
+    taking the front-most vertex of each step in a 3 degree wedge; past ``r_start`` it stops
+    where the surface turns away from the viewer (normal z < :data:`OUTLINE_NZ`: the side of
+    the head) or where the front-most surface drops back by more than 1 cm (the jaw over the
+    neck). Returns the last vertex before the stop.
+    """
     v = p[:, :2] - centre
-    r, phi = np.linalg.norm(v, axis=1), np.arctan2(v[:, 1], v[:, 0]) % (2 * np.pi)
+    r, phi = np.linalg.norm(v, axis=1), np.arctan2(v[:, 1], v[:, 0])
+    wedge = np.flatnonzero(front & (np.abs(np.angle(np.exp(1j * (phi - angle)))) < np.radians(3.0)))
+    bins = np.floor(r[wedge] / 0.002).astype(int)
+    best = prev_z = None
+    for b in np.unique(bins):
+        i = wedge[bins == b][np.argmax(p[wedge[bins == b], 2])]
+        if r[i] > r_start and (p[i, 2] < prev_z - 0.01 or normals[i, 2] < OUTLINE_NZ):
+            break
+        best, prev_z = i, p[i, 2]
+    return best
+
+
+def _jaw(model, top_y):
+    """iBUG 1-17 (welded base vertices): the frontal occluding contour of the face, from the
+    subject's right at eye height ``top_y`` down round the chin to the left, evenly spaced
+    by arc length.
+
+    The left half (chin to eye height) is traced ray by ray (:func:`_contour_vertex`, rays
+    from below the nose, starting 35 mm out so that the nose's side wall does not stop the
+    walk) on the dense level-2 canonical surface. Its 9 points, evenly spaced along it, snap
+    to distinct base vertices (the nearest that face the viewer, normal z >
+    :data:`VISIBLE_NZ`); the right half is their mirror image (:attr:`FaceModel.mirror`).
+    """
+    lv = model.level(2)
+    p = model.canonical_positions(2)
+    normals = vertex_normals(p, lv.topology.weld[lv.topology.faces])
+    skin = model.welded_part(2) == 0
     front = skin & (p[:, 2] > 0.0)
-    for a in np.radians(np.linspace(182.0, 358.0, 17)):
-        wedge = np.flatnonzero(front & (np.abs(phi - a) < np.radians(3.0)))
-        bins = np.floor(r[wedge] / 0.002).astype(int)
-        best = None
-        prev_z = None
-        for b in np.unique(bins):  # walk outwards along the ray, front-most surface per bin
-            i = wedge[bins == b][np.argmax(p[wedge[bins == b], 2])]
-            if prev_z is not None and (p[i, 2] < prev_z - 0.01 or normals[i, 2] < 0.15):
-                break
-            best, prev_z = i, p[i, 2]
-        out.append(best)
-    return out
+    trace = []
+    for a in np.radians(np.arange(270.0, 420.0, 1.0)):
+        i = _contour_vertex(p, normals, front, np.array([0.0, -0.01]), a, r_start=0.035)
+        if i is None or p[i, 1] > top_y:
+            break
+        trace.append(i)
+    xy = p[trace, :2]
+    arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))]
+    targets = xy[[int(np.argmin(np.abs(arc - s))) for s in np.linspace(0.0, arc[-1], 9)]]
+    n_base = len(model.mirror)
+    cand = np.flatnonzero(skin[:n_base] & (normals[:n_base, 2] > VISIBLE_NZ) & (p[:n_base, 0] >= -1e-9))
+    cand = cand[np.argsort(np.abs(p[cand, 0]) > 1e-9, kind="stable")]  # midline first: the chin is on it
+    left = []
+    for t in targets:
+        d = np.linalg.norm(p[cand, :2] - t, axis=1)
+        d[np.isin(cand, left)] = np.inf
+        left.append(int(cand[np.argmin(d)]))
+    return [int(model.mirror[i]) for i in left[:0:-1]] + left
 
 
 def _eye(p, skin, eyeball):
@@ -102,7 +150,11 @@ def find_landmarks(model) -> np.ndarray:
     has_part = np.zeros((len(p), len(model.part_names)), bool)
     has_part[weld, lv.part] = True
     skin = has_part[:, 0]
-    jaw = _jaw(p, normals, skin)
+    eyes = []
+    for name in ("eye_right", "eye_left"):
+        eyes += _eye(p, skin, np.flatnonzero(has_part[:, model.part_names.index(name)]))
+    eye_height = float(np.mean(p[[eyes[0], eyes[3], eyes[6], eyes[9]], 1]))  # the four eye corners
+    jaw = _jaw(model, eye_height)
     brows = []
     for side in (-1, 1):
         s = np.linspace(0, 1, 5)[::-1] if side < 0 else np.linspace(0, 1, 5)
@@ -113,9 +165,6 @@ def find_landmarks(model) -> np.ndarray:
         c = np.flatnonzero(midline & (np.abs(p[:, 1] - y) < 0.003))
         bridge.append(c[np.argmax(p[c, 2])])
     base = list(_nearest(p, normals, skin, [(x, -0.0195) for x in (-0.013, -0.0065, 0.0, 0.0065, 0.013)], 0.0))
-    eyes = []
-    for name in ("eye_right", "eye_left"):
-        eyes += _eye(p, skin, np.flatnonzero(has_part[:, model.part_names.index(name)]))
     inner = np.flatnonzero(has_part[:, 0] & has_part[:, 1])
     inner = inner[p[inner, 2] > 0.06]  # the lips' seam, not the back of the cavity
     xs = p[inner, 0]
@@ -138,7 +187,7 @@ def find_landmarks(model) -> np.ndarray:
     return first_split[welded]
 
 
-def project_landmarks(points, camera: Camera, depth=None, *, tolerance=0.002):
+def project_landmarks(points, camera: Camera, depth=None, *, tolerance=0.002, reach=1):
     """Pixel positions of 3D landmarks and whether each is visible.
 
     Parameters
@@ -146,9 +195,12 @@ def project_landmarks(points, camera: Camera, depth=None, *, tolerance=0.002):
     points : (L, 3) float   world positions, metres (:meth:`FaceModel.landmarks`).
     camera : Camera
     depth : (H, W) float32, optional   the rendered depth pass (metres, ``inf`` on the
-        background). With it a point is visible only where the surface drawn at its pixel
-        lies within ``tolerance`` metres of the point; without it, visibility means inside
-        the image and in front of the camera.
+        background). With it a point is visible only where the surface drawn within
+        ``reach`` pixels of its (rounded) pixel lies within ``tolerance`` metres of the
+        point; without it, visibility means inside the image and in front of the camera.
+        The reach lets points on steep surfaces count (the jaw line lies on the face's
+        outline, where depth changes by millimetres from one pixel to the next), while a
+        point behind the head, centimetres behind the drawn surface, still does not.
 
     Returns
     -------
@@ -171,9 +223,14 @@ def project_landmarks(points, camera: Camera, depth=None, *, tolerance=0.002):
     depth = np.asarray(depth)
     if depth.shape != (camera.height, camera.width):
         raise InputError(f"project_landmarks: depth must be {(camera.height, camera.width)}, got {depth.shape}")
-    col = np.clip(np.rint(xy[:, 0]).astype(int), 0, camera.width - 1)
-    row = np.clip(np.rint(xy[:, 1]).astype(int), 0, camera.height - 1)
-    return xy, inside & (np.abs(depth[row, col] - z) < tolerance)
+    col, row = np.rint(xy[:, 0]).astype(int), np.rint(xy[:, 1]).astype(int)
+    near = np.zeros(len(pts), bool)
+    for dr in range(-reach, reach + 1):
+        for dc in range(-reach, reach + 1):
+            r = np.clip(row + dr, 0, camera.height - 1)
+            c = np.clip(col + dc, 0, camera.width - 1)
+            near |= np.abs(depth[r, c] - z) < tolerance
+    return xy, inside & near
 
 
 SUPPORT_SPACING = 0.022
