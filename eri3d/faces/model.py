@@ -41,7 +41,7 @@ from ..geometry.subdivision import SubdividedTopology, loop_subdivide, vertex_no
 from ..io.assets import assets_dir
 from .landmarks import LANDMARK_NAMES, find_landmarks
 from .presets import EXPRESSIONS, IDENTITIES, check_name, compose_expressions
-from .wrinkles import wrinkle_displacement
+from .wrinkles import DEFAULT_AGE, wrinkle_displacement
 
 DEFAULT_MACROS = {"gender": 0.5, "age": 0.5, "african": 1 / 3, "asian": 1 / 3, "caucasian": 1 / 3, "weight": 0.5}
 MACRO_RANGES = {
@@ -170,6 +170,24 @@ class FaceModel:
             self._identity_cache[key] = v
         return v
 
+    def identity_age(self, identity="default") -> float:
+        """The ``age`` macro (0.5 = 25 years .. 1 = 90 years) of a named or given identity,
+        :data:`eri3d.faces.wrinkles.DEFAULT_AGE` where it sets none; it sets the depth and
+        width of the expression wrinkles (:func:`eri3d.faces.wrinkles.age_scales`)."""
+        if isinstance(identity, str):
+            if identity != "default":
+                check_name("identity", identity, IDENTITIES)
+            spec = IDENTITIES.get(identity, {})
+        elif isinstance(identity, dict):
+            spec = identity
+        else:
+            raise InputError(f"identity must be a name or a dict, got {type(identity).__name__}")
+        age = spec.get("macros", {}).get("age", DEFAULT_AGE)
+        lo, hi = MACRO_RANGES["age"]
+        if not (isinstance(age, (int, float, np.floating)) and lo <= age <= hi):
+            raise InputError(f"macro 'age'={age!r} outside [{lo}, {hi}]")
+        return float(age)
+
     def identity_tone(self, identity: str) -> str:
         """The skin tone (:data:`eri3d.faces.albedo.SKIN_TONES_SRGB`) of a built-in identity."""
         check_name("identity", identity, IDENTITIES)
@@ -227,7 +245,8 @@ class FaceModel:
         identity : str or dict      see :meth:`identity_vertices`.
         expression : str, dict or list   see :meth:`expression_weights`.
         wrinkles : bool             add the expression wrinkles (:mod:`eri3d.faces.wrinkles`),
-            displaced along the welded normals of the smooth subdivided surface.
+            displaced along the welded normals of the smooth subdivided surface, deeper
+            and wider with the identity's age (:meth:`identity_age`).
         subdivisions : int in 0..3  Loop subdivision levels (2: about 77k vertices).
         albedo : (H, W, 3) float32 or None   linear albedo in this model's UV layout.
         """
@@ -238,7 +257,12 @@ class FaceModel:
         welded_faces = lv.topology.weld[lv.topology.faces]
         normals = vertex_normals(pos, welded_faces)
         if wrinkles and weights:
-            h = wrinkle_displacement(self.canonical_positions(subdivisions), weights, self.welded_part(subdivisions))
+            h = wrinkle_displacement(
+                self.canonical_positions(subdivisions),
+                weights,
+                self.welded_part(subdivisions),
+                age=self.identity_age(identity),
+            )
             if np.any(h):
                 pos = pos + h[:, None] * normals
                 normals = vertex_normals(pos, welded_faces)
