@@ -112,9 +112,9 @@ EXPRESSIONS: dict[str, dict[str, float]] = {
         "mouthDimpleRight": 0.2,
     },
     "sad": {  # FACS AU 1 + 4 + 15 + 17: inner brows raised and drawn together, corners down, chin up
-        "browInnerUp": 0.8,
-        "browDownLeft": 0.3,
-        "browDownRight": 0.3,
+        "browInnerUp": 0.9,
+        "browDownLeft": 0.35,
+        "browDownRight": 0.35,
         "mouthFrownLeft": 0.7,
         "mouthFrownRight": 0.7,
         "mouthShrugLower": 0.4,

@@ -70,6 +70,13 @@ def _gate(z, z_min):
     return np.clip((z - z_min) / 0.005, 0.0, 1.0)
 
 
+def _half(w, p, blend=0.003):
+    """The side ``w.side`` of a partition of unity across the midline (blending over
+    ``blend`` metres either side), so a crease that crosses the midline is one crease."""
+    u = np.clip((w.side * p[:, 0] + blend) / (2 * blend), 0.0, 1.0)
+    return u * u * (3 - 2 * u)
+
+
 def _ellipse(p, centre, radii, angle=0.0):
     """Flat-topped window (:func:`plateau`) over an ellipse in (x, y) with semi-axes
     ``radii`` (metres) turned by ``angle`` radians."""
@@ -115,7 +122,7 @@ class Crease:
         """(valley, roll) in [0, 1] at points ``xy`` (N, 2): the crease's cross-section
         components, already weighted by its taper and depth profile along the line."""
         w = self.width * widen
-        d, k = self._tree.query(xy, distance_upper_bound=6.0 * w)
+        d, k = self._tree.query(xy, distance_upper_bound=8.0 * w)
         hit = np.isfinite(d)
         valley, roll = np.zeros(len(xy)), np.zeros(len(xy))
         if hit.any():
@@ -186,7 +193,9 @@ _FOREHEAD = tuple(
 
 def _forehead_window(w, p):
     x, y, z = p.T
-    lateral = np.clip(w.side * x / 0.03, 0.0, 1.0) if w.side else bump(x / 0.03)
+    u = np.clip(np.abs(x) / 0.03, 0.0, 1.0)
+    outer = u * u * (3 - 2 * u)  # centre and sides: a partition of unity across the forehead
+    lateral = outer * (w.side * x > 0) if w.side else 1.0 - outer
     return plateau(x / 0.064) * plateau((y - 0.076) / 0.030) * _gate(z, 0.04) * lateral
 
 
@@ -212,7 +221,7 @@ _GLABELLA = (
 
 
 def _glabella_window(w, p):
-    return _ellipse(p * [w.side, 1, 1], np.array([0.0075, 0.044]), (0.0095, 0.020)) * _gate(p[:, 2], 0.07)
+    return _ellipse(p * [w.side, 1, 1], np.array([0.0075, 0.044]), (0.0095, 0.020)) * _half(w, p) * _gate(p[:, 2], 0.07)
 
 
 # Corrugator obliques: lines above the inner brow rising towards the mid-forehead, the
@@ -237,40 +246,44 @@ _CORRUGATOR = (
 
 
 def _corrugator_window(w, p):
-    return _ellipse(p * [w.side, 1, 1], np.array([0.013, 0.053]), (0.017, 0.014), 0.5) * _gate(p[:, 2], 0.07)
+    return (
+        _ellipse(p * [w.side, 1, 1], np.array([0.013, 0.053]), (0.017, 0.014), 0.5) * _half(w, p) * _gate(p[:, 2], 0.07)
+    )
 
 
 # Procerus / nasal root: a horizontal crease across the root of the nose (browDown) and
 # the oblique "bunny lines" on the nose's side walls (noseSneer).
 _NOSE = (
     Crease(
-        _line((0.0, 0.0285), (0.0060, 0.0290), (0.0110, 0.0310)),
+        _line((-0.0060, 0.0283), (0.0040, 0.0286), (0.0110, 0.0305)),
         width=0.0016,
         taper=0.3,
         shoulder=0.3,
         ripple=(0.2, 1.0, 0.0),
     ),
     Crease(
-        _line((0.0040, 0.0230), (0.0085, 0.0180), (0.0130, 0.0150)),
-        width=0.0014,
-        depth=0.9,
-        taper=0.3,
-        shoulder=0.3,
-        ripple=(0.3, 1.0, 1.0),
+        _line((0.0025, 0.0225), (0.0050, 0.0200), (0.0078, 0.0180)),
+        width=0.0012,
+        depth=0.8,
+        taper=0.35,
+        shoulder=0.0,
+        ripple=(0.2, 1.0, 1.0),
     ),
     Crease(
-        _line((0.0050, 0.0165), (0.0095, 0.0125), (0.0140, 0.0105)),
-        width=0.0013,
-        depth=0.7,
-        taper=0.35,
-        shoulder=0.3,
-        ripple=(0.3, 1.0, 2.5),
+        _line((0.0025, 0.0175), (0.0048, 0.0152), (0.0072, 0.0137)),
+        width=0.0011,
+        depth=0.6,
+        taper=0.4,
+        shoulder=0.0,
+        ripple=(0.2, 1.0, 2.5),
     ),
 )
 
 
 def _nose_window(w, p):
-    return _ellipse(p * [w.side, 1, 1], np.array([0.0075, 0.021]), (0.011, 0.0145), -0.3) * _gate(p[:, 2], 0.07)
+    return (
+        _ellipse(p * [w.side, 1, 1], np.array([0.0050, 0.0225]), (0.0085, 0.0125)) * _half(w, p) * _gate(p[:, 2], 0.07)
+    )
 
 
 # Nasolabial fold: from beside the nose wing down round the mouth corner; the cheek rolls
@@ -346,7 +359,7 @@ def _lower_lid_window(w, p):
 # Marionette line: from the mouth corner down towards the jaw (mouthFrown).
 _MARIONETTE = (
     Crease(
-        _line((0.0265, -0.0440), (0.0300, -0.0540), (0.0300, -0.0660)),
+        _line((0.0265, -0.0440), (0.0300, -0.0540), (0.0318, -0.0660)),
         width=0.0019,
         taper=0.3,
         shoulder=0.45,
@@ -356,7 +369,7 @@ _MARIONETTE = (
 
 
 def _marionette_window(w, p):
-    return _ellipse(p * [w.side, 1, 1], np.array([0.0290, -0.0550]), (0.0085, 0.0160)) * _gate(p[:, 2], 0.05)
+    return _ellipse(p * [w.side, 1, 1], np.array([0.0293, -0.0550]), (0.0085, 0.0160), 0.12) * _gate(p[:, 2], 0.05)
 
 
 # Chin (mentalis, midline): the horizontal mental crease under the lower lip and the
@@ -370,14 +383,17 @@ _MENTAL = (
         ripple=(0.3, 1.5, 1.0),
     ),
 )
-_DIMPLE_RNG = np.random.default_rng(20010801)  # fixed: the dimples are part of the model
-_DIMPLES = np.array(
+_DIMPLE_RNG = np.random.default_rng(20010801)  # fixed seed: the dimples are part of the model
+_DIMPLE_GRID = np.array(
     [
-        (x + _DIMPLE_RNG.uniform(-0.0012, 0.0012), y + _DIMPLE_RNG.uniform(-0.0012, 0.0012))
+        (x, y)
         for y in np.arange(-0.0740, -0.0625, 0.0042)
         for x in np.arange(-0.0150, 0.0151, 0.0045) + (0.00225 if round((y + 0.074) / 0.0042) % 2 else 0.0)
     ]
 )
+_DIMPLES = _DIMPLE_GRID + _DIMPLE_RNG.uniform(-0.0013, 0.0013, _DIMPLE_GRID.shape)
+_DIMPLE_DEPTH = _DIMPLE_RNG.uniform(0.35, 0.7, len(_DIMPLES))
+_DIMPLE_SIZE = _DIMPLE_RNG.uniform(0.0015, 0.0020, len(_DIMPLES))
 
 
 def _chin_window(w, p):
@@ -385,10 +401,13 @@ def _chin_window(w, p):
 
 
 def _chin_profile(w, p, widen):
+    """The mental crease and the dimples ("orange peel") of the chin pad below it: pits
+    of 1.5-2 mm radius at a jittered 4.5 mm spacing, of random depth."""
     xy = p[:, :2]
     crease = _profile(_MENTAL, xy, widen)
-    d, _ = cKDTree(_DIMPLES).query(xy)
-    pits = 0.55 * np.exp(-((d / (0.0017 * widen)) ** 2)) * bump((xy[:, 1] + 0.0680) / 0.0090) * bump(xy[:, 0] / 0.0185)
+    d, k = cKDTree(_DIMPLES).query(xy)
+    pad = bump((xy[:, 1] + 0.0680) / 0.0090) * bump(xy[:, 0] / 0.0185)
+    pits = _DIMPLE_DEPTH[k] * np.exp(-((d / (_DIMPLE_SIZE[k] * widen)) ** 2)) * pad
     return np.maximum(crease, pits)
 
 
@@ -398,6 +417,21 @@ def _sided_profile(creases):
 
     return profile
 
+
+CREASES: dict[str, tuple[Crease, ...]] = {
+    "forehead": _FOREHEAD,
+    "glabella": _GLABELLA,
+    "corrugator": _CORRUGATOR,
+    "nose": _NOSE,
+    "nasolabial": _NASOLABIAL,
+    "crows_feet": _CROWS,
+    "lower_lid": _LOWER_LID,
+    "marionette": _MARIONETTE,
+    "chin": _MENTAL,
+}
+"""The crease lines of each wrinkle family (the chin's dimples are not lines: :data:`DIMPLES`)."""
+DIMPLES = _DIMPLES
+"""Centres (N, 2) metres of the chin's dimples; radii 1.5-2 mm at age 0.5."""
 
 _FIELDS = {
     "forehead": (_forehead_window, _sided_profile(_FOREHEAD)),
