@@ -3,8 +3,9 @@
     PYOPENGL_PLATFORM=egl python scripts/contact_sheet.py [--out assets/contact_sheet.png]
 
 Rows 1..N: every built-in identity with its procedural skin albedo (exact Lambert,
-:mod:`eri3d.render`). Last rows: shading only (albedo 1) for two identities, where the
-expression wrinkles show best. Columns: neutral and the named expression presets.
+:mod:`eri3d.render`). Last rows: shading only (albedo 1, shown at exposure
+:data:`SHADING_EXPOSURE` so that lit skin does not clip to white) for two identities,
+where the expression wrinkles show best. Columns: neutral and the named expression presets.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ LABEL_H, LABEL_W = 22, 96
 LIGHTS = [DirectionalLight(direction=(0.45, -0.55, -0.7), intensity=1.6)]
 AMBIENT = (0.18, 0.18, 0.18)
 SHADING_ROWS = ("margaret", "diego")
+SHADING_EXPOSURE = 0.55
 
 
 def _label(img, text, x, y):
@@ -58,7 +60,8 @@ def render_sheet(model) -> np.ndarray:
             mesh = model.mesh(identity, expression, albedo=albedo)
             res = renderer.render(mesh, cam, LIGHTS, ambient=AMBIENT, albedo=textured)
             x0 = LABEL_W + j * TILE
-            sheet[y0 : y0 + TILE, x0 : x0 + TILE] = np.clip(res.color, 0.0, 1.0)
+            exposure = 1.0 if textured else SHADING_EXPOSURE
+            sheet[y0 : y0 + TILE, x0 : x0 + TILE] = np.clip(exposure * res.color, 0.0, 1.0)
     return sheet
 
 
