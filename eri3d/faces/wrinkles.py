@@ -14,9 +14,10 @@ A crease is a curve in the frontal (x, y) projection with a cross-section
 ``exp(-(d / w)^2) - shoulder * exp(-(d / (2.5 w))^2)`` at distance ``d`` from it: a
 valley of width ``w`` flanked by low rolls of compressed skin (so folds, not engraved
 grooves), tapering to nothing at the curve's ends and varying in depth along it.
-Widths are at least the level-2 mesh's local edge length (2.2 mm on the forehead,
-0.6-1.7 mm round the eyes and mouth), so the creases are sampled, not aliased, and span
-3 px or more in a 512 px render of the face.
+The width at half depth (``1.67 w``, 1.8-3.7 mm at age 0.5) is at least about the level-2 mesh's
+local edge length there (2.2 mm on the forehead, 0.6-1.7 mm round the eyes and mouth), so
+the creases are sampled, not aliased, and span 3 px or more in a 512 px render of the face
+(0.5 mm per pixel). The chin adds dimples ("orange peel", :data:`DIMPLES`).
 
 Age (the identity macro ``age``: 0.5 = 25 years .. 1 = 90 years, :func:`age_scales`):
 with ``t = (age - 0.5) / 0.5``, depth grows as ``1 + AGE_DEPTH * t`` and width as
@@ -251,8 +252,9 @@ def _corrugator_window(w, p):
     )
 
 
-# Procerus / nasal root: a horizontal crease across the root of the nose (browDown) and
-# the oblique "bunny lines" on the nose's side walls (noseSneer).
+# Nasal root and bunny lines (noseSneer): a horizontal crease across the root of the nose
+# and short oblique lines on the upper sides of the nose (kept off the steep side walls,
+# where lines drawn in the frontal projection would spread into rings).
 _NOSE = (
     Crease(
         _line((-0.0060, 0.0283), (0.0040, 0.0286), (0.0110, 0.0305)),
@@ -499,10 +501,12 @@ WRINKLES: tuple[Wrinkle, ...] = (
     Wrinkle("chin", 0, {"mouthShrugLower": 2.5, "mouthRollLower": 2.0}, 0.0023),
 )
 """All wrinkles: forehead lines (browInnerUp centre, browOuterUp sides), glabellar "11"
-lines (browDown), corrugator obliques (browInnerUp: sad, worry), nasal root and bunny
-lines (noseSneer, browDown), nasolabial folds (mouthSmile, cheekSquint), crow's feet and
-lower-lid creases (cheekSquint, eyeSquint), marionette lines (mouthFrown) and the chin's
-mental crease and dimpling (mouthShrugLower, mouthRollLower, mouthPress)."""
+lines (browDown; browInnerUp with browDown), corrugator obliques (browInnerUp with
+browDown: sad; browDown: frown), nasal root and bunny lines (noseSneer), nasolabial folds
+(mouthSmile, cheekSquint), crow's feet (cheekSquint, mouthSmile), lower-lid creases
+(eyeSquint, cheekSquint), marionette lines (mouthFrown) and the chin's mental crease and
+dimpling (mouthShrugLower, mouthRollLower). Gains above 1 let a moderate weight crease
+fully (``sad``'s mouthShrugLower 0.4); depths are metres at full drive and age 0.5."""
 
 
 def _clearance(canonical: np.ndarray, part: np.ndarray, sel: np.ndarray) -> np.ndarray:
