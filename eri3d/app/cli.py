@@ -210,6 +210,120 @@ def demo(
     )
 
 
+@app.command("dataset")
+@guarded
+def dataset(
+    out: Path | None = typer.Option(None, "--out", "-o", help="Dataset folder to make or complete (resumable)."),
+    n: int | None = typer.Option(None, "--n", help="Number of samples (with --out)."),
+    seed: int = typer.Option(0, "--seed", help="Master seed; sample i's seed derives from (seed, i)."),
+    workers: int | None = typer.Option(None, "--workers", "-j", help="Local worker processes (default 1)."),
+    scheduler: str | None = typer.Option(
+        None, "--scheduler", help="Dask scheduler address (tcp://host:8786): render on that cluster instead."
+    ),
+    config: Path | None = typer.Option(None, "--config", help="JSON or TOML file of distributions (see the card)."),
+    verify: Path | None = typer.Option(None, "--verify", help="Re-check a finished set: exit 2 if anything is bad."),
+    score: Path | None = typer.Option(None, "--score", help="Score a set: PSNR/SSIM per expression, table and plots."),
+) -> None:
+    """Synthetic ground-truth sets: A, A', B, true B', B_g and B' by the ERI, with every
+    parameter, masks and landmarks; deterministic, resumable, parallel (local or Dask).
+
+    Make:   eri3d dataset --out DIR --n N --seed S [--workers K | --scheduler ADDRESS] [--config FILE]
+    Check:  eri3d dataset --verify DIR        Score:  eri3d dataset --score DIR
+    """
+    import time
+
+    from rich.console import Console
+
+    modes = [name for name, v in (("--out", out), ("--verify", verify), ("--score", score)) if v is not None]
+    if len(modes) != 1:
+        raise InputError("dataset: give exactly one of --out DIR (make), --verify DIR or --score DIR")
+    if verify is not None:
+        from ..dataset.verify import verify as verify_set
+
+        report = verify_set(verify)
+        if not report.ok:
+            lines = "\n  ".join(report.problems)
+            raise InputError(f"{verify}: {len(report.problems)} problem(s):\n  {lines}")
+        typer.echo(f"{verify}: ok, {report.samples} samples, {report.files} files match their sha256")
+        return
+    if score is not None:
+        from rich.table import Table
+
+        from ..dataset.score import format_cell, summary_columns
+        from ..dataset.score import score as score_set
+
+        report = score_set(score)
+        table = Table(title=f"{score}: against the true B' (mean ± 95 % CI; gain: paired, over B_g)")
+        columns = summary_columns(report.methods)
+        for name in ["expression", "region", "n"] + [c[0] for c in columns]:
+            table.add_column(name, justify="left" if name in ("expression", "region") else "right")
+        for e in report.summary:
+            table.add_row(e["label"], e["region"], str(e["n"]), *(format_cell(e[key], d) for _, key, d in columns))
+        Console().print(table)
+        typer.echo("wrote " + ", ".join(str(p) for p in report.written))
+        return
+    if n is None:
+        raise InputError("dataset: --out needs --n N (the number of samples)")
+    if workers is not None and scheduler is not None:
+        raise InputError("dataset: give --workers (local processes) or --scheduler (a Dask cluster), not both")
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    from ..dataset.config import default_config, load_config
+    from ..dataset.run import generate
+
+    cfg = load_config(config) if config is not None else default_config()
+    client = None
+    if scheduler is not None:
+        try:
+            from distributed import Client
+        except ImportError:
+            raise InputError("--scheduler needs Dask: pip install 'eri3d[cluster]'") from None
+        try:
+            client = Client(scheduler, timeout="20s")
+        except OSError as exc:
+            raise InputError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+    rate = TextColumn("{task.fields[rate]}")
+    columns = (
+        TextColumn("samples"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        rate,
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+    )
+    console = Console(stderr=True)
+    try:
+        with Progress(*columns, console=console) as progress:
+            task = progress.add_task("samples", total=n, rate="")
+            start: dict = {}
+
+            def on_progress(done: int, total: int) -> None:
+                now = time.perf_counter()
+                if not start:  # samples kept from an earlier run do not count towards the speed
+                    start["at"] = (now, done)
+                    progress.reset(task, total=total, completed=done, rate="")
+                t0, done0 = start["at"]
+                speed = (done - done0) / (now - t0) if done > done0 else 0.0
+                progress.update(task, completed=done, rate=f"{speed:.2f} samples/s" if speed else "")
+
+            report = generate(out, n, seed, cfg, workers=workers or 1, client=client, progress=on_progress)
+    finally:
+        if client is not None:
+            client.close()
+    peak = max(report.peak_rss_mb.values(), default=0.0)
+    typer.echo(
+        f"eri3d dataset: {report.n} samples in {report.out} ({report.made} made, {report.kept} kept) "
+        f"in {report.seconds:.1f} s; peak memory per worker {peak:.0f} MB"
+    )
+
+
 def main() -> None:
     """Entry point of the ``eri3d`` script and ``python -m eri3d``."""
     app()

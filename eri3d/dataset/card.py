@@ -1,0 +1,191 @@
+"""The dataset card: ``README.md`` (what the set is, how it was drawn, how to read it) and
+``contact_sheet.png`` (the first samples), written into the dataset folder at the end of
+every run. Both depend only on the header and the records, so they are as deterministic
+as the samples."""
+
+from __future__ import annotations
+
+from collections import Counter
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from ..io.images import encode_png
+from . import layout
+from .config import SPEC, flat_keys
+from .sample import ARRAY_DOC
+
+__all__ = ["write_card", "contact_sheet", "SHEET_COLUMNS"]
+
+SHEET_COLUMNS = (
+    ("A", "A"),
+    ("A_prime", "A'"),
+    ("B", "B"),
+    ("B_g", "B_g (geometry)"),
+    ("B_prime_image_eri", "B' (image ERI)"),
+    ("B_prime_true", "B' (truth)"),
+)
+SHEET_ROWS = 8
+TILE = 128
+LABEL_W, LABEL_H = 112, 22
+
+
+def write_card(root: Path, head: dict, records: dict[int, dict]) -> None:
+    """Write ``README.md`` and ``contact_sheet.png`` of the set in ``root`` (atomically)."""
+    root = Path(root)
+    first = [records[i] for i in sorted(records)[:SHEET_ROWS]]
+    if first:
+        layout.write_atomically(root / layout.CONTACT_SHEET, encode_png(contact_sheet(root, first)))
+    layout.write_atomically(root / layout.CARD, card_text(head, records).encode())
+
+
+def _label(img: np.ndarray, text: str, x: int, y: int, scale: float = 0.4) -> None:
+    """Write light text into the float image ``img`` (OpenCV draws on 8-bit only)."""
+    ink = np.zeros(img.shape[:2], np.uint8)
+    cv2.putText(ink, text, (x, y), cv2.FONT_HERSHEY_SIMPLEX, scale, 255, 1, cv2.LINE_AA)
+    a = (ink.astype(np.float32) / 255.0)[..., None]
+    img[:] = img * (1 - a) + 0.8 * a
+
+
+def contact_sheet(root: Path, records: list[dict]) -> np.ndarray:
+    """(H, W, 3) float32 linear RGB: one row per record (index and expression at the left),
+    the columns of :data:`SHEET_COLUMNS`, each image scaled to :data:`TILE` pixels."""
+    cols = len(SHEET_COLUMNS)
+    sheet = np.zeros((LABEL_H + TILE * len(records), LABEL_W + TILE * cols, 3), np.float32)
+    for j, (_, title) in enumerate(SHEET_COLUMNS):
+        _label(sheet, title, LABEL_W + j * TILE + 4, LABEL_H - 7)
+    for i, record in enumerate(records):
+        with np.load(Path(root) / layout.sample_folder(record["index"]) / "arrays.npz") as arrays:
+            y0 = LABEL_H + i * TILE
+            _label(sheet, f"#{record['id']}", 4, y0 + TILE // 2 - 6)
+            _label(sheet, record["label"], 4, y0 + TILE // 2 + 12)
+            for j, (key, _) in enumerate(SHEET_COLUMNS):
+                tile = cv2.resize(np.clip(arrays[key], 0.0, 1.0), (TILE, TILE), interpolation=cv2.INTER_AREA)
+                sheet[y0 : y0 + TILE, LABEL_W + j * TILE : LABEL_W + (j + 1) * TILE] = tile
+    return sheet
+
+
+def _value(v) -> str:
+    if isinstance(v, list) and len(v) == 2 and all(isinstance(x, (int, float)) for x in v):
+        return f"{v[0]:g} .. {v[1]:g}" if v[0] != v[1] else f"{v[0]:g}"
+    if isinstance(v, list):
+        return ", ".join(map(str, v)) if v else "(none)"
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def _get(config: dict, dotted: str):
+    for part in dotted.split("."):
+        config = config[part]
+    return config
+
+
+def _counts(values) -> str:
+    c = Counter(values)
+    return ", ".join(f"{k} {v}" for k, v in sorted(c.items(), key=lambda kv: (-kv[1], str(kv[0]))))
+
+
+def card_text(head: dict, records: dict[int, dict]) -> str:
+    """The README of a set (Markdown)."""
+    config, n = head["config"], head["n"]
+    recs = [records[i] for i in sorted(records)]
+    params = [r["parameters"] for r in recs]
+    gen = head["generator"]
+    lines = [
+        "# eri3d synthetic ground-truth set",
+        "",
+        f"{len(recs)} of {n} samples, master seed {head['seed']}, made by {gen['name']} {gen['version']} "
+        f"(layout format {gen['format']}). Remake or complete it, byte for byte, with",
+        "",
+        "```",
+        f"eri3d dataset --out DIR --n {n} --seed {head['seed']} --config config.json",
+        "eri3d dataset --verify DIR    # every file against its sha256",
+        "eri3d dataset --score DIR     # PSNR / SSIM of B_g and B' against the truth, per expression",
+        "```",
+        "",
+        "Each sample: two people A and B (random blends of MakeHuman identity targets, CC0) and one "
+        "expression. A (A neutral), A' (A with the expression) and B (B neutral) are the inputs of "
+        "expression mapping; B' true (B with the expression, rendered) is the ground truth; B_g "
+        "(geometric warp) and B' by the image-space expression ratio image (Liu, Shan, Zhang 2001, "
+        "Steps 1-5) are the two answers to score.",
+        "",
+        "![contact sheet](contact_sheet.png)",
+        "",
+        "## Drawn in this set",
+        "",
+        f"- expressions: {_counts(p['expression']['label'] for p in params)}",
+        f"- built-in identities: {_counts(p[k]['name'] or 'random blend' for p in params for k in ('identity_a', 'identity_b'))}",  # noqa: E501
+        f"- skin tones: {_counts(p[k]['tone'] for p in params for k in ('identity_a', 'identity_b'))}",
+        f"- lights per sample: {_counts(len(p['lights_a']['lights']) for p in params)}",
+        f"- B lit differently from A: {sum(p['lights_b_differ'] for p in params)} samples",
+        "",
+        "## Parameter distributions",
+        "",
+        "Every value is drawn uniformly in its range (`lo .. hi`) or among its names. Each topic "
+        "(identity A, identity B, expression, camera, lights A, lights B) draws from its own random "
+        "stream, spawned from the sample's seed.",
+        "",
+        "| key | value | meaning |",
+        "| --- | --- | --- |",
+    ]
+    for key, spec in flat_keys(SPEC):
+        lines.append(f"| `{key}` | {_value(_get(config, key))} | {spec.doc} |")
+    lines += [
+        "",
+        "## Layout",
+        "",
+        "```",
+        "dataset.json            header: format, generator, master seed, n, the config",
+        "config.json             the config alone (what --config takes)",
+        "manifest.jsonl          one JSON record per sample, sorted by index (schema: manifest.schema.json):",
+        "                        index, id, seed, generator, label, parameters, files [{path, sha256, bytes}]",
+        "samples/000000/         one folder per sample",
+        "  arrays.npz            every array, lossless",
+        "  parameters.json       every parameter of the sample (as in its manifest record)",
+        "  *.png                 8-bit sRGB pictures for looking at",
+        "contact_sheet.png       the first samples",
+        "```",
+        "",
+        "A sample's seed is 53 bits of `numpy.random.SeedSequence(master_seed, spawn_key=(index,))`: "
+        "samples do not depend on each other, nor on the number of workers that made them.",
+        "",
+        "### arrays.npz",
+        "",
+        "A NumPy `.npz` archive: `numpy.load(path)` gives a dict-like of arrays (no pickles). "
+        "Images are float32 **linear light**, unclipped (exact Lambert) or pyrender's PBR output "
+        "decoded with `c ** 2.2`; encode with the sRGB curve to display. `<X>` is one of "
+        "`A`, `A_prime`, `B`, `B_prime_true`.",
+        "",
+        "```python",
+        "import numpy as np",
+        'with np.load("samples/000000/arrays.npz") as s:',
+        '    b_true, b_eri, face = s["B_prime_true"], s["B_prime_image_eri"], s["face"]',
+        "```",
+        "",
+        "| array | what it holds |",
+        "| --- | --- |",
+    ]
+    lines += [f"| `{k}` | {v} |" for k, v in ARRAY_DOC.items()]
+    lines += [
+        "",
+        "### Pictures",
+        "",
+        "| file | what it shows |",
+        "| --- | --- |",
+    ]
+    lines += [f"| `{k}` | `{v}` as 8-bit sRGB (clipped to [0, 1]) |" for k, v in layout.PICTURES.items()]
+    lines += [f"| `{k}` | {v} |" for k, v in layout.EXTRA_PICTURES.items()]
+    lines += [
+        "",
+        "### Coordinates",
+        "",
+        "Points are `(x, y)` pixels with pixel centres at integers, row 0 at the top. 3D points are metres "
+        "in the world frame (+Y up, the face looks along +Z, the middle of the face near (0, 0.01, 0)). "
+        "The camera pose is camera-to-world (OpenGL: it looks along its local -Z); lights are given by "
+        "their angles to the camera axis and in world space (`direction`: the way the light travels; "
+        "`intensity`: what the renderer uses, for point lights irradiance x distance^2).",
+        "",
+    ]
+    return "\n".join(lines)
