@@ -84,7 +84,7 @@ def _get(config: dict, dotted: str):
 
 def _counts(values) -> str:
     c = Counter(values)
-    return ", ".join(f"{k} {v}" for k, v in sorted(c.items(), key=lambda kv: (-kv[1], str(kv[0]))))
+    return ", ".join(f"{k}: {v}" for k, v in sorted(c.items(), key=lambda kv: (-kv[1], str(kv[0]))))
 
 
 def card_text(head: dict, records: dict[int, dict]) -> str:
@@ -97,10 +97,11 @@ def card_text(head: dict, records: dict[int, dict]) -> str:
         "# eri3d synthetic ground-truth set",
         "",
         f"{len(recs)} of {n} samples, master seed {head['seed']}, made by {gen['name']} {gen['version']} "
-        f"(layout format {gen['format']}). Remake or complete it, byte for byte, with",
+        f"(layout format {gen['format']}).",
         "",
         "```",
-        f"eri3d dataset --out DIR --n {n} --seed {head['seed']} --config config.json",
+        f"eri3d dataset --out DIR --n {n} --seed {head['seed']} --config config.json"
+        "   # remake or complete it, byte for byte",
         "eri3d dataset --verify DIR    # every file against its sha256",
         "eri3d dataset --score DIR     # PSNR / SSIM of B_g and B' against the truth, per expression",
         "```",

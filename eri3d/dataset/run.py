@@ -47,7 +47,8 @@ ProgressFn = Callable[[int, int], None]
 class RunReport:
     """What a :func:`generate` call did: ``made`` samples this run (``kept`` were already
     complete), in ``seconds``; ``peak_rss_mb`` maps each worker process id to its peak
-    resident memory (MB) as it reported it."""
+    resident memory (MB) as it reported it; ``sample_seconds`` / ``sample_cpu_seconds``
+    are the wall and CPU times of each sample made, in completion order."""
 
     out: Path
     n: int
@@ -55,6 +56,8 @@ class RunReport:
     kept: int
     seconds: float
     peak_rss_mb: dict[int, float] = field(default_factory=dict)
+    sample_seconds: list[float] = field(default_factory=list)
+    sample_cpu_seconds: list[float] = field(default_factory=list)
 
 
 # --- one sample, in whatever process runs it ------------------------------------------------
@@ -63,15 +66,17 @@ class RunReport:
 def produce_sample(out: str, config: dict, master_seed: int, index: int) -> tuple[dict, dict]:
     """Make sample ``index``: draw its parameters, render, map, write its folder
     crash-safely. Returns ``(manifest record, stats)``, stats ``{"pid", "peak_rss_mb",
-    "seconds"}`` (not part of the dataset)."""
-    start = time.perf_counter()
+    "seconds", "cpu_seconds"}`` (CPU time of the whole process, all threads; not part of the
+    dataset)."""
+    start, cpu = time.perf_counter(), time.process_time()
     seed = sample_seed(master_seed, index)
     params = draw_parameters(config, seed)
     arrays = render_sample(params)
     files = layout.sample_files(arrays, params, png=config["png"], compress=config["npz_compression"] == "deflate")
     entries = layout.write_sample(Path(out), index, files)
     record = layout.make_record(index, seed, params, entries)
-    return record, {"pid": os.getpid(), "peak_rss_mb": _peak_rss_mb(), "seconds": time.perf_counter() - start}
+    stats = {"pid": os.getpid(), "peak_rss_mb": _peak_rss_mb(), "seconds": time.perf_counter() - start}
+    return record, stats | {"cpu_seconds": time.process_time() - cpu}
 
 
 def _peak_rss_mb() -> float:
@@ -129,6 +134,8 @@ def generate(
             report.made += 1
             pid = stats["pid"]
             report.peak_rss_mb[pid] = max(report.peak_rss_mb.get(pid, 0.0), stats["peak_rss_mb"])
+            report.sample_seconds.append(stats["seconds"])
+            report.sample_cpu_seconds.append(stats["cpu_seconds"])
             if progress:
                 progress(len(records), n)
 
@@ -251,6 +258,18 @@ def _worker_init(parent: int) -> None:
     if os.getppid() != parent:  # died before prctl took effect
         os._exit(1)
     threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+    _one_thread_per_process()
+
+
+def _one_thread_per_process() -> None:
+    """Worker processes are the parallelism: each renders (llvmpipe) and warps (numba) on one
+    thread, unless the environment sets ``LP_NUM_THREADS`` / ``NUMBA_NUM_THREADS``. Results
+    do not depend on thread counts (every pixel is computed alone)."""
+    os.environ.setdefault("LP_NUM_THREADS", "1")  # read when the EGL context is created
+    if "NUMBA_NUM_THREADS" not in os.environ:
+        import numba
+
+        numba.set_num_threads(1)
 
 
 def _watch_parent(parent: int) -> None:
@@ -292,5 +311,7 @@ def dask_task(index: int, *, out: str, config: dict, master_seed: int) -> tuple[
     global _RENDER_THREAD
     with _RENDER_THREAD_LOCK:
         if _RENDER_THREAD is None:
-            _RENDER_THREAD = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="eri3d-render")
+            _RENDER_THREAD = concurrent.futures.ThreadPoolExecutor(
+                1, thread_name_prefix="eri3d-render", initializer=_one_thread_per_process
+            )
     return _RENDER_THREAD.submit(produce_sample, out, config, master_seed, index).result()
