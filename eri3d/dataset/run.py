@@ -13,8 +13,11 @@ same whichever worker makes which sample, in whichever order.
 One OpenGL (EGL) context per process: a local worker renders in its main thread; on a Dask
 worker every sample is rendered on one dedicated thread of the worker process (EGL
 contexts are bound to a thread), so several worker threads only queue behind it. Run
-Dask workers with one thread each (``--nthreads 1``) for throughput. The output folder
-must be the same path on the client and on every worker (a shared file system).
+Dask workers with one thread each (``--nthreads 1``) for throughput. Worker processes
+(local or Dask) render and warp on one thread each -- the processes are the parallelism --
+unless ``LP_NUM_THREADS`` / ``NUMBA_NUM_THREADS`` are set in their environment; results
+do not depend on it. The output folder must be the same path on the client and on every
+worker (a shared file system).
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from . import layout
+from .config import resolve_config
 from .sample import draw_parameters, render_sample, sample_seed
 
 __all__ = ["generate", "produce_sample", "RunReport"]
@@ -97,7 +101,7 @@ def generate(
     client=None,
     progress: ProgressFn | None = None,
 ) -> RunReport:
-    """Make (or complete) the set of ``n`` samples of ``config`` (resolved, see
+    """Make (or complete) the set of ``n`` samples of ``config`` (a dict of config keys, see
     :func:`eri3d.dataset.config.resolve_config`) with master ``seed`` in folder ``out``.
 
     Parameters
@@ -119,6 +123,7 @@ def generate(
     _check_int("n", n, 1)
     _check_int("seed", seed, 0)
     _check_int("workers", workers, 1)
+    config = resolve_config(config)  # idempotent on a resolved config; checks a hand-made one
     start = time.perf_counter()
     root = Path(out).resolve()
     with _locked(root):

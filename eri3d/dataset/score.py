@@ -181,7 +181,7 @@ def _plot(summary: list[dict], methods: list[str]) -> bytes:
     rows = [("psnr", False, "PSNR (dB)"), ("ssim", False, "SSIM"), ("psnr", True, "PSNR gain (dB)")]
     rows.append(("ssim", True, "SSIM gain"))
     eris = [m for m in methods if m != "geometric"]
-    fig, axes = plt.subplots(len(rows), 2, figsize=(12, 13), constrained_layout=True)
+    fig, axes = plt.subplots(len(rows), 2, figsize=(12, 14), constrained_layout=True)
     for col, region in enumerate(REGIONS):
         entries = [e for e in summary if e["region"] == region]
         x = np.arange(len(entries))
@@ -202,11 +202,11 @@ def _plot(summary: list[dict], methods: list[str]) -> bytes:
                 ax.set_title(f"{ylabel} over B_g on the {where} (paired)")
             else:
                 ax.set_title(f"{ylabel.split()[0]} against the true B' on the {where}")
-            ax.set_xticks(x, [f"{e['label']}\n(n={e['n']})" for e in entries], fontsize=8)
+            ax.set_xticks(x, [f"{e['label']} ({e['n']})" for e in entries], fontsize=8, rotation=25, ha="right")
             ax.set_ylabel(ylabel)
             ax.grid(axis="y", alpha=0.3)
             ax.legend(fontsize=8)
-    fig.suptitle("eri3d dataset score: mean and 95 % confidence interval over samples")
+    fig.suptitle("eri3d dataset score: mean and 95 % confidence interval over samples (n per expression)")
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=90, metadata={"Software": None})
     plt.close(fig)
