@@ -220,15 +220,21 @@ def dataset(
     scheduler: str | None = typer.Option(
         None, "--scheduler", help="Dask scheduler address (tcp://host:8786): render on that cluster instead."
     ),
-    config: Path | None = typer.Option(None, "--config", help="JSON or TOML file of distributions (see the card)."),
+    config: Path | None = typer.Option(
+        None,
+        "--config",
+        help="JSON or TOML file of distributions (keys: eri3d.dataset.config.SPEC, listed in each set's README).",
+    ),
     verify: Path | None = typer.Option(None, "--verify", help="Re-check a finished set: exit 2 if anything is bad."),
     score: Path | None = typer.Option(None, "--score", help="Score a set: PSNR/SSIM per expression, table and plots."),
 ) -> None:
     """Synthetic ground-truth sets: A, A', B, true B', B_g and B' by the ERI, with every
     parameter, masks and landmarks; deterministic, resumable, parallel (local or Dask).
 
+    \b
     Make:   eri3d dataset --out DIR --n N --seed S [--workers K | --scheduler ADDRESS] [--config FILE]
-    Check:  eri3d dataset --verify DIR        Score:  eri3d dataset --score DIR
+    Check:  eri3d dataset --verify DIR
+    Score:  eri3d dataset --score DIR
     """
     import time
 
