@@ -27,7 +27,6 @@ from eri3d.dataset.sample import (
     draw_parameters,
     render_sample,
     sample_seed,
-    texture_space_products,
     wrinkled_mesh,
 )
 from eri3d.dataset.score import score
@@ -95,7 +94,7 @@ def reference(tmp_path_factory, cfg):
         ({"expression": {"random_probability": 1.5}}, "'expression.random_probability'"),
         ({"eri": {"filtering": "yes"}}, "'eri.filtering'"),
         ({"camera": 3}, "'camera'"),
-        ({"texture_space": True}, "'texture_space'"),
+        ({"texture_space": "yes"}, "'texture_space'"),
     ],
 )
 def test_bad_config_error_names_the_key(raw, named):
@@ -103,13 +102,6 @@ def test_bad_config_error_names_the_key(raw, named):
         resolve_config(raw, source="my.json")
     assert named in str(err.value) and "my.json" in str(err.value)
     assert "expected" in str(err.value) or "valid keys" in str(err.value)
-
-
-def test_texture_space_is_refused_as_not_available_yet():
-    with pytest.raises(InputError, match="not available yet"):
-        resolve_config({"texture_space": True})
-    with pytest.raises(NotImplementedError):
-        texture_space_products({}, {}, (), model=None)
 
 
 def test_config_files_json_and_toml_and_the_cli_name_the_bad_key(tmp_path):

@@ -88,7 +88,7 @@ SPEC: dict[str, Any] = {
         None,
         ("deflate", "none"),
     ),
-    "texture_space": Key("bool", False, "Texture-space products (B' by UV ERI, the UV ERI): not available yet."),
+    "texture_space": Key("bool", True, "Texture-space products: B' by the UV-space detail ERI and the UV ERI."),
     "eri": {
         "mode": Key(
             "choice",
@@ -243,16 +243,11 @@ def resolve_config(raw: dict, *, source: str = "config") -> dict:
     ------
     InputError
         Naming ``source`` and the key: unknown key, wrong type, value outside the limits,
-        ``lo > hi``, or ``texture_space: true`` (not available yet).
+        or ``lo > hi``.
     """
     if not isinstance(raw, dict):
         raise InputError(f"{source}: expected an object of config keys, got {type(raw).__name__}")
     out = _resolve(raw, SPEC, "", source)
-    if out["texture_space"]:
-        raise InputError(
-            f"{source}: config key 'texture_space': true is not available yet (the texture-space pipeline, "
-            "eri3d.texture, is not part of this version); expected false"
-        )
     return out
 
 

@@ -40,6 +40,7 @@ from ..image.mapping import map_expression
 from ..render.lights import DirectionalLight, PointLight
 from ..render.renderer import Renderer
 from ..render.scene import Scene
+from ..texture import apply_texture_ratio, detail_ratio, fill_gutters, uv_rasterize
 from ..validate.groundtruth import Person, Shot, Studio
 from .config import BLENDSHAPES
 
@@ -384,7 +385,7 @@ def render_sample(params: dict, *, model: FaceModel | None = None, renderer: Ren
     for name, shot in shots.items():
         scene = studio_a.scene if name.startswith("A") else studio_b.scene
         arrays.update(render_passes(scene, studio_a.renderer, shot.mesh, r["passes"], name))
-    if params["texture_space"]:  # rejected by the config until eri3d.texture exists
+    if params["texture_space"]:
         arrays.update(texture_space_products(params, shots, (studio_a, studio_b), model=model))
     return arrays
 
@@ -420,6 +421,11 @@ ARRAY_DOC = {
     "B_prime_image_eri": "(H, W, 3) float32 linear RGB: B' by the image-space ERI, R * B_g (Steps 1-5).",
     "eri_image": "(H, W) or (H, W, 3) float32: the image-space ERI in B_g's frame (1.0 where invalid).",
     "eri_image_valid": "(H, W) bool: where the ERI is valid.",
+    "B_prime_texture_eri": "(H, W, 3) float32 linear RGB: B' by the texture-space detail ERI (baked under lights B)"
+    " in B's albedo, on B's smooth expression [texture_space].",
+    "eri_uv": "(T, T) or (T, T, 3) float32: the detail ERI in the model's UV layout, row 0 at v = 1 (1.0 where invalid)"
+    " [texture_space].",
+    "eri_uv_valid": "(T, T) bool: where the UV ERI is valid [texture_space].",
     "eri_image_weight": "(H, W) float32 in [0, 1]: Section 4's filter weight.",
     "face": "(H, W) bool: pixels inside both B and B' true (no silhouettes): where scores are taken.",
     "region": "(H, W) bool: face pixels inside the expression's wrinkle regions (may be empty).",
@@ -485,25 +491,34 @@ def render_passes(scene: Scene, renderer: Renderer, mesh: TexturedMesh, passes, 
 
 
 def texture_space_products(params: dict, shots: dict[str, Shot], studios, *, model: FaceModel) -> dict:
-    """The texture-space products of one sample, to be added to its arrays (not available yet).
-
-    To be wired to :mod:`eri3d.texture` (UV-space ERIs), which is not part of this version;
-    the config refuses ``texture_space: true`` until then. Contract:
-
-    Parameters
-    ----------
-    params : dict        the sample's parameters (:func:`draw_parameters`).
-    shots : dict         the four :class:`~eri3d.validate.groundtruth.Shot` s (``A``,
-        ``A_prime``, ``B``, ``B_prime_true``), meshes included (shared topology and UVs).
-    studios : (LookStudio, LookStudio)   the studios of A/A' (lights A) and B/B' (lights B).
-    model : FaceModel
+    """The texture-space products of one sample (the paper's Section 6, use (b) of
+    :mod:`eri3d.texture.mapping`): the detail ERI of A's expression -- shading of A' with its
+    wrinkles over that of A's smooth blendshape, baked per texel in the model's UV layout
+    **under B's lights** (in 3D the ERI can be baked under the lights it is shown under,
+    the fix of the paper's Section 7 limitation) -- multiplied into B's albedo and rendered
+    on B's smooth expression under lights B.
 
     Returns
     -------
-    dict with
-        ``B_prime_texture_eri`` (H, W, 3) float32 linear RGB: B' by the texture-space ERI,
-        rendered under lights B (the score compares it with ``B_g`` and ``B_prime_image_eri``);
-        ``eri_uv`` (T, T) or (T, T, 3) float32: the ERI in the model's UV layout (row 0 at
-        v = 1, 1.0 where invalid); ``eri_uv_valid`` (T, T) bool.
+    dict with ``B_prime_texture_eri`` (H, W, 3) float32 linear RGB (scored beside ``B_g``
+    and ``B_prime_image_eri``), ``eri_uv`` (T, T) or (T, T, 3) float32 (row 0 at v = 1,
+    1.0 where invalid) and ``eri_uv_valid`` (T, T) bool.
     """
-    raise NotImplementedError("texture-space products need eri3d.texture, which is not available yet")
+    studio_a, studio_b = studios
+    weights = params["expression"]["weights"]
+    person_a, person_b = person_of(params["identity_a"]), person_of(params["identity_b"])
+    a_prime = shots["A_prime"].mesh
+    a_smooth = studio_a.mesh(person_a, Look.of(weights, 0.0))
+    b_smooth = studio_b.mesh(person_b, Look.of(weights, 0.0))
+    uvmap = uv_rasterize(a_prime, params["render"]["texture_size"])
+    scene_b = studio_b.scene
+    eri = detail_ratio(a_smooth, a_prime, scene_b.lights, uvmap, ambient=scene_b.ambient)
+    albedo = fill_gutters(apply_texture_ratio(studio_b.albedo(person_b), eri), uvmap.coverage)
+    shot = studio_b.shoot(
+        person_b, Look.of(weights, 0.0), params["render"]["shading"], mesh=b_smooth.with_texture(albedo)
+    )
+    return {
+        "B_prime_texture_eri": np.ascontiguousarray(shot.linear, dtype=np.float32),
+        "eri_uv": np.ascontiguousarray(eri.ratio, dtype=np.float32),
+        "eri_uv_valid": eri.valid,
+    }
