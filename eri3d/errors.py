@@ -12,3 +12,8 @@ class InputError(ValueError):
 
 class RenderingUnavailableError(RuntimeError):
     """No usable OpenGL stack (EGL/Mesa); the message says what to install."""
+
+
+class FitError(InputError):
+    """Registering the face model to a user's mesh failed a stated bound (landmarks that
+    do not fit, a residual too large, faces turned over); the message gives the numbers."""

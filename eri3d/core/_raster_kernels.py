@@ -6,6 +6,7 @@ import numpy as np
 from numba import njit, prange
 
 INSIDE_EPS = 100 * np.finfo(np.float64).eps  # scipy's find_simplex tolerance on barycentrics
+STRICT_EPS = 1e-9  # coverage_count: a centre counts when every barycentric exceeds this
 
 
 @njit(parallel=True, cache=True, nogil=True)
@@ -37,6 +38,25 @@ def rasterize(start, tri, lo, hi, r, inv, h, w, want_bary):  # pragma: no cover 
                         bary[y, x, 1] = c1
                         bary[y, x, 2] = c2
     return labels, bary
+
+
+@njit(parallel=True, cache=True, nogil=True)
+def coverage_count(start, tri, lo, hi, r, inv, h, w):  # pragma: no cover - compiled
+    """counts (h, w) int32: triangles of each row's bucket whose barycentrics at the pixel
+    centre all exceed ``STRICT_EPS`` (same buckets and transforms as :func:`rasterize`)."""
+    counts = np.zeros((h, w), np.int32)
+    e = STRICT_EPS
+    for y in prange(h):
+        for k in range(start[y], start[y + 1]):
+            t = tri[k]
+            dy = y - r[t, 1]
+            for x in range(lo[t, 0], hi[t, 0] + 1):
+                dx = x - r[t, 0]
+                c0 = inv[t, 0] * dx + inv[t, 1] * dy
+                c1 = inv[t, 2] * dx + inv[t, 3] * dy
+                if c0 > e and c1 > e and 1.0 - c0 - c1 > e:
+                    counts[y, x] += 1
+    return counts
 
 
 @njit(parallel=True, cache=True, nogil=True)

@@ -3,7 +3,8 @@ its barycentric coordinates there.
 
 Used by the Delaunay warp (:mod:`eri3d.core.warp`: output pixels -> triangles of the
 destination points) and by the texture-space pipeline (:mod:`eri3d.texture`: texels ->
-triangles of a mesh's UV layout).
+triangles of a mesh's UV layout); :func:`coverage_count` counts, with the same buckets,
+how many triangles contain each centre strictly (overlapping UV charts, :mod:`eri3d.meshes`).
 
 Rule
 ----
@@ -24,10 +25,10 @@ from __future__ import annotations
 import numpy as np
 
 from . import _raster_kernels as _kernels
-from ._raster_kernels import INSIDE_EPS
+from ._raster_kernels import INSIDE_EPS, STRICT_EPS
 from .checks import check_shape
 
-__all__ = ["rasterize", "interpolate", "barycentric_transforms", "INSIDE_EPS"]
+__all__ = ["rasterize", "coverage_count", "interpolate", "barycentric_transforms", "INSIDE_EPS", "STRICT_EPS"]
 
 _RCOND_LIMIT = 1000 * np.finfo(np.float64).eps  # scipy's cut-off for a degenerate simplex
 
@@ -52,25 +53,9 @@ def barycentric_transforms(corners: np.ndarray):
     return np.ascontiguousarray(r), np.ascontiguousarray(inv), ok
 
 
-def rasterize(corners, shape, *, barycentrics: bool = True):
-    """Rasterise 2D triangles at pixel centres (see the module docstring for the rule).
-
-    Parameters
-    ----------
-    corners : (T, 3, 2) array_like of float
-        Triangle corners in ``(x, y)`` pixel coordinates, centres at integers.
-    shape : tuple
-        ``(H, W)`` (or ``(H, W, C)``) of the raster.
-    barycentrics : bool
-        Also return the barycentric coordinates.
-
-    Returns
-    -------
-    labels : (H, W) int32
-        Index of the covering triangle, -1 where no triangle covers the centre.
-    bary : (H, W, 3) float64, only with ``barycentrics=True``
-        Barycentric coordinates of each centre in its triangle (0 where uncovered).
-    """
+def _buckets(corners, shape):
+    """Row buckets of the triangles: CSR ``start`` (H + 1,), ``tri`` (ascending index per
+    row), clipped pixel boxes ``lo``/``hi`` (T, 2) and the barycentric transforms."""
     h, w = check_shape(shape, "shape")
     pts = np.asarray(corners, dtype=np.float64)
     if pts.ndim != 3 or pts.shape[1:] != (3, 2):
@@ -90,8 +75,44 @@ def rasterize(corners, shape, *, barycentrics: bool = True):
     order = np.lexsort((tri, rows))
     rows, tri = rows[order], tri[order]
     start = np.searchsorted(rows, np.arange(h + 1)).astype(np.int64)
-    labels, bary = _kernels.rasterize(start, tri.astype(np.int64), lo, hi, r, inv, h, w, barycentrics)
+    return h, w, start, tri.astype(np.int64), lo, hi, r, inv
+
+
+def rasterize(corners, shape, *, barycentrics: bool = True):
+    """Rasterise 2D triangles at pixel centres (see the module docstring for the rule).
+
+    Parameters
+    ----------
+    corners : (T, 3, 2) array_like of float
+        Triangle corners in ``(x, y)`` pixel coordinates, centres at integers.
+    shape : tuple
+        ``(H, W)`` (or ``(H, W, C)``) of the raster.
+    barycentrics : bool
+        Also return the barycentric coordinates.
+
+    Returns
+    -------
+    labels : (H, W) int32
+        Index of the covering triangle, -1 where no triangle covers the centre.
+    bary : (H, W, 3) float64, only with ``barycentrics=True``
+        Barycentric coordinates of each centre in its triangle (0 where uncovered).
+    """
+    h, w, start, tri, lo, hi, r, inv = _buckets(corners, shape)
+    labels, bary = _kernels.rasterize(start, tri, lo, hi, r, inv, h, w, barycentrics)
     return (labels, bary) if barycentrics else labels
+
+
+def coverage_count(corners, shape) -> np.ndarray:
+    """How many triangles of ``corners`` (T, 3, 2) contain each pixel centre *strictly*
+    (every barycentric above :data:`STRICT_EPS`): (H, W) int32.
+
+    Unlike :func:`rasterize`, a centre on (or within rounding of) a shared edge or vertex
+    counts for none of the triangles that meet there, so two triangles that only touch
+    never count twice; a count of 2 or more means the triangles overlap there (e.g. UV
+    charts laid over each other). Degenerate triangles count nowhere.
+    """
+    h, w, start, tri, lo, hi, r, inv = _buckets(corners, shape)
+    return _kernels.coverage_count(start, tri, lo, hi, r, inv, h, w)
 
 
 def interpolate(labels, bary, faces, attribute, *, normalize: bool = False) -> np.ndarray:
