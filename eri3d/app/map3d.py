@@ -1,4 +1,12 @@
-"""``eri3d map3d``: texture-space expression mapping on the built-in faces (Section 6).
+"""``eri3d map3d``: texture-space expression mapping (Section 6) onto a built-in face or a
+user's mesh.
+
+``--target`` is a built-in identity, or a mesh file (``.obj``, ``.glb``, ``.gltf``,
+``.ply``) with ``--landmarks`` (:func:`eri3d.io.pointfiles.load_mesh_landmarks`): the face
+model is registered to it and the expression and ERI carried over
+(:func:`eri3d.meshes.map_to_user_mesh`); its renders are geometry only | with the ERI
+(there is no ground truth), seen in the model frame, and ``scores.json`` holds the fit's
+residuals instead of scores.
 
 Registered on the command line by :mod:`eri3d.app.cli`. Writes into the output folder:
 
@@ -26,8 +34,9 @@ from ..faces.model import load_face_model
 from ..faces.presets import EXPRESSIONS, IDENTITIES
 from ..faces.regions import pixel_region, region_vertices
 from ..io.images import to_uint8_srgb
-from ..io.meshfiles import write_glb, write_obj
+from ..io.meshfiles import MESH_FORMATS, read_mesh, write_glb, write_obj
 from ..io.outputs import OutputFolder
+from ..io.pointfiles import load_mesh_landmarks
 from ..render.renderer import shared_renderer
 from ..render.scene import Scene, default_scene, front_camera
 from ..texture.builtin import map_builtin
@@ -71,7 +80,18 @@ def map3d(
         "erik", "--source", help=f"Person A, whose expression is mapped: {', '.join(IDENTITIES)}"
     ),
     expression: str = typer.Option("smile", "--expression", help=f"A's expression: {', '.join(EXPRESSIONS)}."),
-    target: str = typer.Option("diego", "--target", help="Person B, who receives it (a built-in identity)."),
+    target: str = typer.Option(
+        "diego",
+        "--target",
+        help="Person B, who receives it: a built-in identity, or a mesh file (.obj, .glb, .gltf, .ply) "
+        "with --landmarks.",
+    ),
+    landmarks: Path = typer.Option(
+        None,
+        "--landmarks",
+        help="For a mesh --target: its iBUG-68 landmarks, .json ({name: vertex index or [x, y, z]}, or a "
+        "list of 68) or .txt (68 lines of an index or 'x y z').",
+    ),
     out: Path = typer.Option(Path("eri3d-map3d"), "--out", "-o", help="Output folder (created if missing)."),
     use: str = typer.Option(
         "shaded",
@@ -83,19 +103,31 @@ def map3d(
     size: int = typer.Option(512, "--size", help="Render size in pixels."),
     subdivisions: int = typer.Option(2, "--subdivisions", help="Loop subdivision level of the meshes (0-3)."),
 ) -> None:
-    """Map a built-in person's expression, with its creases, onto another built-in person in
-    texture space (the paper's Section 6): new texture, textured mesh (OBJ, GLB) and renders."""
+    """Map a built-in person's expression, with its creases, onto another built-in person or a
+    user's mesh in texture space (the paper's Section 6): new texture, textured mesh (OBJ,
+    GLB) and renders."""
     from ..errors import InputError
 
-    for name, value in (("--source", source), ("--target", target)):
+    user_mesh = Path(target).suffix.lower() in MESH_FORMATS
+    for name, value in (("--source", source),) + (() if user_mesh else (("--target", target),)):
         if value not in IDENTITIES:
-            raise InputError(f"{name}: unknown identity {value!r}; valid: {', '.join(IDENTITIES)}")
+            raise InputError(
+                f"{name}: unknown identity {value!r}; valid: {', '.join(IDENTITIES)}"
+                + (f", or a mesh file ({', '.join(MESH_FORMATS)})" if name == "--target" else "")
+            )
+    if user_mesh and landmarks is None:
+        raise InputError(f"--landmarks: a mesh --target ({target}) needs its landmarks to register the face model")
+    if not user_mesh and landmarks is not None:
+        raise InputError("--landmarks: only for a mesh --target, not a built-in identity")
     if expression not in EXPRESSIONS:
         raise InputError(f"--expression: unknown expression {expression!r}; valid: {', '.join(EXPRESSIONS)}")
     if use not in ("shaded", "appearance"):
         raise InputError(f"--use: {use!r}; expected 'shaded' or 'appearance'")
     if size < 64:
         raise InputError(f"--size: {size}; expected at least 64 pixels")
+    if user_mesh:
+        _map_user_mesh(source, expression, Path(target), landmarks, out, use, texture_size, size, subdivisions)
+        return
     folder = OutputFolder(out, last="scores.json")
     try:
         model = load_face_model()
@@ -109,13 +141,7 @@ def map3d(
             texture_size=texture_size,
             subdivisions=subdivisions,
         )
-        folder.write_png("texture.png", result.texture, bits=16)
-        folder.write_bytes("texture_linear.npz", _npz(texture=result.texture))
-        folder.write_png("eri.png", ratio_to_display(result.eri.ratio), linear=False)
-        folder.write_bytes("eri.npz", _npz(ratio=result.eri.ratio, valid=result.eri.valid))
-        write_obj(folder.stage_dir() / "B_prime.obj", result.mesh, texture_bits=8)
-        write_glb(folder.stage_dir() / "B_prime.glb", result.mesh)
-        folder.adopt_staged()
+        _write_common(folder, result)
         rows, picture = _render_views(result, model, expression, size, subdivisions, supersample=3)
         folder.write_png("renders.png", to_uint8_srgb(picture, linear=False))
         doc = {"source": source, "expression": expression, "target": target, "use": use, "scores": rows}
@@ -128,5 +154,62 @@ def map3d(
     typer.echo(
         f"eri3d map3d: {source} -> {target}, {expression} ({use}): in the expression's region, front view, "
         f"PSNR {front['psnr_geometric']:.2f} dB geometry only -> {front['psnr_eri']:.2f} dB with the ERI; "
+        f"wrote {len(written)} files to {Path(out).resolve()}"
+    )
+
+
+def _write_common(folder: OutputFolder, result) -> None:
+    folder.write_png("texture.png", result.texture, bits=16)
+    folder.write_bytes("texture_linear.npz", _npz(texture=result.texture))
+    folder.write_png("eri.png", ratio_to_display(result.eri.ratio), linear=False)
+    folder.write_bytes("eri.npz", _npz(ratio=result.eri.ratio, valid=result.eri.valid))
+    write_obj(folder.stage_dir() / "B_prime.obj", result.mesh, texture_bits=8)
+    write_glb(folder.stage_dir() / "B_prime.glb", result.mesh)
+    folder.adopt_staged()
+
+
+def _map_user_mesh(source, expression, target: Path, landmarks: Path, out: Path, use, texture_size, size, subdivisions):
+    from dataclasses import asdict
+
+    from ..meshes.transfer import map_to_user_mesh
+
+    data = read_mesh(target)
+    marks = load_mesh_landmarks(landmarks)
+    folder = OutputFolder(out, last="scores.json", protect=(target, landmarks))
+    try:
+        model = load_face_model()
+        scene = default_scene(size)
+        result = map_to_user_mesh(
+            model, source, expression, data, marks, scene, use=use, texture_size=texture_size, subdivisions=subdivisions
+        )
+        _write_common(folder, result)
+        renderer = shared_renderer(size, size)
+        tiles = []
+        for yaw in VIEWS.values():
+            lit = scene.with_camera(front_camera(size, yaw_deg=yaw))
+            shown = Scene(lit.camera, lights=(), ambient=(1.0, 1.0, 1.0)) if result.unlit else lit
+            to_model = result.registration.to_model_frame
+            geo = shown.render(renderer, to_model(result.geometry_only), supersample=3)
+            eri = shown.render(renderer, to_model(result.mesh), supersample=3)
+            tiles.append(np.concatenate([geo.display, eri.display], axis=1))
+        folder.write_png("renders.png", to_uint8_srgb(np.concatenate(tiles, axis=0), linear=False))
+        reg = result.registration
+        doc = {
+            "source": source,
+            "expression": expression,
+            "target": str(target),
+            "use": use,
+            "uv_layout": result.user.unwrapped or "the file's",
+            "registration": {**asdict(reg.residual), "scale": reg.similarity.scale, "template": reg.template},
+        }
+        folder.write_text("scores.json", json.dumps(doc, indent=2) + "\n")
+    except BaseException:
+        folder.abort()
+        raise
+    written = folder.commit()
+    r = result.registration.residual
+    typer.echo(
+        f"eri3d map3d: {source} -> {target.name}, {expression} ({use}): fit residual {r.rms_mm:.2f} mm RMS "
+        f"({r.p95_mm:.2f} mm 95th percentile, {100 * r.mapped:.0f}% of the mesh mapped); "
         f"wrote {len(written)} files to {Path(out).resolve()}"
     )

@@ -45,7 +45,7 @@ from ..core.points import FeaturePoints, _image_size, ibug_names
 from ..errors import InputError
 from .images import write_text
 
-__all__ = ["load_points", "save_points", "encode_points"]
+__all__ = ["load_points", "save_points", "encode_points", "load_mesh_landmarks"]
 
 FORMAT = "eri3d-points"
 VERSION = 1
@@ -162,3 +162,47 @@ def save_points(path, points: FeaturePoints, *, image_size=None, protect=()) -> 
     """Write ``points`` as an eri3d JSON file (:func:`encode_points`), atomically.
     ``protect`` lists paths that must not be overwritten (the inputs of a run)."""
     return write_text(path, encode_points(points, image_size=image_size), protect=protect)
+
+
+def load_mesh_landmarks(path):
+    """Read 3D landmarks of a mesh (for :func:`eri3d.meshes.register_to_model`).
+
+    ``.json``: a list of 68 vertex indices or 68 ``[x, y, z]`` points (iBUG-68 order), or
+    an object ``{iBUG name: index or [x, y, z]}`` (a subset; optionally inside
+    ``{"landmarks": ...}``). ``.txt``: 68 lines, each a vertex index or ``x y z``
+    (``#`` comments and blank lines ignored). Returns a list or a dict, as
+    :func:`eri3d.meshes.register.landmark_pairs` takes them; names and counts are
+    checked there.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in (".json", ".txt"):
+        raise InputError(f"{path}: unknown landmarks file type {path.suffix!r}; expected .json or .txt")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(f"{path}: landmarks file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: cannot read landmarks file ({exc.__class__.__name__}: {exc})") from None
+    if suffix == ".json":
+        try:
+            doc = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise InputError(f"{path}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") from None
+        if isinstance(doc, dict) and "landmarks" in doc:
+            doc = doc["landmarks"]
+        if not isinstance(doc, (list, dict)):
+            raise InputError(f"{path}: expected a list of 68 landmarks or an object {{name: index or [x, y, z]}}")
+        return doc
+    rows = []
+    for number, line in enumerate(text.splitlines(), start=1):
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        fields = line.split()
+        if len(fields) not in (1, 3) or not all(_is_number(f) for f in fields):
+            raise InputError(f"{path}: line {number} is {line!r}; expected a vertex index or 'x y z'")
+        rows.append(
+            int(fields[0]) if len(fields) == 1 and float(fields[0]).is_integer() else [float(f) for f in fields]
+        )
+    return rows
