@@ -1,18 +1,21 @@
 """Carrying an expression and its ERI from the face model onto a user's mesh.
 
 Geometry (the paper's Step 2 lifted to 3D): deformation transfer of A -> A' onto B by
-displacements in local surface frames. At every model vertex the smooth expression's
-displacement ``d = A' - A`` is written in an orthonormal frame of A's surface there,
-``(t, n x t, n)`` with ``n`` the vertex normal and ``t`` the model's x axis (subject's
-right to left) projected onto the tangent plane (its y axis where x is nearly normal):
-``c = (t.d, (n x t).d, n.d)``. At a user vertex, mapped onto the model's surface by a
-:class:`~eri3d.meshes.register.Registration`, ``c`` and ``t`` are interpolated there and
-the frame is rebuilt on B's own surface: B's normal ``n_B`` and ``t_B`` = A's ``t``
-projected onto B's tangent plane (so both frames share their tangent direction), and
-``d_B = s R (c_0 t_B + c_1 (n_B x t_B) + c_2 n_B)`` in B's frame (``s R`` the
-registration's similarity: B's units and pose). A displacement along A's normal thus
-stays along B's normal, and a slide along the skin stays a slide along B's skin, whatever
-B's shape, size and pose. ``frames="global"`` instead moves by ``s R d`` (for comparison).
+displacements in local surface frames. A user vertex is mapped onto the model's surface
+(a triangle and barycentrics: :class:`~eri3d.meshes.register.Registration`); there the
+smooth expression's displacement ``d = A' - A`` is interpolated and written in an
+orthonormal frame of A's surface, ``(t, n x t, n)``: ``n`` A's normal (averaged over about
+:data:`FRAME_SMOOTHING_MM`, so the frame follows the face's shape, not a lip's edge) and
+``t`` the model's x axis (subject's right to left) projected onto the tangent plane (its
+y axis where x is nearly normal), ``c = (t.d, (n x t).d, n.d)``. B's frame is built at
+the same model point on the *fitted* model (B's shape on the model's topology): its
+normal ``n_B`` (averaged alike) and ``t_B`` = A's ``t`` projected onto B's tangent plane,
+so both frames share their tangent direction; then ``d_B = s R (c_0 t_B + c_1 (n_B x t_B)
++ c_2 n_B)`` in B's frame (``s R`` the registration's similarity: B's units and pose). A
+push along A's normal stays along B's normal and a slide along the skin stays a slide
+along B's skin, whatever B's shape, size and pose. Where ``n`` and ``n_B`` differ by more
+than :data:`MAX_FRAME_ANGLE_DEG` the frames are not trusted and ``d`` is carried
+unrotated; ``frames="global"`` does that everywhere (``d_B = s R d``).
 
 ERI: the texture-space ERI of A (:func:`eri3d.texture.detail_ratio` or
 :func:`eri3d.texture.bake_ratio`, in the model's UV layout) is resampled into B's own UV

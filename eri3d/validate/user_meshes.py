@@ -2,15 +2,16 @@
 
 :func:`remeshed_head` turns a built-in identity into what a user might bring: its welded
 surface at a subdivision level is split (trimesh's midpoint subdivision) and decimated
-(quadric edge collapse, ``fast-simplification``) to about ``faces`` triangles, every
-vertex is then slid by a seeded random tangent offset and put back onto the original
-surface (closest point), so that no vertex lies on a model vertex and none is off the
-surface; xatlas gives it a UV layout, and its albedo texture is the identity's skin
-albedo resampled into that layout through the known (ground-truth) correspondence.
+(quadric edge collapse, ``fast-simplification``) to about ``faces`` triangles, then one
+step of tangential relaxation and a small seeded tangent shake move every vertex off
+the model's vertices (to within the decimation's error of the surface); xatlas gives it
+a UV layout, and its albedo texture is the identity's skin albedo resampled into that
+layout through the known (ground-truth) correspondence: every vertex's closest point on
+the identity's surface, on the model piece its piece of the mesh lies on.
 
-Because every remeshed vertex is a known point of the original surface (triangle and
-barycentrics), the remeshed *true* expression is exact: each vertex moves by the model's
-expression displacement (with wrinkles) interpolated at its point. :func:`evaluate_user_mapping`
+Every remeshed vertex has a known point of the original surface (triangle and
+barycentrics), so the remeshed *true* expression is defined exactly: each vertex moves by
+the model's expression displacement (with wrinkles) interpolated at its point. :func:`evaluate_user_mapping`
 maps an expression onto such a target through registration and transfer
 (:func:`eri3d.meshes.map_to_user_mesh`) and scores renders against that truth: PSNR/SSIM
 in the expression's region and over the face (:mod:`eri3d.validate.scoring`), geometry
