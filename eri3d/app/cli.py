@@ -119,16 +119,41 @@ def _warn_if_folded(result) -> None:
         )
 
 
+class MotionMode(str, Enum):
+    auto = "auto"
+    similarity = "similarity"
+    raw = "raw"
+
+
+_DETECTED_HELP = (
+    "; default: the 68 iBUG points detected automatically (MediaPipe, offline; needs pip install 'eri3d[landmarks]')"
+)
+
+
 @app.command("map2d")
 @guarded
 def map2d(
     a: Path = typer.Argument(..., help="A: neutral face of person A (PNG, sRGB)."),
     a_prime: Path = typer.Argument(..., help="A': the same person with the expression."),
     b: Path = typer.Argument(..., help="B: neutral face of person B."),
-    points_a: Path = typer.Option(..., "--points-a", help="Feature points of A (.json or .pts)."),
-    points_a_prime: Path = typer.Option(..., "--points-a-prime", help="Feature points of A'."),
-    points_b: Path = typer.Option(..., "--points-b", help="Feature points of B."),
+    points_a: Path | None = typer.Option(
+        None, "--points-a", show_default=False, help="Feature points of A (.json or .pts)" + _DETECTED_HELP + "."
+    ),
+    points_a_prime: Path | None = typer.Option(
+        None, "--points-a-prime", show_default=False, help="Feature points of A'" + _DETECTED_HELP + "."
+    ),
+    points_b: Path | None = typer.Option(
+        None, "--points-b", show_default=False, help="Feature points of B" + _DETECTED_HELP + "."
+    ),
     out: Path = typer.Option(..., "--out", help="Output folder (created if missing)."),
+    motion: MotionMode = typer.Option(
+        MotionMode.auto,
+        "--motion",
+        help="Step 2's point motion A' - A on B: raw: as it is, in pixels (the paper); similarity: scaled and "
+        "rotated to B's face by the least-squares similarity transform of A's points onto B's (for faces of "
+        "different sizes). auto: similarity when any points were detected (photos), raw when all three point "
+        "files are given.",
+    ),
     mode: RatioMode = typer.Option(
         RatioMode.luma,
         "--mode",
@@ -154,19 +179,52 @@ def map2d(
     ),
 ) -> None:
     """Map A's expression onto B (paper Steps 1-5). Writes B_g.png, B_prime.png, ERI.png,
-    weight.png and B_g_points.json into OUT; never overwrites an input."""
-    inputs = (a, a_prime, b, points_a, points_a_prime, points_b)
+    weight.png and B_g_points.json into OUT, and A_points.json, A_prime_points.json,
+    B_points.json for the points it detected; never overwrites an input.
+
+    Without --points-a/--points-a-prime/--points-b the 68 iBUG points are detected on
+    that image (the eri3d[landmarks] extra), and --motion auto scales the expression's
+    motion to B's face (see eri3d.image.mapping.motion_transform)."""
+    inputs = tuple(p for p in (a, a_prime, b, points_a, points_a_prime, points_b) if p is not None)
     folder = OutputFolder(out, protect=inputs)
     try:
+        from ..io.pointfiles import encode_points
         from .results import MAPPING_FILES
 
-        folder.check_names(MAPPING_FILES)
+        roles = (("A", a, points_a, "--points-a"), ("A_prime", a_prime, points_a_prime, "--points-a-prime"))
+        roles += (("B", b, points_b, "--points-b"),)
+        detect_names = [f"{role}_points.json" for role, _, pts, _ in roles if pts is None]
+        folder.check_names(MAPPING_FILES + tuple(detect_names))
         _check_sizes((a, a_prime, b), max_pixels)
         images = {p: read_image(p) for p in (a, a_prime, b)}
-        pa = _load_points(points_a, images[a].shape, a)
-        pap = _load_points(points_a_prime, images[a_prime].shape, a_prime)
-        pb = _load_points(points_b, images[b].shape, b)
-        check_matching((str(points_a), pa), (str(points_a_prime), pap), (str(points_b), pb))
+        points, labels, detected = [], [], []
+        if detect_names:
+            from ..io.detect import FaceLandmarker
+
+            landmarker = FaceLandmarker()  # one model load for all images; closed explicitly below
+        try:
+            for role, image, pts, option in roles:
+                if pts is not None:
+                    points.append(_load_points(pts, images[image].shape, image))
+                    labels.append(str(pts))
+                    continue
+                found = landmarker.detect(images[image], name=str(image))
+                if found is None:
+                    raise InputError(
+                        f"{image}: the landmark detector found no face; mark the points by hand and pass {option} FILE"
+                    )
+                label = f"points detected on {image}"
+                check_points(found.points, images[image].shape, name=label)
+                points.append(found.points)
+                labels.append(label)
+                detected.append((role, found.points))
+        finally:
+            if detect_names:
+                landmarker.close()
+        pa, pap, pb = points
+        check_matching(*zip(labels, points))
+        if motion is MotionMode.auto:
+            motion = MotionMode.similarity if detected else MotionMode.raw
         masks = None if whole_image else (hull_mask(pa, images[a].shape), hull_mask(pap, images[a_prime].shape))
         result = map_expression(
             images[a],
@@ -179,9 +237,18 @@ def map2d(
             histogram_matching="face" if match_histograms else None,
             filtering=None if no_filter else FilterSettings(),
             face_masks=masks,
+            motion=motion.value,
         )
         _warn_if_folded(result)
         stage_mapping(result, folder)
+        for role, found in detected:
+            folder.write_text(f"{role}_points.json", encode_points(found))
+        if motion is MotionMode.similarity:
+            import math
+
+            m = result.motion_matrix  # s R: its first column is s (cos t, sin t)
+            scale, angle = math.hypot(m[0, 0], m[1, 0]), math.degrees(math.atan2(m[1, 0], m[0, 0]))
+            typer.echo(f"motion A' - A scaled by {scale:.3f} and rotated by {angle:+.1f} deg to B's face (--motion)")
     except BaseException:
         folder.abort()
         raise
