@@ -33,7 +33,7 @@ from .errors import InputError, RenderingUnavailableError
 from .faces import EXPRESSIONS, IDENTITIES, FaceModel, load_face_model, skin_albedo
 from .geometry import Camera, TexturedMesh, look_at
 from .image import MappingResult, map_expression, map_with_ratio, precompute_ratio
-from .io import load_points, read_image, save_points, write_png
+from .io import detect_landmarks, load_points, read_image, save_points, write_png
 from .render import DirectionalLight, PointLight, Renderer, RenderResult, Scene, default_scene, shared_renderer
 
 __all__ = [
@@ -71,6 +71,7 @@ __all__ = [
     "write_png",
     "load_points",
     "save_points",
+    "detect_landmarks",
     "InputError",
     "RenderingUnavailableError",
 ]
