@@ -33,7 +33,15 @@ from ..geometry.mesh import TexturedMesh
 from ..render.lights import DirectionalLight, Light, PointLight
 from .rasterize import UVMap, uv_rasterize
 
-__all__ = ["TextureRatio", "lambert_irradiance", "bake_irradiance", "bake_ratio", "lights_are_white", "SHADOW_OFFSET"]
+__all__ = [
+    "TextureRatio",
+    "lambert_irradiance",
+    "bake_irradiance",
+    "bake_ratio",
+    "lights_are_white",
+    "light_visibility",
+    "SHADOW_OFFSET",
+]
 
 SHADOW_OFFSET = 2e-4
 """Metres a shadow ray starts above the surface (along the normal), against self-hits."""
@@ -78,8 +86,10 @@ def lights_are_white(lights: Sequence[Light], ambient=(0.0, 0.0, 0.0)) -> bool:
     return all(np.allclose(c / max(np.abs(c).max(), 1e-300), ref, rtol=0, atol=1e-12) for c in colours)
 
 
-def _visibility(mesh: TexturedMesh, points: np.ndarray, normals: np.ndarray, light: Light) -> np.ndarray:
-    """(M,) float64: 1 where the ray from ``points`` towards ``light`` leaves the mesh."""
+def light_visibility(mesh: TexturedMesh, points: np.ndarray, normals: np.ndarray, light: Light) -> np.ndarray:
+    """(M,) float64: 1 where the ray from ``points`` (M, 3) metres, started ``SHADOW_OFFSET``
+    along the unit ``normals`` (M, 3), towards ``light`` leaves ``mesh`` unblocked, else 0.
+    The one visibility test of the package (texture bakes and shadowed image renders)."""
     import trimesh
 
     tm = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)
@@ -134,7 +144,7 @@ def lambert_irradiance(
             front = np.flatnonzero(lit & (cos > 0))
             vis = np.ones(len(cos))
             if len(front):
-                vis[front] = _visibility(mesh, flat_p[front], flat_n[front], light)
+                vis[front] = light_visibility(mesh, flat_p[front], flat_n[front], light)
             cos = cos * vis
         e += np.outer(cos, light.intensity * np.asarray(light.color, dtype=np.float64))
     return e.reshape(p.shape)
