@@ -259,6 +259,7 @@ def demo(
 
 
 from . import map3d as _map3d  # noqa: E402,F401  (registers ``eri3d map3d`` on ``app``)
+from . import validate_cmd as _validate_cmd  # noqa: E402,F401  (registers ``eri3d validate`` on ``app``)
 
 
 def main() -> None:

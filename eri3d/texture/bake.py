@@ -86,13 +86,28 @@ def lights_are_white(lights: Sequence[Light], ambient=(0.0, 0.0, 0.0)) -> bool:
     return all(np.allclose(c / max(np.abs(c).max(), 1e-300), ref, rtol=0, atol=1e-12) for c in colours)
 
 
+_RAY_MESHES: dict = {}
+_RAY_CACHE_SIZE = 4
+
+
+def _ray_mesh(mesh: TexturedMesh):
+    """A trimesh of ``mesh``'s geometry whose ray accelerator is kept for the next call on the
+    same arrays (a few meshes, keyed by array identity; the arrays are held, so ids stay unique)."""
+    import trimesh
+
+    key = (id(mesh.vertices), id(mesh.faces))
+    if key not in _RAY_MESHES:
+        while len(_RAY_MESHES) >= _RAY_CACHE_SIZE:
+            _RAY_MESHES.pop(next(iter(_RAY_MESHES)))
+        _RAY_MESHES[key] = (mesh.vertices, mesh.faces, trimesh.Trimesh(mesh.vertices, mesh.faces, process=False))
+    return _RAY_MESHES[key][2]
+
+
 def light_visibility(mesh: TexturedMesh, points: np.ndarray, normals: np.ndarray, light: Light) -> np.ndarray:
     """(M,) float64: 1 where the ray from ``points`` (M, 3) metres, started ``SHADOW_OFFSET``
     along the unit ``normals`` (M, 3), towards ``light`` leaves ``mesh`` unblocked, else 0.
     The one visibility test of the package (texture bakes and shadowed image renders)."""
-    import trimesh
-
-    tm = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)
+    tm = _ray_mesh(mesh)
     origins = points + SHADOW_OFFSET * normals
     if isinstance(light, DirectionalLight):
         dirs = np.broadcast_to(-light.direction, points.shape).copy()

@@ -106,7 +106,7 @@ class Settings:
             yaws=(0.0, 20.0, 40.0),
             light_angles=(0.0, 20.0, 40.0),
             random_textures=1,
-            mitsuba_spp=(4, 16),
+            mitsuba_spp=(2, 8),
             mitsuba_supersample=5,
             mitsuba_center=False,
         )
@@ -179,6 +179,7 @@ class Context:
         self.scene: Scene = default_scene(self.settings.size)
         self._meshes: dict = {}
         self._albedos: dict = {}
+        self._regions: dict = {}
 
     @cached_property
     def studio(self):
@@ -235,7 +236,10 @@ class Context:
         return self.uvmap.coverage & (part == self.model.part_names.index("skin"))
 
     def region_texels(self, expression) -> np.ndarray:
-        return expression_region_mask(self.model, expression, self.settings.texture_size) & self.skin_texels
+        """(N, N) bool: skin texels of the expression's wrinkle region (cached)."""
+        if expression not in self._regions:
+            self._regions[expression] = expression_region_mask(self.model, expression, self.settings.texture_size)
+        return self._regions[expression] & self.skin_texels
 
     def region_pixels(self, expression, mesh: TexturedMesh, scene: Scene | None = None) -> np.ndarray:
         """(H, W) bool: pixels of ``mesh``'s render showing the expression's region."""
@@ -1132,7 +1136,6 @@ def check_mitsuba(ctx: Context, *, reference=None) -> CheckResult:
     scene = Scene(default_scene(s.mitsuba_size).camera, lights=reference_lights(), ambient=(0.0, 0.0, 0.0))
     cam, k = scene.camera, s.mitsuba_supersample
     eri = {n: ctx.render(m, scene, albedo=False, supersample=k) for n, m in (("a", a), ("ap", ap))}
-    eri1 = {n: ctx.render(m, scene, albedo=False).color for n, m in (("a", a), ("ap", ap))}
     passes = {n: reference.render_passes(m, cam, scene.lights) for n, m in (("a", a), ("ap", ap))}
     base = eri["a"].mask & eri["ap"].mask & passes["a"]["facing"] & passes["ap"]["facing"]
     shadowed = np.concatenate([passes["a"]["shadowed"], passes["ap"]["shadowed"]])
@@ -1169,7 +1172,9 @@ def check_mitsuba(ctx: Context, *, reference=None) -> CheckResult:
         ca = reference.render_reference(a, cam, scene.lights, spp=1, pixel_filter="center")
         cap = reference.render_reference(ap, cam, scene.lights, spp=1, pixel_filter="center")
         r_c, m_c = _ratio(cap, ca, keep_centre)
-        r_e1, m_e1 = _ratio(eri1["ap"], eri1["a"], keep_centre)
+        r_e1, m_e1 = _ratio(
+            ctx.render(ap, scene, albedo=False).color, ctx.render(a, scene, albedo=False).color, keep_centre
+        )
         res.figures["pixel centres (no Monte Carlo noise)"] = {"ratio": _stats(np.abs(r_c - r_e1)[m_c & m_e1])}
     res.plots.append(
         {

@@ -1,0 +1,162 @@
+"""The validation's outputs: a rich terminal table, a JSON document and PNG plots of the
+:class:`~eri3d.validate.checks.CheckResult` list.
+
+* :func:`results_table` -- one row per criterion: check, equation, what is measured, the
+  measured figure, the tolerance or expectation, its reason, pass/fail.
+* :func:`results_json` -- everything measured (criteria, figures, plot data), JSON text.
+* :func:`plot_png` -- one PNG (bytes) per plot spec, drawn with matplotlib's Agg backend.
+  Specs are dicts: ``name``, ``title``, ``xlabel``, ``ylabel``, and either ``x`` with
+  ``lines`` (label -> y values; ``logx``/``logy``, ``annotate`` point labels) or
+  ``kind="bars"`` with ``groups`` and ``bars`` (label -> one value per group).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+
+import numpy as np
+
+from .checks import CheckResult
+
+__all__ = ["results_table", "results_json", "plot_png", "summary"]
+
+
+def _fmt(x) -> str:
+    if x is None:
+        return "-"
+    if isinstance(x, float) and not math.isfinite(x):
+        return "nan"
+    if x == 0:
+        return "0"
+    ax = abs(x)
+    return f"{x:.3g}" if 1e-3 <= ax < 1e4 else f"{x:.2e}"
+
+
+def results_table(results: list[CheckResult]):
+    """A :class:`rich.table.Table` of every criterion of every check."""
+    from rich.markup import escape
+    from rich.table import Table
+
+    table = Table(title="eri3d validate: the paper's equations against renders", show_lines=True)
+    for col, kw in (
+        ("check", {"style": "bold"}),
+        ("equation", {"max_width": 28}),
+        ("measured", {"max_width": 40}),
+        ("value", {"justify": "right"}),
+        ("expect", {"justify": "right"}),
+        ("reason", {"max_width": 42}),
+        ("", {"justify": "center"}),
+    ):
+        table.add_column(col, **kw)
+    marks = {True: "[green]pass[/green]", False: "[red]FAIL[/red]", None: "info"}
+    for r in results:
+        if r.skipped is not None:
+            table.add_row(
+                escape(r.title), escape(r.equation), "skipped", "-", "-", escape(r.skipped), "[yellow]skip[/yellow]"
+            )
+            continue
+        for i, c in enumerate(r.criteria):
+            expect = "-" if c.op == "info" else f"{c.op} {_fmt(c.limit)}"
+            table.add_row(
+                escape(r.title) if i == 0 else "",
+                escape(r.equation) if i == 0 else "",
+                escape(c.what),
+                _fmt(c.measured),
+                escape(expect),
+                escape(c.reason),
+                marks[c.passed],
+            )
+    return table
+
+
+def summary(results: list[CheckResult]) -> str:
+    """``"7 passed, 1 failed, 1 skipped"``."""
+    n = {s: sum(r.status == s for r in results) for s in ("pass", "fail", "skipped")}
+    return f"{n['pass']} passed, {n['fail']} failed, {n['skipped']} skipped"
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (np.floating, float)):
+        return float(x) if math.isfinite(float(x)) else None
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+def results_json(results: list[CheckResult], *, settings=None, plots: dict | None = None) -> str:
+    """JSON text of every check: status, criteria (with ``passed``), figures, plot data and
+    the written plot file names (``plots``: check key -> list of names)."""
+    from dataclasses import asdict
+
+    doc = {
+        "summary": summary(results),
+        "settings": asdict(settings) if settings is not None else None,
+        "checks": [
+            {
+                "key": r.key,
+                "title": r.title,
+                "equation": r.equation,
+                "status": r.status,
+                "skipped": r.skipped,
+                "seconds": r.seconds,
+                "criteria": [{**asdict(c), "passed": c.passed} for c in r.criteria],
+                "figures": r.figures,
+                "plot_data": r.plots,
+                "plot_files": (plots or {}).get(r.key, []),
+            }
+            for r in results
+        ],
+    }
+    return json.dumps(_jsonable(doc), indent=2) + "\n"
+
+
+def plot_png(spec: dict) -> bytes:
+    """One plot spec (see the module docstring) as PNG bytes (matplotlib, Agg backend)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(7.0, 4.4), dpi=110)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    if spec.get("kind") == "bars":
+        groups, bars = spec["groups"], spec["bars"]
+        width = 0.8 / max(len(bars), 1)
+        x = np.arange(len(groups))
+        for i, (label, values) in enumerate(bars.items()):
+            vals = [v if v is not None and np.isfinite(v) and v > 0 else np.nan for v in values]
+            ax.bar(x + (i - (len(bars) - 1) / 2) * width, vals, width, label=label)
+        ax.set_xticks(x, groups)
+    else:
+        x = spec["x"]
+        for label, ys in spec["lines"].items():
+            style = "--" if ("p90" in label or "p99" in label) else "-"
+            if "geometry only" in label or "baseline" in label:
+                style = ":"
+            kw = {"color": "0.5", "marker": None, "lw": 1.0} if "sqrt" in label else {"marker": "o", "ms": 3.5}
+            ax.plot(x, ys, ":" if "sqrt" in label else style, label=label, **kw)
+        if spec.get("annotate"):
+            first = next(iter(spec["lines"].values()))
+            for xi, yi, text in zip(x, first, spec["annotate"]):
+                ax.annotate(text, (xi, yi), textcoords="offset points", xytext=(3, 5), fontsize=7, color="0.35")
+        if spec.get("logx"):
+            ax.set_xscale("log", base=2)
+    if spec.get("logy"):
+        ax.set_yscale("log")
+    ax.set_title(spec.get("title", spec["name"]), fontsize=9.5)
+    ax.set_xlabel(spec.get("xlabel", ""), fontsize=8.5)
+    ax.set_ylabel(spec.get("ylabel", ""), fontsize=8.5)
+    ax.tick_params(labelsize=8)
+    ax.grid(True, alpha=0.3, which="both")
+    ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    return buf.getvalue()
