@@ -106,7 +106,7 @@ class Settings:
             yaws=(0.0, 20.0, 40.0),
             light_angles=(0.0, 20.0, 40.0),
             random_textures=1,
-            mitsuba_spp=(2, 8),
+            mitsuba_spp=(4, 16),
             mitsuba_supersample=5,
             mitsuba_center=False,
         )
@@ -1151,10 +1151,17 @@ def check_mitsuba(ctx: Context, *, reference=None) -> CheckResult:
         r_m, m_m = _ratio(map_, ma, keep_box)
         m = m_eri & m_m
         d = np.abs(r_eri - r_m)[m]
+        changed = m & (np.abs(r_eri - 1.0) >= CHANGED).any(-1)
+        d_changed = np.abs(r_eri - r_m)[changed]
         e = eri["a"].color.astype(np.float64)[m]
         scale = float(np.sum(ma[m] * e) / np.sum(ma[m].astype(np.float64) ** 2))
         shading = np.abs(scale * ma[m] - e) / e.max()
-        sweep[spp] = {"ratio": _stats(d), "shading_rel_to_peak": _stats(shading), "fitted_scale": scale}
+        sweep[spp] = {
+            "ratio": _stats(d_changed),
+            "ratio, all pixels": _stats(d),
+            "shading_rel_to_peak": _stats(shading),
+            "fitted_scale": scale,
+        }
     res.figures.update(
         {
             "size": s.mitsuba_size,
@@ -1162,6 +1169,7 @@ def check_mitsuba(ctx: Context, *, reference=None) -> CheckResult:
             "expression": expr,
             "eri3d supersample (box filter)": k,
             "pixels compared (box)": int(keep_box.sum()),
+            "of which the expression changes (|R - 1| >= 1e-3)": int(changed.sum()),
             "pixels excluded as Mitsuba-shadowed": int((base & shadowed.any(0)).sum()),
             "box filter, per spp": {str(k_): v for k_, v in sweep.items()},
         }
@@ -1181,7 +1189,7 @@ def check_mitsuba(ctx: Context, *, reference=None) -> CheckResult:
             "name": "mitsuba_spp",
             "title": f"eri3d vs Mitsuba 3, wrinkled head ({expr}), {s.mitsuba_size} px, box filter",
             "xlabel": "Mitsuba samples per pixel",
-            "ylabel": "|R_eri3d - R_mitsuba|",
+            "ylabel": "|R_eri3d - R_mitsuba|, pixels where |R - 1| >= 1e-3",
             "x": spps,
             "lines": {
                 "median": [sweep[n]["ratio"]["median"] for n in spps],
@@ -1195,7 +1203,7 @@ def check_mitsuba(ctx: Context, *, reference=None) -> CheckResult:
     p99 = [sweep[n]["ratio"]["p99"] for n in spps]
     res.criteria += [
         Criterion(
-            f"median |R_eri3d - R_mitsuba| at {spps[-1]} spp, {s.mitsuba_size} px",
+            f"median |R_eri3d - R_mitsuba| at {spps[-1]} spp, {s.mitsuba_size} px, pixels the expression changes",
             last["ratio"]["median"],
             "<",
             REFERENCE_TARGET,

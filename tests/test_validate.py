@@ -1,0 +1,319 @@
+"""``eri3d validate``: every check of the paper's equations passes on the quick setting, and
+every check fails when the maths it verifies is broken (a swapped light, albedo leaked into
+the shading, a deliberately wrong ratio, a mis-converted camera).
+
+The Mitsuba comparison needs the optional extra (``pip install 'eri3d[reference]'``); its
+tests are skipped, with that reason, when Mitsuba is absent."""
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from eri3d.texture.bake import bake_ratio
+from eri3d.validate import checks
+from eri3d.validate import reference as ref
+from eri3d.validate.checks import Context, Settings
+from eri3d.validate.report import plot_png, results_json, results_table
+
+pytestmark = pytest.mark.gl
+
+needs_mitsuba = pytest.mark.skipif(not ref.mitsuba_available(), reason=f"Mitsuba 3 not installed: {ref.INSTALL_HINT}")
+
+
+@pytest.fixture(scope="module")
+def ctx(renderer):
+    return Context(Settings.quick(), renderer=renderer)
+
+
+@pytest.fixture(scope="module")
+def results(ctx):
+    """Every check on the quick setting, run once for the module."""
+    names = [n for n in checks.CHECKS if n != "mitsuba"]
+    return {r.key: r for r in checks.run_checks(ctx, names)}
+
+
+def failed(result, prefix):
+    """The check failed, and precisely on the criterion starting with ``prefix``."""
+    return result.passed is False and result.criterion(prefix).passed is False
+
+
+# --- every check passes on the quick setting --------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", [n for n in checks.CHECKS if n != "mitsuba"])
+def test_check_passes_on_the_quick_setting(results, name):
+    r = results[name]
+    assert r.criteria and r.skipped is None
+    bad = [(c.what, c.measured, c.op, c.limit) for c in r.criteria if c.passed is False]
+    assert r.passed, bad
+    assert all(np.isfinite(c.measured) for c in r.criteria if c.op != "info")
+
+
+def test_exact_checks_are_tight_not_loose(results):
+    """The float tolerances are rounding bounds, and the measured figures reach the same order
+    (a tolerance orders of magnitude above what is measured would hide a real error)."""
+    eq5 = results["eq5_reflectance"].criterion("image space")
+    assert eq5.limit == pytest.approx(2**-23, rel=1e-6) and eq5.measured > eq5.limit / 10
+    assert results["eq1_lambert"].criterion("max |render").measured > 1e-7
+
+
+# --- and fails when the maths is broken ---------------------------------------------------------------------
+
+
+def test_eq1_fails_with_a_swapped_light(ctx):
+    def swapped(mesh, scene, albedo=True):
+        lights = list(scene.lights)
+        if len(lights) > 1:  # the first two lights exchange their colours
+            lights[0], lights[1] = replace(lights[0], color=lights[1].color), replace(lights[1], color=lights[0].color)
+        return ctx.renderer.render(mesh, scene.camera, lights, ambient=scene.ambient, albedo=albedo).color
+
+    assert failed(checks.check_lambert_analytic(ctx, render=swapped), "max |render")
+
+
+def test_eq1_fails_without_the_inverse_square(ctx):
+    def linear_falloff(mesh, scene, albedo=True):  # point lights at 1/d as if d were 1: wrong falloff
+        from eri3d.render import PointLight
+
+        lights = [
+            replace(li, intensity=li.intensity * float(np.linalg.norm(li.position)))
+            if isinstance(li, PointLight)
+            else li
+            for li in scene.lights
+        ]
+        return ctx.renderer.render(mesh, scene.camera, lights, ambient=scene.ambient, albedo=albedo).color
+
+    assert failed(checks.check_lambert_analytic(ctx, render=linear_falloff), "max |render")
+
+
+def _albedo_of(ctx, mesh, scene):
+    return ctx.renderer.render(mesh, scene.camera, (), ambient=(1.0, 1.0, 1.0)).color
+
+
+def test_eq5_fails_when_albedo_leaks_into_the_shading(ctx):
+    def leaky(mesh, scene, albedo=True):  # an albedo-dependent additive term, as subsurface light would be
+        c = ctx.render(mesh, scene, albedo=albedo).color
+        return c + np.float32(0.01) * _albedo_of(ctx, mesh, scene) ** 2
+
+    assert failed(checks.check_reflectance(ctx, render=leaky), "image space")
+
+
+def wrong_ratio(neutral, expression, lights, uvmap, ambient):
+    """A deliberately wrong ratio: 1% too strong."""
+    return bake_ratio(neutral, expression, lights, uvmap, ambient=ambient).ratio * np.float32(1.01)
+
+
+def test_eq8_fails_with_a_wrong_ratio(ctx):
+    assert failed(checks.check_identities(ctx, ratio=wrong_ratio), "t=0")
+
+
+def test_eq8_fails_when_the_ratio_ignores_the_shape(ctx):
+    """R_B replaced by R_A whatever B is: the error no longer grows with the shape difference."""
+    r = checks.check_identities(ctx, ratio=lambda n, e, li, uv, am: _same_as_a(ctx, e, li, uv, am))
+    assert failed(r, "rank correlation")
+
+
+def _same_as_a(ctx, expression, lights, uvmap, ambient):
+    """R_A for every B (looked up by which expression B shows)."""
+    s = ctx.settings
+    for expr in s.expressions:
+        if any(m is expression for k, m in ctx._meshes.items() if k[1] == expr):
+            return bake_ratio(ctx.mesh(s.person_a), ctx.mesh(s.person_a, expr), lights, uvmap, ambient=ambient).ratio
+    raise AssertionError("unknown expression mesh")
+
+
+def test_pose_fails_with_a_wrong_ratio(ctx):
+    assert failed(checks.check_pose(ctx, ratio=wrong_ratio), "texture space, yaw 0")
+
+
+def test_colour_fails_with_a_swapped_light(ctx):
+    """B' rendered with key and fill colours exchanged: the per-channel ERI no longer matches."""
+
+    def swapped(scene):
+        key, fill = scene.lights
+        return replace(scene, lights=(replace(key, color=fill.color), replace(fill, color=key.color)))
+
+    assert failed(checks.check_colour(ctx, truth_scene=swapped), "coloured lights: per-channel")
+
+
+def test_colour_fails_when_one_light_is_tinted(ctx):
+    """'One light colour' with the fill light slightly bluer: the channel ERIs differ."""
+    base = checks._default_render(ctx)
+
+    def tinted(mesh, scene, albedo=True):
+        key, fill = scene.lights
+        if np.allclose(key.color, fill.color):
+            scene = replace(scene, lights=(key, replace(fill, color=fill.color * np.array([0.98, 1.0, 1.02]))))
+        return base(mesh, scene, albedo)
+
+    assert failed(checks.check_colour(ctx, render=tinted), "one light colour")
+
+
+def test_light_changes_fail_when_scaling_is_not_uniform(ctx):
+    """'Scaling' that scales only the key light is a change of the lighting, not of intensity."""
+
+    def key_only(scene, k):
+        key, *rest = scene.lights
+        return replace(scene, lights=(replace(key, intensity=key.intensity * k), *rest))
+
+    assert failed(checks.check_light_changes(ctx, scale=key_only), "intensity")
+
+
+def test_shadows_fail_when_albedo_leaks_into_the_shading(ctx):
+    from eri3d.validate.shadows import render_shadowed
+
+    def leaky(mesh, scene, albedo=True):
+        c = render_shadowed(ctx.renderer, mesh, scene, albedo=albedo).color
+        return c + np.float32(0.01) * _albedo_of(ctx, mesh, scene) ** 2
+
+    assert failed(checks.check_shadows(ctx, shadowed=leaky), "image space, shadowed")
+
+
+def test_pbr_check_fails_when_the_renderer_is_lambert(ctx):
+    """If 'PBR' were Lambert with 8-bit output, its departure would be the quantisation floor."""
+
+    def lambert_8bit(mesh, scene, albedo=True):
+        return checks._quantised_lambert(ctx.render(mesh, scene, albedo=albedo).color)
+
+    assert failed(checks.check_pbr(ctx, render=lambert_8bit), "PBR albedo dependence")
+
+
+# --- the pieces ---------------------------------------------------------------------------------------------
+
+
+def test_pinned_mesh_keeps_points_and_takes_expression_normals(ctx):
+    a, ap = ctx.mesh("erik"), ctx.mesh("erik", "smile")
+    p = checks.pinned(a, ap)
+    assert p.vertices is a.vertices and p.normals is ap.normals and p.uv is a.uv
+
+
+def test_blend_identity_goes_from_a_to_c(ctx):
+    model = ctx.model
+    v0 = model.identity_vertices(checks.blend_identity("erik", "diego", 0.0))
+    v1 = model.identity_vertices(checks.blend_identity("erik", "diego", 1.0))
+    np.testing.assert_allclose(v0, model.identity_vertices("erik"), atol=1e-12)
+    np.testing.assert_allclose(v1, model.identity_vertices("diego"), atol=1e-12)
+
+
+def test_shadowed_render_darkens_only_occluded_pixels(ctx):
+    from eri3d.validate.shadows import render_shadowed
+
+    scene = checks.shadow_scene(ctx.scene)
+    sh = render_shadowed(ctx.renderer, ctx.mesh("erik"), scene, albedo=False)
+    occluded = ~sh.visibility.all(axis=0)
+    assert occluded[sh.mask].mean() > 0.01
+    assert np.all(sh.color <= sh.unshadowed + 1e-6)
+    free = sh.mask & ~occluded
+    np.testing.assert_allclose(sh.color[free], sh.unshadowed[free], rtol=4 * checks.ULP, atol=0)
+    assert np.all(sh.color[sh.mask & occluded].sum(-1) < sh.unshadowed[sh.mask & occluded].sum(-1))
+
+
+# --- Mitsuba -------------------------------------------------------------------------------------------------
+
+
+@needs_mitsuba
+def test_mitsuba_agrees_on_a_wrinkled_head_at_256px(ctx):
+    r = checks.check_mitsuba(ctx)
+    assert ctx.settings.mitsuba_size == 256 and ctx.settings.mitsuba_subdivisions == 2
+    bad = [(c.what, c.measured, c.op, c.limit) for c in r.criteria if c.passed is False]
+    assert r.passed, bad
+    assert r.criterion("median").measured < 1e-3  # the issue's target
+    spps = [str(n) for n in ctx.settings.mitsuba_spp]
+    p99 = [r.figures["box filter, per spp"][n]["ratio"]["p99"] for n in spps]
+    assert p99 == sorted(p99, reverse=True)  # Monte Carlo noise: the tail falls with the sample count
+
+
+@pytest.fixture(scope="module")
+def small_ctx(renderer):
+    return Context(
+        replace(Settings.quick(), mitsuba_size=64, mitsuba_subdivisions=1, mitsuba_spp=(1, 4)), renderer=renderer
+    )
+
+
+@needs_mitsuba
+def test_mitsuba_check_fails_with_a_mirrored_camera(small_ctx, monkeypatch):
+    monkeypatch.setattr(ref, "GL_FROM_MITSUBA", np.diag([1.0, 1.0, -1.0, 1.0]))  # forgets the x flip
+    assert failed(checks.check_mitsuba(small_ctx), "median")
+
+
+@needs_mitsuba
+def test_mitsuba_check_fails_without_the_pi_of_the_diffuse_bsdf(small_ctx, monkeypatch):
+    """Radiance instead of irradiance (ratios unchanged): the fitted scale is pi, not 1."""
+    real = ref.render_reference
+    monkeypatch.setattr(ref, "render_reference", lambda *a, **k: real(*a, **k) / np.float32(np.pi))
+    r = checks.check_mitsuba(small_ctx)
+    assert failed(r, "fitted global scale")
+    assert r.criterion("fitted global scale").measured == pytest.approx(np.pi - 1, abs=0.01)
+
+
+@needs_mitsuba
+def test_mitsuba_pixel_centres_reproject_onto_eri3d_pixels():
+    """Mitsuba's hit point at each pixel centre projects (eri3d Camera.project) onto that pixel."""
+    from eri3d.geometry.camera import Camera, look_at
+    from eri3d.validate.analytic import radial_sphere
+
+    cam = Camera(64, 48, pose=look_at((0.7, -0.4, 3.0), (0.1, 0.05, 0.0)), yfov=0.6)
+    mesh = radial_sphere(cam, centre=(0.45, 0.3, -0.2), radius=0.3, subdivisions=3).mesh
+    p = ref.render_passes(mesh, cam)
+    rows, cols = np.nonzero(p["hit"])
+    xy, _ = cam.project(p["position"][rows, cols])
+    assert len(rows) > 100
+    assert np.abs(xy - np.c_[cols, rows]).max() < 1e-3
+
+
+def test_reference_absent_says_how_to_install(ctx, monkeypatch):
+    monkeypatch.setattr(ref, "mitsuba_available", lambda: False)
+    r = checks.check_mitsuba(ctx)
+    assert r.status == "skipped" and "pip install 'eri3d[reference]'" in r.skipped
+
+
+# --- report and command line --------------------------------------------------------------------------------
+
+
+def test_report_json_table_and_plots(results):
+    rs = list(results.values())
+    doc = json.loads(results_json(rs, settings=Settings.quick()))
+    assert [c["key"] for c in doc["checks"]] == [r.key for r in rs]
+    assert all(c["status"] == "pass" for c in doc["checks"])
+    assert results_table(rs).row_count == sum(len(r.criteria) for r in rs)
+    specs = [spec for r in rs for spec in r.plots]
+    assert {"fig13_pose", "sec32_light_direction", "pbr_departure"} <= {s["name"] for s in specs}
+    png = plot_png(specs[0])
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_cli_validate_writes_json_and_plots(tmp_path):
+    from eri3d.app.cli import app
+
+    out = tmp_path / "v"
+    res = CliRunner().invoke(
+        app, ["validate", "--quick", "--only", "eq1_lambert", "--only", "sec32_lights", "--out", str(out)]
+    )
+    assert res.exit_code == 0, res.output
+    doc = json.loads((out / "validation.json").read_text())
+    assert [c["key"] for c in doc["checks"]] == ["eq1_lambert", "sec32_lights"]
+    assert (out / "sec32_light_direction.png").is_file() and "2 passed, 0 failed" in res.output
+
+
+def test_cli_validate_exit_status_1_when_a_check_fails(tmp_path, monkeypatch):
+    from eri3d.app.cli import app
+
+    real = checks.CHECKS["eq1_lambert"]
+
+    def broken(ctx):
+        r = real(ctx)
+        r.criteria[0].measured = 1.0
+        return r
+
+    monkeypatch.setitem(checks.CHECKS, "eq1_lambert", broken)
+    res = CliRunner().invoke(app, ["validate", "--quick", "--only", "eq1_lambert", "--out", str(tmp_path / "v")])
+    assert res.exit_code == 1 and "1 failed" in res.output
+
+
+def test_cli_validate_rejects_an_unknown_check(tmp_path):
+    from eri3d.app.cli import app
+
+    res = CliRunner().invoke(app, ["validate", "--only", "eq99", "--out", str(tmp_path / "v")])
+    assert res.exit_code == 2 and "unknown check 'eq99'" in res.output
