@@ -289,12 +289,13 @@ def test_cli_validate_writes_json_and_plots(tmp_path):
 
     out = tmp_path / "v"
     res = CliRunner().invoke(
-        app, ["validate", "--quick", "--only", "eq1_lambert", "--only", "sec32_lights", "--out", str(out)]
+        app, ["validate", "--quick", "--only", "eq1_lambert", "--only", "fig13_pose", "--out", str(out)]
     )
     assert res.exit_code == 0, res.output
     doc = json.loads((out / "validation.json").read_text())
-    assert [c["key"] for c in doc["checks"]] == ["eq1_lambert", "sec32_lights"]
-    assert (out / "sec32_light_direction.png").is_file() and "2 passed, 0 failed" in res.output
+    assert [c["key"] for c in doc["checks"]] == ["eq1_lambert", "fig13_pose"]
+    assert doc["checks"][1]["plot_files"] == ["fig13_pose.png"]
+    assert (out / "fig13_pose.png").read_bytes()[:4] == b"\x89PNG" and "2 passed, 0 failed" in res.output
 
 
 def test_cli_validate_exit_status_1_when_a_check_fails(tmp_path, monkeypatch):

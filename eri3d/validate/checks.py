@@ -67,6 +67,10 @@ SUM_RTOL = 24 * ULP
 """A ratio of float32 irradiances computed by two different float32 operation sequences
 (other light colours or intensities): each irradiance is an m-term sum (ambient + 2 lights)
 of two-factor products, about 6 roundings; two such ratios compared: 4 x 6."""
+CHANGED = 1e-3
+"""A pixel or texel whose ratio differs from 1 by at least this much is changed by the
+expression; statistics over all face pixels would be dominated by the many the expression
+leaves untouched (R = 1 exactly on both sides of a comparison)."""
 TEXTURE_RTOL = 4 * ULP
 """Texture-space results stored as float32 (texture, ratio, product): up to 4 roundings."""
 
@@ -292,10 +296,11 @@ def _stats(x) -> dict:
 
 
 def _spearman(x, y) -> float:
-    """Spearman rank correlation (ties get their mean rank); nan for fewer than 2 points."""
+    """Spearman rank correlation (ties get their mean rank); nan for fewer than 2 points or a
+    constant series (then nothing grows)."""
     from scipy.stats import spearmanr
 
-    if len(x) < 2:
+    if len(x) < 2 or np.ptp(x) == 0 or np.ptp(y) == 0:
         return float("nan")
     return float(spearmanr(x, y).statistic)
 
@@ -425,7 +430,8 @@ def check_reflectance(ctx: Context, *, render: RenderFn | None = None) -> CheckR
         e_ap = bake_irradiance(ap, ctx.uvmap, ctx.scene.lights, ctx.scene.ambient)
         r_tex_ref, m_tex = _ratio(e_ap, e_a, ctx.skin_texels)
         for name, rho in albedos.items():
-            r, m = _ratio(render(p.with_texture(rho), ctx.scene), render(a.with_texture(rho), ctx.scene), mask)
+            img_a = render(a.with_texture(rho), ctx.scene)
+            r, m = _ratio(render(p.with_texture(rho), ctx.scene), img_a, mask)
             both = m & m_ref
             e = _rel_rows(r, r_ref, both)
             img_worst = max(img_worst, float(e.max()))
@@ -435,7 +441,7 @@ def check_reflectance(ctx: Context, *, render: RenderFn | None = None) -> CheckR
             et = _rel_rows(rt, r_tex_ref, mt & m_tex)
             tex_worst = max(tex_worst, float(et.max()))
             # the same with the real A' in image space: surface points move between the renders
-            r_moved, mm = _ratio(render(ap.with_texture(rho), ctx.scene), render(a.with_texture(rho), ctx.scene), mask)
+            r_moved, mm = _ratio(render(ap.with_texture(rho), ctx.scene), img_a, mask)
             moved.append(float(np.median(np.abs(r_moved - r_moved_ref)[mm & mmr])))
             per[f"{expr} / {name}"] = {"image_max_rel": float(e.max()), "texture_max_rel": float(et.max())}
     res.figures["cases"] = per
@@ -468,9 +474,6 @@ def check_reflectance(ctx: Context, *, render: RenderFn | None = None) -> CheckR
 
 
 # --- Eqs. 7-9: the approximation across identities -----------------------------------------------------------
-
-CHANGED = 1e-3
-"""A texel whose ratio differs from 1 by at least this much is changed by the expression."""
 
 RatioFn = Callable[..., np.ndarray]
 """``ratio(neutral, expression, lights, uvmap, ambient) -> (N, N) or (N, N, 3) float32`` baked ERI."""
@@ -551,7 +554,7 @@ def check_identities(ctx: Context, *, ratio: RatioFn | None = None) -> CheckResu
         ),
         Criterion(
             "rank correlation of the median error with shape difference (worst region/expression)",
-            float(np.nanmin(spearmans)),
+            float(np.min(spearmans)),  # nan (fails) if some curve is flat
             ">=",
             0.9,
             "the paper: the error increases with the shape difference (at most one neighbour inversion)",
@@ -651,11 +654,18 @@ def check_pose(ctx: Context, *, ratio: RatioFn | None = None) -> CheckResult:
             "the paper: error increases with the pose difference (lights fixed, the head turns under them)",
         ),
         Criterion(
-            "image space: rank correlation of error with yaw",
+            "image space: rank correlation of the ERI's gain over geometry alone with yaw",
+            _spearman(s.yaws, np.subtract(out["image geometry only"], out["image ERI"])),
+            "<=",
+            -0.9,
+            "the paper (Fig. 13): the dimple is mapped less and less, then not at all, as the poses move apart",
+        ),
+        Criterion(
+            "image space: rank correlation of the error with yaw",
             _spearman(s.yaws, out["image ERI"]),
-            ">=",
-            0.9,
-            "the paper (Fig. 13): the mapping degrades as the poses move apart",
+            "info",
+            0.0,
+            "the error rises and then levels off near geometry alone's",
         ),
         Criterion(
             f"image space, yaw {s.yaws[-1]:g} vs 0: error ratio",
@@ -849,18 +859,25 @@ def check_light_changes(ctx: Context, *, scale: ScaleFn | None = None) -> CheckR
             "Section 3.2: exact under pure scaling; float32 shader sums (24 ulp bound)",
         ),
         Criterion(
-            f"key turned {s.light_angles[1]:g} deg: median |dR|",
-            d_med[1],
+            "key turned (every angle > 0): smallest median |dR|",
+            min(d_med[1:]),
             ">",
             TEXTURE_RTOL,
-            "Section 3.2: R depends on the light directions, so Eq. 10 no longer holds",
+            "Section 3.2: R depends on the light directions, so Eq. 10 no longer holds (beyond float32 rounding)",
         ),
         Criterion(
-            "rank correlation of median |dR| with the angle",
+            "rank correlation with the angle: median |dR|",
             _spearman(s.light_angles, d_med),
-            ">=",
-            0.9,
-            "the further the light turns, the more R changes",
+            "info",
+            0.0,
+            "no claim in the paper on how R changes with the angle",
+        ),
+        Criterion(
+            "rank correlation with the angle: p90 |dR|",
+            _spearman(s.light_angles, d_p90),
+            "info",
+            0.0,
+            "no claim in the paper on how R changes with the angle",
         ),
         Criterion(
             "histogram matching: fraction of the lighting error recovered (median over angles)",
@@ -1037,7 +1054,9 @@ def check_pbr(ctx: Context, *, render: RenderFn | None = None) -> CheckResult:
         a, ap = ctx.mesh(s.person_a), ctx.mesh(s.person_a, expr)
         p = pinned(a, ap)
         mask = ctx.render(a, albedo=False).mask
-        regions = {"face": mask, "expression": ctx.region_pixels(expr, a)}
+        r_shading, m_shading = _ratio(ctx.render(p, albedo=False).color, ctx.render(a, albedo=False).color, mask)
+        changed = m_shading & (np.abs(r_shading - 1.0) >= CHANGED).any(-1)
+        regions = {"changed": changed, "expression": ctx.region_pixels(expr, a)}
         pbr, lam, qnt = {}, {}, {}
         for tone in tones:
             rho = ctx.albedo(tone)
@@ -1075,11 +1094,12 @@ def check_pbr(ctx: Context, *, render: RenderFn | None = None) -> CheckResult:
             "logy": True,
         }
     )
-    worst_face = min(table[f"{e} / face"]["PBR: albedo dependence"]["median"] for e in s.expressions)
-    floor_face = max(table[f"{e} / face"]["Lambert 8-bit: albedo dependence"]["median"] for e in s.expressions)
+    worst_face = min(table[f"{e} / changed"]["PBR: albedo dependence"]["median"] for e in s.expressions)
+    floor_face = max(table[f"{e} / changed"]["Lambert 8-bit: albedo dependence"]["median"] for e in s.expressions)
     res.criteria += [
         Criterion(
-            "PBR albedo dependence (median, face, least expression) / 8-bit quantisation floor (worst)",
+            "PBR albedo dependence (median over the pixels the expression changes, least expression) / 8-bit "
+            "quantisation floor (worst)",
             worst_face / max(floor_face, 1e-30),
             ">",
             1.0,
