@@ -953,7 +953,7 @@ def check_shadows(ctx: Context, *, shadowed: ShadowFn | None = None) -> CheckRes
     r_c0, _ = _ratio(irr[("cp", False)], irr[("c", False)], ctx.skin_texels)
     changed = (np.abs(r_a0 - 1.0) >= CHANGED).any(-1) | (np.abs(r_c0 - 1.0) >= CHANGED).any(-1)
     differ = ((occluded["a"] != occluded["c"]) | (occluded["ap"] != occluded["cp"])) & changed
-    regions = {"face": ctx.skin_texels, "expression": ctx.region_texels(expr), "shadows differ": differ}
+    regions = {"changed skin": changed, "expression": ctx.region_texels(expr), "shadows differ": differ}
     across = {}
     for flag in (False, True):
         ra, ma = _ratio(irr[("ap", flag)], irr[("a", flag)], ctx.skin_texels)
@@ -1016,11 +1016,11 @@ def check_shadows(ctx: Context, *, shadowed: ShadowFn | None = None) -> CheckRes
             "a shadow edge that falls elsewhere on B than on A is not in R_B: self-shadowing breaks Eq. 8 there",
         ),
         Criterion(
-            "face: p99 |R_A - R_C| with / without shadows",
-            across["face, shadows"]["p99"] / max(across["face, no shadows"]["p99"], 1e-30),
+            "skin the expression changes: p90 |R_A - R_C| with / without shadows",
+            across["changed skin, shadows"]["p90"] / max(across["changed skin, no shadows"]["p90"], 1e-30),
             "info",
             0.0,
-            "over the whole face: shadowed in both gives R = 1 on both (ambient only), which lowers the median",
+            "over all changed skin: where both are shadowed only ambient + fill remain, on both sides alike",
         ),
     ]
     return res

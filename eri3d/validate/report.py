@@ -123,10 +123,11 @@ def plot_png(spec: dict) -> bytes:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(7.0, 4.4), dpi=110)
+    bars = spec.get("kind") == "bars"
+    fig = Figure(figsize=(9.5 if bars else 7.0, 4.4), dpi=110)
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
-    if spec.get("kind") == "bars":
+    if bars:
         groups, bars = spec["groups"], spec["bars"]
         width = 0.8 / max(len(bars), 1)
         x = np.arange(len(groups))
@@ -155,7 +156,10 @@ def plot_png(spec: dict) -> bytes:
     ax.set_ylabel(spec.get("ylabel", ""), fontsize=8.5)
     ax.tick_params(labelsize=8)
     ax.grid(True, alpha=0.3, which="both")
-    ax.legend(fontsize=7, loc="best")
+    if bars:  # beside the axes: bars fill them
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    else:
+        ax.legend(fontsize=7, loc="best")
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
