@@ -29,7 +29,7 @@ def validate(
     quick: bool = typer.Option(False, "--quick", help="Small renders and sweeps (about a minute; the test setting)."),
     out: Path = typer.Option(Path("eri3d-validate"), "--out", "-o", help="Output folder (created if missing)."),
     only: list[str] = typer.Option(
-        None, "--only", help="Run only these checks (repeatable): eq1_lambert, eq5_reflectance, ..."
+        None, "--only", metavar="CHECK", help="Run only this check (repeatable): eq1_lambert, eq5_reflectance, ..."
     ),
 ) -> None:
     """Check every equation of the paper numerically: Eq. 1/4 (exact Lambert), Eq. 5
@@ -64,7 +64,8 @@ def validate(
         folder.abort()
         raise
     folder.commit()
-    Console(width=200).print(results_table(results))
+    term = Console()
+    (term if term.is_terminal else Console(width=200)).print(results_table(results))  # wide when piped
     typer.echo(
         f"eri3d validate: {summary(results)}; wrote validation.json and "
         f"{sum(map(len, written.values()))} plots to {Path(out).resolve()}"

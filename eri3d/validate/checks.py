@@ -64,9 +64,10 @@ PRODUCT_RTOL = 2 * ULP / (1 - ULP)
 """A ratio of two float32 renders that share the shading ``E`` and multiply it by the same
 albedo: ``fl(rho E') / fl(rho E)`` against ``E' / E`` differs by two roundings."""
 SUM_RTOL = 24 * ULP
-"""A ratio of float32 irradiances computed by two different float32 operation sequences
-(other light colours or intensities): each irradiance is an m-term sum (ambient + 2 lights)
-of two-factor products, about 6 roundings; two such ratios compared: 4 x 6."""
+"""Two ratios of float32 irradiances computed by different float32 operation sequences (other
+light colours or intensities): the shader's irradiance, ambient + 2 lights, each term
+``fl(fl(I c) cos)``, summed twice and times the albedo, plus the rounding of the uniforms,
+is within 6 roundings of exact; a ratio of two within 12; two ratios of each other within 24."""
 CHANGED = 1e-3
 """A pixel or texel whose ratio differs from 1 by at least this much is changed by the
 expression; statistics over all face pixels would be dominated by the many the expression
@@ -445,7 +446,7 @@ def check_reflectance(ctx: Context, *, render: RenderFn | None = None) -> CheckR
             moved.append(float(np.median(np.abs(r_moved - r_moved_ref)[mm & mmr])))
             per[f"{expr} / {name}"] = {"image_max_rel": float(e.max()), "texture_max_rel": float(et.max())}
     res.figures["cases"] = per
-    res.figures["pixels_per_case"] = int(both.sum())
+    res.figures["pixels compared (last case)"] = int(both.sum())
     res.criteria += [
         Criterion(
             f"image space: max |R_rho - R_1| / R_1 ({len(albedos)} albedos x {len(s.expressions)} expressions)",
