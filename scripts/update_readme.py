@@ -52,6 +52,24 @@ def _relighting_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def _validation_table(doc: dict) -> str:
+    lines = [
+        f"`eri3d validate --quick` as the demo runs it: {doc['summary']}.",
+        "",
+        "| check | equation | measured | value | expected | |",
+        "|---|---|---|---:|---:|---|",
+    ]
+    for c in doc["checks"]:
+        for i, k in enumerate(c["criteria"]):
+            expect = "(reported)" if k["op"] == "info" else f"{k['op']} {k['limit']:.3g}"
+            status = {True: "pass", False: "FAIL", None: "info"}[k["passed"]]
+            lines.append(
+                f"| {c['title'] if i == 0 else ''} | {c['equation'] if i == 0 else ''} | {k['what']} "
+                f"| {k['measured']:.3g} | {expect} | {status} |"
+            )
+    return "\n".join(lines)
+
+
 def main() -> None:
     out = ROOT / "assets" / "readme"
     with tempfile.TemporaryDirectory() as tmp:
@@ -103,6 +121,11 @@ def main() -> None:
             "is wrong under L2; in texture space it can be baked again under L2 (wrinkle region):",
             "",
             _relighting_table(doc["relighting"]),
+            "",
+            "What is validated (each tolerance with its reason in `eri3d validate`'s output; the full sweeps, "
+            "with Mitsuba at up to 256 samples per pixel, run without `--quick`):",
+            "",
+            _validation_table(doc["validation"]),
             "",
             "Image space, both shading models, wrinkle region:",
             "",

@@ -69,6 +69,18 @@ def test_eri_beats_geometric_warp_in_the_expression_region_under_lambert(demo_ou
     assert tex["psnr_eri"] > tex["psnr_geometric"] + 1.0, tex
 
 
+def test_report_carries_the_validation_summary_and_its_plots(demo_out):
+    out, _ = demo_out
+    doc = json.loads((out / "scores.json").read_text())
+    checks = doc["validation"]["checks"]
+    assert {c["key"] for c in checks} >= {"eq1_lambert", "eq5_reflectance", "eq8_identities", "fig13_pose"}
+    assert all(c["status"] in ("pass", "skipped") for c in checks), [c["key"] for c in checks]
+    page = (out / "index.html").read_text()
+    assert "Validation: the paper's equations against renders" in page
+    assert any(p.name.startswith("validate_eq8") for p in out.glob("*.png"))
+    assert any(p.name.startswith("validate_fig13") for p in out.glob("*.png"))
+
+
 def test_rebaking_removes_the_lighting_limitation(demo_out):
     """Section 7: under B's changed lights, the ERI re-baked under them beats the one baked
     under A's lights, for every measured case and change."""

@@ -51,7 +51,14 @@ def moved(T, xy):
 @pytest.fixture(scope="module")
 def example():
     a, a_prime = read_image(EXAMPLES / "a.png"), read_image(EXAMPLES / "a_prime.png")
-    return a, a_prime, load_points(EXAMPLES / "a.json"), load_points(EXAMPLES / "a_prime.json")
+    pa, pap = load_points(EXAMPLES / "a.json"), load_points(EXAMPLES / "a_prime.json")
+    # keep the points well inside the frame (the support points reach the scalp), so that
+    # every transformed copy below stays inside its image
+    c = np.array(a.shape[:2][::-1]) / 2
+    keep = np.all(np.abs(np.r_[pa.xy, pap.xy] - c) < 0.36 * a.shape[0], axis=1)
+    keep = keep[: len(pa)] & keep[len(pa) :]
+    names = tuple(n for n, k in zip(pa.names, keep) if k)
+    return a, a_prime, FeaturePoints(names, pa.xy[keep]), FeaturePoints(names, pap.xy[keep])
 
 
 def photographed_again(example, scale, degrees):
@@ -145,8 +152,10 @@ def test_map2d_scales_the_motion_on_request_and_keeps_raw_for_point_files(exampl
     T, b, _, pb, truth_points = photographed_again(example, 0.6, 12.0)
     write_png(tmp_path / "B.png", b)
     save_points(tmp_path / "b.json", pb)
+    save_points(tmp_path / "a.json", pa)
+    save_points(tmp_path / "a_prime.json", pap)
     args = [str(EXAMPLES / "a.png"), str(EXAMPLES / "a_prime.png"), str(tmp_path / "B.png")]
-    args += ["--points-a", str(EXAMPLES / "a.json"), "--points-a-prime", str(EXAMPLES / "a_prime.json")]
+    args += ["--points-a", str(tmp_path / "a.json"), "--points-a-prime", str(tmp_path / "a_prime.json")]
     args += ["--points-b", str(tmp_path / "b.json")]
     runs = {}
     for motion in ("auto", "raw", "similarity"):

@@ -84,6 +84,7 @@ class DemoSettings:
     relighting: tuple[str, ...] = ("smile", "frown")  # cases measured under changed lights
     viewer_case: str | None = "smile"  # the case shown in the 3D viewer (None: no viewer)
     supersample: int = 3
+    validation: bool = True  # run `eri3d validate --quick` and show its summary
 
     @classmethod
     def quick(cls, **kw) -> DemoSettings:
@@ -107,7 +108,7 @@ class DemoSettings:
         n = len(self.cases) * len(self.shadings)
         if self.texture_space:
             n += len(self.cases) + 2 * len(self.relighting) + (self.viewer_case is not None)
-        return n
+        return n + (len(_validation_checks()) if self.validation else 0)
 
 
 @dataclass
@@ -172,6 +173,13 @@ class DemoResult:
     texture: dict[str, TextureCase] = field(default_factory=dict)
     relighting: list[dict] = field(default_factory=list)
     viewer: dict[str, bytes] = field(default_factory=dict)
+    validation: list = field(default_factory=list)  # eri3d.validate.checks.CheckResult, quick setting
+
+
+def _validation_checks() -> list[str]:
+    from ..validate.checks import CHECKS
+
+    return list(CHECKS)
 
 
 def viewer_glbs(studio: Studio, settings: DemoSettings, case: Case, tc: TextureCase, *, size: int = 512) -> dict:
@@ -215,6 +223,11 @@ def run_demo(
         for shading in settings.shadings:
             out.image.append(run_case(studio, settings, case, shading))
             step(f"{case.name} ({shading})")
+    if settings.validation:
+        from ..validate.checks import Context, Settings, run_checks
+
+        ctx = Context(Settings.quick(), model=studio.model, renderer=studio.renderer)
+        out.validation = run_checks(ctx, on_check=lambda name: step(f"validate: {name}"))
     if not settings.texture_space:
         return out
     pa, pb = settings.person_a, settings.person_b

@@ -257,6 +257,48 @@ th{background:#eee} td:first-child{text-align:left}
 td.best{font-weight:bold;background:#e3f4e3} figure{margin:1.2em 0} .note{color:#555;max-width:60em}"""
 
 
+def _validation_html(results, pngs: dict[str, bytes]) -> str:
+    """The validation summary: one row per criterion, and the plots of shape and pose."""
+    from ..validate.report import summary
+
+    rows = []
+    for r in results:
+        if r.skipped is not None:
+            rows.append(
+                {
+                    "check": r.title,
+                    "equation": r.equation,
+                    "measured": "skipped",
+                    "value": "",
+                    "expected": "",
+                    "status": r.skipped,
+                }
+            )
+            continue
+        for i, c in enumerate(r.criteria):
+            rows.append(
+                {
+                    "check": r.title if i == 0 else "",
+                    "equation": r.equation if i == 0 else "",
+                    "measured": c.what,
+                    "value": f"{c.measured:.3g}",
+                    "expected": "(reported)" if c.op == "info" else f"{c.op} {c.limit:.3g}",
+                    "status": {True: "pass", False: "FAIL", None: "info"}[c.passed],
+                }
+            )
+    plots = "".join(
+        f"<figure>{_img(name, pngs[name], name, jpeg=False)}</figure>"
+        for name in sorted(pngs)
+        if name.startswith(("validate_eq8", "validate_fig13"))
+    )
+    return (
+        "<h2>Validation: the paper's equations against renders</h2>"
+        f"<p class='note'><code>eri3d validate --quick</code>: {html.escape(summary(results))}. Each tolerance "
+        "is stated with its reason in <code>eri3d validate</code>'s own output and JSON; "
+        "<code>eri3d validate</code> without <code>--quick</code> runs the full sweeps.</p>" + _html_table(rows) + plots
+    )
+
+
 def _page(result: DemoResult, pngs: dict[str, bytes]) -> str:
     s: DemoSettings = result.settings
     head_rows = headline(result)
@@ -289,6 +331,8 @@ level {s.subdivisions}.</p>
             "<h2>B' in 3D</h2>"
             + viewer_snippet_html(result.viewer, viewer_id="viewer-b-prime", title=f"{s.viewer_case}: {s.identity_b}")
         )
+    if result.validation:
+        parts.append(_validation_html(result.validation, pngs))
     if result.relighting:
         rows = [
             {
@@ -361,6 +405,12 @@ def write_report(result: DemoResult, folder: OutputFolder) -> Path:
     for case, tc in result.texture.items():
         pngs[f"{case}_texture.png"] = encode_png(texture_figure(tc))
     pngs["gain.png"] = gain_plot(result)
+    if result.validation:
+        from ..validate.report import plot_png
+
+        for r in result.validation:
+            for spec in r.plots:
+                pngs[f"validate_{spec['name']}.png"] = plot_png(spec)
     for name, data in pngs.items():
         folder.write_bytes(name, data)
     rows = scores_table(result.image)
