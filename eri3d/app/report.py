@@ -258,7 +258,8 @@ td.best{font-weight:bold;background:#e3f4e3} figure{margin:1.2em 0} .note{color:
 
 
 def _validation_html(results, pngs: dict[str, bytes]) -> str:
-    """The validation summary: one row per criterion, and the plots of shape and pose."""
+    """The validation summary: one row per criterion, and its plots (error against shape and
+    pose difference, light direction, PBR, shadows, Mitsuba's sample count)."""
     from ..validate.report import summary
 
     rows = []
@@ -289,7 +290,7 @@ def _validation_html(results, pngs: dict[str, bytes]) -> str:
     plots = "".join(
         f"<figure>{_img(name, pngs[name], name, jpeg=False)}</figure>"
         for name in sorted(pngs)
-        if name.startswith(("validate_eq8", "validate_fig13"))
+        if name.startswith("validate_")
     )
     return (
         "<h2>Validation: the paper's equations against renders</h2>"
@@ -419,6 +420,10 @@ def write_report(result: DemoResult, folder: OutputFolder) -> Path:
     if trows:
         folder.write_text("texture_scores.csv", _csv(trows))
     doc = {"image_space": rows, "texture_space": trows, "relighting": result.relighting, "headline": headline(result)}
+    if result.validation:
+        from ..validate.report import results_json
+
+        doc["validation"] = json.loads(results_json(result.validation))
     folder.write_text("scores.json", json.dumps(doc, indent=2) + "\n")
     if result.viewer:
         copy_vendor_files(folder)
