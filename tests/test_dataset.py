@@ -217,6 +217,14 @@ def test_rendering_from_the_stored_parameters_gives_the_stored_arrays(reference)
     assert record["seed"] == params["seed"] == sample_seed(SEED, 2)
 
 
+def test_a_face_out_of_the_picture_is_an_error_naming_the_sample_and_the_camera_keys(tmp_path):
+    from eri3d.dataset.run import produce_sample
+
+    close = resolve_config({**TINY, "camera": {"distance": 0.3, "yfov_deg": 5.0}})
+    with pytest.raises(InputError, match=r"sample 000003 \(seed \d+\).*camera\.distance"):
+        produce_sample(str(tmp_path), close, SEED, 3)
+
+
 # --- the set: determinism, resume, corruption -----------------------------------------------------
 
 

@@ -75,7 +75,10 @@ def produce_sample(out: str, config: dict, master_seed: int, index: int) -> tupl
     start, cpu = time.perf_counter(), time.process_time()
     seed = sample_seed(master_seed, index)
     params = draw_parameters(config, seed)
-    arrays = render_sample(params)
+    try:
+        arrays = render_sample(params)
+    except InputError as exc:
+        raise InputError(f"sample {index:06d} (seed {seed}): {exc}") from None
     files = layout.sample_files(arrays, params, png=config["png"], compress=config["npz_compression"] == "deflate")
     entries = layout.write_sample(Path(out), index, files)
     record = layout.make_record(index, seed, params, entries)

@@ -31,6 +31,7 @@ import numpy as np
 
 from ..core.filtering import FilterSettings
 from ..core.points import FeaturePoints
+from ..errors import InputError
 from ..faces.model import DEFAULT_MACROS, FaceModel, load_face_model
 from ..faces.presets import EXPRESSIONS, IDENTITIES
 from ..geometry.camera import Camera, look_at
@@ -63,6 +64,9 @@ CAMERA_TARGET = (0.0, 0.01, 0.0)
 
 IMAGES = ("A", "A_prime", "B", "B_prime_true")
 """The four renders of a sample."""
+
+MIN_POINTS = 12
+"""Fewest feature points (seen in A, A' and B) a sample's image-space mapping may use."""
 
 
 # --- 1. the sample's seed ------------------------------------------------------------------
@@ -397,6 +401,12 @@ def map_in_image_space(shots: dict[str, Shot], point_names, eri: dict):
     moved = b.points + (a_prime.points - a.points)
     inside = (moved[:, 0] >= 0) & (moved[:, 0] <= w - 1) & (moved[:, 1] >= 0) & (moved[:, 1] <= h - 1)
     used = a.visible & a_prime.visible & b.visible & inside
+    if used.sum() < MIN_POINTS:
+        raise InputError(
+            f"only {int(used.sum())} of {len(used)} feature points are visible in A, A' and B (at least "
+            f"{MIN_POINTS} needed): the face is out of the picture or turned away; narrow the config's "
+            "camera ranges (camera.distance, camera.yfov_deg, camera.yaw_deg, camera.pitch_deg)"
+        )
     names = tuple(n for n, u in zip(point_names, used) if u)
     pts = [FeaturePoints(names, shot.points[used]) for shot in (a, a_prime, b)]
     result = map_expression(
