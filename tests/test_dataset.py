@@ -225,6 +225,21 @@ def test_a_face_out_of_the_picture_is_an_error_naming_the_sample_and_the_camera_
         produce_sample(str(tmp_path), close, SEED, 3)
 
 
+def test_pbr_samples_are_decoded_linear_light_and_score(tmp_path):
+    from eri3d.dataset.run import produce_sample
+    from eri3d.dataset.score import score_sample
+
+    pbr = resolve_config({**TINY, "shading": "pbr", "passes": []})
+    record, _ = produce_sample(str(tmp_path), pbr, SEED, 0)
+    with np.load(tmp_path / layout.sample_folder(0) / "arrays.npz") as s:
+        truth = s["B_prime_true"]
+        assert truth.dtype == np.float32 and 0.0 <= truth.min() and truth.max() <= 1.0
+        codes = (truth ** (1 / 2.2) * 255)[s["face"]]  # pyrender's 8-bit gamma-2.2 output, decoded
+        np.testing.assert_allclose(codes, np.round(codes), atol=2e-3)
+    rows = score_sample(tmp_path, record)
+    assert rows and all(r["shading"] == "pbr" and np.isfinite(r["psnr_image_eri"]) for r in rows)
+
+
 # --- the set: determinism, resume, corruption -----------------------------------------------------
 
 
