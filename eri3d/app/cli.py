@@ -7,6 +7,10 @@ exit status 130, never a traceback. Output folders are checked before any work s
 (:class:`~eri3d.io.outputs.OutputFolder`). To add a command, write another such function.
 
 Exit codes: 0 success, 2 bad input (or a usage error), 130 interrupted.
+
+Verbosity is global: ``eri3d --quiet CMD`` prints only warnings and errors (on stderr),
+``eri3d --verbose CMD`` adds what each step does (on stderr); commands print through
+:func:`say` (normal output), :func:`detail` (verbose only) and :func:`warn`.
 """
 
 from __future__ import annotations
@@ -30,6 +34,28 @@ from .results import stage_mapping
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
 
+QUIET, NORMAL, VERBOSE = 0, 1, 2
+verbosity = NORMAL
+"""Set by the global ``--quiet`` / ``--verbose`` options on every invocation."""
+
+
+def say(message: str) -> None:
+    """Normal output (stdout), silenced by ``--quiet``."""
+    if verbosity >= NORMAL:
+        typer.echo(message)
+
+
+def detail(message: str) -> None:
+    """Progress details (stderr), shown with ``--verbose`` only."""
+    if verbosity >= VERBOSE:
+        typer.echo(f"eri3d: {message}", err=True)
+
+
+def warn(message: str) -> None:
+    """A warning (stderr), shown even with ``--quiet``."""
+    typer.echo(f"eri3d: warning: {message}", err=True)
+
+
 app = typer.Typer(
     name="eri3d",
     help="Expression ratio images (Liu, Shan, Zhang, SIGGRAPH 2001) in 2D and 3D.",
@@ -51,8 +77,19 @@ def _main(
     version: bool = typer.Option(
         False, "--version", callback=_version, is_eager=True, help="Print the version and exit."
     ),
+    quiet: bool = typer.Option(
+        False, "--quiet", "-q", help="Print only warnings and errors (a command's result files are still written)."
+    ),
+    verbose: bool = typer.Option(False, "--verbose", "-v", help="Also print what each step does (on stderr)."),
 ) -> None:
-    """eri3d: map facial expressions, with their creases, through expression ratio images."""
+    """eri3d: map facial expressions, with their creases, through expression ratio images.
+
+    Exit status: 0 success, 2 bad input or usage, 130 interrupted (Ctrl-C).
+    """
+    global verbosity
+    if quiet and verbose:
+        raise typer.BadParameter("--quiet and --verbose exclude each other", param_hint="--quiet/--verbose")
+    verbosity = QUIET if quiet else VERBOSE if verbose else NORMAL
 
 
 def guarded(command):
@@ -111,11 +148,10 @@ def _check_sizes(paths, max_pixels: int | None) -> None:
 
 def _warn_if_folded(result) -> None:
     if result.flipped_triangles:
-        typer.echo(
-            f"eri3d: warning: {result.flipped_triangles} triangles of the warp onto B_g are mirrored: the "
+        warn(
+            f"{result.flipped_triangles} triangles of the warp onto B_g are mirrored: the "
             "points of A, A' and B do not correspond (a point set mirrored left-right, or points swapped?); "
-            "B_prime.png is wrong there",
-            err=True,
+            "B_prime.png is wrong there"
         )
 
 
@@ -163,6 +199,7 @@ def map2d(
         folder.check_names(MAPPING_FILES)
         _check_sizes((a, a_prime, b), max_pixels)
         images = {p: read_image(p) for p in (a, a_prime, b)}
+        detail("read " + ", ".join(f"{p} ({im.shape[1]}x{im.shape[0]})" for p, im in images.items()))
         pa = _load_points(points_a, images[a].shape, a)
         pap = _load_points(points_a_prime, images[a_prime].shape, a_prime)
         pb = _load_points(points_b, images[b].shape, b)
@@ -180,13 +217,14 @@ def map2d(
             filtering=None if no_filter else FilterSettings(),
             face_masks=masks,
         )
+        detail(f"mapped with mode {mode.value}; {result.flipped_triangles} mirrored warp triangles")
         _warn_if_folded(result)
         stage_mapping(result, folder)
     except BaseException:
         folder.abort()
         raise
     written = folder.commit()
-    typer.echo("wrote " + ", ".join(str(p) for p in written))
+    say("wrote " + ", ".join(str(p) for p in written))
 
 
 @app.command("demo")
@@ -202,7 +240,9 @@ def demo(
     mode: RatioMode = typer.Option(
         RatioMode.luma, "--mode", help="Image-space ERI mode ('luma': the Y ratio on R, G and B; see map2d)."
     ),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar or table; only the last line."),
+    quiet: bool = typer.Option(
+        False, "--quiet", "-q", help="No progress bar or table; only the last line (as eri3d --quiet demo)."
+    ),
 ) -> None:
     """The paper's figures from the built-in faces, in image space and in texture space,
     every result scored against rendered ground truth.
@@ -222,16 +262,17 @@ def demo(
     from .demo import DemoSettings, run_demo
     from .report import headline, write_report
 
+    shown = not quiet and verbosity >= NORMAL
     settings = replace(DemoSettings.quick() if quick else DemoSettings(), mode=mode.value)
     if size is not None:
         if size < 64:
             raise InputError(f"--size: {size}; expected at least 64 pixels")
         settings = replace(settings, size=size)
     folder = OutputFolder(out, last="index.html")  # checked before minutes of rendering
-    console = Console(stderr=True, quiet=quiet)
+    console = Console(stderr=True, quiet=not shown)
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
     try:
-        with Progress(*columns, console=console, transient=False, disable=quiet) as progress:
+        with Progress(*columns, console=console, transient=False, disable=not shown) as progress:
             task = progress.add_task("rendering and mapping", total=settings.steps())
             result = run_demo(settings, on_step=lambda label: progress.update(task, advance=1, description=label))
         page = write_report(result, folder)
@@ -240,7 +281,7 @@ def demo(
         raise
     folder.commit()
     rows = headline(result)
-    if rows and not quiet:
+    if rows and shown:
         table = Table(title="PSNR (dB) in each expression's wrinkle region, against the ground truth (Lambert, front)")
         keys = [k for k in rows[0] if not k.startswith("SSIM")]
         for k in keys:
@@ -254,10 +295,11 @@ def demo(
                 ]
             )
         Console().print(table)
-    typer.echo(f"eri3d demo: wrote the report {page.name} and its figures to {page.parent.resolve()}")
+    say(f"eri3d demo: wrote the report {page.name} and its figures to {page.parent.resolve()}")
 
 
 from . import map3d as _map3d  # noqa: E402,F401  (registers ``eri3d map3d`` on ``app``)
+from . import render_cmd as _render_cmd  # noqa: E402,F401  (registers ``eri3d render`` on ``app``)
 
 
 def main() -> None:

@@ -32,7 +32,7 @@ from ..render.renderer import shared_renderer
 from ..render.scene import Scene, default_scene, front_camera
 from ..texture.builtin import map_builtin
 from ..validate.scoring import compare_to_truth
-from .cli import app, guarded
+from .cli import app, detail, guarded, say
 
 VIEWS = {"front": 0.0, "three_quarter": 35.0}
 
@@ -109,6 +109,7 @@ def map3d(
             texture_size=texture_size,
             subdivisions=subdivisions,
         )
+        detail(f"mapped {source}'s {expression} onto {target} ({use}, {texture_size}^2 texture); writing files")
         folder.write_png("texture.png", result.texture, bits=16)
         folder.write_bytes("texture_linear.npz", _npz(texture=result.texture))
         folder.write_png("eri.png", ratio_to_display(result.eri.ratio), linear=False)
@@ -116,6 +117,7 @@ def map3d(
         write_obj(folder.stage_dir() / "B_prime.obj", result.mesh, texture_bits=8)
         write_glb(folder.stage_dir() / "B_prime.glb", result.mesh)
         folder.adopt_staged()
+        detail(f"rendering the front and 3/4 views at {size} px")
         rows, picture = _render_views(result, model, expression, size, subdivisions, supersample=3)
         folder.write_png("renders.png", to_uint8_srgb(picture, linear=False))
         doc = {"source": source, "expression": expression, "target": target, "use": use, "scores": rows}
@@ -125,7 +127,7 @@ def map3d(
         raise
     written = folder.commit()
     front = next(r for r in rows if r["view"] == "front" and r["region"] == "expression")
-    typer.echo(
+    say(
         f"eri3d map3d: {source} -> {target}, {expression} ({use}): in the expression's region, front view, "
         f"PSNR {front['psnr_geometric']:.2f} dB geometry only -> {front['psnr_eri']:.2f} dB with the ERI; "
         f"wrote {len(written)} files to {Path(out).resolve()}"

@@ -43,8 +43,10 @@ class DirectionalLight:
 
     def __post_init__(self):
         d = check_vec3(self.direction, "DirectionalLight.direction")
-        if np.linalg.norm(d) == 0:
+        scale = np.abs(d).max()  # scaled first: the norm of (1e308, ...) overflows, of (1e-200, ...) underflows
+        if scale == 0:
             raise InputError("DirectionalLight.direction must be non-zero")
+        d = d / scale
         object.__setattr__(self, "direction", d / np.linalg.norm(d))
         _check_color_intensity(self, "DirectionalLight")
 
