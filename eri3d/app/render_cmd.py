@@ -86,6 +86,8 @@ def read_lights(path: Path):
         raise InputError(f"{path}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") from None
     except RecursionError:
         raise InputError(f"{path}: JSON nested too deeply; expected a lights file") from None
+    except ValueError as exc:  # e.g. an integer of more than 4300 digits
+        raise InputError(f"{path}: not valid JSON ({exc})") from None
     return lights_from_dict(doc, name=str(path))
 
 

@@ -8,6 +8,8 @@ the package computes with.
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from ..errors import InputError
@@ -15,6 +17,52 @@ from ..errors import InputError
 COINCIDENT_PX = 1e-3
 """Two feature points closer than this (pixels) are the same point: one tolerance for
 point files, warps and anchors alike."""
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available to a new computation without swapping: ``MemAvailable`` of
+    ``/proc/meminfo`` (Linux), else free physical pages (``os.sysconf``), else None."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (AttributeError, OSError, ValueError):
+        return None
+
+
+def check_memory(pixels: int, bytes_per_pixel: int, name: str, what: str) -> None:
+    """Refuse, before allocating, a computation on ``pixels`` pixels that needs about
+    ``bytes_per_pixel`` each when that exceeds :func:`available_memory`; the message names
+    ``name`` and says ``what`` would be allocated."""
+    available = available_memory()
+    need = int(pixels) * int(bytes_per_pixel)
+    if available is not None and need > available:
+        raise InputError(
+            f"{name}: {pixels / 1e6:.1f} megapixels; {what} needs about {need / 1e9:.1f} GB but "
+            f"{available / 1e9:.1f} GB of memory is available; expected a smaller image"
+        )
+
+
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+def check_float32_range(arr: np.ndarray, name: str, expected: str = "finite values") -> None:
+    """Refuse NaN / Inf, and (for wider floats) values that float32, the dtype the package
+    computes in, cannot hold (they would become Inf)."""
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{name}: contains NaN or Inf; expected {expected}")
+    if arr.dtype.kind == "f" and arr.dtype.itemsize > 4 and arr.size and np.abs(arr).max() > FLOAT32_MAX:
+        raise InputError(f"{name}: values up to {np.abs(arr).max():.3g} exceed float32's range ({FLOAT32_MAX:.3g})")
+
+
+CHECK_BYTES_PER_PIXEL = 16
+"""What validating an image costs per pixel (a float32 copy and the finiteness mask of
+up to 3 channels): a (broadcast) array whose check alone would not fit is refused."""
 
 
 def check_image(image, name: str, *, allow_negative: bool = False) -> np.ndarray:
@@ -28,8 +76,8 @@ def check_image(image, name: str, *, allow_negative: bool = False) -> np.ndarray
         )
     if not (arr.ndim == 2 or (arr.ndim == 3 and arr.shape[2] == 3)) or min(arr.shape[:2], default=0) < 1:
         raise InputError(f"{name}: shape {arr.shape}; expected (H, W) or (H, W, 3)")
-    if not np.all(np.isfinite(arr)):
-        raise InputError(f"{name}: contains NaN or Inf; expected finite linear light")
+    check_memory(arr.shape[0] * arr.shape[1], CHECK_BYTES_PER_PIXEL, name, "checking the image")
+    check_float32_range(arr, name, "finite linear light")
     if not allow_negative and arr.min() < 0:
         raise InputError(f"{name}: has negative values (min {arr.min():.3g}); expected linear light >= 0")
     return arr.astype(np.float32, copy=False)

@@ -11,7 +11,7 @@ from skimage import color as skcolor
 from skimage import exposure as skexposure
 
 from ..errors import InputError
-from .checks import check_mask, check_rgb
+from .checks import check_image, check_mask, check_rgb
 
 
 def srgb_to_linear(srgb) -> np.ndarray:
@@ -123,10 +123,14 @@ def match_histograms_shared(images, reference, *, mask=None, reference_mask=None
     InputError
         Different shapes or channel counts, or a mask of the wrong shape / all False.
     """
-    imgs = [np.asarray(im, dtype=np.float32) for im in images]
-    ref = np.asarray(reference, dtype=np.float32)
-    if not imgs:
+    try:
+        images = list(images)
+    except TypeError:
+        raise InputError(f"images: {type(images).__name__}; expected a sequence of images") from None
+    if not images:
         raise InputError("images: expected at least one image")
+    imgs = [check_image(im, f"images[{i}]") for i, im in enumerate(images)]
+    ref = check_image(reference, "reference")
     for i, im in enumerate(imgs[1:], start=1):
         if im.shape != imgs[0].shape:
             raise InputError(f"images[{i}]: shape {im.shape} differs from images[0] {imgs[0].shape}")
@@ -156,8 +160,7 @@ def match_histograms(image, reference, *, mask=None, reference_mask=None) -> np.
     result). Shapes as there; returns float32.
     """
     if mask is None and reference_mask is None:
-        img = np.asarray(image, dtype=np.float32)
-        ref = np.asarray(reference, dtype=np.float32)
+        img, ref = check_image(image, "image"), check_image(reference, "reference")
         if img.shape[2:] != ref.shape[2:]:
             raise InputError(f"reference: shape {ref.shape} has other channels than image {img.shape}")
         axis = -1 if img.ndim == 3 else None

@@ -31,6 +31,9 @@ SIGMA_SMOOTH = 5.0
 BOX_PASSES = 3
 FULL_WEIGHT = 0.5
 EXACT_SIGMA = 2.0
+MAX_SIGMA = 1000.0
+"""Largest Gaussian sigma (pixels) accepted: OpenCV pads by the box width, so a sigma of
+1e9 once asked for gigabytes (std::bad_alloc); the paper smooths with a few pixels."""
 
 
 def _box(image: np.ndarray, width: int) -> np.ndarray:
@@ -121,6 +124,8 @@ def fast_gaussian(image: np.ndarray, sigma: float, *, passes: int = BOX_PASSES) 
     Reflected border; ``(H, W)`` or ``(H, W, C<=4)``; float32 out (OpenCV accumulates
     box sums in double). ``sigma = 0`` is the identity.
     """
+    if not 0 <= sigma <= MAX_SIGMA:
+        raise InputError(f"sigma: {sigma!r}; expected 0 <= sigma <= {MAX_SIGMA:g} pixels")
     out = np.ascontiguousarray(image, dtype=np.float32)
     if sigma <= 0:
         return out.copy()
@@ -143,9 +148,10 @@ def _check_filter_args(ratio, weight, valid, levels, sigma_detail, sigma_smooth)
     v = check_mask(valid, r.shape, "valid", allow_empty=True)
     if not (isinstance(levels, (int, np.integer)) and levels >= 1):
         raise InputError(f"levels: {levels!r}; expected an integer >= 1 (the paper uses 2)")
-    if not 0 <= sigma_detail <= sigma_smooth:
+    if not 0 <= sigma_detail <= sigma_smooth <= MAX_SIGMA:
         raise InputError(
-            f"sigma_detail, sigma_smooth: {sigma_detail}, {sigma_smooth}; expected 0 <= sigma_detail <= sigma_smooth"
+            f"sigma_detail, sigma_smooth: {sigma_detail}, {sigma_smooth}; expected 0 <= sigma_detail <= sigma_smooth "
+            f"<= {MAX_SIGMA:g} pixels"
         )
     return r, w, v
 

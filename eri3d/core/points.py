@@ -78,8 +78,14 @@ class FeaturePoints:
     image_size: tuple[int, int] | None = field(default=None)
 
     def __post_init__(self):
-        names = tuple(self.names)
-        xy = np.array(self.xy, dtype=np.float64)
+        try:
+            names = tuple(self.names)
+        except TypeError:
+            raise InputError(f"FeaturePoints.names: {self.names!r}; expected a sequence of strings") from None
+        try:
+            xy = np.array(self.xy, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise InputError("FeaturePoints.xy: expected an (N, 2) array of (x, y) pixel numbers") from None
         if xy.ndim != 2 or xy.shape[1] != 2:
             raise InputError(f"FeaturePoints.xy: shape {xy.shape}; expected (N, 2) (x, y) pixels")
         if len(names) != len(xy) or not all(isinstance(n, str) and n for n in names):

@@ -25,10 +25,12 @@ import numpy as np
 
 from . import _raster_kernels as _kernels
 from ._raster_kernels import INSIDE_EPS
-from .checks import check_shape
+from .checks import check_memory, check_shape
 
 __all__ = ["rasterize", "interpolate", "barycentric_transforms", "INSIDE_EPS"]
 
+RASTER_BYTES_PER_PIXEL = 4 + 24
+"""Output of :func:`rasterize` per pixel: int32 label and float64 barycentrics."""
 _RCOND_LIMIT = 1000 * np.finfo(np.float64).eps  # scipy's cut-off for a degenerate simplex
 
 
@@ -72,6 +74,7 @@ def rasterize(corners, shape, *, barycentrics: bool = True):
         Barycentric coordinates of each centre in its triangle (0 where uncovered).
     """
     h, w = check_shape(shape, "shape")
+    check_memory(h * w, RASTER_BYTES_PER_PIXEL if barycentrics else 4, "shape", "rasterising")
     pts = np.asarray(corners, dtype=np.float64)
     if pts.ndim != 3 or pts.shape[1:] != (3, 2):
         raise ValueError(f"corners: shape {pts.shape}; expected (T, 3, 2)")

@@ -43,7 +43,7 @@ import numpy as np
 
 from ..errors import InputError
 from . import _ratio_kernels as _kernels
-from .checks import check_image
+from .checks import FLOAT32_MAX, check_float32_range, check_image, check_memory
 from .color import luma
 
 Mode = Literal["luma", "yuv", "rgb", "single"]
@@ -60,6 +60,14 @@ class ExpressionRatio(NamedTuple):
     ratio: np.ndarray
     valid: np.ndarray
     mode: str
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+
+
+def _channels(image: np.ndarray) -> int:
+    return 1 if image.ndim == 2 else image.shape[2]
 
 
 def _check_mode(mode) -> None:
@@ -102,8 +110,10 @@ def expression_ratio(
     a_prime = check_image(a_prime, "a_prime")
     if a.shape != a_prime.shape:
         raise InputError(f"a_prime: shape {a_prime.shape} differs from a {a.shape}; expected aligned images")
-    if not dark_threshold > 0:
-        raise InputError(f"dark_threshold: {dark_threshold}; expected a positive linear value such as 1e-3")
+    if not _is_number(dark_threshold) or not dark_threshold > 0:
+        raise InputError(f"dark_threshold: {dark_threshold!r}; expected a positive linear value such as 1e-3")
+    if not _is_number(max_ratio) or not 0 < max_ratio <= FLOAT32_MAX:
+        raise InputError(f"max_ratio: {max_ratio!r}; expected a finite positive number such as 1e3")
     num = _reduce(a_prime, mode).astype(np.float64)
     den = _reduce(a, mode).astype(np.float64)
     ok = den >= dark_threshold
@@ -115,12 +125,23 @@ def expression_ratio(
 
 
 def _check_finite_ratio(r: np.ndarray) -> None:
-    if not np.all(np.isfinite(r)) or r.min() < 0:
+    if not np.all(np.isfinite(r)) or r.min(initial=0.0) < 0:
         raise InputError("ratio: contains NaN, Inf or negative values; expected finite ratios >= 0")
 
 
+def _ratio_array(ratio, name: str = "ratio") -> np.ndarray:
+    """A ratio image as float64: real numbers, (H, W) or (H, W, 3), non-empty, finite, >= 0."""
+    r = np.asarray(ratio)
+    if r.dtype.kind not in "fiu" or not (r.ndim == 2 or (r.ndim == 3 and r.shape[2] == 3)) or r.size == 0:
+        raise InputError(f"{name}: {r.dtype} {r.shape}; expected a non-empty real (H, W) or (H, W, 3) ratio image")
+    check_float32_range(r, name, "finite ratios >= 0")
+    r = r.astype(np.float64)
+    _check_finite_ratio(r)
+    return r
+
+
 def _check_ratio(ratio, image: np.ndarray, mode: str) -> np.ndarray:
-    r = np.asarray(ratio, dtype=np.float32)
+    r = _ratio_array(ratio).astype(np.float32)
     expected = image.shape if (mode == "rgb" and image.ndim == 3) else image.shape[:2]
     if r.shape != expected:
         raise InputError(f"ratio: shape {r.shape}; expected {expected} for a {image.shape} image in mode {mode!r}")
@@ -169,6 +190,7 @@ def apply_ratio(image, ratio, *, mode: Mode | None = None) -> np.ndarray:
     if r.shape != expected or not (img.ndim == 2 or img.shape[2] == 3) or min(img.shape[:2]) < 1:
         check_image(image, "image")
         _check_ratio(ratio, img, mode)  # raises with the message naming the shapes
+    check_memory(img.shape[0] * img.shape[1], 8 * _channels(img), "image", "applying the ratio")
     planes = np.ascontiguousarray(img[..., None] if img.ndim == 2 else img)
     rr = np.ascontiguousarray(r[..., None] if r.ndim == 2 else r)
     yuv = mode == "yuv" and img.ndim == 3
@@ -179,6 +201,13 @@ def apply_ratio(image, ratio, *, mode: Mode | None = None) -> np.ndarray:
         check_image(image, "image")  # raises, naming what is wrong (or passes for -0.0)
     if worst_ratio >= _kernels.BAD_BITS:
         _check_finite_ratio(r)
+    # the worst bit patterns of valid inputs are their maxima: R * B (or B + (R - 1) Y) may overflow float32
+    top_image, top_ratio = (float(np.array(b, np.uint32).view(np.float32)) for b in (worst_image, worst_ratio))
+    if top_image * (1.0 + top_ratio) > FLOAT32_MAX and not np.all(np.isfinite(out)):
+        raise InputError(
+            f"ratio: R * image overflows float32 (image up to {top_image:.3g}, ratio up to {top_ratio:.3g}); "
+            "expected ratios and images whose product is finite"
+        )
     return out[..., 0] if img.ndim == 2 else out
 
 
@@ -196,11 +225,12 @@ def scale_ratio(ratio, intensity: float) -> np.ndarray:
 
     Returns float32, shape of ``ratio``; invalid pixels (1.0) stay 1.0.
     """
-    r = np.asarray(ratio, dtype=np.float64)
-    _check_finite_ratio(r)
+    r = _ratio_array(ratio)
+    if isinstance(intensity, bool) or not isinstance(intensity, (int, float, np.integer, np.floating)):
+        raise InputError(f"intensity: {intensity!r}; expected a finite number (0 = none, 1 = full)")
     if not np.isfinite(intensity):
         raise InputError(f"intensity: {intensity}; expected a finite number (0 = none, 1 = full)")
-    with np.errstate(divide="ignore"):  # 0 ** negative t is inf; clip it
+    with np.errstate(divide="ignore", over="ignore"):  # 0 ** negative t, or R ** large t, is inf; clip it
         out = np.power(r, float(intensity))
     return np.clip(out, 0.0, MAX_RATIO).astype(np.float32)
 
@@ -225,18 +255,33 @@ def compose_ratios(*ratios: ExpressionRatio, intensities=None) -> ExpressionRati
     """
     if not ratios:
         raise InputError("ratios: expected at least one ExpressionRatio")
-    t = [1.0] * len(ratios) if intensities is None else [float(v) for v in intensities]
+    for i, e in enumerate(ratios):
+        if not isinstance(e, ExpressionRatio):
+            raise InputError(f"ratios[{i}]: {type(e).__name__}; expected an ExpressionRatio (from expression_ratio)")
+        _ratio_array(e.ratio, f"ratios[{i}].ratio")
+        if np.shape(e.valid) != np.shape(e.ratio)[:2] or np.asarray(e.valid).dtype != bool:
+            raise InputError(
+                f"ratios[{i}].valid: {np.asarray(e.valid).dtype} {np.shape(e.valid)}; expected a bool "
+                f"{np.shape(e.ratio)[:2]} mask"
+            )
+    try:
+        t = [1.0] * len(ratios) if intensities is None else [float(v) for v in intensities]
+    except (TypeError, ValueError):
+        raise InputError(f"intensities: {intensities!r}; expected one number per ratio") from None
     if len(t) != len(ratios):
         raise InputError(f"intensities: {len(t)} values for {len(ratios)} ratios; expected one per ratio")
+    if not all(np.isfinite(t)):
+        raise InputError(f"intensities: {t}; expected finite numbers (0 = none, 1 = full)")
     first = ratios[0]
     for i, e in enumerate(ratios[1:], start=1):
-        if e.ratio.shape != first.ratio.shape or e.mode != first.mode:
+        if np.shape(e.ratio) != np.shape(first.ratio) or e.mode != first.mode:
             raise InputError(
-                f"ratios[{i}]: shape {e.ratio.shape} mode {e.mode!r} differ from ratios[0] "
-                f"{first.ratio.shape} {first.mode!r}; expected ERIs in one frame and one mode"
+                f"ratios[{i}]: shape {np.shape(e.ratio)} mode {e.mode!r} differ from ratios[0] "
+                f"{np.shape(first.ratio)} {first.mode!r}; expected ERIs in one frame and one mode"
             )
-    product = np.ones(first.ratio.shape, dtype=np.float64)
-    valid = np.ones(first.valid.shape, dtype=bool)
+    _check_mode(first.mode)
+    product = np.ones(np.shape(first.ratio), dtype=np.float64)
+    valid = np.ones(np.shape(first.valid), dtype=bool)
     for e, ti in zip(ratios, t):
         product *= scale_ratio(e.ratio, ti)
         valid &= e.valid

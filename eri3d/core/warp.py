@@ -62,11 +62,14 @@ from scipy.spatial import Delaunay, QhullError, cKDTree
 
 from ..errors import InputError
 from . import _warp_kernels as _kernels
-from .checks import COINCIDENT_PX, check_shape, check_xy
+from .checks import COINCIDENT_PX, check_float32_range, check_memory, check_shape, check_xy
 from .raster import rasterize
 
 __all__ = ["PiecewiseAffineWarp", "flipped_triangles", "warp_image"]
 
+WARP_BYTES_PER_PIXEL = 32
+"""Memory of a warp per output pixel, roughly: the rasteriser's label and barycentrics,
+then an RGB float32 output; an ``output_shape`` that would not fit is refused first."""
 _ANCHOR_FRACTIONS = (0.0, 0.25, 0.5, 0.75)  # along each side, walking round the border
 
 
@@ -156,6 +159,7 @@ class PiecewiseAffineWarp:
     def __init__(self, src_points, dst_points, output_shape, *, input_shape=None, border=True):
         src, dst = _check_pair(src_points, dst_points)
         self.output_shape = check_shape(output_shape, "output_shape")
+        check_memory(self.output_shape[0] * self.output_shape[1], WARP_BYTES_PER_PIXEL, "output_shape", "the warp")
         self.input_shape = None if input_shape is None else check_shape(input_shape, "input_shape")
         src, dst, self.triangulation = _triangulate(src, dst, self.output_shape, self.input_shape, border)
         self.src_points, self.dst_points = src, dst  # including anchors
@@ -197,6 +201,8 @@ class PiecewiseAffineWarp:
         is_mask = arr.dtype == bool
         if not (is_mask or np.issubdtype(arr.dtype, np.number)) or np.iscomplexobj(arr):
             raise InputError(f"image: dtype {arr.dtype}; expected a real float image or a bool mask")
+        if arr.dtype.kind == "f":
+            check_float32_range(arr, "image", "finite values")
         img = arr.astype(np.float32, copy=False)
         chans = np.ascontiguousarray(img[..., None] if img.ndim == 2 else img)
         out = _kernels.sample(chans, self._labels, self._affine, float(cval), order)

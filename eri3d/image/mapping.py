@@ -30,7 +30,7 @@ from typing import Literal
 import cv2
 import numpy as np
 
-from ..core.checks import check_image
+from ..core.checks import check_image, check_memory
 from ..core.color import match_histograms_shared
 from ..core.filtering import FilterSettings, filter_ratio, weight_map
 from ..core.points import FeaturePoints, check_matching, check_points
@@ -144,6 +144,7 @@ def _channels(image: np.ndarray) -> int:
 
 def _check_inputs(a, a_prime, b, points_a, points_a_prime, points_b):
     """All up-front checks of Steps 1-5; returns validated arrays and FeaturePoints."""
+    _check_mapping_memory(a=a, a_prime=a_prime, b=b)
     a, a_prime = check_image(a, "a"), check_image(a_prime, "a_prime")
     if a.shape != a_prime.shape:
         raise InputError(f"a_prime: shape {a_prime.shape} differs from a {a.shape}; A and A' must have the same size")
@@ -157,12 +158,23 @@ def _check_inputs(a, a_prime, b, points_a, points_a_prime, points_b):
     return a, a_prime, b, pa, pap, pb, pbg
 
 
+def _check_mapping_memory(**images) -> None:
+    """Refuse, from the shapes alone (nothing converted yet), images whose mapping would not
+    fit in memory (:func:`mapping_memory`), naming the largest."""
+    shapes = {k: np.shape(v) for k, v in images.items() if v is not None}
+    shapes = {k: s for k, s in shapes.items() if len(s) >= 2}
+    if shapes:
+        name, (h, w) = max(((k, s[:2]) for k, s in shapes.items()), key=lambda kv: kv[1][0] * kv[1][1])
+        check_memory(h * w, MAPPING_BYTES_PER_PIXEL, name, "the 2D mapping")
+
+
 def _check_target(b, points_b, pa: FeaturePoints, pap: FeaturePoints, channels: int, *also_matched):
     """Checks of target B and its points against A's: returns ``(b, points_b, points_bg)``.
 
     ``also_matched`` are further ``(name, FeaturePoints)`` that ``points_b`` must match,
     after ``pa`` (as in :func:`eri3d.core.points.check_matching`).
     """
+    _check_mapping_memory(b=b)
     b = check_image(b, "b")
     if _channels(b) != channels:
         raise InputError(f"b: {_channels(b)} channel(s) but a has {channels}; expected the same channel count")

@@ -20,6 +20,7 @@ import imageio.v3 as iio
 import numpy as np
 from PIL import Image, UnidentifiedImageError
 
+from ..core.checks import available_memory  # noqa: F401  (re-exported: the CLI's memory check)
 from ..core.color import linear_to_srgb, srgb_to_linear
 from ..errors import InputError
 
@@ -122,22 +123,6 @@ def read_image(path, *, linear: bool = True, max_pixels: int | None = None) -> n
     elif arr.ndim != 2:
         raise InputError(f"{path}: image has shape {img.shape}; expected (H, W) or (H, W, C)")
     return srgb_to_linear(arr) if linear else arr
-
-
-def available_memory() -> int | None:
-    """Bytes of memory available to a new computation without swapping: ``MemAvailable`` of
-    ``/proc/meminfo`` (Linux), else free physical pages (``os.sysconf``), else None."""
-    try:
-        with open("/proc/meminfo") as fh:
-            for line in fh:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
-    try:
-        return int(os.sysconf("SC_AVPHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
-    except (AttributeError, OSError, ValueError):
-        return None
 
 
 def _umask() -> int:

@@ -88,6 +88,10 @@ def _parse_json(text: str, path: Path) -> FeaturePoints:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
         raise InputError(f"{path}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") from None
+    except RecursionError:
+        raise InputError(f"{path}: JSON nested too deeply; not an eri3d points file") from None
+    except ValueError as exc:  # e.g. an integer of more than 4300 digits
+        raise InputError(f"{path}: not valid JSON ({exc})") from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise InputError(f'{path}: not an eri3d points file; expected a JSON object with "format": "{FORMAT}"')
     if doc.get("version") != VERSION:
@@ -106,8 +110,13 @@ def _parse_json(text: str, path: Path) -> FeaturePoints:
             raise InputError(f"{path}: points[{i}] repeats the name {name!r}; names must be unique")
         if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (x, y)):
             raise InputError(f"{path}: points[{i}] ({name!r}) has x={x!r}, y={y!r}; expected numbers")
+        try:
+            xy.append((float(x), float(y)))
+        except OverflowError:  # an integer beyond float range, e.g. 1 followed by 400 zeros
+            raise InputError(
+                f"{path}: points[{i}] ({name!r}) has a coordinate beyond float range; expected finite numbers"
+            ) from None
         names.append(name)
-        xy.append((float(x), float(y)))
     size = doc.get("image_size")
     size = None if size is None else _image_size(size, f"{path}: image_size")
     return FeaturePoints(tuple(names), np.array(xy, dtype=np.float64).reshape(-1, 2), size)

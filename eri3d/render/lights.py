@@ -15,7 +15,10 @@ __all__ = ["DirectionalLight", "PointLight", "Light"]
 
 def _check_color_intensity(obj, kind: str) -> None:
     color = check_vec3(obj.color, f"{kind}.color", non_negative=True)
-    intensity = float(obj.intensity)
+    value = obj.intensity
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise InputError(f"{kind}.intensity must be a finite float >= 0, got {value!r}")
+    intensity = float(value)
     if not np.isfinite(intensity) or intensity < 0:
         raise InputError(f"{kind}.intensity must be a finite float >= 0, got {obj.intensity!r}")
     object.__setattr__(obj, "color", color)

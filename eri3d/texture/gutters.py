@@ -16,6 +16,7 @@ import scipy.sparse as sp
 from scipy import ndimage
 from scipy.sparse.csgraph import connected_components
 
+from ..core.checks import check_memory
 from ..errors import InputError
 from .rasterize import UVMap
 
@@ -45,7 +46,7 @@ def fill_gutters(texture, covered) -> np.ndarray:
 
     Parameters
     ----------
-    texture : (N, M) or (N, M, C) array
+    texture : (N, M) or (N, M, C) array of real numbers or bool, finite
     covered : (N, M) bool
         Texels with real values (e.g. ``UVMap.coverage``, or the texels a camera saw).
 
@@ -54,6 +55,14 @@ def fill_gutters(texture, covered) -> np.ndarray:
     array of ``texture``'s shape and dtype; covered texels unchanged.
     """
     tex = np.asarray(texture)
+    if tex.ndim not in (2, 3) or tex.size == 0:
+        raise InputError(f"texture: shape {tex.shape}; expected a non-empty (N, M) or (N, M, C) texture")
+    if tex.dtype.kind not in "biuf":
+        raise InputError(f"texture: dtype {tex.dtype}; expected real numbers (float, int) or bool")
+    channels = tex.shape[2] if tex.ndim == 3 else 1
+    check_memory(tex.shape[0] * tex.shape[1], 16 + tex.itemsize * channels, "texture", "filling the gutters")
+    if tex.dtype.kind == "f" and not np.all(np.isfinite(tex)):
+        raise InputError("texture: contains NaN or Inf; expected finite values")
     cov = np.asarray(covered, dtype=bool)
     if cov.shape != tex.shape[:2]:
         raise InputError(f"covered: shape {cov.shape}; expected the texture's (H, W) = {tex.shape[:2]}")
