@@ -26,10 +26,12 @@ import numpy as np
 
 from . import _raster_kernels as _kernels
 from ._raster_kernels import INSIDE_EPS, STRICT_EPS
-from .checks import check_shape
+from .checks import check_memory, check_shape
 
 __all__ = ["rasterize", "coverage_count", "interpolate", "barycentric_transforms", "INSIDE_EPS", "STRICT_EPS"]
 
+RASTER_BYTES_PER_PIXEL = 4 + 24
+"""Output of :func:`rasterize` per pixel: int32 label and float64 barycentrics."""
 _RCOND_LIMIT = 1000 * np.finfo(np.float64).eps  # scipy's cut-off for a degenerate simplex
 
 
@@ -53,10 +55,12 @@ def barycentric_transforms(corners: np.ndarray):
     return np.ascontiguousarray(r), np.ascontiguousarray(inv), ok
 
 
-def _buckets(corners, shape):
+def _buckets(corners, shape, bytes_per_pixel: int):
     """Row buckets of the triangles: CSR ``start`` (H + 1,), ``tri`` (ascending index per
-    row), clipped pixel boxes ``lo``/``hi`` (T, 2) and the barycentric transforms."""
+    row), clipped pixel boxes ``lo``/``hi`` (T, 2) and the barycentric transforms; refuses
+    a raster of ``bytes_per_pixel`` that would not fit in memory."""
     h, w = check_shape(shape, "shape")
+    check_memory(h * w, bytes_per_pixel, "shape", "rasterising")
     pts = np.asarray(corners, dtype=np.float64)
     if pts.ndim != 3 or pts.shape[1:] != (3, 2):
         raise ValueError(f"corners: shape {pts.shape}; expected (T, 3, 2)")
@@ -97,7 +101,7 @@ def rasterize(corners, shape, *, barycentrics: bool = True):
     bary : (H, W, 3) float64, only with ``barycentrics=True``
         Barycentric coordinates of each centre in its triangle (0 where uncovered).
     """
-    h, w, start, tri, lo, hi, r, inv = _buckets(corners, shape)
+    h, w, start, tri, lo, hi, r, inv = _buckets(corners, shape, RASTER_BYTES_PER_PIXEL if barycentrics else 4)
     labels, bary = _kernels.rasterize(start, tri, lo, hi, r, inv, h, w, barycentrics)
     return (labels, bary) if barycentrics else labels
 
@@ -111,7 +115,7 @@ def coverage_count(corners, shape) -> np.ndarray:
     never count twice; a count of 2 or more means the triangles overlap there (e.g. UV
     charts laid over each other). Degenerate triangles count nowhere.
     """
-    h, w, start, tri, lo, hi, r, inv = _buckets(corners, shape)
+    h, w, start, tri, lo, hi, r, inv = _buckets(corners, shape, 4)
     return _kernels.coverage_count(start, tri, lo, hi, r, inv, h, w)
 
 

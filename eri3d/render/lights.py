@@ -15,7 +15,10 @@ __all__ = ["DirectionalLight", "PointLight", "Light"]
 
 def _check_color_intensity(obj, kind: str) -> None:
     color = check_vec3(obj.color, f"{kind}.color", non_negative=True)
-    intensity = float(obj.intensity)
+    value = obj.intensity
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise InputError(f"{kind}.intensity must be a finite float >= 0, got {value!r}")
+    intensity = float(value)
     if not np.isfinite(intensity) or intensity < 0:
         raise InputError(f"{kind}.intensity must be a finite float >= 0, got {obj.intensity!r}")
     object.__setattr__(obj, "color", color)
@@ -43,8 +46,10 @@ class DirectionalLight:
 
     def __post_init__(self):
         d = check_vec3(self.direction, "DirectionalLight.direction")
-        if np.linalg.norm(d) == 0:
+        scale = np.abs(d).max()  # scaled first: the norm of (1e308, ...) overflows, of (1e-200, ...) underflows
+        if scale == 0:
             raise InputError("DirectionalLight.direction must be non-zero")
+        d = d / scale
         object.__setattr__(self, "direction", d / np.linalg.norm(d))
         _check_color_intensity(self, "DirectionalLight")
 
