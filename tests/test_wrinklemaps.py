@@ -109,3 +109,92 @@ def test_bad_weights_are_refused(maps):
         wm.compose(maps, {"browInnerUp": 1.5})
     with pytest.raises(InputError, match="mode"):
         wm.compose(maps, {}, mode="sum")
+
+
+# -- export ----------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def glb(model, maps):
+    from eri3d.faces.albedo import skin_albedo
+    from eri3d.texture.wrinkle_export import encode_wrinkle_glb
+
+    return encode_wrinkle_glb(model, maps, albedo=skin_albedo("medium", size=SIZE, model=model), subdivisions=0)
+
+
+def test_glb_is_structurally_valid_and_names_round_trip(model, maps, glb, tmp_path):
+    pygltflib = pytest.importorskip("pygltflib")
+    g = pygltflib.GLTF2.load_from_bytes(glb)
+    blob = g.binary_blob()
+    assert len(blob) == g.buffers[0].byteLength
+    for view in g.bufferViews:
+        assert view.byteOffset % 4 == 0 and view.byteOffset + view.byteLength <= len(blob)
+    for acc in g.accessors:
+        size = {"SCALAR": 1, "VEC2": 2, "VEC3": 3}[acc.type] * 4
+        assert acc.count * size <= g.bufferViews[acc.bufferView].byteLength
+    prim = g.meshes[0].primitives[0]
+    n = g.accessors[prim.attributes.POSITION].count
+    assert len(prim.targets) == 52 and all(g.accessors[t["POSITION"]].count == n for t in prim.targets)
+    assert g.meshes[0].extras["targetNames"] == list(model.blendshape_names)
+    desc = g.extras["eri3d_wrinkle_maps"]
+    assert [m["blendshape"] for m in desc["maps"]] == list(maps.names)
+    assert all(g.textures[m["gltf_texture"]].name.startswith("wrinkle_") for m in desc["maps"])
+    # morph targets move the vertices as the model's blendshapes do
+    acc = g.accessors[prim.targets[model.blendshape_names.index("jawOpen")]["POSITION"]]
+    view = g.bufferViews[acc.bufferView]
+    d = np.frombuffer(blob, np.float32, acc.count * 3, view.byteOffset).reshape(-1, 3)
+    ref = model.mesh("default", {"jawOpen": 1.0}, wrinkles=False, subdivisions=0).vertices
+    base = model.mesh("default", "neutral", subdivisions=0).vertices
+    np.testing.assert_allclose(d, ref - base, atol=1e-6)
+    # trimesh reads the names too
+    import trimesh
+
+    path = tmp_path / "head.glb"
+    path.write_bytes(glb)
+    geom = next(iter(trimesh.load(path).geometry.values()))
+    assert list(geom.metadata["targetNames"]) == list(model.blendshape_names)
+
+
+def test_glb_wrinkle_textures_decode_to_the_maps(maps, glb):
+    pygltflib = pytest.importorskip("pygltflib")
+    import io
+
+    from PIL import Image
+
+    from eri3d.texture.wrinkle_export import LOG_RANGE, decode_log_maps
+
+    g = pygltflib.GLTF2.load_from_bytes(glb)
+    blob = g.binary_blob()
+    desc = g.extras["eri3d_wrinkle_maps"]
+    tex = sorted({m["gltf_texture"] for m in desc["maps"]})
+    ims = []
+    for t in tex:
+        v = g.bufferViews[g.images[g.textures[t].source].bufferView]
+        ims.append(np.asarray(Image.open(io.BytesIO(blob[v.byteOffset : v.byteOffset + v.byteLength]))))
+    dec = decode_log_maps(ims, len(maps.names))
+    # half a companded step: |d logR| <= sqrt(|logR| L) / 127 + L / (2 127^2)
+    bound = np.sqrt(np.abs(maps.log_ratio) * LOG_RANGE) / 127 + LOG_RANGE / (2 * 127**2) + 1e-6
+    assert np.all(np.abs(dec - maps.log_ratio) <= bound)
+    assert np.all(dec[maps.log_ratio == 0] == 0.0)  # no crease stays exactly 1
+
+
+def test_glb_passes_the_khronos_validator(glb, tmp_path):
+    """Runs the ``gltf-validator`` npm package when it is installed (ERI3D_GLTF_VALIDATOR =
+    the folder holding its node_modules); skipped otherwise."""
+    import json
+    import os
+    import shutil
+    import subprocess
+
+    folder = os.environ.get("ERI3D_GLTF_VALIDATOR")
+    if not folder or not shutil.which("node") or not os.path.isdir(os.path.join(folder, "node_modules")):
+        pytest.skip("gltf-validator not installed (set ERI3D_GLTF_VALIDATOR)")
+    path = tmp_path / "head.glb"
+    path.write_bytes(glb)
+    js = (
+        "const v=require('gltf-validator');const d=new Uint8Array(require('fs').readFileSync(process.argv[1]));"
+        "v.validateBytes(d).then(r=>console.log(JSON.stringify(r.issues)))"
+    )
+    out = subprocess.run(["node", "-e", js, str(path)], cwd=folder, capture_output=True, text=True, check=True)
+    issues = json.loads(out.stdout)
+    assert issues["numErrors"] == 0 and issues["numWarnings"] == 0, issues["messages"][:5]
