@@ -198,3 +198,45 @@ def test_glb_passes_the_khronos_validator(glb, tmp_path):
     out = subprocess.run(["node", "-e", js, str(path)], cwd=folder, capture_output=True, text=True, check=True)
     issues = json.loads(out.stdout)
     assert issues["numErrors"] == 0 and issues["numWarnings"] == 0, issues["messages"][:5]
+
+
+# -- eri3d animate ---------------------------------------------------------------------
+
+
+@pytest.mark.gl
+def test_animate_writes_a_video_of_the_track_and_is_stable(tmp_path):
+    import json
+
+    import imageio.v3 as iio
+    from typer.testing import CliRunner
+
+    from eri3d.app.cli import app
+    from eri3d.io.assets import assets_dir
+
+    track = tmp_path / "track.csv"
+    lines = (assets_dir() / "examples" / "sample_track.csv").read_text().splitlines()
+    track.write_text("\n".join([lines[0], lines[0 + 1], lines[8 + 1], lines[18 + 1]]) + "\n")  # neutral, smile, frown
+    out = tmp_path / "anim"
+    args = ["animate", str(track), "--target", "diego", "--out", str(out), "--size", "96"]
+    res = CliRunner().invoke(app, [*args, "--texture-size", "256", "--subdivisions", "1", "--fps", "6"])
+    assert res.exit_code == 0, res.output
+    frames = list(iio.imiter(out / "video.mp4"))
+    assert len(frames) == 3 and frames[0].shape == (96, 3 * 96, 3)
+    doc = json.loads((out / "scores.json").read_text())
+    assert doc["frames"] == 3 and len(doc["per_frame"]) == 3
+    st = doc["stability"]
+    assert st["static_texels"] > 0 and st["max_static_log_step"] == 0.0  # static skin never flickers
+    assert st["max_step_over_lipschitz_bound"] <= 1.0
+    for row in doc["per_frame"][1:]:  # smile, frown: the maps beat geometry alone where they crease
+        assert row["psnr_eri_region"] > row["psnr_geometry_region"]
+
+
+def test_animate_refuses_a_track_without_timecode(tmp_path):
+    from typer.testing import CliRunner
+
+    from eri3d.app.cli import app
+
+    bad = tmp_path / "bad.csv"
+    bad.write_text("jawOpen\n0.5\n")
+    res = CliRunner().invoke(app, ["animate", str(bad), "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2 and "Timecode" in res.output

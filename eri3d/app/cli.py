@@ -257,6 +257,7 @@ def demo(
     typer.echo(f"eri3d demo: wrote the report {page.name} and its figures to {page.parent.resolve()}")
 
 
+from . import animate_cmd as _animate_cmd  # noqa: E402,F401  (registers ``eri3d animate`` on ``app``)
 from . import map3d as _map3d  # noqa: E402,F401  (registers ``eri3d map3d`` on ``app``)
 
 

@@ -1,0 +1,212 @@
+"""``eri3d animate TRACK.csv``: an ARKit blendshape track played on a built-in face, with
+its creases from composed wrinkle maps (:mod:`eri3d.texture.wrinklemaps`), side by side
+with geometry alone and the ground truth.
+
+Registered on the command line by :mod:`eri3d.app.cli`. The track is a CSV with a
+``Timecode`` column and blendshape columns named as ARKit (or Live Link Face, which
+capitalises the first letter: ``EyeBlinkLeft``); other columns (``BlendShapeCount``, head
+and eye rotations) are ignored, missing blendshapes are 0, one row is one frame. Writes:
+
+* ``video.mp4`` -- H.264 (imageio-ffmpeg), each frame geometry only | composed wrinkle
+  maps | ground truth (the wrinkled mesh of the frame's weights), ``3 size x size`` px,
+  rendered under the maps' baking rig (:data:`~eri3d.texture.wrinklemaps.CANONICAL_RIG`);
+* ``scores.json`` -- per-frame PSNR (dB, sRGB) against the ground truth over the face and
+  over the frame's wrinkle regions, and the temporal stability of the composed ratio:
+  in *static* texels (where no map creases) the frame-to-frame change must be exactly 0;
+  everywhere ``|log R_t - log R_{t-1}| <= sum_i |s_i(t) - s_i(t-1)| max |log R_i|`` (the
+  composition is Lipschitz in the exponents), reported as the largest ratio of the two.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import typer
+
+from ..errors import InputError
+from ..faces.albedo import skin_albedo
+from ..faces.model import load_face_model
+from ..faces.presets import IDENTITIES
+from ..faces.regions import pixel_region, region_vertices
+from ..io.images import to_uint8_srgb
+from ..io.outputs import OutputFolder
+from ..render.renderer import shared_renderer
+from ..render.scene import Scene, front_camera
+from ..texture.wrinklemaps import CANONICAL_AMBIENT, CANONICAL_RIG, bake_wrinkle_maps, compose
+from .cli import app, guarded
+
+
+def read_track(path: Path, names) -> tuple[list[str], list[dict]]:
+    """(timecodes, per-frame ``{blendshape: weight}``) of an ARKit / Live Link Face CSV."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"TRACK: {path}: no such file; expected a CSV with Timecode and ARKit blendshape columns")
+    with path.open(newline="") as fh:
+        rows = list(csv.reader(fh))
+    if not rows or "Timecode" not in rows[0]:
+        raise InputError(f"TRACK: {path}: the first row has no 'Timecode' column; expected an ARKit track header")
+    header = rows[0]
+    lower = {n.lower(): n for n in names}
+    cols = {i: lower[h.strip().lower()] for i, h in enumerate(header) if h.strip().lower() in lower}
+    if not cols:
+        raise InputError(f"TRACK: {path}: no ARKit blendshape columns (e.g. 'jawOpen' or 'JawOpen')")
+    tc = header.index("Timecode")
+    times, frames = [], []
+    for r, row in enumerate(rows[1:], start=2):
+        if not row:
+            continue
+        try:
+            w = {name: float(row[i]) for i, name in cols.items()}
+        except (ValueError, IndexError):
+            raise InputError(f"TRACK: {path}: row {r} has a missing or non-numeric weight") from None
+        bad = [k for k, v in w.items() if not (np.isfinite(v) and -1e-6 <= v <= 1 + 1e-6)]
+        if bad:
+            raise InputError(f"TRACK: {path}: row {r}: {bad[0]}={w[bad[0]]}; expected weights in [0, 1]")
+        times.append(row[tc])
+        frames.append({k: float(np.clip(v, 0.0, 1.0)) for k, v in w.items() if v > 0})
+    if not frames:
+        raise InputError(f"TRACK: {path}: no frames")
+    return times, frames
+
+
+def _psnr(a, b, mask) -> float | None:
+    """PSNR (dB) over ``mask``; None (JSON null) for an empty mask or identical pixels."""
+    if not mask.any():
+        return None
+    mse = float(np.mean((a[mask] - b[mask]) ** 2))
+    return None if mse == 0 else float(10 * np.log10(1.0 / mse))
+
+
+def animate_track(
+    track: Path,
+    target: str,
+    out: Path,
+    *,
+    size: int = 512,
+    texture_size: int = 1024,
+    subdivisions: int = 2,
+    fps: float = 12.0,
+    mode: str = "product",
+    max_frames: int | None = None,
+) -> dict:
+    """Render the track (see the module docstring); returns the scores document."""
+    if target not in IDENTITIES:
+        raise InputError(f"--target: unknown identity {target!r}; valid: {', '.join(IDENTITIES)}")
+    if size < 64 or size % 16:
+        raise InputError(f"--size: {size}; expected a multiple of 16, at least 64 (H.264 blocks)")
+    if not fps > 0:
+        raise InputError(f"--fps: {fps}; expected a positive frame rate")
+    model = load_face_model()
+    times, frames = read_track(track, model.blendshape_names)
+    if max_frames:
+        times, frames = times[:max_frames], frames[:max_frames]
+    folder = OutputFolder(out, last="scores.json")
+    try:
+        t0 = time.perf_counter()
+        maps = bake_wrinkle_maps(model, target, size=texture_size, subdivisions=subdivisions)
+        bake_s = time.perf_counter() - t0
+        albedo = skin_albedo(model.identity_tone(target), size=texture_size, model=model)
+        scene = Scene(front_camera(size), lights=CANONICAL_RIG, ambient=CANONICAL_AMBIENT)
+        renderer = shared_renderer(size, size)
+        static = maps.valid & np.all(maps.log_ratio == 0, axis=0)
+        peak = np.abs(maps.log_ratio).reshape(len(maps.names), -1).max(axis=1)
+        import imageio.v2 as iio
+
+        video = folder.stage_dir() / "video.mp4"
+        writer = iio.get_writer(video, fps=fps, codec="libx264", quality=8, macro_block_size=16, pixelformat="yuv420p")
+        rows, prev_log, prev_s, worst_static, worst_lip = [], None, None, 0.0, 0.0
+        t1 = time.perf_counter()
+        try:
+            for k, w in enumerate(frames):
+                r = compose(maps, w, mode=mode)
+                logr = np.log(r)
+                s = maps.exponents(w, mode)
+                if prev_log is not None:
+                    step = np.abs(logr - prev_log)
+                    worst_static = max(worst_static, float(step[static].max(initial=0.0)))
+                    bound = float(np.abs(s - prev_s) @ peak)
+                    lip = float(step[maps.valid].max(initial=0.0))
+                    worst_lip = max(worst_lip, lip / bound if bound > 0 else (0.0 if lip == 0 else np.inf))
+                prev_log, prev_s = logr, s
+                smooth = model.mesh(target, w, wrinkles=False, subdivisions=subdivisions, albedo=albedo)
+                eri = model.mesh(target, w, wrinkles=False, subdivisions=subdivisions, albedo=albedo * r[..., None])
+                truth = model.mesh(target, w, wrinkles=True, subdivisions=subdivisions, albedo=albedo)
+                g = scene.render(renderer, smooth)
+                e = scene.render(renderer, eri)
+                t = scene.render(renderer, truth, passes=("face_id", "bary"))
+                face = g.mask & e.mask & t.mask
+                region = face & pixel_region(region_vertices(model, w, subdivisions), truth.faces, t.face_id, t.bary)
+                gd, ed, td = g.display, e.display, t.display
+                rows.append(
+                    {
+                        "frame": k,
+                        "timecode": times[k],
+                        "psnr_geometry_face": _psnr(gd, td, face),
+                        "psnr_eri_face": _psnr(ed, td, face),
+                        "psnr_geometry_region": _psnr(gd, td, region),
+                        "psnr_eri_region": _psnr(ed, td, region),
+                        "region_pixels": int(region.sum()),
+                    }
+                )
+                writer.append_data(to_uint8_srgb(np.concatenate([gd, ed, td], axis=1), linear=False))
+        finally:
+            writer.close()
+        render_s = time.perf_counter() - t1
+        folder.adopt_staged()
+        doc = {
+            "track": str(track),
+            "target": target,
+            "frames": len(frames),
+            "size": [size, 3 * size],
+            "fps": fps,
+            "mode": mode,
+            "texture_size": texture_size,
+            "subdivisions": subdivisions,
+            "bake_seconds": bake_s,
+            "render_fps": len(frames) / render_s,
+            "stability": {
+                "static_texels": int(static.sum()),
+                "max_static_log_step": worst_static,
+                "static_bound": 0.0,
+                "max_step_over_lipschitz_bound": worst_lip,
+                "lipschitz_bound": "|log R_t - log R_t-1| <= sum_i |s_i(t) - s_i(t-1)| max|log R_i|",
+            },
+            "per_frame": rows,
+        }
+        folder.write_text("scores.json", json.dumps(doc, indent=2) + "\n")
+    except BaseException:
+        folder.abort()
+        raise
+    folder.commit()
+    return doc
+
+
+@app.command("animate")
+@guarded
+def animate(
+    track: Path = typer.Argument(..., help="ARKit / Live Link Face blendshape CSV (Timecode + the 52 names)."),
+    target: str = typer.Option("diego", "--target", help=f"The face that plays it: {', '.join(IDENTITIES)}."),
+    out: Path = typer.Option(Path("eri3d-animate"), "--out", "-o", help="Output folder (created if missing)."),
+    size: int = typer.Option(512, "--size", help="Render size in pixels (each of the three panels)."),
+    texture_size: int = typer.Option(1024, "--texture-size", help="Wrinkle map size in texels."),
+    subdivisions: int = typer.Option(2, "--subdivisions", help="Loop subdivision level of the meshes (0-3)."),
+    fps: float = typer.Option(12.0, "--fps", help="Frame rate of the video (one track row per frame)."),
+    mode: str = typer.Option("product", "--mode", help="Composition: 'product' or 'saturating'."),
+) -> None:
+    """Play a blendshape track on a built-in face with composed ERI wrinkle maps: video of
+    geometry only | wrinkle maps | ground truth, per-frame PSNR and ratio stability."""
+    doc = animate_track(
+        track, target, out, size=size, texture_size=texture_size, subdivisions=subdivisions, fps=fps, mode=mode
+    )
+    rows = doc["per_frame"]
+    scored = [r for r in rows if r["psnr_geometry_region"] is not None and r["psnr_eri_region"] is not None]
+    geo = np.mean([r["psnr_geometry_region"] for r in scored]) if scored else float("nan")
+    eri = np.mean([r["psnr_eri_region"] for r in scored]) if scored else float("nan")
+    typer.echo(
+        f"eri3d animate: {doc['frames']} frames of {target}; wrinkle regions: PSNR {geo:.2f} dB geometry only -> "
+        f"{eri:.2f} dB with wrinkle maps; {doc['render_fps']:.2f} frames/s; wrote {Path(out).resolve()}"
+    )
