@@ -22,6 +22,7 @@ from __future__ import annotations
 import csv
 import json
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -118,11 +119,13 @@ def animate_track(
 
         video = folder.stage_dir() / "video.mp4"
         writer = iio.get_writer(video, fps=fps, codec="libx264", quality=8, macro_block_size=16, pixelformat="yuv420p")
-        rows, prev_log, prev_s, worst_static, worst_lip = [], None, None, 0.0, 0.0
+        rows, prev_log, prev_s, worst_static, worst_lip, compose_s = [], None, None, 0.0, 0.0, 0.0
         t1 = time.perf_counter()
         try:
             for k, w in enumerate(frames):
+                tc = time.perf_counter()
                 r = compose(maps, w, mode=mode)
+                compose_s += time.perf_counter() - tc
                 logr = np.log(r)
                 s = maps.exponents(w, mode)
                 if prev_log is not None:
@@ -133,7 +136,7 @@ def animate_track(
                     worst_lip = max(worst_lip, lip / bound if bound > 0 else (0.0 if lip == 0 else np.inf))
                 prev_log, prev_s = logr, s
                 smooth = model.mesh(target, w, wrinkles=False, subdivisions=subdivisions, albedo=albedo)
-                eri = model.mesh(target, w, wrinkles=False, subdivisions=subdivisions, albedo=albedo * r[..., None])
+                eri = replace(smooth, texture=albedo * r[..., None])
                 truth = model.mesh(target, w, wrinkles=True, subdivisions=subdivisions, albedo=albedo)
                 g = scene.render(renderer, smooth)
                 e = scene.render(renderer, eri)
@@ -168,6 +171,7 @@ def animate_track(
             "subdivisions": subdivisions,
             "bake_seconds": bake_s,
             "render_fps": len(frames) / render_s,
+            "compose_seconds_per_frame": compose_s / len(frames),
             "stability": {
                 "static_texels": int(static.sum()),
                 "max_static_log_step": worst_static,
