@@ -61,6 +61,7 @@ __all__ = [
     "blendshape_gain",
     "bake_wrinkle_maps",
     "compose",
+    "add_pair_correction",
     "tangent_frames",
     "bake_normal_deltas",
     "apply_normal_deltas",
@@ -207,11 +208,28 @@ def bake_wrinkle_maps(
         names, np.stack(logs), valid, np.array([blendshape_gain(n) for n in names]), {}, identity, subdivisions
     )
     for a, b in pairs:
-        i, j = maps._index(a), maps._index(b)
-        lr, ok = bake({a: 1.0, b: 1.0})
-        corr = np.where(ok, lr - maps.log_ratio[i] - maps.log_ratio[j], 0.0).astype(np.float32)
-        maps.pairs[(i, j)] = corr
+        add_pair_correction(model, maps, a, b, lights=lights, ambient=ambient)
     return maps
+
+
+def add_pair_correction(
+    model, maps: WrinkleMaps, a: str, b: str, *, lights: Sequence[Light] = CANONICAL_RIG, ambient=CANONICAL_AMBIENT
+) -> np.ndarray:
+    """Bake ``C_ab = log R_ab - log R_a - log R_b`` (``R_ab``: both at weight 1) into
+    ``maps.pairs`` and return it ((N, N) float32, 0 where either bake is invalid)."""
+    i, j = maps._index(a), maps._index(b)
+    if i == j:
+        raise InputError(f"pair: {a!r} twice; expected two different blendshapes")
+    weights = {a: 1.0, b: 1.0}
+    smooth = model.mesh(maps.identity, weights, wrinkles=False, subdivisions=maps.subdivisions)
+    wrinkled = model.mesh(maps.identity, weights, wrinkles=True, subdivisions=maps.subdivisions)
+    uvmap = uv_rasterize(smooth, maps.size)
+    lr, ok = _log_ratio(
+        _shading(wrinkled, uvmap, lights, ambient), _shading(smooth, uvmap, lights, ambient), uvmap.coverage
+    )
+    corr = np.where(ok & maps.valid, lr - maps.log_ratio[i] - maps.log_ratio[j], 0.0).astype(np.float32)
+    maps.pairs[(min(i, j), max(i, j))] = corr
+    return corr
 
 
 def compose(
