@@ -240,3 +240,46 @@ def test_animate_refuses_a_track_without_timecode(tmp_path):
     bad.write_text("jawOpen\n0.5\n")
     res = CliRunner().invoke(app, ["animate", str(bad), "--out", str(tmp_path / "o")])
     assert res.exit_code == 2 and "Timecode" in res.output
+
+
+@pytest.mark.slow
+def test_wrinklemaps_command_and_slider_viewer(tmp_path):
+    """``eri3d wrinklemaps`` writes the GLB, the recipe and the page; in headless Chromium
+    the sliders drive the morph and the wrinkle maps (the maps darken the creases)."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from eri3d.app import browser
+    from eri3d.app.cli import app
+
+    out = tmp_path / "wm"
+    args = ["wrinklemaps", "--target", "diego", "--out", str(out), "--texture-size", "256"]
+    res = CliRunner().invoke(app, [*args, "--subdivisions", "1", "--mesh-subdivisions", "0"])
+    assert res.exit_code == 0, res.output
+    desc = json.loads((out / "blend.json").read_text())
+    assert {m["texture"] for m in desc["maps"]} <= {p.name for p in out.glob("wrinkle_*.png")}
+    if browser.available():
+        pytest.skip(browser.available())
+    import io
+
+    from PIL import Image
+
+    with browser.chromium() as d:
+        d.set_window_size(1000, 720)
+        d.get((out / "viewer.html").resolve().as_uri())
+        browser.wait_for(d, "return window.wmReady === true")
+
+        def shot():
+            browser.wait_for(d, "return window.wmReady === true")
+            return np.asarray(Image.open(io.BytesIO(d.get_screenshot_as_png())).convert("RGB")).astype(int)
+
+        neutral = shot()
+        d.execute_script("window.wmSet('noseSneerLeft', 1.0); window.wmSet('noseSneerRight', 1.0)")
+        sneer = shot()
+        d.execute_script("document.getElementById('wm-on').click(); window.wmSet('noseSneerLeft', 1.0)")
+        no_maps = shot()
+        assert browser.console_problems(d) == []
+        assert browser.external_requests(d) == []
+    assert np.abs(sneer - neutral).sum(-1).max() > 30  # the morph moves the face
+    assert np.abs(sneer - no_maps).sum(-1).max() > 30  # the maps add the creases

@@ -214,3 +214,43 @@ def animate(
         f"eri3d animate: {doc['frames']} frames of {target}; wrinkle regions: PSNR {geo:.2f} dB geometry only -> "
         f"{eri:.2f} dB with wrinkle maps; {doc['render_fps']:.2f} frames/s; wrote {Path(out).resolve()}"
     )
+
+
+@app.command("wrinklemaps")
+@guarded
+def wrinklemaps(
+    target: str = typer.Option("diego", "--target", help=f"The face to bake for: {', '.join(IDENTITIES)}."),
+    out: Path = typer.Option(Path("eri3d-wrinklemaps"), "--out", "-o", help="Output folder (created if missing)."),
+    texture_size: int = typer.Option(1024, "--texture-size", help="Wrinkle map and albedo size in texels."),
+    subdivisions: int = typer.Option(2, "--subdivisions", help="Mesh level of the bake (0-3)."),
+    mesh_subdivisions: int = typer.Option(1, "--mesh-subdivisions", help="Mesh level of the GLB (0-3)."),
+    mode: str = typer.Option("product", "--mode", help="Composition the GLB's recipe names: product|saturating."),
+) -> None:
+    """Bake a face's per-blendshape ERI wrinkle maps and export them for engines:
+    ``head.glb`` (52 named morph targets, albedo, packed maps in extras), ``blend.json``
+    (how to blend them), ``wrinkle_<k>.png`` (the packed maps) and ``viewer.html``
+    (three.js sliders driving morphs and maps)."""
+    from ..io.images import encode_png
+    from ..texture.wrinkle_export import blend_description, encode_log_maps, encode_wrinkle_glb
+    from .wrinkle_viewer import wrinkle_viewer_html
+
+    if target not in IDENTITIES:
+        raise InputError(f"--target: unknown identity {target!r}; valid: {', '.join(IDENTITIES)}")
+    if mode not in ("product", "saturating"):
+        raise InputError(f"--mode: {mode!r}; expected 'product' or 'saturating'")
+    folder = OutputFolder(out, last="viewer.html")
+    try:
+        model = load_face_model()
+        maps = bake_wrinkle_maps(model, target, size=texture_size, subdivisions=subdivisions)
+        albedo = skin_albedo(model.identity_tone(target), size=texture_size, model=model)
+        glb = encode_wrinkle_glb(model, maps, albedo=albedo, subdivisions=mesh_subdivisions, mode=mode)
+        folder.write_bytes("head.glb", glb)
+        for k, im in enumerate(encode_log_maps(maps.log_ratio)):
+            folder.write_bytes(f"wrinkle_{k}.png", encode_png(im, linear=False))
+        folder.write_text("blend.json", json.dumps(blend_description(maps, mode=mode), indent=2) + "\n")
+        folder.write_text("viewer.html", wrinkle_viewer_html(glb, title=f"eri3d wrinkle maps: {target}"))
+    except BaseException:
+        folder.abort()
+        raise
+    written = folder.commit()
+    typer.echo(f"eri3d wrinklemaps: {len(maps.names)} maps for {target}; wrote {len(written)} files to {out.resolve()}")
