@@ -1,4 +1,4 @@
-"""The measurements of issue 14's closing note, written to benchmarks/wrinklemaps.md:
+"""The measurements of issue 14's closing note, written to benchmarks/wrinklemaps_study.md:
 
 1. composition error: shading PSNR (dB) per wrinkle region against the ground truth (the
    wrinkled mesh of the combined weights) for singles, pairs and full-face presets:
@@ -156,7 +156,7 @@ def main() -> None:
         ]
         lines.append(f"| {b} | " + " | ".join(fmt(r[k]) for k in keys) + " |")
         print(b, "relit", flush=True)
-    out = ROOT / "benchmarks" / "wrinklemaps.md"
+    out = ROOT / "benchmarks" / "wrinklemaps_study.md"
     out.parent.mkdir(exist_ok=True)
     out.write_text("\n".join(lines) + "\n")
     print(f"wrote {out}")
