@@ -283,3 +283,17 @@ def test_wrinklemaps_command_and_slider_viewer(tmp_path):
         assert browser.external_requests(d) == []
     assert np.abs(sneer - neutral).sum(-1).max() > 30  # the morph moves the face
     assert np.abs(sneer - no_maps).sum(-1).max() > 30  # the maps add the creases
+
+
+def test_composed_normal_maps_relight_composed_eris_do_not(model):
+    """At the frown's weights: under the baking rig composed ERIs and composed normal maps
+    both beat geometry; under a new rig only the normal maps do."""
+    names = ("browDownLeft", "browDownRight", "noseSneerLeft", "noseSneerRight", "eyeSquintLeft", "eyeSquintRight")
+    m = wm.bake_wrinkle_maps(model, size=SIZE, subdivisions=SUB, names=names, normal_maps=True)
+    assert m.normals.shape == (len(names), SIZE, SIZE, 3)
+    assert np.allclose(wm.compose_normals(m, {}), (0, 0, 1))
+    w = EXPRESSIONS["frown"]
+    bake = wm.relit_composition_error(model, m, w, (wm.CANONICAL_RIG, wm.CANONICAL_AMBIENT))
+    new = wm.relit_composition_error(model, m, w)
+    assert bake["eri"] > bake["geometry"] + 2 and bake["normal_map"] > bake["geometry"] + 2
+    assert new["normal_map"] > new["geometry"] + 2 > new["eri"] + 2

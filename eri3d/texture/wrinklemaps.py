@@ -67,6 +67,8 @@ __all__ = [
     "apply_normal_deltas",
     "relight_comparison",
     "composition_error",
+    "compose_normals",
+    "relit_composition_error",
     "family_regions",
 ]
 
@@ -114,6 +116,8 @@ class WrinkleMaps:
     gains : (K,) float64              :func:`blendshape_gain` of each blendshape.
     pairs : dict {(i, j): (N, N) float32}   pairwise log corrections (module docstring).
     identity, subdivisions : how they were baked.
+    normals : (K, N, N, 3) float32 or None   tangent-space normal of each blendshape's
+        wrinkles (:func:`bake_normal_deltas`), when baked with ``normal_maps=True``.
     """
 
     names: tuple
@@ -123,6 +127,7 @@ class WrinkleMaps:
     pairs: dict = field(default_factory=dict)
     identity: object = "default"
     subdivisions: int = 2
+    normals: np.ndarray | None = None
 
     @property
     def size(self) -> int:
@@ -172,6 +177,7 @@ def bake_wrinkle_maps(
     pairs: Sequence[tuple[str, str]] = (),
     lights: Sequence[Light] = CANONICAL_RIG,
     ambient=CANONICAL_AMBIENT,
+    normal_maps: bool = False,
 ) -> WrinkleMaps:
     """Bake the detail ERI of every creasing blendshape of ``model`` at weight 1 on ``identity``.
 
@@ -185,6 +191,7 @@ def bake_wrinkle_maps(
     names : blendshapes to bake (default :func:`creasing_blendshapes`).
     pairs : pairs of blendshapes to bake a correction map for.
     lights, ambient : the baking rig (default :data:`CANONICAL_RIG`).
+    normal_maps : also bake the tangent-space normal deltas (:attr:`WrinkleMaps.normals`).
     """
     names = creasing_blendshapes(model.blendshape_names) if names is None else tuple(names)
     for n in names:
@@ -195,17 +202,24 @@ def bake_wrinkle_maps(
     cov = uvmap.coverage
     logs, valid = [], cov.copy()
 
-    def bake(weights):
-        smooth = model.mesh(identity, weights, wrinkles=False, subdivisions=subdivisions)
-        wrinkled = model.mesh(identity, weights, wrinkles=True, subdivisions=subdivisions)
-        return _log_ratio(_shading(wrinkled, uvmap, lights, ambient), _shading(smooth, uvmap, lights, ambient), cov)
-
+    normals = []
     for n in names:
-        lr, ok = bake({n: 1.0})
+        smooth = model.mesh(identity, {n: 1.0}, wrinkles=False, subdivisions=subdivisions)
+        wrinkled = model.mesh(identity, {n: 1.0}, wrinkles=True, subdivisions=subdivisions)
+        lr, ok = _log_ratio(_shading(wrinkled, uvmap, lights, ambient), _shading(smooth, uvmap, lights, ambient), cov)
         logs.append(lr)
         valid &= ok
+        if normal_maps:
+            normals.append(bake_normal_deltas(smooth, wrinkled, uvmap))
     maps = WrinkleMaps(
-        names, np.stack(logs), valid, np.array([blendshape_gain(n) for n in names]), {}, identity, subdivisions
+        names,
+        np.stack(logs),
+        valid,
+        np.array([blendshape_gain(n) for n in names]),
+        {},
+        identity,
+        subdivisions,
+        np.stack(normals) if normal_maps else None,
     )
     for a, b in pairs:
         add_pair_correction(model, maps, a, b, lights=lights, ambient=ambient)
@@ -402,3 +416,52 @@ def composition_error(
         if pairs and maps.pairs:
             candidates[m + "+pairs"] = geo * compose(maps, weights, mode=m, pairs=True)
     return {k: {c: _psnr(img, truth, r) for c, img in candidates.items()} for k, r in regions.items() if r.any()}
+
+
+def compose_normals(maps: WrinkleMaps, weights: Mapping[str, float], *, mode: str = "product") -> np.ndarray:
+    """(N, N, 3) float32 unit tangent-space normals at ``weights``: the engines' delta blend
+    ``normalize((0, 0, 1) + sum_i s_i (n_i - (0, 0, 1)))`` of the baked normal maps."""
+    if maps.normals is None:
+        raise InputError("maps: baked without normal maps; bake_wrinkle_maps(..., normal_maps=True)")
+    s = maps.exponents(weights, mode)
+    out = np.zeros(maps.normals.shape[1:], np.float32)
+    out[..., 2] = 1.0
+    for i in np.flatnonzero(s):
+        out += s[i] * (maps.normals[i] - np.array([0.0, 0.0, 1.0], np.float32))
+    out /= np.maximum(np.linalg.norm(out, axis=-1, keepdims=True), 1e-12)
+    return out
+
+
+def relit_composition_error(
+    model,
+    maps: WrinkleMaps,
+    weights: Mapping[str, float],
+    rig=(RELIGHT_RIG, RELIGHT_AMBIENT),
+    *,
+    mode: str = "product",
+) -> dict:
+    """PSNR (dB, linear shading, data range 1) over the driven wrinkle regions (union)
+    under ``rig`` of geometry only, the composed ERI (baked under the canonical rig) and
+    the composed normal maps, against the wrinkled mesh at ``weights`` under ``rig``."""
+    ident, sub, size = maps.identity, maps.subdivisions, maps.size
+    smooth = model.mesh(ident, dict(weights), wrinkles=False, subdivisions=sub)
+    wrinkled = model.mesh(ident, dict(weights), wrinkles=True, subdivisions=sub)
+    uvmap = uv_rasterize(smooth, size)
+    cov = uvmap.coverage
+    ps = uvmap.positions(smooth)
+
+    def shade(p, n):
+        out = np.zeros(cov.shape)
+        out[cov] = lambert_irradiance(p[cov], n[cov], rig[0], rig[1]).mean(axis=-1)
+        return out
+
+    truth = shade(uvmap.positions(wrinkled), uvmap.normals(wrinkled))
+    geo = shade(ps, uvmap.normals(smooth))
+    nmap = shade(ps, apply_normal_deltas(smooth, uvmap, compose_normals(maps, weights, mode=mode)))
+    regions = family_regions(model, size, weights)
+    region = np.logical_or.reduce(list(regions.values())) & maps.valid if regions else maps.valid
+    return {
+        "geometry": _psnr(geo, truth, region),
+        "eri": _psnr(geo * compose(maps, weights, mode=mode, pairs=False), truth, region),
+        "normal_map": _psnr(nmap, truth, region),
+    }
