@@ -74,7 +74,7 @@ def main() -> None:
     args = ap.parse_args()
     model = load_face_model()
     t = time.perf_counter()
-    maps = wm.bake_wrinkle_maps(model, args.identity, size=args.size, subdivisions=args.subdivisions)
+    maps = wm.bake_wrinkle_maps(model, args.identity, size=args.size, subdivisions=args.subdivisions, normal_maps=True)
     bake_s = time.perf_counter() - t
     lines = [
         "# Wrinkle maps (issue 14): measured",
@@ -156,6 +156,21 @@ def main() -> None:
         ]
         lines.append(f"| {b} | " + " | ".join(fmt(r[k]) for k in keys) + " |")
         print(b, "relit", flush=True)
+    lines += [
+        "",
+        "## Composed ERIs vs composed normal maps (delta blend), at the presets' weights, product",
+        "",
+        "PSNR over the union of the driven wrinkle regions.",
+        "",
+        "| expression | geometry (bake rig) | ERI (bake rig) | normal maps (bake rig) "
+        "| geometry (new rig) | ERI (new rig) | normal maps (new rig) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for p in PRESETS:
+        a = wm.relit_composition_error(model, maps, EXPRESSIONS[p], (wm.CANONICAL_RIG, wm.CANONICAL_AMBIENT))
+        b = wm.relit_composition_error(model, maps, EXPRESSIONS[p])
+        cells = [a["geometry"], a["eri"], a["normal_map"], b["geometry"], b["eri"], b["normal_map"]]
+        lines.append(f"| {p} | " + " | ".join(fmt(c) for c in cells) + " |")
     out = ROOT / "benchmarks" / "wrinklemaps_study.md"
     out.parent.mkdir(exist_ok=True)
     out.write_text("\n".join(lines) + "\n")

@@ -263,10 +263,12 @@ def compose(
         out.fill(1.0)
         return out
     k = maps.log_ratio.shape[0]
-    if len(active) == k:
+    if 2 * len(active) > k:  # one pass over all maps (zero exponents add exact zeros), no copies
         np.dot(s, maps.log_ratio.reshape(k, -1), out=out.reshape(-1))
-    else:
-        np.dot(s[active], maps.log_ratio[active].reshape(len(active), -1), out=out.reshape(-1))
+    else:  # few active maps: touch only those
+        np.multiply(maps.log_ratio[active[0]], s[active[0]], out=out)
+        for i in active[1:]:
+            out += s[i] * maps.log_ratio[i]
     if pairs:
         for (i, j), c in maps.pairs.items():
             if s[i] > 0 and s[j] > 0:
