@@ -1,0 +1,299 @@
+"""Per-blendshape wrinkle maps (issue 14): composed ERIs are exactly 1 at weight 0 and the
+baked map at weight 1, beat geometry alone against ground truth at combined weights, and
+the normal-map deltas relight where the ERI cannot. Small setting: 256^2, level 1."""
+
+import numpy as np
+import pytest
+
+from eri3d.faces.model import load_face_model
+from eri3d.faces.presets import EXPRESSIONS
+from eri3d.texture import bake_ratio, uv_rasterize
+from eri3d.texture import wrinklemaps as wm
+
+SIZE, SUB = 256, 1
+
+
+@pytest.fixture(scope="module")
+def model():
+    return load_face_model()
+
+
+@pytest.fixture(scope="module")
+def maps(model):
+    return wm.bake_wrinkle_maps(model, "default", size=SIZE, subdivisions=SUB)
+
+
+def test_creasing_blendshapes_are_the_wrinkle_drivers(model):
+    names = wm.creasing_blendshapes(model.blendshape_names)
+    assert "browInnerUp" in names and "mouthSmileLeft" in names and "noseSneerRight" in names
+    assert "jawOpen" not in names and "eyeBlinkLeft" not in names
+    assert wm.blendshape_gain("noseSneerLeft") == 2.5 and wm.blendshape_gain("jawOpen") == 0.0
+
+
+@pytest.mark.parametrize("mode", ["product", "saturating"])
+def test_weight_zero_composes_to_exactly_one(maps, mode):
+    r = wm.compose(maps, {n: 0.0 for n in maps.names}, mode=mode)
+    assert r.dtype == np.float32 and r.shape == (SIZE, SIZE)
+    assert np.all(r == 1.0)
+    assert np.all(wm.compose(maps, {"jawOpen": 1.0}, mode=mode) == 1.0)  # no map: no crease
+
+
+@pytest.mark.parametrize("name", ["browInnerUp", "noseSneerLeft", "mouthSmileRight"])
+def test_single_blendshape_at_one_reproduces_its_baked_map(model, maps, name):
+    for mode in ("product", "saturating"):
+        assert np.array_equal(wm.compose(maps, {name: 1.0}, mode=mode), maps.ratio(name))
+    # and that map is the detail ERI of eri3d.texture (Eq. 4 per texel) to float32 rounding
+    smooth = model.mesh("default", {name: 1.0}, wrinkles=False, subdivisions=SUB)
+    wrinkled = model.mesh("default", {name: 1.0}, wrinkles=True, subdivisions=SUB)
+    ref = bake_ratio(smooth, wrinkled, wm.CANONICAL_RIG, uv_rasterize(smooth, SIZE), ambient=wm.CANONICAL_AMBIENT)
+    ok = ref.valid & maps.valid
+    np.testing.assert_allclose(maps.ratio(name)[ok], ref.ratio[ok], rtol=2e-6)
+    assert np.abs(maps.log_ratio[maps.names.index(name)]).max() > 0.02  # it does crease
+
+
+def test_maps_are_exactly_one_outside_the_wrinkles(model, maps):
+    from scipy import ndimage
+
+    regions = wm.family_regions(model, SIZE, {"browInnerUp": 1.0})
+    # the window on the texels, grown by the normals' one-ring (a level-1 triangle spans texels)
+    outside = ~ndimage.binary_dilation(regions["forehead"], iterations=8)
+    assert np.all(maps.log_ratio[maps.names.index("browInnerUp")][outside] == 0.0)
+
+
+@pytest.mark.parametrize("expression", ["smile", "frown", "sad", "frown_on_smile"])
+def test_composed_maps_beat_geometry_alone_against_ground_truth(model, maps, expression):
+    """Product composition at the presets' weights, shading PSNR in each driven wrinkle
+    family's region against the wrinkled mesh of the combined expression."""
+    err = wm.composition_error(model, maps, EXPRESSIONS[expression], modes=("product",))
+    assert "all" in err
+    for region, row in err.items():
+        assert row["product"] > row["geometry"] + 2.0, (region, row)
+
+
+@pytest.mark.parametrize(
+    "weights",
+    [{"browDownLeft": 0.5}, {"browInnerUp": 0.6, "browOuterUpLeft": 0.6}, {"mouthFrownLeft": 0.4}],
+)
+def test_composed_maps_beat_geometry_for_singles_and_pairs(model, maps, weights):
+    err = wm.composition_error(model, maps, weights)
+    for region, row in err.items():
+        assert max(row["product"], row["saturating"]) > row["geometry"], (region, row)
+
+
+def test_pair_correction_is_exact_at_the_pair_and_helps_nearby(model):
+    pair = ("cheekSquintLeft", "mouthSmileLeft")
+    m = wm.bake_wrinkle_maps(model, size=SIZE, subdivisions=SUB, names=pair, pairs=[pair])
+    smooth = model.mesh("default", dict.fromkeys(pair, 1.0), wrinkles=False, subdivisions=SUB)
+    wrinkled = model.mesh("default", dict.fromkeys(pair, 1.0), wrinkles=True, subdivisions=SUB)
+    ref = bake_ratio(smooth, wrinkled, wm.CANONICAL_RIG, uv_rasterize(smooth, SIZE), ambient=wm.CANONICAL_AMBIENT)
+    ok = ref.valid & m.valid
+    r = wm.compose(m, dict.fromkeys(pair, 1.0))
+    np.testing.assert_allclose(r[ok], ref.ratio[ok], rtol=1e-5)
+    err = wm.composition_error(model, m, dict.fromkeys(pair, 0.7), modes=("product",))
+    assert err["all"]["product+pairs"] > err["all"]["product"]
+
+
+def test_normal_map_relights_the_eri_does_not(model):
+    """Under the baking rig both carriers are exact; under a different rig the normal map
+    still is (same normals), the ERI is not (it holds the old rig's shading ratio)."""
+    r = wm.relight_comparison(model, "browInnerUp", size=SIZE, subdivisions=SUB)
+    assert r["psnr_eri_bake"] > 100 and r["psnr_normal_map_bake"] > 100
+    assert r["psnr_normal_map"] > 100
+    assert r["psnr_eri"] < r["psnr_normal_map"] - 50
+
+
+def test_bad_weights_are_refused(maps):
+    from eri3d.errors import InputError
+
+    with pytest.raises(InputError, match="weight"):
+        wm.compose(maps, {"browInnerUp": 1.5})
+    with pytest.raises(InputError, match="mode"):
+        wm.compose(maps, {}, mode="sum")
+
+
+# -- export ----------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def glb(model, maps):
+    from eri3d.faces.albedo import skin_albedo
+    from eri3d.texture.wrinkle_export import encode_wrinkle_glb
+
+    return encode_wrinkle_glb(model, maps, albedo=skin_albedo("medium", size=SIZE, model=model), subdivisions=0)
+
+
+def test_glb_is_structurally_valid_and_names_round_trip(model, maps, glb, tmp_path):
+    pygltflib = pytest.importorskip("pygltflib")
+    g = pygltflib.GLTF2.load_from_bytes(glb)
+    blob = g.binary_blob()
+    assert len(blob) == g.buffers[0].byteLength
+    for view in g.bufferViews:
+        assert view.byteOffset % 4 == 0 and view.byteOffset + view.byteLength <= len(blob)
+    for acc in g.accessors:
+        size = {"SCALAR": 1, "VEC2": 2, "VEC3": 3}[acc.type] * 4
+        assert acc.count * size <= g.bufferViews[acc.bufferView].byteLength
+    prim = g.meshes[0].primitives[0]
+    n = g.accessors[prim.attributes.POSITION].count
+    assert len(prim.targets) == 52 and all(g.accessors[t["POSITION"]].count == n for t in prim.targets)
+    assert g.meshes[0].extras["targetNames"] == list(model.blendshape_names)
+    desc = g.extras["eri3d_wrinkle_maps"]
+    assert [m["blendshape"] for m in desc["maps"]] == list(maps.names)
+    assert all(g.textures[m["gltf_texture"]].name.startswith("wrinkle_") for m in desc["maps"])
+    # morph targets move the vertices as the model's blendshapes do
+    acc = g.accessors[prim.targets[model.blendshape_names.index("jawOpen")]["POSITION"]]
+    view = g.bufferViews[acc.bufferView]
+    d = np.frombuffer(blob, np.float32, acc.count * 3, view.byteOffset).reshape(-1, 3)
+    ref = model.mesh("default", {"jawOpen": 1.0}, wrinkles=False, subdivisions=0).vertices
+    base = model.mesh("default", "neutral", subdivisions=0).vertices
+    np.testing.assert_allclose(d, ref - base, atol=1e-6)
+    # trimesh reads the names too
+    import trimesh
+
+    path = tmp_path / "head.glb"
+    path.write_bytes(glb)
+    geom = next(iter(trimesh.load(path).geometry.values()))
+    assert list(geom.metadata["targetNames"]) == list(model.blendshape_names)
+
+
+def test_glb_wrinkle_textures_decode_to_the_maps(maps, glb):
+    pygltflib = pytest.importorskip("pygltflib")
+    import io
+
+    from PIL import Image
+
+    from eri3d.texture.wrinkle_export import LOG_RANGE, decode_log_maps
+
+    g = pygltflib.GLTF2.load_from_bytes(glb)
+    blob = g.binary_blob()
+    desc = g.extras["eri3d_wrinkle_maps"]
+    tex = sorted({m["gltf_texture"] for m in desc["maps"]})
+    ims = []
+    for t in tex:
+        v = g.bufferViews[g.images[g.textures[t].source].bufferView]
+        ims.append(np.asarray(Image.open(io.BytesIO(blob[v.byteOffset : v.byteOffset + v.byteLength]))))
+    dec = decode_log_maps(ims, len(maps.names))
+    # half a companded step: |d logR| <= sqrt(|logR| L) / 127 + L / (2 127^2)
+    bound = np.sqrt(np.abs(maps.log_ratio) * LOG_RANGE) / 127 + LOG_RANGE / (2 * 127**2) + 1e-6
+    assert np.all(np.abs(dec - maps.log_ratio) <= bound)
+    assert np.all(dec[maps.log_ratio == 0] == 0.0)  # no crease stays exactly 1
+
+
+def test_glb_passes_the_khronos_validator(glb, tmp_path):
+    """Runs the ``gltf-validator`` npm package when it is installed (ERI3D_GLTF_VALIDATOR =
+    the folder holding its node_modules); skipped otherwise."""
+    import json
+    import os
+    import shutil
+    import subprocess
+
+    folder = os.environ.get("ERI3D_GLTF_VALIDATOR")
+    if not folder or not shutil.which("node") or not os.path.isdir(os.path.join(folder, "node_modules")):
+        pytest.skip("gltf-validator not installed (set ERI3D_GLTF_VALIDATOR)")
+    path = tmp_path / "head.glb"
+    path.write_bytes(glb)
+    js = (
+        "const v=require('gltf-validator');const d=new Uint8Array(require('fs').readFileSync(process.argv[1]));"
+        "v.validateBytes(d).then(r=>console.log(JSON.stringify(r.issues)))"
+    )
+    out = subprocess.run(["node", "-e", js, str(path)], cwd=folder, capture_output=True, text=True, check=True)
+    issues = json.loads(out.stdout)
+    assert issues["numErrors"] == 0 and issues["numWarnings"] == 0, issues["messages"][:5]
+
+
+# -- eri3d animate ---------------------------------------------------------------------
+
+
+@pytest.mark.gl
+def test_animate_writes_a_video_of_the_track_and_is_stable(tmp_path):
+    import json
+
+    import imageio.v3 as iio
+    from typer.testing import CliRunner
+
+    from eri3d.app.cli import app
+    from eri3d.io.assets import assets_dir
+
+    track = tmp_path / "track.csv"
+    lines = (assets_dir() / "examples" / "sample_track.csv").read_text().splitlines()
+    track.write_text("\n".join([lines[0], lines[0 + 1], lines[8 + 1], lines[18 + 1]]) + "\n")  # neutral, smile, frown
+    out = tmp_path / "anim"
+    args = ["animate", str(track), "--target", "diego", "--out", str(out), "--size", "96"]
+    res = CliRunner().invoke(app, [*args, "--texture-size", "256", "--subdivisions", "1", "--fps", "6"])
+    assert res.exit_code == 0, res.output
+    frames = list(iio.imiter(out / "video.mp4"))
+    assert len(frames) == 3 and frames[0].shape == (96, 3 * 96, 3)
+    doc = json.loads((out / "scores.json").read_text())
+    assert doc["frames"] == 3 and len(doc["per_frame"]) == 3
+    st = doc["stability"]
+    assert st["static_texels"] > 0 and st["max_static_log_step"] == 0.0  # static skin never flickers
+    assert st["max_step_over_lipschitz_bound"] <= 1.0
+    for row in doc["per_frame"][1:]:  # smile, frown: the maps beat geometry alone where they crease
+        assert row["psnr_eri_region"] > row["psnr_geometry_region"]
+
+
+def test_animate_refuses_a_track_without_timecode(tmp_path):
+    from typer.testing import CliRunner
+
+    from eri3d.app.cli import app
+
+    bad = tmp_path / "bad.csv"
+    bad.write_text("jawOpen\n0.5\n")
+    res = CliRunner().invoke(app, ["animate", str(bad), "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2 and "Timecode" in res.output
+
+
+@pytest.mark.slow
+def test_wrinklemaps_command_and_slider_viewer(tmp_path):
+    """``eri3d wrinklemaps`` writes the GLB, the recipe and the page; in headless Chromium
+    the sliders drive the morph and the wrinkle maps (the maps darken the creases)."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from eri3d.app import browser
+    from eri3d.app.cli import app
+
+    out = tmp_path / "wm"
+    args = ["wrinklemaps", "--target", "diego", "--out", str(out), "--texture-size", "256"]
+    res = CliRunner().invoke(app, [*args, "--subdivisions", "1", "--mesh-subdivisions", "0"])
+    assert res.exit_code == 0, res.output
+    desc = json.loads((out / "blend.json").read_text())
+    assert {m["texture"] for m in desc["maps"]} <= {p.name for p in out.glob("wrinkle_*.png")}
+    if browser.available():
+        pytest.skip(browser.available())
+    import io
+
+    from PIL import Image
+
+    with browser.chromium() as d:
+        d.set_window_size(1000, 720)
+        d.get((out / "viewer.html").resolve().as_uri())
+        browser.wait_for(d, "return window.wmReady === true")
+
+        def shot():
+            browser.wait_for(d, "return window.wmReady === true")
+            return np.asarray(Image.open(io.BytesIO(d.get_screenshot_as_png())).convert("RGB")).astype(int)
+
+        neutral = shot()
+        d.execute_script("window.wmSet('noseSneerLeft', 1.0); window.wmSet('noseSneerRight', 1.0)")
+        sneer = shot()
+        d.execute_script("document.getElementById('wm-on').click(); window.wmSet('noseSneerLeft', 1.0)")
+        no_maps = shot()
+        assert browser.console_problems(d) == []
+        assert browser.external_requests(d) == []
+    assert np.abs(sneer - neutral).sum(-1).max() > 30  # the morph moves the face
+    assert np.abs(sneer - no_maps).sum(-1).max() > 30  # the maps add the creases
+
+
+def test_composed_normal_maps_relight_composed_eris_do_not(model):
+    """At the frown's weights: under the baking rig composed ERIs and composed normal maps
+    both beat geometry; under a new rig only the normal maps do."""
+    names = ("browDownLeft", "browDownRight", "noseSneerLeft", "noseSneerRight", "eyeSquintLeft", "eyeSquintRight")
+    m = wm.bake_wrinkle_maps(model, size=SIZE, subdivisions=SUB, names=names, normal_maps=True)
+    assert m.normals.shape == (len(names), SIZE, SIZE, 3)
+    assert np.allclose(wm.compose_normals(m, {}), (0, 0, 1))
+    w = EXPRESSIONS["frown"]
+    bake = wm.relit_composition_error(model, m, w, (wm.CANONICAL_RIG, wm.CANONICAL_AMBIENT))
+    new = wm.relit_composition_error(model, m, w)
+    assert bake["eri"] > bake["geometry"] + 2 and bake["normal_map"] > bake["geometry"] + 2
+    assert new["normal_map"] > new["geometry"] + 2 > new["eri"] + 2
