@@ -37,6 +37,7 @@ def main() -> None:
     run = CliRunner().invoke(
         app,
         [
+            "--quiet",
             "dataset",
             "--out",
             str(args.out),
@@ -46,7 +47,6 @@ def main() -> None:
             str(args.seed),
             "--workers",
             str(args.workers),
-            "--quiet",
         ],
     )
     if run.exit_code != 0:
