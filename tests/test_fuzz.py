@@ -940,7 +940,7 @@ def test_huge_warp_and_raster_sizes_are_refused_before_allocating():
 # --- the command line ------------------------------------------------------------------------
 
 
-def _exit_ok(result, *, allow_success=True):
+def check_exit_ok(result, *, allow_success=True):
     """The CLI ended with 0 (if allowed) or 2 and a one-line ``eri3d: error:`` / usage message;
     never a traceback or another exception."""
     assert result.exit_code in ((0, 2) if allow_success else (2,)), (result.exit_code, result.output, result.exception)
@@ -1053,7 +1053,7 @@ def test_cli_map2d(cli_files, files, points, extra, out):
     args = [*map(str, images), "--points-a", str(pts[0]), "--points-a-prime", str(pts[1]), "--points-b", str(pts[2])]
     before = {p: p.read_bytes() for p in folder.iterdir() if p.is_file()}
     result = CliRunner().invoke(app, ["map2d", *args, "--out", str(target), *(a for e in extra for a in e)])
-    _exit_ok(result)
+    check_exit_ok(result)
     assert all(p.read_bytes() == data for p, data in before.items() if p.name in {"a.png", "ap.png", "b.png"})
     if result.exit_code == 0:
         b_prime = eri3d.read_image(target / "B_prime.png")
@@ -1088,7 +1088,7 @@ def test_cli_map3d_garbage(tmp_path_factory, bad):
         app,
         ["map3d", "--size", "64", "--texture-size", "64", "--subdivisions", "0", *out, *(a for b in bad for a in b)],
     )
-    _exit_ok(result, allow_success=False)
+    check_exit_ok(result, allow_success=False)
 
 
 @fuzz(30)
@@ -1142,7 +1142,7 @@ def test_cli_render(cli_files, tmp_path_factory, mesh, lights, extra):
         args += ["--lights", str(folder / lights if lights == "missing.json" else _garbage(folder, lights))]
     out = tmp_path_factory.mktemp("r") / "out"
     result = CliRunner().invoke(app, [*args, *(a for e in extra for a in e), "--out", str(out)])
-    _exit_ok(result)
+    check_exit_ok(result)
     if result.exit_code == 0:
         npz = np.load(out / "render.npz")
         assert set(npz.files) == {"color", "mask", "uv", "normal", "depth", "face_id", "bary"}

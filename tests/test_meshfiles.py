@@ -485,7 +485,7 @@ def valid_files(tmp_path_factory):
     return folder, {s: (folder / f"v{s}").read_bytes() for s in (".obj", ".glb", ".ply")}
 
 
-def _read_or_refuse(path):
+def check_read_or_refuse(path):
     """read_mesh either refuses with an InputError naming the file, or returns a valid mesh."""
     try:
         mesh = read_mesh(path)
@@ -534,7 +534,7 @@ def test_random_bytes_never_crash_the_reader(valid_files, suffix, data):
     folder, _ = valid_files
     path = folder / f"random{suffix}"
     path.write_bytes(data)
-    _read_or_refuse(path)
+    check_read_or_refuse(path)
 
 
 @_SETTINGS
@@ -543,7 +543,7 @@ def test_random_truncations_never_crash_the_reader(valid_files, suffix, cut):
     folder, files = valid_files
     path = folder / f"cut{suffix}"
     path.write_bytes(files[suffix][: int(cut * len(files[suffix]))])
-    _read_or_refuse(path)
+    check_read_or_refuse(path)
 
 
 @_SETTINGS
@@ -558,7 +558,7 @@ def test_random_byte_changes_never_crash_the_reader(valid_files, suffix, flips):
         data[int(where * len(data))] = value
     path = folder / f"flip{suffix}"
     path.write_bytes(bytes(data))
-    _read_or_refuse(path)
+    check_read_or_refuse(path)
 
 
 _number = st.one_of(st.floats(allow_nan=True, allow_infinity=True).map(repr), st.sampled_from(["x", "", "1e999", "-0"]))
@@ -580,4 +580,4 @@ def test_random_obj_text_never_crashes_the_reader(valid_files, lines):
     folder, _ = valid_files
     path = folder / "text.obj"
     path.write_text("\n".join(lines) + "\n")
-    _read_or_refuse(path)
+    check_read_or_refuse(path)
