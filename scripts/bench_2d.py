@@ -15,7 +15,8 @@
    refuse inputs that would not fit in memory, must be at least the largest of these.
 
 Timings are the median of several repeats (``time.perf_counter``). Run:
-``python scripts/bench_2d.py [--repeats N]``.
+``python scripts/bench_2d.py [--repeats N] [--json]`` (``--json``: the table on stderr and
+the ratios as JSON on stdout, for ``scripts/bench_all.py``).
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ import sys
 import time
 
 import numpy as np
+from benchlib import json_mode, record  # noqa: E402  (scripts/ is on sys.path when a script runs)
 from skimage.transform import PiecewiseAffineTransform, warp
 
 from eri3d.core.filtering import FilterSettings, adaptive_filter, weight_map
@@ -193,10 +195,13 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=7, help="repeats per timing (median); default 7")
     parser.add_argument("--memory-only", action="store_true", help="run only the memory benchmark (4.)")
     parser.add_argument("--memory-child", type=int, help=argparse.SUPPRESS)
+    parser.add_argument("--json", action="store_true", help="print the results as JSON on stdout (table on stderr)")
     args = parser.parse_args()
     if args.memory_child:
         memory_child(args.memory_child)
         return
+    if args.json:
+        json_mode("bench_2d.py")
     if not args.memory_only:
         run_timings(args.repeats)
     print("\n4. peak memory of the full 2D mapping (Steps 2-5 + filter + face masks; A, A', B of one size)")
@@ -208,6 +213,12 @@ def main() -> None:
     worst = max(peak / pixels for pixels, peak in rows)
     verdict = "covers" if MAPPING_BYTES_PER_PIXEL >= worst else "DOES NOT cover"
     print(f"   MAPPING_BYTES_PER_PIXEL = {MAPPING_BYTES_PER_PIXEL} {verdict} the measured {worst:.0f} bytes/pixel")
+    record(
+        "2D mapping peak memory per pixel (1 and 4 MP, worst)",
+        worst / MAPPING_BYTES_PER_PIXEL,
+        baseline=f"MAPPING_BYTES_PER_PIXEL = {MAPPING_BYTES_PER_PIXEL}",
+        goal="<= 1",
+    )
 
 
 def run_timings(repeats: int) -> None:
@@ -217,9 +228,11 @@ def run_timings(repeats: int) -> None:
     print("-" * 87)
     print(f"{'1. warp (build + apply, no border anchors)':<58}{t_ours:>9.4f}{t_sk:>11.4f}{t_sk / t_ours:>8.1f}x")
     print(f"{'   max |ours - skimage| (values in [0.25, 0.75])':<58}{diff:>9.2e}")
+    record("warp 1024^2 RGB, 81 points: speed-up", t_sk / t_ours, baseline="scikit-image PiecewiseAffine", goal=">= 30")
     t_ours, t_sk, diff = bench_mapping(repeats)
     print(f"{'2. full mapping, Steps 2-5 + filter (3 warps)':<58}{t_ours:>9.4f}{t_sk:>11.4f}{t_sk / t_ours:>8.1f}x")
     print(f"{'   max |B_prime ours - B_prime skimage| in the points hull':<58}{diff:>9.2e}")
+    record("full 2D mapping 1024^2 (Steps 2-5 + filter): speed-up", t_sk / t_ours, baseline="same with skimage warps")
     rows = bench_filter(repeats)
     print()
     print("3. window-size independence (1024x1024; seconds, and ratio to the default settings)")
@@ -237,6 +250,13 @@ def run_timings(repeats: int) -> None:
             f"{both:>9.4f}{both / ref_both:>7.2f}"
         )
     print("   (sigma <= 2 uses the exact Gaussian, cheaper than the 3 boxes used above 2 px)")
+    large = rows[2]
+    record(
+        "NCC + filter, large window (41 / 30 px): time",
+        (large[1] + large[2]) / (ref[1] + ref[2]),
+        baseline="default window (7 / 5 px)",
+        goal="<= 1.5",
+    )
     print(f"\ngoals: warp >= 30x faster (skimage/ours); large/default window <= 1.5. repeats={repeats} (median)")
 
 

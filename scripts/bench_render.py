@@ -13,7 +13,8 @@ Meshes: the wrinkled head of :mod:`eri3d.faces` when it can be loaded (A, A' = d
 identity neutral / smiling, B, B' = another identity), else a UV sphere of ~150k
 triangles (said in the output).
 
-Usage: ``python scripts/bench_render.py [--repeats 7]``
+Usage: ``python scripts/bench_render.py [--repeats 7] [--json]`` (``--json``: table on
+stderr, ratios as JSON on stdout, for ``scripts/bench_all.py``).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import functools
 import time
 
 import numpy as np
+from benchlib import json_mode, record  # noqa: E402  (scripts/ is on sys.path when a script runs)
 
 from eri3d.geometry.camera import Camera, look_at
 from eri3d.geometry.mesh import TexturedMesh
@@ -153,9 +155,24 @@ def main(repeats: int = 7) -> None:
             f"  A/A'/B/B' Lambert set with all passes: {1000 * t_set:.1f} ms; "
             f"set / four bare renders = {t_set / (4 * t_bare):.2f} (goal <= 1.5)"
         )
+        record(
+            f"render A/A'/B/B' Lambert + all passes, {size}^2: time",
+            t_set / (4 * t_bare),
+            baseline="4 bare pyrender renders",
+            goal="<= 1.5",
+        )
+        record(
+            f"render one PBR colour+mask, {size}^2: time",
+            times[f"eri3d {'pbr':7s} colour+mask"] / t_bare,
+            baseline="1 bare pyrender render",
+        )
 
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=7)
-    main(parser.parse_args().repeats)
+    parser.add_argument("--repeats", type=int, default=7, help="repeats per timing (median); default 7")
+    parser.add_argument("--json", action="store_true", help="print the results as JSON on stdout (table on stderr)")
+    args = parser.parse_args()
+    if args.json:
+        json_mode("bench_render.py")
+    main(args.repeats)

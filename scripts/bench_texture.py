@@ -7,7 +7,8 @@
    time, and peak resident memory of a fresh process doing only that.
 3. The ERI projected from 4 rendered views at 2048^2 vs the bake at the same size.
 
-Run: ``python scripts/bench_texture.py [--repeats 5]``.
+Run: ``python scripts/bench_texture.py [--repeats 5] [--json]`` (``--json``: table on
+stderr, results as JSON on stdout, for ``scripts/bench_all.py``).
 """
 
 from __future__ import annotations
@@ -23,6 +24,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+
+from benchlib import json_mode, record  # noqa: E402  (scripts/ is on sys.path when a script runs)
 
 from eri3d.core.ratio import apply_ratio  # noqa: E402
 
@@ -110,21 +113,28 @@ def bench_projection(repeats: int) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--repeats", type=int, default=5, help="repeats per timing (median); default 5")
+    ap.add_argument("--json", action="store_true", help="print the results as JSON on stdout (table on stderr)")
     args = ap.parse_args()
+    if args.json:
+        json_mode("bench_texture.py")
     print("1. apply an ERI to a 4096x4096 RGB texture (median of", args.repeats, "interleaved runs)")
     print(f"{'mode':<10}{'eri3d s':>10}{'bare s':>10}{'ratio':>8}  goal <= 1.3")
     for mode, t, base in bench_apply(args.repeats):
         print(f"{mode:<10}{t:>10.3f}{base:>10.3f}{t / base:>8.2f}")
+        record(f"apply ERI to 4096^2 RGB, mode {mode}: time", t / base, baseline="bare numpy multiply", goal="<= 1.3")
     print("\n2. UV rasterisation + bake (152k triangles), fresh process per size")
     print(f"{'size':<8}{'raster s':>10}{'bake s':>10}{'peak RSS MB':>13}{'before MB':>11}")
     for row in bench_bake():
         print(
             f"{row['size']:<8}{row['raster']:>10.2f}{row['bake']:>10.2f}{row['peak_mb']:>13.0f}{row['before_mb']:>11.0f}"
         )
+        record(f"UV raster + bake {row['size']}^2 (152k triangles)", row["raster"] + row["bake"], unit="s")
+        record(f"UV raster + bake {row['size']}^2: peak RSS", row["peak_mb"], unit="MB")
     print("\n3. ERI from 4 rendered views (512 px) projected into 2048^2, vs the bake at 2048^2")
     t = bench_projection(max(2, args.repeats // 2))
     print(f"bake {t['bake']:.2f} s, projection (A and A') {t['project']:.2f} s, ratio {t['project'] / t['bake']:.2f}")
+    record("ERI projected from 4 views into 2048^2: time", t["project"] / t["bake"], baseline="bake at 2048^2")
 
 
 if __name__ == "__main__":

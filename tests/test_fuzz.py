@@ -1148,3 +1148,55 @@ def test_cli_render(cli_files, tmp_path_factory, mesh, lights, extra):
         assert set(npz.files) == {"color", "mask", "uv", "normal", "depth", "face_id", "bary"}
         all_finite(*(npz[k] for k in npz.files))
         assert eri3d.read_image(out / "render.png").shape[2] == 3
+
+
+# --- the bugs the fuzzing found, pinned ------------------------------------------------------
+
+_PTS = corner_points((8, 8))
+_GOOD = np.full((8, 8, 3), 0.5, np.float32)
+REGRESSIONS = {
+    "float64 beyond float32 became Inf": (lambda: eri3d.expression_ratio(np.full((2, 2), 1e300), np.ones((2, 2))),
+                                          "a: values up to 1e+300 exceed float32's range"),
+    "R * B overflowed to Inf": (lambda: eri3d.apply_ratio(np.full((2, 2), 3e38, np.float32), np.full((2, 2), 1e3,
+                                np.float32)), "R * image overflows float32"),
+    "max_ratio NaN gave a NaN ERI": (lambda: eri3d.expression_ratio(_GOOD, _GOOD, max_ratio=np.nan), "max_ratio: nan"),
+    "max_ratio -1 gave negative ratios": (lambda: eri3d.expression_ratio(_GOOD, _GOOD, max_ratio=-1), "max_ratio: -1"),
+    "empty ratio: ValueError": (lambda: eri3d.scale_ratio(np.zeros((0, 0)), 2.0), "ratio: float64 (0, 0)"),
+    "a plain array in compose_ratios: AttributeError": (lambda: eri3d.compose_ratios(_GOOD), "ratios[0]: ndarray"),
+    "FeaturePoints of strings: ValueError": (lambda: eri3d.FeaturePoints(("a",), [[1, "x"]]), "FeaturePoints.xy"),
+    "PointLight intensity None: TypeError": (lambda: eri3d.PointLight((0, 0, 1), intensity=None),
+                                             "PointLight.intensity"),
+    "warp of a NaN image gave NaN": (lambda: eri3d.warp_image(np.full((8, 8), np.nan, np.float32), _PTS, _PTS),
+                                     "image: contains NaN or Inf"),
+    "sigma 1e9: std::bad_alloc in OpenCV": (lambda: eri3d.filter_ratio(_GOOD[..., 0], _GOOD, _GOOD,
+                                            settings=eri3d.FilterSettings(sigma_smooth=1e9)), "sigma_smooth"),
+    "match_histograms of an empty reference: ValueError": (lambda: match_histograms(_GOOD, np.zeros((0, 0, 3))),
+                                                            "reference: shape (0, 0, 3)"),
+    "fill_gutters passed NaN through": (lambda: fill_gutters(np.array([[np.nan, 1.0]]), np.array([[True, False]])),
+                                        "texture: contains NaN"),
+    "a warp output_shape of 1e12 pixels was allocated": (lambda: eri3d.warp_image(_GOOD, _PTS, _PTS,
+                                                         output_shape=(10**6, 10**6)), "output_shape: 1000000.0 meg"),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("case", REGRESSIONS, ids=list(REGRESSIONS))
+def test_found_bugs_now_give_clear_errors(case):
+    call, message = REGRESSIONS[case]
+    with pytest.raises(InputError) as info:
+        call()
+    assert message in str(info.value)
+
+
+@pytest.mark.parametrize(
+    "name,text", [("deep.json", "[" * 100_000), ("long.json", '{"x": ' + "9" * 5000 + "}")], ids=["deep", "long-int"]
+)
+def test_found_bugs_in_point_files(tmp_path, name, text):
+    """load_points raised RecursionError on deeply nested JSON and ValueError on an integer
+    of more than 4300 digits; both are now the file's InputError."""
+    (tmp_path / name).write_text(text)
+    with pytest.raises(InputError, match=name):
+        eri3d.load_points(tmp_path / name)
+
+
+def test_found_bug_huge_directional_light_is_a_unit_direction():
+    np.testing.assert_allclose(eri3d.DirectionalLight((1e308, 1e308, 1e308)).direction, np.full(3, 3**-0.5))
