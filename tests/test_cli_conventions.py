@@ -64,3 +64,15 @@ def test_interrupt_exits_130_and_writes_nothing(tmp_path, monkeypatch):
     assert result.exit_code == cli.EXIT_INTERRUPTED == 130
     assert "eri3d: interrupted" in result.stderr
     assert list(out.iterdir()) == [] and not list(tmp_path.glob(".eri3d-partial-*"))
+
+
+def test_no_opengl_exits_1_with_what_to_install(tmp_path, monkeypatch):
+    from eri3d.errors import RenderingUnavailableError
+
+    def unavailable(*args, **kwargs):
+        raise RenderingUnavailableError("no EGL: apt-get install libegl1")
+
+    monkeypatch.setattr("eri3d.app.render_cmd.shared_renderer", unavailable)
+    result = CliRunner().invoke(app, ["render", "--size", "16", "--subdivisions", "0", "-o", str(tmp_path / "o")])
+    assert result.exit_code == cli.EXIT_UNAVAILABLE == 1
+    assert "eri3d: error: no EGL: apt-get install libegl1" in result.stderr and "Traceback" not in result.output

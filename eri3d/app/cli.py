@@ -6,7 +6,8 @@ error on a file) into a one-line message on stderr and exit status 2, and Ctrl-C
 exit status 130, never a traceback. Output folders are checked before any work starts
 (:class:`~eri3d.io.outputs.OutputFolder`). To add a command, write another such function.
 
-Exit codes: 0 success, 2 bad input (or a usage error), 130 interrupted.
+Exit codes: 0 success, 2 bad input (or a usage error), 130 interrupted, 1 when the
+machine cannot do it (no OpenGL for a command that renders).
 
 Verbosity is global: ``eri3d --quiet CMD`` prints only warnings and errors (on stderr),
 ``eri3d --verbose CMD`` adds what each step does (on stderr); commands print through
@@ -24,7 +25,7 @@ import typer
 from .. import __version__
 from ..core.filtering import FilterSettings
 from ..core.points import check_matching, check_points
-from ..errors import InputError
+from ..errors import InputError, RenderingUnavailableError
 from ..image.mapping import MAPPING_BYTES_PER_PIXEL, hull_mask, map_expression, mapping_memory
 from ..io.images import available_memory, check_pixel_count, image_shape, read_image
 from ..io.outputs import OutputFolder
@@ -33,6 +34,7 @@ from .results import stage_mapping
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
+EXIT_UNAVAILABLE = 1
 
 QUIET, NORMAL, VERBOSE = 0, 1, 2
 verbosity = NORMAL
@@ -84,7 +86,7 @@ def _main(
 ) -> None:
     """eri3d: map facial expressions, with their creases, through expression ratio images.
 
-    Exit status: 0 success, 2 bad input or usage, 130 interrupted (Ctrl-C).
+    Exit status: 0 success, 2 bad input or usage, 130 interrupted (Ctrl-C), 1 no OpenGL to render with.
     """
     global verbosity
     if quiet and verbose:
@@ -104,6 +106,9 @@ def guarded(command):
             typer.echo(f"eri3d: error: {exc}", err=True)
         except OSError as exc:
             typer.echo(f"eri3d: error: {exc.filename or ''}: {exc.strerror or exc}", err=True)
+        except RenderingUnavailableError as exc:
+            typer.echo(f"eri3d: error: {exc}", err=True)
+            raise typer.Exit(EXIT_UNAVAILABLE) from None
         except KeyboardInterrupt:
             typer.echo("eri3d: interrupted", err=True)
             raise typer.Exit(EXIT_INTERRUPTED) from None

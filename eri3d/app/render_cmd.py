@@ -123,7 +123,7 @@ def _npz(**arrays) -> bytes:
 def render(
     mesh_file: Path | None = typer.Argument(
         None,
-        metavar="[MESH]",
+        metavar="MESH",
         show_default=False,
         help="A mesh file to render (.obj with its .mtl and texture, .glb, .gltf, .ply); omit it to render a "
         "built-in face (--identity, --expression, --tone).",
