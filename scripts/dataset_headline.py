@@ -62,7 +62,11 @@ def main() -> None:
             "at the default "
             "config (random identity blends, skin tones, presets and random ARKit weights, lights, camera and pose; "
             "exact Lambert), scored by `eri3d dataset --score`. PSNR in dB and SSIM against the true B', "
-            "mean ± 95% confidence interval over the samples:",
+            "mean ± 95% confidence interval over the samples. B_g and the image-space ERI work on the images alone "
+            "(Steps 1-5); B' by the texture-space ERI is rendered on B's true smooth expression with the detail ERI, "
+            "baked under B's lights, in its albedo, so its gain over B_g includes the 3D geometry that the 2D warp "
+            "only approximates (the ERI's own share in texture space is the demo's geometry-only vs ERI column "
+            "above).",
             "",
             table,
             END,
