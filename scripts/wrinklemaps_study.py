@@ -1,4 +1,4 @@
-"""The measurements of issue 14's closing note, written to benchmarks/wrinklemaps_study.md:
+"""The measurements of issue 14's closing note, written to scripts/wrinklemaps_study.md:
 
 1. composition error: shading PSNR (dB) per wrinkle region against the ground truth (the
    wrinkled mesh of the combined weights) for singles, pairs and full-face presets:
@@ -171,7 +171,7 @@ def main() -> None:
         b = wm.relit_composition_error(model, maps, EXPRESSIONS[p])
         cells = [a["geometry"], a["eri"], a["normal_map"], b["geometry"], b["eri"], b["normal_map"]]
         lines.append(f"| {p} | " + " | ".join(fmt(c) for c in cells) + " |")
-    out = ROOT / "benchmarks" / "wrinklemaps_study.md"
+    out = ROOT / "scripts" / "wrinklemaps_study.md"
     out.parent.mkdir(exist_ok=True)
     out.write_text("\n".join(lines) + "\n")
     print(f"wrote {out}")
