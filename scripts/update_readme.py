@@ -63,10 +63,9 @@ def _validation_table(doc: dict) -> str:
         for i, k in enumerate(c["criteria"]):
             expect = "(reported)" if k["op"] == "info" else f"{k['op']} {k['limit']:.3g}"
             status = {True: "pass", False: "FAIL", None: "info"}[k["passed"]]
-            lines.append(
-                f"| {c['title'] if i == 0 else ''} | {c['equation'] if i == 0 else ''} | {k['what']} "
-                f"| {k['measured']:.3g} | {expect} | {status} |"
-            )
+            cells = [c["title"] if i == 0 else "", c["equation"] if i == 0 else "", k["what"]]
+            cells = [x.replace("|", "\\|") for x in cells]  # a pipe inside a cell would split it
+            lines.append(f"| {cells[0]} | {cells[1]} | {cells[2]} | {k['measured']:.3g} | {expect} | {status} |")
     return "\n".join(lines)
 
 
