@@ -17,7 +17,6 @@ import argparse
 import json
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -25,19 +24,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from benchlib import json_mode, record  # noqa: E402  (scripts/ is on sys.path when a script runs)
+from benchlib import json_mode, median_times, record  # noqa: E402  (scripts/ is on sys.path when a script runs)
 
 from eri3d.core.ratio import apply_ratio  # noqa: E402
-
-
-def median_times(fns: dict, repeats: int) -> dict:
-    times = {k: [] for k in fns}
-    for _ in range(repeats):
-        for k, fn in fns.items():
-            t = time.perf_counter()
-            fn()
-            times[k].append(time.perf_counter() - t)
-    return {k: float(np.median(v)) for k, v in times.items()}
 
 
 def bench_apply(repeats: int) -> list[tuple]:

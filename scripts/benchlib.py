@@ -17,7 +17,9 @@ import atexit
 import contextlib
 import json
 import operator
+import statistics
 import sys
+import time
 
 RESULTS: list[dict] = []
 _OPS = {"<=": operator.le, ">=": operator.ge, "<": operator.lt, ">": operator.gt}
@@ -43,3 +45,15 @@ def json_mode(script: str) -> None:
         out.flush()
 
     atexit.register(dump)
+
+
+def median_times(fns: dict, repeats: int) -> dict:
+    """Median wall time (s) of each function of ``fns`` (name -> callable); the functions
+    take turns within every repeat, so a change of machine load hits all of them alike."""
+    times = {k: [] for k in fns}
+    for _ in range(repeats):
+        for k, fn in fns.items():
+            t = time.perf_counter()
+            fn()
+            times[k].append(time.perf_counter() - t)
+    return {k: statistics.median(v) for k, v in times.items()}

@@ -152,14 +152,7 @@ class FaceModel:
         key = identity if isinstance(identity, str) else None
         if key is not None and key in self._identity_cache:
             return self._identity_cache[key]
-        if isinstance(identity, str):
-            if identity != "default":
-                check_name("identity", identity, IDENTITIES)
-            spec = IDENTITIES.get(identity, {})
-        elif isinstance(identity, dict):
-            spec = identity
-        else:
-            raise InputError(f"identity must be a name or a dict, got {type(identity).__name__}")
+        spec = _identity_spec(identity)
         v = self._base + self._macro_delta(spec.get("macros", {}))
         for name, w in spec.get("shape", {}).items():
             check_name("shape target", name, self.shape_target_names)
@@ -175,14 +168,7 @@ class FaceModel:
         """The ``age`` macro (0.5 = 25 years .. 1 = 90 years) of a named or given identity,
         :data:`eri3d.faces.wrinkles.DEFAULT_AGE` where it sets none; it sets the depth and
         width of the expression wrinkles (:func:`eri3d.faces.wrinkles.age_scales`)."""
-        if isinstance(identity, str):
-            if identity != "default":
-                check_name("identity", identity, IDENTITIES)
-            spec = IDENTITIES.get(identity, {})
-        elif isinstance(identity, dict):
-            spec = identity
-        else:
-            raise InputError(f"identity must be a name or a dict, got {type(identity).__name__}")
+        spec = _identity_spec(identity)
         age = spec.get("macros", {}).get("age", DEFAULT_AGE)
         lo, hi = MACRO_RANGES["age"]
         if not (isinstance(age, (int, float, np.floating)) and lo <= age <= hi):
@@ -321,6 +307,17 @@ class FaceModel:
         out = np.zeros(lv.topology.position_matrix.shape[0], np.int64)
         out[lv.topology.weld] = lv.part
         return out
+
+
+def _identity_spec(identity) -> dict:
+    """The ``{"macros": ..., "shape": ...}`` of a built-in name, ``"default"`` or a dict."""
+    if isinstance(identity, str):
+        if identity != "default":
+            check_name("identity", identity, IDENTITIES)
+        return IDENTITIES.get(identity, {})
+    if isinstance(identity, dict):
+        return identity
+    raise InputError(f"identity must be a name or a dict, got {type(identity).__name__}")
 
 
 def _category(name: str, targets) -> str:
