@@ -38,7 +38,7 @@ from ..io.outputs import OutputFolder
 from ..render.renderer import shared_renderer
 from ..render.scene import Scene, front_camera
 from ..texture.wrinklemaps import CANONICAL_AMBIENT, CANONICAL_RIG, bake_wrinkle_maps, compose
-from .cli import app, guarded
+from .cli import app, guarded, say
 
 
 def read_track(path: Path, names) -> tuple[list[str], list[dict]]:
@@ -192,17 +192,67 @@ def animate_track(
 @app.command("animate")
 @guarded
 def animate(
-    track: Path = typer.Argument(..., help="ARKit / Live Link Face blendshape CSV (Timecode + the 52 names)."),
-    target: str = typer.Option("diego", "--target", help=f"The face that plays it: {', '.join(IDENTITIES)}."),
+    track: Path = typer.Argument(
+        None, help="ARKit / Live Link Face blendshape CSV (Timecode + the 52 names); or use --from-photo."
+    ),
+    from_photo: Path = typer.Option(
+        None,
+        "--from-photo",
+        help="Instead of a track: a photo whose expression (MediaPipe's 52 blendshape scores, the "
+        "'landmarks' extra) is put on --target.",
+    ),
+    neutral: Path = typer.Option(
+        None, "--neutral", help="With --from-photo: a neutral photo of the same person; its scores are subtracted."
+    ),
+    target: str = typer.Option(
+        "diego",
+        "--target",
+        help=f"The face that plays it: {', '.join(IDENTITIES)}; with --from-photo also a mesh file "
+        "(.obj, .glb, .gltf, .ply) with --landmarks.",
+    ),
+    landmarks: Path = typer.Option(
+        None, "--landmarks", help="With --from-photo and a mesh --target: its iBUG-68 landmarks (as map3d's)."
+    ),
+    source: str = typer.Option(
+        "default", "--source", help="With --from-photo and a mesh --target: the built-in face whose maps it gets."
+    ),
+    floor: float = typer.Option(0.0, "--floor", help="With --from-photo: weights below this become 0 (noise)."),
     out: Path = typer.Option(Path("eri3d-animate"), "--out", "-o", help="Output folder (created if missing)."),
-    size: int = typer.Option(512, "--size", help="Render size in pixels (each of the three panels)."),
+    size: int = typer.Option(512, "--size", help="Render size in pixels (each panel)."),
     texture_size: int = typer.Option(1024, "--texture-size", help="Wrinkle map size in texels."),
     subdivisions: int = typer.Option(2, "--subdivisions", help="Loop subdivision level of the meshes (0-3)."),
     fps: float = typer.Option(12.0, "--fps", help="Frame rate of the video (one track row per frame)."),
     mode: str = typer.Option("product", "--mode", help="Composition: 'product' or 'saturating'."),
 ) -> None:
-    """Play a blendshape track on a built-in face with composed ERI wrinkle maps: video of
-    geometry only | wrinkle maps | ground truth, per-frame PSNR and ratio stability."""
+    """Play a blendshape track, or the expression of a photo (--from-photo), on a face with
+    composed ERI wrinkle maps. A track gives a video of geometry only | wrinkle maps |
+    ground truth with per-frame PSNR and ratio stability; a photo gives renders, the new
+    texture, the textured mesh (OBJ, GLB) and the weights it read."""
+    if (track is None) == (from_photo is None):
+        raise InputError("animate: give a TRACK.csv or --from-photo PHOTO (one of them)")
+    if from_photo is None:
+        for option, value in (("--neutral", neutral), ("--landmarks", landmarks)):
+            if value is not None:
+                raise InputError(f"{option}: only with --from-photo")
+    else:
+        from .from_photo import animate_photo, top_weights
+
+        doc = animate_photo(
+            from_photo, target, out, neutral=neutral, source=source, landmarks=landmarks, size=size,
+            texture_size=texture_size, subdivisions=subdivisions, mode=mode, floor=floor,
+        )  # fmt: skip
+        front = next((r for r in doc.get("psnr_db_srgb", []) if r["view"] == "front"), None)
+        scored = (
+            f"; front view, wrinkle regions: PSNR {front['psnr_geometry_region']:.2f} dB geometry only -> "
+            f"{front['psnr_maps_region']:.2f} dB with wrinkle maps"
+            if front and front["psnr_geometry_region"] and front["psnr_maps_region"]
+            else ""
+        )
+        say(
+            f"eri3d animate: {from_photo.name} -> {Path(target).name}: {top_weights(doc['weights'])}{scored}; "
+            f"wrote {len(doc['files'])} files to {Path(out).resolve()}"
+        )
+        return
     doc = animate_track(
         track, target, out, size=size, texture_size=texture_size, subdivisions=subdivisions, fps=fps, mode=mode
     )
@@ -210,7 +260,7 @@ def animate(
     scored = [r for r in rows if r["psnr_geometry_region"] is not None and r["psnr_eri_region"] is not None]
     geo = np.mean([r["psnr_geometry_region"] for r in scored]) if scored else float("nan")
     eri = np.mean([r["psnr_eri_region"] for r in scored]) if scored else float("nan")
-    typer.echo(
+    say(
         f"eri3d animate: {doc['frames']} frames of {target}; wrinkle regions: PSNR {geo:.2f} dB geometry only -> "
         f"{eri:.2f} dB with wrinkle maps; {doc['render_fps']:.2f} frames/s; wrote {Path(out).resolve()}"
     )

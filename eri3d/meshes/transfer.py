@@ -289,6 +289,7 @@ def map_to_user_mesh(
     subdivisions: int = 2,
     frames: Frames = "local",
     registration: Registration | None = None,
+    ratio: TextureRatio | None = None,
     **register_options,
 ) -> UserMappingResult:
     """Map ``source``'s ``expression`` onto a user's mesh (the built-in counterpart is
@@ -318,6 +319,10 @@ def map_to_user_mesh(
         How displacements are carried (module docstring).
     registration : Registration, optional
         A fit already made for this target (then ``landmarks`` is not used).
+    ratio : TextureRatio, optional
+        An ERI already in the model's UV layout (any size; e.g. composed wrinkle maps,
+        :func:`eri3d.texture.wrinklemaps.compose`) to carry instead of baking ``source``'s
+        detail ERI; ``use`` and ``scene`` then do not affect it.
     register_options
         Passed to :func:`~eri3d.meshes.register.register_to_model`.
     """
@@ -331,7 +336,11 @@ def map_to_user_mesh(
     a = model.mesh(source, "neutral", subdivisions=s)
     a_p = model.mesh(source, expression, subdivisions=s)
     model_uv = uv_rasterize(a, size)
-    if use == "shaded":
+    if ratio is not None:
+        if not isinstance(ratio, TextureRatio) or ratio.valid.ndim != 2 or ratio.ratio.shape[:2] != ratio.valid.shape:
+            raise InputError("ratio: expected a TextureRatio in the model's UV layout ((N, N) valid mask)")
+        eri_model = ratio
+    elif use == "shaded":
         a_smooth = model.mesh(source, expression, subdivisions=s, wrinkles=False)
         eri_model = detail_ratio(a_smooth, a_p, scene.lights, model_uv, ambient=scene.ambient)
     else:

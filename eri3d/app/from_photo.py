@@ -1,0 +1,295 @@
+"""``eri3d animate --from-photo PHOTO``: the expression of a photo, with its creases, on a
+built-in face or a user's registered mesh (issue 14, item 5).
+
+MediaPipe's FaceLandmarker (the ``eri3d[landmarks]`` extra, :mod:`eri3d.io.detect`) reads
+the photo's 52 ARKit blendshape scores; :func:`eri3d.faces.driver.weights_from_scores`
+makes them the model's weights (optionally referenced to a neutral photo of the same
+person, ``--neutral``: the paper's A next to A'). The target's smooth expression at those
+weights gets its creases from the composed wrinkle maps
+(:func:`eri3d.texture.wrinklemaps.compose`), rendered under the maps' baking rig
+(:data:`~eri3d.texture.wrinklemaps.CANONICAL_RIG`):
+
+* a built-in ``--target``: its own maps (creases of its age); the panels are geometry
+  only | wrinkle maps | the wrinkled mesh at the same weights (the ground truth of what
+  the maps approximate), and ``scores.json`` holds their PSNR;
+* a mesh file ``--target`` with ``--landmarks``: the maps of ``--source`` (a built-in
+  identity) resampled into the mesh's UVs and the expression carried over
+  (:func:`eri3d.meshes.map_to_user_mesh` with ``ratio=``); panels geometry only | with
+  the maps, in the model frame; ``scores.json`` holds the fit's residuals.
+
+Writes ``detection.png`` (the photo(s) with the 68 detected points), ``weights.json``
+(scores, neutral scores, the weights used and how), ``renders.png`` (front and 3/4),
+``texture.png`` (16-bit sRGB) + ``texture_linear.npz``, ``eri.png`` + ``eri.npz`` (the
+composed ratio in the target's UVs), ``B_prime.obj`` (+ MTL, PNG) and ``B_prime.glb``,
+and ``scores.json`` last.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..faces.albedo import skin_albedo
+from ..faces.driver import weights_from_scores
+from ..faces.model import FaceModel, load_face_model
+from ..faces.presets import IDENTITIES
+from ..faces.regions import pixel_region, region_vertices
+from ..geometry.mesh import TexturedMesh
+from ..io.images import read_image, to_uint8_srgb
+from ..io.meshfiles import MESH_FORMATS, read_mesh
+from ..io.outputs import OutputFolder
+from ..io.pointfiles import load_mesh_landmarks
+from ..render.renderer import shared_renderer
+from ..render.scene import Scene, front_camera
+from ..texture.bake import TextureRatio
+from ..texture.wrinklemaps import CANONICAL_AMBIENT, CANONICAL_RIG, bake_wrinkle_maps, compose, creasing_blendshapes
+from .cli import detail
+from .map3d import VIEWS, _write_common
+
+MAX_PHOTO_PIXELS = 40_000_000
+"""Photos larger than this are refused from their header (the detector works at 256 px)."""
+
+
+@dataclass(frozen=True, eq=False)
+class PhotoExpression:
+    """What was read from the photo(s): ``weights`` (model blendshape -> weight in (0, 1]),
+    the raw ``scores`` and ``neutral_scores`` (None without ``--neutral``), the linear
+    photos and their 68 detected points ((68, 2) float64 px)."""
+
+    weights: dict
+    scores: dict
+    neutral_scores: dict | None
+    photos: list
+    points: list
+
+
+def read_photo_expression(
+    photo: Path, neutral: Path | None, model: FaceModel, *, floor: float = 0.0
+) -> PhotoExpression:
+    """Detect the face in ``photo`` (and ``neutral``) and derive the model's weights.
+
+    Raises
+    ------
+    InputError
+        A photo is unreadable, too large, or shows no face (named);
+        :class:`~eri3d.io.detect.LandmarksUnavailableError` without the landmarks extra.
+    """
+    from ..io.detect import FaceLandmarker
+
+    paths = [("--from-photo", Path(photo))] + ([("--neutral", Path(neutral))] if neutral is not None else [])
+    images = [read_image(p, max_pixels=MAX_PHOTO_PIXELS) for _, p in paths]
+    found = []
+    with FaceLandmarker() as landmarker:
+        for (option, path), image in zip(paths, images):
+            face = landmarker.detect(image, name=f"{option} {path}")
+            if face is None:
+                raise InputError(
+                    f"{option}: {path}: no face detected; expected a photo of one face, roughly frontal and "
+                    "at least ~100 px across"
+                )
+            found.append(face)
+    neutral_scores = found[1].blendshapes if neutral is not None else None
+    weights = weights_from_scores(found[0].blendshapes, model.blendshape_names, neutral=neutral_scores, floor=floor)
+    return PhotoExpression(weights, found[0].blendshapes, neutral_scores, images, [f.points.xy.copy() for f in found])
+
+
+def detection_picture(expr: PhotoExpression, height: int = 512) -> np.ndarray:
+    """(H, W, 3) float32 linear: the photo(s) side by side, scaled to ``height`` px, with
+    the 68 detected points drawn as green dots."""
+    from skimage.draw import disk
+    from skimage.transform import resize
+
+    tiles = []
+    for image, pts in zip(expr.photos, expr.points):
+        rgb = np.repeat(image[..., None], 3, axis=2) if image.ndim == 2 else image
+        s = height / rgb.shape[0]
+        tile = resize(rgb, (height, max(1, round(rgb.shape[1] * s))), order=1, anti_aliasing=s < 1).astype(np.float32)
+        r = max(2.0, height / 160)
+        for x, y in pts * s + (s - 1) / 2:
+            rr, cc = disk((y, x), r, shape=tile.shape[:2])
+            tile[rr, cc] = (0.05, 0.8, 0.1)
+        tiles.append(tile)
+    return np.concatenate(tiles, axis=1)
+
+
+def _wrinkle_ratio(model: FaceModel, identity: str, weights: dict, *, size: int, subdivisions: int, mode: str):
+    """The composed wrinkle maps of ``identity`` at ``weights`` as a :class:`TextureRatio`
+    in the model's UVs; only the creasing blendshapes with a non-zero weight are baked
+    (the others contribute exactly 0 to the composition)."""
+    active = [n for n in creasing_blendshapes(model.blendshape_names) if weights.get(n, 0.0) > 0]
+    if not active:
+        from ..texture.rasterize import uv_rasterize
+
+        cov = uv_rasterize(model.mesh(identity, "neutral", subdivisions=subdivisions), size).coverage
+        return TextureRatio(np.ones(cov.shape, np.float32), cov, "single"), active
+    maps = bake_wrinkle_maps(model, identity, size=size, subdivisions=subdivisions, names=active)
+    return TextureRatio(compose(maps, weights, mode=mode), maps.valid, "single"), active
+
+
+def _psnr(a, b, mask) -> float | None:
+    if not mask.any():
+        return None
+    mse = float(np.mean((a[mask] - b[mask]) ** 2))
+    return None if mse == 0 else float(10 * np.log10(1.0 / mse))
+
+
+@dataclass(frozen=True, eq=False)
+class _Result:  # what map3d's _write_common writes
+    texture: np.ndarray
+    eri: TextureRatio
+    mesh: TexturedMesh
+
+
+def animate_photo(
+    photo: Path,
+    target: str,
+    out: Path,
+    *,
+    neutral: Path | None = None,
+    source: str = "default",
+    landmarks: Path | None = None,
+    size: int = 512,
+    texture_size: int = 1024,
+    subdivisions: int = 2,
+    mode: str = "product",
+    floor: float = 0.0,
+) -> dict:
+    """Put the photo's expression on ``target`` (module docstring); returns scores.json's document."""
+    user_mesh = Path(target).suffix.lower() in MESH_FORMATS
+    if not user_mesh and target not in IDENTITIES:
+        raise InputError(
+            f"--target: unknown identity {target!r}; valid: {', '.join(IDENTITIES)}, or a mesh file "
+            f"({', '.join(MESH_FORMATS)}) with --landmarks"
+        )
+    if user_mesh and landmarks is None:
+        raise InputError(f"--landmarks: a mesh --target ({target}) needs its landmarks to register the face model")
+    if not user_mesh and landmarks is not None:
+        raise InputError("--landmarks: only for a mesh --target, not a built-in identity")
+    if source not in IDENTITIES and source != "default":
+        raise InputError(f"--source: unknown identity {source!r}; valid: default, {', '.join(IDENTITIES)}")
+    if mode not in ("product", "saturating"):
+        raise InputError(f"--mode: {mode!r}; expected 'product' or 'saturating'")
+    if size < 64:
+        raise InputError(f"--size: {size}; expected at least 64 pixels")
+    if not 0.0 <= floor < 1.0:
+        raise InputError(f"--floor: {floor}; expected a weight in [0, 1)")
+    inputs = (
+        [Path(photo)] + ([Path(neutral)] if neutral else []) + ([Path(target), Path(landmarks)] if user_mesh else [])
+    )
+    model = load_face_model()
+    expr = read_photo_expression(photo, neutral, model, floor=floor)
+    data = read_mesh(target) if user_mesh else None
+    marks = load_mesh_landmarks(landmarks) if user_mesh else None
+    folder = OutputFolder(out, last="scores.json", protect=inputs)
+    try:
+        folder.write_png("detection.png", detection_picture(expr))
+        folder.write_text(
+            "weights.json",
+            json.dumps(
+                {
+                    "photo": str(photo),
+                    "neutral_photo": str(neutral) if neutral else None,
+                    "driver": {
+                        "rule": "w = clip((s - n) / (1 - n), 0, 1), n = neutral scores (0 without one); w < floor -> 0",
+                        "floor": floor,
+                    },
+                    "weights": expr.weights,
+                    "scores": expr.scores,
+                    "neutral_scores": expr.neutral_scores,
+                },
+                indent=2,
+            )
+            + "\n",
+        )
+        detail(f"weights from the photo: {top_weights(expr.weights)}")
+        if user_mesh:
+            doc = _onto_user_mesh(
+                folder, model, expr, source, Path(target), data, marks, size, texture_size, subdivisions, mode
+            )
+        else:
+            doc = _onto_builtin(folder, model, expr, target, size, texture_size, subdivisions, mode)
+        doc = {"photo": str(photo), "neutral_photo": str(neutral) if neutral else None, "target": str(target),
+               "mode": mode, "weights": expr.weights, **doc}  # fmt: skip
+        folder.write_text("scores.json", json.dumps(doc, indent=2) + "\n")
+    except BaseException:
+        folder.abort()
+        raise
+    doc["files"] = [p.name for p in folder.commit()]
+    return doc
+
+
+def top_weights(weights: dict, k: int = 5) -> str:
+    best = sorted(weights.items(), key=lambda kv: -kv[1])[:k]
+    return ", ".join(f"{n} {w:.2f}" for n, w in best) if best else "none (a neutral face)"
+
+
+def _scene(size: int, yaw: float) -> Scene:
+    return Scene(front_camera(size, yaw_deg=yaw), lights=CANONICAL_RIG, ambient=CANONICAL_AMBIENT)
+
+
+def _onto_builtin(folder, model, expr, target, size, texture_size, subdivisions, mode) -> dict:
+    w = expr.weights
+    ratio, active = _wrinkle_ratio(model, target, w, size=texture_size, subdivisions=subdivisions, mode=mode)
+    albedo = skin_albedo(model.identity_tone(target), size=texture_size, model=model)
+    smooth = model.mesh(target, w, wrinkles=False, subdivisions=subdivisions, albedo=albedo)
+    new = albedo * ratio.ratio[..., None]
+    eri = replace(smooth, texture=new)
+    truth = model.mesh(target, w, wrinkles=True, subdivisions=subdivisions, albedo=albedo)
+    _write_common(folder, _Result(new, ratio, eri))
+    renderer = shared_renderer(size, size)
+    inside = region_vertices(model, w, subdivisions)
+    rows, tiles = [], []
+    for view, yaw in VIEWS.items():
+        scene = _scene(size, yaw)
+        g, e = scene.render(renderer, smooth, supersample=3), scene.render(renderer, eri, supersample=3)
+        t = scene.render(renderer, truth, supersample=3, passes=("face_id", "bary"))
+        face = g.mask & e.mask & t.mask
+        region = face & pixel_region(inside, truth.faces, t.face_id, t.bary)
+        rows.append(
+            {
+                "view": view,
+                "psnr_geometry_face": _psnr(g.display, t.display, face),
+                "psnr_maps_face": _psnr(e.display, t.display, face),
+                "psnr_geometry_region": _psnr(g.display, t.display, region),
+                "psnr_maps_region": _psnr(e.display, t.display, region),
+                "region_pixels": int(region.sum()),
+            }
+        )
+        tiles.append(np.concatenate([g.display, e.display, t.display], axis=1))
+    folder.write_png("renders.png", to_uint8_srgb(np.concatenate(tiles, axis=0), linear=False))
+    return {
+        "maps": {"identity": target, "blendshapes": active, "texture_size": texture_size},
+        "panels": "geometry only | wrinkle maps | wrinkled mesh at the same weights",
+        "psnr_db_srgb": rows,
+    }
+
+
+def _onto_user_mesh(folder, model, expr, source, target, data, marks, size, texture_size, subdivisions, mode) -> dict:
+    from ..meshes.transfer import map_to_user_mesh
+
+    w = expr.weights
+    ratio, active = _wrinkle_ratio(model, source, w, size=texture_size, subdivisions=subdivisions, mode=mode)
+    result = map_to_user_mesh(
+        model, source, w, data, marks, _scene(size, 0.0), texture_size=texture_size, subdivisions=subdivisions,
+        ratio=ratio,
+    )  # fmt: skip
+    _write_common(folder, result)
+    renderer = shared_renderer(size, size)
+    to_model = result.registration.to_model_frame
+    tiles = []
+    for yaw in VIEWS.values():
+        scene = _scene(size, yaw)
+        g = scene.render(renderer, to_model(result.geometry_only), supersample=3)
+        e = scene.render(renderer, to_model(result.mesh), supersample=3)
+        tiles.append(np.concatenate([g.display, e.display], axis=1))
+    folder.write_png("renders.png", to_uint8_srgb(np.concatenate(tiles, axis=0), linear=False))
+    reg = result.registration
+    return {
+        "maps": {"identity": source, "blendshapes": active, "texture_size": texture_size},
+        "panels": "geometry only | wrinkle maps",
+        "registration": {**asdict(reg.residual), "scale": reg.similarity.scale, "template": reg.template},
+    }
