@@ -1,6 +1,7 @@
 """The main job end to end (quick setting): files, report, the paper's claim measured, and
 the report opened from the file system in a real browser (headless Chromium)."""
 
+import importlib.util
 import json
 import re
 
@@ -79,6 +80,27 @@ def test_report_carries_the_validation_summary_and_its_plots(demo_out):
     assert "Validation: the paper's equations against renders" in page
     assert any(p.name.startswith("validate_eq8") for p in out.glob("*.png"))
     assert any(p.name.startswith("validate_fig13") for p in out.glob("*.png"))
+
+
+def test_wrinkle_maps_beat_geometry_for_every_case_and_a_photo_drives_them(demo_out):
+    """Beyond the paper: B's composed wrinkle maps are closer to the wrinkled mesh than
+    geometry alone in every case's wrinkle regions (texture space, and in the rendered
+    figure); with the landmarks extra the astronaut photo drives them (she smiles)."""
+    out, _ = demo_out
+    doc = json.loads((out / "scores.json").read_text())["wrinkle_maps"]
+    assert {r["case"] for r in doc["composition"]} == {c.name for c in CASES}
+    for r in doc["composition"]:
+        assert r["PSNR wrinkle maps (dB)"] > r["PSNR geometry only (dB)"] + 3.0, r
+    (front,) = doc["renders"]["rows"]
+    assert front["psnr_maps_region"] > front["psnr_geometry_region"] + 1.0, front
+    assert (out / f"wrinkle_maps_{doc['renders']['case']}.png").is_file()
+    if importlib.util.find_spec("mediapipe") is None:
+        assert doc["photo"] is None and "pip install 'eri3d[landmarks]'" in doc["photo_skipped"]
+        return
+    w = doc["photo"]["weights"]
+    assert w["mouthSmileLeft"] > 0.6 and w["mouthSmileRight"] > 0.6  # MediaPipe: 0.90
+    assert (out / "photo_detection.png").is_file() and (out / "photo_wrinkle_maps.png").is_file()
+    assert "Driven by a photo" in (out / "index.html").read_text()
 
 
 def test_rebaking_removes_the_lighting_limitation(demo_out):

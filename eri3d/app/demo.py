@@ -15,7 +15,10 @@ For each case (an expression of :data:`CASES`):
   expression -- scored in texture space and in front and 3/4 renders.
 
 Then the paper's lighting limitation (Section 7) and its 3D fix (the ERI re-baked under
-B's lights), and a 3D viewer of B' (geometry only | with ERI | ground truth).
+B's lights), a 3D viewer of B' (geometry only | with ERI | ground truth), and, beyond the
+paper, B's per-blendshape wrinkle maps (:mod:`eri3d.texture.wrinklemaps`) composed at
+each case's weights against the wrinkled mesh, and driven by a real photo
+(``skimage.data.astronaut()``, public domain) when the ``landmarks`` extra is installed.
 
 The image-space ERI mode defaults to ``"luma"`` (the Y ratio applied to R, G and B, reading
 (ii) of Section 3.2; under the demo's white lights it equals ``"single"`` in the wrinkle
@@ -85,6 +88,8 @@ class DemoSettings:
     viewer_case: str | None = "smile"  # the case shown in the 3D viewer (None: no viewer)
     supersample: int = 3
     validation: bool = True  # run `eri3d validate --quick` and show its summary
+    wrinkle_maps: bool = True  # B's wrinkle maps composed per case, and driven by a photo
+    wrinkle_figure_case: str = "frown_on_smile"  # the case whose renders are shown
 
     @classmethod
     def quick(cls, **kw) -> DemoSettings:
@@ -108,7 +113,7 @@ class DemoSettings:
         n = len(self.cases) * len(self.shadings)
         if self.texture_space:
             n += len(self.cases) + 2 * len(self.relighting) + (self.viewer_case is not None)
-        return n + (len(_validation_checks()) if self.validation else 0)
+        return n + (len(_validation_checks()) if self.validation else 0) + 2 * self.wrinkle_maps
 
 
 @dataclass
@@ -174,6 +179,90 @@ class DemoResult:
     relighting: list[dict] = field(default_factory=list)
     viewer: dict[str, bytes] = field(default_factory=dict)
     validation: list = field(default_factory=list)  # eri3d.validate.checks.CheckResult, quick setting
+    wrinkles: WrinkleSection | None = None
+
+
+@dataclass
+class WrinkleSection:
+    """B's wrinkle maps in the demo. ``rows``: per case, texture-space shading PSNR (dB,
+    data range 1) in the driven wrinkle regions of geometry only and of the composed maps
+    against the wrinkled mesh (:func:`~eri3d.texture.wrinklemaps.composition_error`);
+    ``picture`` (display-encoded float32) the renders of ``case`` (geometry only | maps |
+    wrinkled mesh) with their score ``rows`` in ``picture_rows``; ``photo`` the same
+    driven by the astronaut photo (``weights``, ``detection`` and ``picture`` images,
+    ``rows``), or None with the reason in ``photo_skipped``."""
+
+    identity: str
+    rows: list[dict]
+    case: str
+    picture: np.ndarray
+    picture_rows: list[dict]
+    photo: dict | None = None
+    photo_skipped: str | None = None
+
+
+def astronaut_photo() -> np.ndarray:
+    """(512, 512, 3) float32 linear: ``skimage.data.astronaut()`` (public domain, ships with scikit-image)."""
+    from skimage import data
+
+    from ..core.color import srgb_to_linear
+
+    return srgb_to_linear(data.astronaut() / 255.0).astype(np.float32)
+
+
+def run_wrinkle_section(studio: Studio, settings: DemoSettings, step=lambda label: None) -> WrinkleSection:
+    """Bake B's wrinkle maps, compose them at every case's weights, render one case and
+    the astronaut photo's expression (see :class:`WrinkleSection`)."""
+    from ..io.detect import LandmarksUnavailableError
+    from ..texture.wrinklemaps import bake_wrinkle_maps, compose, composition_error
+    from .from_photo import PhotoExpression, detection_picture, wrinkle_panels
+
+    model, pb = studio.model, settings.person_b
+    ident = pb.identity_spec()
+    maps = bake_wrinkle_maps(model, ident, size=settings.texture_size, subdivisions=settings.subdivisions)
+    albedo = studio.albedo(pb)
+    rows = []
+    for case in settings.cases:
+        err = composition_error(model, maps, model.expression_weights(case.truth_expression), modes=("product",))
+        if "all" in err:
+            rows.append(
+                {
+                    "case": case.name,
+                    "PSNR geometry only (dB)": err["all"]["geometry"],
+                    "PSNR wrinkle maps (dB)": err["all"]["product"],
+                }
+            )
+    case = next((c for c in settings.cases if c.name == settings.wrinkle_figure_case), settings.cases[0])
+    w = model.expression_weights(case.truth_expression)
+    front = {"front": 0.0}
+    picture_rows, picture, _ = wrinkle_panels(
+        model, ident, w, albedo, compose(maps, w), size=settings.size, subdivisions=settings.subdivisions, views=front
+    )
+    section = WrinkleSection(str(pb.identity), rows, case.name, picture, picture_rows)
+    step("wrinkle maps")
+    try:
+        from ..faces.driver import weights_from_scores
+        from ..io.detect import detect_face
+
+        photo = astronaut_photo()
+        found = detect_face(photo, name="astronaut")
+    except LandmarksUnavailableError as exc:
+        section.photo_skipped = str(exc)
+    else:
+        pw = weights_from_scores(found.blendshapes, model.blendshape_names)
+        expr = PhotoExpression(pw, found.blendshapes, None, [photo], [found.points.xy])
+        prow, ppic, _ = wrinkle_panels(
+            model, ident, pw, albedo, compose(maps, pw), size=settings.size, subdivisions=settings.subdivisions,
+            views=front,
+        )  # fmt: skip
+        section.photo = {
+            "weights": pw,
+            "detection": detection_picture(expr, height=settings.size),
+            "picture": ppic,
+            "rows": prow,
+        }
+    step("driven by a photo")
+    return section
 
 
 def _validation_checks() -> list[str]:
@@ -228,6 +317,8 @@ def run_demo(
 
         ctx = Context(Settings.quick(), model=studio.model, renderer=studio.renderer)
         out.validation = run_checks(ctx, on_check=lambda name: step(f"validate: {name}"))
+    if settings.wrinkle_maps:
+        out.wrinkles = run_wrinkle_section(studio, settings, step)
     if not settings.texture_space:
         return out
     pa, pb = settings.person_a, settings.person_b

@@ -97,26 +97,34 @@ def read_photo_expression(
     return PhotoExpression(weights, found[0].blendshapes, neutral_scores, images, [f.points.xy.copy() for f in found])
 
 
-def detection_picture(expr: PhotoExpression, height: int = 512) -> np.ndarray:
-    """(H, W, 3) float32 linear: the photo(s) side by side, scaled to ``height`` px, with
-    the 68 detected points drawn as green dots."""
+def detection_picture(expr: PhotoExpression, height: int = 512, *, margin: float = 0.35) -> np.ndarray:
+    """(H, W, 3) float32 linear: the photo(s) side by side, each cropped to a square around
+    its detected points (``margin`` times their extent on every side, clipped to the
+    photo), scaled to ``height`` px, with the 68 points drawn as green dots."""
     from skimage.draw import disk
     from skimage.transform import resize
 
     tiles = []
     for image, pts in zip(expr.photos, expr.points):
         rgb = np.repeat(image[..., None], 3, axis=2) if image.ndim == 2 else image
-        s = height / rgb.shape[0]
-        tile = resize(rgb, (height, max(1, round(rgb.shape[1] * s))), order=1, anti_aliasing=s < 1).astype(np.float32)
-        r = max(2.0, height / 160)
-        for x, y in pts * s + (s - 1) / 2:
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        half = (1 + 2 * margin) * float(np.max(hi - lo)) / 2
+        cx, cy = (lo + hi) / 2
+        x0, y0 = max(0, int(cx - half)), max(0, int(cy - half))
+        x1, y1 = min(rgb.shape[1], int(np.ceil(cx + half)) + 1), min(rgb.shape[0], int(np.ceil(cy + half)) + 1)
+        crop = rgb[y0:y1, x0:x1]
+        s = height / crop.shape[0]
+        tile = resize(crop, (height, max(1, round(crop.shape[1] * s))), order=1, anti_aliasing=s < 1)
+        tile = tile.astype(np.float32)
+        r = max(2.0, height / 200)
+        for x, y in (pts - (x0, y0)) * s + (s - 1) / 2:
             rr, cc = disk((y, x), r, shape=tile.shape[:2])
             tile[rr, cc] = (0.05, 0.8, 0.1)
         tiles.append(tile)
     return np.concatenate(tiles, axis=1)
 
 
-def _wrinkle_ratio(model: FaceModel, identity: str, weights: dict, *, size: int, subdivisions: int, mode: str):
+def wrinkle_ratio(model: FaceModel, identity: str, weights: dict, *, size: int, subdivisions: int, mode: str):
     """The composed wrinkle maps of ``identity`` at ``weights`` as a :class:`TextureRatio`
     in the model's UVs; only the creasing blendshapes with a non-zero weight are baked
     (the others contribute exactly 0 to the composition)."""
@@ -231,19 +239,19 @@ def _scene(size: int, yaw: float) -> Scene:
     return Scene(front_camera(size, yaw_deg=yaw), lights=CANONICAL_RIG, ambient=CANONICAL_AMBIENT)
 
 
-def _onto_builtin(folder, model, expr, target, size, texture_size, subdivisions, mode) -> dict:
-    w = expr.weights
-    ratio, active = _wrinkle_ratio(model, target, w, size=texture_size, subdivisions=subdivisions, mode=mode)
-    albedo = skin_albedo(model.identity_tone(target), size=texture_size, model=model)
-    smooth = model.mesh(target, w, wrinkles=False, subdivisions=subdivisions, albedo=albedo)
-    new = albedo * ratio.ratio[..., None]
-    eri = replace(smooth, texture=new)
-    truth = model.mesh(target, w, wrinkles=True, subdivisions=subdivisions, albedo=albedo)
-    _write_common(folder, _Result(new, ratio, eri))
+def wrinkle_panels(model, identity, weights, albedo, ratio, *, size: int, subdivisions: int, views=VIEWS):
+    """Render built-in ``identity`` at ``weights`` under the maps' baking rig, per view
+    (name -> yaw in degrees): geometry only | composed maps (``albedo`` (N, N, 3) linear
+    times ``ratio`` (N, N)) | the wrinkled mesh at the same weights. Returns (score rows:
+    PSNR in dB of the sRGB renders over the face and the wrinkle region, picture: (rows
+    x size, 3 x size, 3) float32 display-encoded, the mesh with the maps)."""
+    smooth = model.mesh(identity, weights, wrinkles=False, subdivisions=subdivisions, albedo=albedo)
+    eri = replace(smooth, texture=albedo * ratio[..., None])
+    truth = model.mesh(identity, weights, wrinkles=True, subdivisions=subdivisions, albedo=albedo)
     renderer = shared_renderer(size, size)
-    inside = region_vertices(model, w, subdivisions)
+    inside = region_vertices(model, weights, subdivisions)
     rows, tiles = [], []
-    for view, yaw in VIEWS.items():
+    for view, yaw in views.items():
         scene = _scene(size, yaw)
         g, e = scene.render(renderer, smooth, supersample=3), scene.render(renderer, eri, supersample=3)
         t = scene.render(renderer, truth, supersample=3, passes=("face_id", "bary"))
@@ -260,7 +268,16 @@ def _onto_builtin(folder, model, expr, target, size, texture_size, subdivisions,
             }
         )
         tiles.append(np.concatenate([g.display, e.display, t.display], axis=1))
-    folder.write_png("renders.png", to_uint8_srgb(np.concatenate(tiles, axis=0), linear=False))
+    return rows, np.concatenate(tiles, axis=0), eri
+
+
+def _onto_builtin(folder, model, expr, target, size, texture_size, subdivisions, mode) -> dict:
+    w = expr.weights
+    ratio, active = wrinkle_ratio(model, target, w, size=texture_size, subdivisions=subdivisions, mode=mode)
+    albedo = skin_albedo(model.identity_tone(target), size=texture_size, model=model)
+    rows, picture, mesh = wrinkle_panels(model, target, w, albedo, ratio.ratio, size=size, subdivisions=subdivisions)
+    _write_common(folder, _Result(mesh.texture, ratio, mesh))
+    folder.write_png("renders.png", to_uint8_srgb(picture, linear=False))
     return {
         "maps": {"identity": target, "blendshapes": active, "texture_size": texture_size},
         "panels": "geometry only | wrinkle maps | wrinkled mesh at the same weights",
@@ -272,7 +289,7 @@ def _onto_user_mesh(folder, model, expr, source, target, data, marks, size, text
     from ..meshes.transfer import map_to_user_mesh
 
     w = expr.weights
-    ratio, active = _wrinkle_ratio(model, source, w, size=texture_size, subdivisions=subdivisions, mode=mode)
+    ratio, active = wrinkle_ratio(model, source, w, size=texture_size, subdivisions=subdivisions, mode=mode)
     result = map_to_user_mesh(
         model, source, w, data, marks, _scene(size, 0.0), texture_size=texture_size, subdivisions=subdivisions,
         ratio=ratio,

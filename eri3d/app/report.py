@@ -52,7 +52,7 @@ def _grey3(a: np.ndarray) -> np.ndarray:
     return np.repeat(a[..., None], 3, axis=2) if a.ndim == 2 else a
 
 
-def _row(panels: Sequence[np.ndarray], labels: Sequence[str]) -> np.ndarray:
+def labelled_row(panels: Sequence[np.ndarray], labels: Sequence[str]) -> np.ndarray:
     """(HEADER + H, n W, 3) uint8: display-encoded panels side by side with a label each."""
     h, w = panels[0].shape[:2]
     tiles = [
@@ -81,7 +81,7 @@ def figure_row(out: CaseOutput) -> np.ndarray:
         _grey3(ratio_to_display(out.ratio)),
         _grey3(np.clip(out.weight, 0, 1)),
     ]
-    return _row(panels, PANELS)
+    return labelled_row(panels, PANELS)
 
 
 def texture_figure(tc) -> np.ndarray:
@@ -98,7 +98,15 @@ def texture_figure(tc) -> np.ndarray:
         im["three_quarter_eri"],
         im["three_quarter_truth"],
     ]
-    return _row(panels, TEXTURE_PANELS)
+    return labelled_row(panels, TEXTURE_PANELS)
+
+
+def wrinkle_figure(picture: np.ndarray) -> np.ndarray:
+    """(uint8) labelled row of a wrinkle-map picture: geometry only | wrinkle maps | wrinkled mesh."""
+    w = picture.shape[1] // 3
+    return labelled_row(
+        [picture[:, k * w : (k + 1) * w] for k in range(3)], ["geometry only", "wrinkle maps", "wrinkled mesh"]
+    )
 
 
 def figure_name(out: CaseOutput) -> str:
@@ -300,6 +308,46 @@ def _validation_html(results, pngs: dict[str, bytes]) -> str:
     )
 
 
+def _wrinkles_html(section, pngs: dict[str, bytes]) -> str:
+    """Beyond the paper: B's per-blendshape wrinkle maps composed per case, and a photo driving them."""
+    fig = f"wrinkle_maps_{section.case}.png"
+    front = section.picture_rows[0]
+    parts = [
+        "<h2>Beyond the paper: wrinkle maps for engines, driven by a photo</h2>"
+        f"<p class='note'>The detail ERI of every blendshape of {html.escape(section.identity)} that creases, baked "
+        "at weight 1 under a fixed 3-light rig, composed at any weights as R(w) = exp(&Sigma; w<sub>i</sub> log "
+        "R<sub>i</sub>) and multiplied into the albedo of the smooth blendshape mesh (<code>eri3d wrinklemaps</code> "
+        "exports them for engines, <code>eri3d animate</code> plays a track). Shading PSNR (dB) in texture space, "
+        "in the wrinkle regions the weights drive, against the wrinkled mesh at the same weights.</p>",
+        _html_table(section.rows, best_groups=[["PSNR geometry only (dB)", "PSNR wrinkle maps (dB)"]]),
+        f"<figure>{_img(fig, pngs[fig], fig)}<figcaption>{html.escape(section.case)}: geometry only | wrinkle "
+        f"maps | wrinkled mesh; front view, wrinkle region PSNR {front['psnr_geometry_region']:.2f} dB &rarr; "
+        f"{front['psnr_maps_region']:.2f} dB (sRGB renders)</figcaption></figure>",
+    ]
+    if section.photo is None:
+        parts.append(f"<p class='note'>Driven by a photo: skipped ({html.escape(section.photo_skipped or '')}).</p>")
+        return "".join(parts)
+    ph = section.photo
+    top = sorted(ph["weights"].items(), key=lambda kv: -kv[1])[:8]
+    row = ph["rows"][0]
+    parts.append(
+        "<h3>Driven by a photo</h3><p class='note'><code>eri3d animate --from-photo PHOTO --target "
+        f"{html.escape(section.identity)}</code>: MediaPipe's FaceLandmarker reads the photo's 52 blendshape "
+        "scores (here <code>skimage.data.astronaut()</code>, public domain), which drive the morphs and the "
+        "wrinkle maps. Weights read: "
+        + ", ".join(f"{html.escape(n)} {w:.2f}" for n, w in top)
+        + f". The wrinkled mesh at those weights scores {row['psnr_geometry_region']:.2f} dB (geometry only) "
+        f"&rarr; {row['psnr_maps_region']:.2f} dB (wrinkle maps) in the wrinkle region; there is no ground "
+        "truth for the photo itself.</p>"
+    )
+    for name, caption in (
+        ("photo_detection.png", "the photo with the 68 points detected"),
+        ("photo_wrinkle_maps.png", "its expression on B: geometry only | wrinkle maps | wrinkled mesh"),
+    ):
+        parts.append(f"<figure>{_img(name, pngs[name], name)}<figcaption>{caption}</figcaption></figure>")
+    return "".join(parts)
+
+
 def _page(result: DemoResult, pngs: dict[str, bytes]) -> str:
     s: DemoSettings = result.settings
     head_rows = headline(result)
@@ -355,6 +403,8 @@ level {s.subdivisions}.</p>
             "L2. Wrinkle region.</p>"
             + _html_table(rows, best_groups=[["PSNR geometry only (dB)", "PSNR with ERI (dB)"]])
         )
+    if result.wrinkles is not None:
+        parts.append(_wrinkles_html(result.wrinkles, pngs))
     parts.append("<h2>Image space (the paper's Steps 1-5)</h2>")
     for o in result.image:
         name = figure_name(o)
@@ -406,6 +456,12 @@ def write_report(result: DemoResult, folder: OutputFolder) -> Path:
     for case, tc in result.texture.items():
         pngs[f"{case}_texture.png"] = encode_png(texture_figure(tc))
     pngs["gain.png"] = gain_plot(result)
+    if result.wrinkles is not None:
+        w = result.wrinkles
+        pngs[f"wrinkle_maps_{w.case}.png"] = encode_png(wrinkle_figure(w.picture))
+        if w.photo is not None:
+            pngs["photo_detection.png"] = encode_png(w.photo["detection"])
+            pngs["photo_wrinkle_maps.png"] = encode_png(wrinkle_figure(w.photo["picture"]))
     if result.validation:
         from ..validate.report import plot_png
 
@@ -420,6 +476,15 @@ def write_report(result: DemoResult, folder: OutputFolder) -> Path:
     if trows:
         folder.write_text("texture_scores.csv", _csv(trows))
     doc = {"image_space": rows, "texture_space": trows, "relighting": result.relighting, "headline": headline(result)}
+    if result.wrinkles is not None:
+        w = result.wrinkles
+        doc["wrinkle_maps"] = {
+            "identity": w.identity,
+            "composition": w.rows,
+            "renders": {"case": w.case, "rows": w.picture_rows},
+            "photo": None if w.photo is None else {"weights": w.photo["weights"], "rows": w.photo["rows"]},
+            "photo_skipped": w.photo_skipped,
+        }
     if result.validation:
         from ..validate.report import results_json
 
