@@ -131,7 +131,10 @@ def test_glb_is_structurally_valid_and_names_round_trip(model, maps, glb, tmp_pa
         assert view.byteOffset % 4 == 0 and view.byteOffset + view.byteLength <= len(blob)
     for acc in g.accessors:
         size = {"SCALAR": 1, "VEC2": 2, "VEC3": 3}[acc.type] * 4
-        assert acc.count * size <= g.bufferViews[acc.bufferView].byteLength
+        if acc.bufferView is not None:
+            assert acc.count * size <= g.bufferViews[acc.bufferView].byteLength
+        if acc.sparse is not None:  # the morph targets
+            assert acc.sparse.count * size <= g.bufferViews[acc.sparse.values.bufferView].byteLength
     prim = g.meshes[0].primitives[0]
     n = g.accessors[prim.attributes.POSITION].count
     assert len(prim.targets) == 52 and all(g.accessors[t["POSITION"]].count == n for t in prim.targets)
@@ -139,14 +142,19 @@ def test_glb_is_structurally_valid_and_names_round_trip(model, maps, glb, tmp_pa
     desc = g.extras["eri3d_wrinkle_maps"]
     assert [m["blendshape"] for m in desc["maps"]] == list(maps.names)
     assert all(g.textures[m["gltf_texture"]].name.startswith("wrinkle_") for m in desc["maps"])
-    # morph targets move the vertices as the model's blendshapes do
+    # morph targets move the vertices as the model's blendshapes do (all 52, exactly:
+    # test_glb_sparse_morph_targets_decode_to_the_dense_deltas)
     acc = g.accessors[prim.targets[model.blendshape_names.index("jawOpen")]["POSITION"]]
-    view = g.bufferViews[acc.bufferView]
-    d = np.frombuffer(blob, np.float32, acc.count * 3, view.byteOffset).reshape(-1, 3)
+    d = np.zeros((acc.count, 3), np.float32)
+    sp = acc.sparse
+    iv, vv = g.bufferViews[sp.indices.bufferView], g.bufferViews[sp.values.bufferView]
+    d[np.frombuffer(blob, {5123: np.uint16, 5125: np.uint32}[sp.indices.componentType], sp.count, iv.byteOffset)] = (
+        np.frombuffer(blob, np.float32, sp.count * 3, vv.byteOffset).reshape(-1, 3)
+    )
     ref = model.mesh("default", {"jawOpen": 1.0}, wrinkles=False, subdivisions=0).vertices
     base = model.mesh("default", "neutral", subdivisions=0).vertices
     np.testing.assert_allclose(d, ref - base, atol=1e-6)
-    # trimesh reads the names too
+    # trimesh reads the names too (it loads no morph targets, sparse or not)
     import trimesh
 
     path = tmp_path / "head.glb"
@@ -178,9 +186,167 @@ def test_glb_wrinkle_textures_decode_to_the_maps(maps, glb):
     assert np.all(dec[maps.log_ratio == 0] == 0.0)  # no crease stays exactly 1
 
 
-def test_glb_passes_the_khronos_validator(glb, tmp_path):
+def _glb_chunks(glb: bytes) -> tuple[dict, bytes]:
+    """The JSON and BIN chunks of a GLB, read by hand (no glTF library)."""
+    import json
+    import struct
+
+    magic, version, total = struct.unpack_from("<4sII", glb)
+    assert magic == b"glTF" and version == 2 and total == len(glb)
+    jlen, jtype = struct.unpack_from("<I4s", glb, 12)
+    blen, btype = struct.unpack_from("<I4s", glb, 20 + jlen)
+    assert jtype == b"JSON" and btype == b"BIN\x00"
+    return json.loads(glb[20 : 20 + jlen]), glb[28 + jlen : 28 + jlen + blen]
+
+
+def _read_accessor(doc: dict, blob: bytes, index: int) -> np.ndarray:
+    """(count, 3) float32 of a tightly packed VEC3 accessor, resolving glTF 2.0 sparse
+    substitution (spec 3.6.2.3): the bufferView's data or zeros, then values at indices."""
+    acc = doc["accessors"][index]
+    assert acc["type"] == "VEC3" and acc["componentType"] == 5126 and "byteOffset" not in acc
+    n = acc["count"]
+    if "bufferView" in acc:
+        view = doc["bufferViews"][acc["bufferView"]]
+        assert "byteStride" not in view and view["byteLength"] == 12 * n
+        out = np.frombuffer(blob, np.float32, 3 * n, view["byteOffset"]).reshape(n, 3).copy()
+    else:
+        out = np.zeros((n, 3), np.float32)
+    if "sparse" in acc:
+        sp = acc["sparse"]
+        k = sp["count"]
+        assert k >= 1
+        iview, vview = doc["bufferViews"][sp["indices"]["bufferView"]], doc["bufferViews"][sp["values"]["bufferView"]]
+        assert "target" not in iview and "target" not in vview  # the spec forbids it for sparse views
+        idx = np.frombuffer(
+            blob,
+            {5121: np.uint8, 5123: np.uint16, 5125: np.uint32}[sp["indices"]["componentType"]],
+            k,
+            iview["byteOffset"],
+        )
+        assert np.all(np.diff(idx.astype(np.int64)) > 0) and idx[-1] < n  # strictly increasing, in range
+        out[idx] = np.frombuffer(blob, np.float32, 3 * k, vview["byteOffset"]).reshape(k, 3)
+    return out
+
+
+def _morph_deltas(model, subdivisions: int) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    base = model.mesh("default", "neutral", wrinkles=False, subdivisions=subdivisions)
+    out = {}
+    for n in model.blendshape_names:
+        m = model.mesh("default", {n: 1.0}, wrinkles=False, subdivisions=subdivisions)
+        out[n] = ((m.vertices - base.vertices).astype(np.float32), (m.normals - base.normals).astype(np.float32))
+    return out
+
+
+def test_glb_sparse_morph_targets_decode_to_the_dense_deltas(model, maps, glb):
+    """Every one of the 52 targets, decoded with numpy from the GLB's JSON and BIN chunks,
+    equals the model's dense float32 POSITION and NORMAL deltas exactly (tolerance 0: only
+    exactly-zero rows are left out); each is sparse over the vertices where either delta is
+    non-zero, POSITION min / max are the decoded array's, and the morph data is < 1/3 dense."""
+    from eri3d.texture.wrinkle_export import encode_wrinkle_glb
+
+    doc, blob = _glb_chunks(glb)
+    prim = doc["meshes"][0]["primitives"][0]
+    names = doc["meshes"][0]["extras"]["targetNames"]
+    assert names == list(model.blendshape_names) and len(prim["targets"]) == 52
+    nvert = doc["accessors"][prim["attributes"]["POSITION"]]["count"]
+    deltas = _morph_deltas(model, 0)
+    stored = 0
+    for name, target in zip(names, prim["targets"]):
+        dp, dn = deltas[name]
+        pos, nrm = _read_accessor(doc, blob, target["POSITION"]), _read_accessor(doc, blob, target["NORMAL"])
+        assert np.array_equal(pos, dp) and np.array_equal(nrm, dn), name
+        pa, na = doc["accessors"][target["POSITION"]], doc["accessors"][target["NORMAL"]]
+        assert pa["min"] == [float(x) for x in dp.min(0)] and pa["max"] == [float(x) for x in dp.max(0)]
+        changed = np.any(dp != 0, 1) | np.any(dn != 0, 1)
+        assert "bufferView" not in pa and pa["sparse"]["count"] == na["sparse"]["count"] == changed.sum(), name
+        assert pa["sparse"]["indices"] == na["sparse"]["indices"]  # one index view per target
+        stored += changed.sum()
+    assert stored / (52 * nvert) < 0.3  # blendshapes move a part of the face
+    dense = encode_wrinkle_glb(model, maps, subdivisions=0, sparse=False)
+    ddoc, dblob = _glb_chunks(dense)
+    for name, target in zip(names, ddoc["meshes"][0]["primitives"][0]["targets"]):
+        assert "sparse" not in ddoc["accessors"][target["POSITION"]]
+        assert np.array_equal(_read_accessor(ddoc, dblob, target["POSITION"]), deltas[name][0])
+    assert len(glb) < len(dense) - 2 * 52 * 24 * nvert / 3
+
+
+class _ToyModel:
+    """A 6 x 6 vertex grid with three blendshapes: one that moves nothing, one that lifts
+    every vertex, one that lifts a corner (its normals change on the adjacent ring)."""
+
+    blendshape_names = ("still", "lift", "corner")
+
+    def mesh(self, identity="default", expression="neutral", *, wrinkles=False, subdivisions=0):
+        from eri3d.geometry.mesh import TexturedMesh
+        from eri3d.geometry.subdivision import vertex_normals
+
+        u, v = np.meshgrid(np.linspace(0, 1, 6), np.linspace(0, 1, 6))
+        uv = np.c_[u.ravel(), v.ravel()]
+        pos = np.c_[0.1 * uv - 0.05, np.zeros(36)]
+        w = {} if expression == "neutral" else expression
+        pos[:, 2] += 0.01 * w.get("lift", 0.0)
+        pos[0, 2] += 0.02 * w.get("corner", 0.0)
+        q = np.arange(36).reshape(6, 6)[:-1, :-1].ravel()
+        faces = np.r_[np.c_[q, q + 1, q + 7], np.c_[q, q + 7, q + 6]]
+        return TexturedMesh(pos, faces, uv, vertex_normals(pos, faces))
+
+
+@pytest.fixture(scope="module")
+def toy_glb():
+    from eri3d.texture.wrinkle_export import encode_wrinkle_glb
+
+    toy = wm.WrinkleMaps(("corner",), np.zeros((1, 8, 8), np.float32), np.ones((8, 8), bool), np.ones(1))
+    return encode_wrinkle_glb(_ToyModel(), toy, subdivisions=0)
+
+
+def test_glb_targets_fall_back_to_dense_and_to_zeros(toy_glb):
+    """A target that changes every vertex is dense (sparse would be larger); one that
+    changes none has neither bufferView nor sparse (sparse.count must be >= 1: the spec's
+    all-zeros accessor); a local one is sparse. All decode to the deltas exactly."""
+    doc, blob = _glb_chunks(toy_glb)
+    toy = _ToyModel()
+    base = toy.mesh()
+    kinds = {}
+    for name, target in zip(toy.blendshape_names, doc["meshes"][0]["primitives"][0]["targets"]):
+        m = toy.mesh(expression={name: 1.0})
+        for attr, ref in (("POSITION", m.vertices - base.vertices), ("NORMAL", m.normals - base.normals)):
+            acc = doc["accessors"][target[attr]]
+            assert np.array_equal(_read_accessor(doc, blob, target[attr]), ref.astype(np.float32)), (name, attr)
+            kinds[name, attr] = "dense" if "bufferView" in acc else "sparse" if "sparse" in acc else "zeros"
+        pmin, pmax = doc["accessors"][target["POSITION"]]["min"], doc["accessors"][target["POSITION"]]["max"]
+        assert pmin == [float(x) for x in (m.vertices - base.vertices).astype(np.float32).min(0)]
+        assert pmax == [float(x) for x in (m.vertices - base.vertices).astype(np.float32).max(0)]
+    assert kinds == {
+        ("still", "POSITION"): "zeros",
+        ("still", "NORMAL"): "zeros",
+        ("lift", "POSITION"): "dense",
+        ("lift", "NORMAL"): "dense",
+        ("corner", "POSITION"): "sparse",
+        ("corner", "NORMAL"): "sparse",
+    }
+    corner = doc["accessors"][doc["meshes"][0]["primitives"][0]["targets"][2]["NORMAL"]]["sparse"]
+    assert corner["count"] == 4 and corner["indices"]["componentType"] == 5123  # the corner + its 3 neighbours
+
+
+def test_sparse_indices_widen_past_uint16():
+    from eri3d.texture.wrinkle_export import _Buffer
+
+    for n, comp in ((65536, 5123), (65537, 5125)):
+        d = np.zeros((n, 3), np.float32)
+        d[[0, n - 1]] = 1e-3
+        buf = _Buffer()
+        acc = buf.accessors[buf.morph_target({"POSITION": d})["POSITION"]]
+        assert acc["sparse"]["indices"]["componentType"] == comp and acc["sparse"]["count"] == 2
+        view = buf.views[acc["sparse"]["indices"]["bufferView"]]
+        idx = np.frombuffer(bytes(buf.data), {5123: np.uint16, 5125: np.uint32}[comp], 2, view["byteOffset"])
+        assert list(idx) == [0, n - 1]
+
+
+@pytest.mark.parametrize("which", ["glb", "toy_glb"])
+def test_glb_passes_the_khronos_validator(which, request, tmp_path):
     """Runs the ``gltf-validator`` npm package when it is installed (ERI3D_GLTF_VALIDATOR =
-    the folder holding its node_modules); skipped otherwise."""
+    the folder holding its node_modules); skipped otherwise. ``toy_glb`` holds the dense and
+    the all-zeros morph-target forms, ``glb`` the sparse ones."""
     import json
     import os
     import shutil
@@ -190,7 +356,7 @@ def test_glb_passes_the_khronos_validator(glb, tmp_path):
     if not folder or not shutil.which("node") or not os.path.isdir(os.path.join(folder, "node_modules")):
         pytest.skip("gltf-validator not installed (set ERI3D_GLTF_VALIDATOR)")
     path = tmp_path / "head.glb"
-    path.write_bytes(glb)
+    path.write_bytes(request.getfixturevalue(which))
     js = (
         "const v=require('gltf-validator');const d=new Uint8Array(require('fs').readFileSync(process.argv[1]));"
         "v.validateBytes(d).then(r=>console.log(JSON.stringify(r.issues)))"
@@ -274,6 +440,8 @@ def test_wrinklemaps_command_and_slider_viewer(tmp_path):
             browser.wait_for(d, "return window.wmReady === true")
             return np.asarray(Image.open(io.BytesIO(d.get_screenshot_as_png())).convert("RGB")).astype(int)
 
+        # three.js's GLTFLoader resolves the sparse morph targets to the model's deltas
+        decoded = d.execute_script(_MORPH_DUMP_JS)
         neutral = shot()
         d.execute_script("window.wmSet('noseSneerLeft', 1.0); window.wmSet('noseSneerRight', 1.0)")
         sneer = shot()
@@ -283,6 +451,29 @@ def test_wrinklemaps_command_and_slider_viewer(tmp_path):
         assert browser.external_requests(d) == []
     assert np.abs(sneer - neutral).sum(-1).max() > 30  # the morph moves the face
     assert np.abs(sneer - no_maps).sum(-1).max() > 30  # the maps add the creases
+    import base64
+
+    from eri3d.faces.model import load_face_model
+
+    model = load_face_model()
+    got = np.frombuffer(base64.b64decode(decoded), np.float32).reshape(2, 52, -1, 3)
+    base = model.mesh("diego", "neutral", wrinkles=False, subdivisions=0)
+    for i, n in enumerate(model.blendshape_names):  # exactly, all 52 (tolerance 0)
+        m = model.mesh("diego", {n: 1.0}, wrinkles=False, subdivisions=0)
+        assert np.array_equal(got[0, i], (m.vertices - base.vertices).astype(np.float32)), n
+        assert np.array_equal(got[1, i], (m.normals - base.normals).astype(np.float32)), n
+
+
+_MORPH_DUMP_JS = """
+const g = window.wmMesh.geometry, parts = [];
+for (const k of ['position', 'normal']) for (const a of g.morphAttributes[k]) parts.push(Float32Array.from(a.array));
+const all = new Uint8Array(parts.reduce((s, p) => s + p.byteLength, 0));
+let o = 0;
+for (const p of parts) { all.set(new Uint8Array(p.buffer), o); o += p.byteLength; }
+let s = '';
+for (let i = 0; i < all.length; i += 0x8000) s += String.fromCharCode.apply(null, all.subarray(i, i + 0x8000));
+return btoa(s);
+"""
 
 
 def test_composed_normal_maps_relight_composed_eris_do_not(model):

@@ -8,8 +8,20 @@ targets):
   down: ``(u, 1 - v)`` of the package's UVs), ``uint32`` indices; the neutral smooth head
   of the identity at the chosen subdivision level;
 * 52 morph targets (``POSITION`` and ``NORMAL`` deltas of each ARKit blendshape at weight 1,
-  smooth), named in ``mesh.extras.targetNames`` (the convention three.js, Blender and
-  trimesh read);
+  smooth, float32), named in ``mesh.extras.targetNames`` (the convention three.js and
+  Blender read; trimesh keeps the names but ignores morph targets). A blendshape moves only
+  its part of the face, so each target is a pair of glTF *sparse* accessors (spec 3.6.2.3:
+  no ``bufferView``, zeros except at ``sparse.indices``) over the vertices where the
+  POSITION *or* the NORMAL delta is non-zero (exactly: no threshold, so the decoded deltas
+  are the dense float32 ones bit for bit); the two accessors share one index buffer view
+  (``uint16`` while the vertex count allows, else ``uint32``). Normals also change on the
+  ring around the moved vertices, so normals on the positions' set alone would be wrong
+  there. A target whose sparse form
+  would not be smaller (more than 24 / (24 + index bytes) of the vertices changed) is
+  stored dense; one that changes nothing is a pair of accessors with neither
+  ``bufferView`` nor ``sparse`` (all zeros: ``sparse.count`` must be >= 1). The POSITION
+  targets' ``min`` / ``max`` are those of the full (decoded) delta arrays.
+  ``encode_wrinkle_glb(..., sparse=False)`` writes every target dense;
 * material: metallic-roughness, ``baseColorTexture`` = the albedo (8-bit sRGB PNG);
 * wrinkle maps: the ``log R_i`` of :mod:`eri3d.texture.wrinklemaps`, three per RGB PNG
   (8-bit, *not* colour data), square-root companded (:data:`LOG_RANGE`), so ``log R = 0``
@@ -130,10 +142,47 @@ class _Buffer:
         self.accessors.append(acc)
         return len(self.accessors) - 1
 
+    def morph_target(self, deltas: dict[str, np.ndarray], *, sparse: bool = True) -> dict[str, int]:
+        """Accessors of one morph target: ``deltas`` = {attribute: (V, 3) float32}, the
+        same V for all; ``POSITION`` gets ``min`` / ``max``. Sparse over the vertices where
+        any attribute's delta is non-zero, dense when that is not smaller, bufferless
+        zeros when no vertex changes (module docstring)."""
+        arrays = {k: np.ascontiguousarray(d, np.float32) for k, d in deltas.items()}
+        n = len(next(iter(arrays.values())))
+        changed = np.zeros(n, bool)
+        for d in arrays.values():
+            changed |= np.any(d != 0, axis=1)
+        rows = np.flatnonzero(changed)
+        index_type = np.uint16 if n <= 65536 else np.uint32  # indices go up to V - 1
+        per_vertex = 12 * len(arrays)
+        if not sparse or len(rows) * (per_vertex + index_type().itemsize) >= per_vertex * n:
+            return {k: self.accessor(d, kind="VEC3", bounds=k == "POSITION") for k, d in arrays.items()}
+        indices = self.view(rows.astype(index_type).tobytes()) if len(rows) else None
+        out = {}
+        for k, d in arrays.items():
+            acc = {"componentType": 5126, "count": n, "type": "VEC3"}
+            values = d[rows]
+            if len(rows):
+                acc["sparse"] = {
+                    "count": len(rows),
+                    "indices": {"bufferView": indices, "componentType": 5123 if index_type is np.uint16 else 5125},
+                    "values": {"bufferView": self.view(values.tobytes())},
+                }
+            if k == "POSITION":  # the decoded array's bounds: the stored values and the zeros
+                full = np.concatenate([values, np.zeros((1 if len(rows) < n else 0, 3), np.float32)])
+                acc["min"] = [float(x) for x in full.min(axis=0)]
+                acc["max"] = [float(x) for x in full.max(axis=0)]
+            self.accessors.append(acc)
+            out[k] = len(self.accessors) - 1
+        return out
 
-def encode_wrinkle_glb(model, maps: WrinkleMaps, *, albedo=None, subdivisions: int = 1, mode: str = "product") -> bytes:
+
+def encode_wrinkle_glb(
+    model, maps: WrinkleMaps, *, albedo=None, subdivisions: int = 1, mode: str = "product", sparse: bool = True
+) -> bytes:
     """GLB bytes of ``maps.identity``'s head with 52 morph targets, albedo and wrinkle maps
-    (see the module docstring). ``albedo``: (N, N, 3) float32 linear, or None (white)."""
+    (see the module docstring). ``albedo``: (N, N, 3) float32 linear, or None (white);
+    ``sparse``: sparse morph-target accessors where smaller (False: all dense)."""
     ident = maps.identity
     base = model.mesh(ident, "neutral", wrinkles=False, subdivisions=subdivisions)
     buf = _Buffer()
@@ -151,9 +200,7 @@ def encode_wrinkle_glb(model, maps: WrinkleMaps, *, albedo=None, subdivisions: i
         m = model.mesh(ident, {n: 1.0}, wrinkles=False, subdivisions=subdivisions)
         dp = (m.vertices - base.vertices).astype(np.float32)
         dn = (m.normals - base.normals).astype(np.float32)
-        targets.append(
-            {"POSITION": buf.accessor(dp, kind="VEC3", bounds=True), "NORMAL": buf.accessor(dn, kind="VEC3")}
-        )
+        targets.append(buf.morph_target({"POSITION": dp, "NORMAL": dn}, sparse=sparse))
     images, textures = [], []
     if albedo is not None:
         alb = np.asarray(albedo, np.float32)

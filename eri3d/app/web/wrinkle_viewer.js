@@ -1,7 +1,8 @@
 // Wrinkle-map slider viewer: a GLB from eri3d.texture.wrinkle_export, its morph targets
 // and its ERI wrinkle maps driven live by the same sliders. Per fragment:
 //   albedo' = albedo * exp(sum_i s_i * logR_i),  logR decoded as extras.eri3d_wrinkle_maps says.
-// Exposes window.wmReady (first frame drawn) and window.wmSet(name, weight) for tests.
+// Exposes window.wmReady (first frame drawn), window.wmSet(name, weight) and window.wmMesh
+// (the loaded THREE.Mesh: its decoded morph attributes) for tests.
 import * as THREE from 'three';
 import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
@@ -12,6 +13,7 @@ const gltf = await new GLTFLoader().parseAsync(bytes.buffer, '');
 const desc = gltf.parser.json.extras.eri3d_wrinkle_maps;
 let mesh = null;
 gltf.scene.traverse((o) => { if (o.isMesh && !mesh) mesh = o; });
+window.wmMesh = mesh;
 const texIdx = [...new Set(desc.maps.map((m) => m.gltf_texture))].sort((a, b) => a - b);
 const wrinkleTex = await Promise.all(texIdx.map((i) => gltf.parser.getDependency('texture', i)));
 for (const t of wrinkleTex) { t.colorSpace = THREE.NoColorSpace; t.needsUpdate = true; }
