@@ -8,8 +8,14 @@
    ``--frames`` frames: frames per second of the render loop (three renders and two
    meshes per frame: geometry only, wrinkle maps, ground truth), the compose cost per
    frame, and the one-off bake.
+3. The ``eri3d wrinklemaps`` GLB (diego, maps baked as the command does: 1024^2, level 2)
+   at mesh levels ``--glb-levels``: bytes with sparse morph targets vs all dense, the
+   fraction of vertices each target stores (POSITION changed, NORMAL changed, the union
+   that is stored), encode time both ways (median of ``--repeats`` interleaved runs), the
+   size with separate index sets per attribute, and how far normals would be off on the
+   positions' index set alone.
 
-Run: ``python scripts/bench_wrinklemaps.py [--repeats 5] [--frames 6]``.
+Run: ``python scripts/bench_wrinklemaps.py [--repeats 5] [--frames 6] [--parts compose,animate,glb]``.
 """
 
 from __future__ import annotations
@@ -71,21 +77,103 @@ def bench_animate(frames: int) -> dict:
     return {k: doc[k] for k in ("frames", "render_fps", "compose_seconds_per_frame", "bake_seconds")}
 
 
+def bench_glb(levels, repeats: int, texture_size: int = 1024) -> list[dict]:
+    from eri3d.faces.albedo import skin_albedo
+    from eri3d.faces.model import load_face_model
+    from eri3d.texture.wrinkle_export import encode_wrinkle_glb
+    from eri3d.texture.wrinklemaps import bake_wrinkle_maps
+
+    model = load_face_model()
+    maps = bake_wrinkle_maps(model, "diego", size=texture_size, subdivisions=2)
+    albedo = skin_albedo(model.identity_tone("diego"), size=texture_size, model=model)
+    rows = []
+    for level in levels:
+        sizes = {}
+
+        def encoder(sparse):
+            def run():
+                sizes[sparse] = len(encode_wrinkle_glb(model, maps, albedo=albedo, subdivisions=level, sparse=sparse))
+
+            return run
+
+        t = median_times({"sparse": encoder(True), "dense": encoder(False)}, repeats)
+        base = model.mesh("diego", "neutral", wrinkles=False, subdivisions=level)
+        n = len(base.vertices)
+        index_bytes = 2 if n <= 65536 else 4
+        pos = nrm = union = 0
+        separate = shared = 0
+        angles = []
+        for name in model.blendshape_names:
+            m = model.mesh("diego", {name: 1.0}, wrinkles=False, subdivisions=level)
+            p = np.any((m.vertices - base.vertices).astype(np.float32) != 0, axis=1)
+            q = np.any((m.normals - base.normals).astype(np.float32) != 0, axis=1)
+            pos, nrm, union = pos + p.sum(), nrm + q.sum(), union + (p | q).sum()
+            separate += sum(min(k * (12 + index_bytes), 12 * n) for k in (p.sum(), q.sum()))
+            shared += min((p | q).sum() * (24 + index_bytes), 24 * n)
+            lost = q & ~p  # normal changes a positions-only index set would drop
+            cos = np.sum(m.normals[lost] * base.normals[lost], axis=1)
+            angles.append(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+        total = 52 * n
+        ang = np.concatenate(angles)
+        rows.append(
+            {
+                "level": level,
+                "vertices": n,
+                "sparse_mb": sizes[True] / 1e6,
+                "dense_mb": sizes[False] / 1e6,
+                "morph_dense_mb": 24 * total / 1e6,
+                "morph_shared_mb": shared / 1e6,
+                "morph_separate_mb": separate / 1e6,
+                "pos_frac": pos / total,
+                "nrm_frac": nrm / total,
+                "stored_frac": union / total,
+                "t_sparse": t["sparse"],
+                "t_dense": t["dense"],
+                "lost_normals": int(len(ang)),
+                "lost_max_deg": float(ang.max()) if len(ang) else 0.0,
+            }
+        )
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--frames", type=int, default=6)
+    ap.add_argument("--parts", default="compose,animate,glb", help="which of compose,animate,glb to run")
+    ap.add_argument("--glb-levels", default="0,1,2", help="GLB mesh levels for part 3")
     args = ap.parse_args()
-    c = bench_compose(args.repeats)
-    print(f"1. compose 52 maps at 2048^2 (median of {args.repeats} interleaved runs)")
-    print(f"   compose {c['compose']:.3f} s   np.dot {c['dot']:.3f} s   loop {c['loop']:.3f} s")
-    print(f"   ratio to the faster bare weighted sum: {c['ratio']:.2f}  (goal <= 1.5)")
-    a = bench_animate(args.frames)
-    print(f"\n2. eri3d animate, 512 px, level 2, 1024^2 maps, {a['frames']} frames")
-    print(
-        f"   {a['render_fps']:.2f} frames/s (3 renders + 2 meshes a frame); compose "
-        f"{1000 * a['compose_seconds_per_frame']:.1f} ms/frame; bake {a['bake_seconds']:.1f} s once"
-    )
+    parts = args.parts.split(",")
+    if "compose" in parts:
+        c = bench_compose(args.repeats)
+        print(f"1. compose 52 maps at 2048^2 (median of {args.repeats} interleaved runs)")
+        print(f"   compose {c['compose']:.3f} s   np.dot {c['dot']:.3f} s   loop {c['loop']:.3f} s")
+        print(f"   ratio to the faster bare weighted sum: {c['ratio']:.2f}  (goal <= 1.5)")
+    if "animate" in parts:
+        a = bench_animate(args.frames)
+        print(f"\n2. eri3d animate, 512 px, level 2, 1024^2 maps, {a['frames']} frames")
+        print(
+            f"   {a['render_fps']:.2f} frames/s (3 renders + 2 meshes a frame); compose "
+            f"{1000 * a['compose_seconds_per_frame']:.1f} ms/frame; bake {a['bake_seconds']:.1f} s once"
+        )
+    if "glb" in parts:
+        print(f"\n3. eri3d wrinklemaps GLB, diego, 1024^2 maps (median of {args.repeats} interleaved encodes)")
+        for r in bench_glb([int(x) for x in args.glb_levels.split(",")], args.repeats):
+            print(
+                f"   level {r['level']} ({r['vertices']} vertices): {r['sparse_mb']:.2f} MB sparse vs "
+                f"{r['dense_mb']:.2f} MB dense ({r['sparse_mb'] / r['dense_mb']:.2f}x); morph data "
+                f"{r['morph_shared_mb']:.2f} MB vs {r['morph_dense_mb']:.2f} (separate index sets "
+                f"{r['morph_separate_mb']:.2f})"
+            )
+            print(
+                f"     vertices stored per target: POSITION changed {r['pos_frac']:.3f}, NORMAL changed "
+                f"{r['nrm_frac']:.3f}, stored (union) {r['stored_frac']:.3f}; encode {r['t_sparse']:.2f} s "
+                f"vs {r['t_dense']:.2f} s dense"
+            )
+            print(
+                f"     normals on the positions' index set alone would drop {r['lost_normals']} normal "
+                f"changes (52 targets), up to {r['lost_max_deg']:.2f} deg"
+            )
 
 
 if __name__ == "__main__":
