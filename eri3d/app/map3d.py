@@ -2,11 +2,18 @@
 user's mesh.
 
 ``--target`` is a built-in identity, or a mesh file (``.obj``, ``.glb``, ``.gltf``,
-``.ply``) with ``--landmarks`` (:func:`eri3d.io.pointfiles.load_mesh_landmarks`): the face
+``.ply``) with ``--landmarks``: a file (:func:`eri3d.io.pointfiles.load_mesh_landmarks`)
+or ``auto``, found on a front render of the mesh
+(:func:`eri3d.meshes.autolandmarks.detect_mesh_landmarks`, the ``eri3d[landmarks]``
+extra; the jaw line and inner lips are dropped, they do not lift onto the surface) and
+written as ``landmarks_auto.json`` (a landmarks file to correct and pass back) and
+``landmarks_auto.png`` (the render with the kept points green, the dropped red). The face
 model is registered to it and the expression and ERI carried over
-(:func:`eri3d.meshes.map_to_user_mesh`); its renders are geometry only | with the ERI
-(there is no ground truth), seen in the model frame, and ``scores.json`` holds the fit's
-residuals instead of scores.
+(:func:`eri3d.meshes.map_to_user_mesh`) in ``--frames local`` (surface frames, the
+default: for a head shaped unlike the model's) or ``global`` (unrotated); its renders are
+geometry only | with the ERI (there is no ground truth), seen in the model frame, and
+``scores.json`` holds the fit's residuals, the frames and the landmarks used instead of
+scores.
 
 Registered on the command line by :mod:`eri3d.app.cli`. Writes into the output folder:
 
@@ -44,6 +51,8 @@ from ..validate.scoring import compare_to_truth
 from .cli import app, detail, guarded, say
 
 VIEWS = {"front": 0.0, "three_quarter": 35.0}
+FRAMES = ("local", "global")
+AUTO = "auto"
 
 
 def _npz(**arrays) -> bytes:
@@ -86,11 +95,20 @@ def map3d(
         help="Person B, who receives it: a built-in identity, or a mesh file (.obj, .glb, .gltf, .ply) "
         "with --landmarks.",
     ),
-    landmarks: Path = typer.Option(
+    landmarks: str = typer.Option(
         None,
         "--landmarks",
         help="For a mesh --target: its iBUG-68 landmarks, .json ({name: vertex index or [x, y, z]}, or a "
-        "list of 68) or .txt (68 lines of an index or 'x y z').",
+        "list of 68) or .txt (68 lines of an index or 'x y z'); or 'auto': found on a front render of the "
+        "mesh (needs pip install 'eri3d[landmarks]'; the face must look along +Z, +Y up), written to "
+        "landmarks_auto.json and .png to inspect, correct and pass back.",
+    ),
+    frames: str = typer.Option(
+        None,
+        "--frames",
+        help="For a mesh --target: 'local' (default) carries the expression's displacements in surface frames, "
+        "for a head shaped unlike the model's; 'global' unrotated, which scores 2.5-4.5 dB higher on the "
+        "built-in heads (their expressions are offsets shared by every identity) but ignores B's shape.",
     ),
     out: Path = typer.Option(Path("eri3d-map3d"), "--out", "-o", help="Output folder (created if missing)."),
     use: str = typer.Option(
@@ -116,9 +134,16 @@ def map3d(
                 + (f", or a mesh file ({', '.join(MESH_FORMATS)})" if name == "--target" else "")
             )
     if user_mesh and landmarks is None:
-        raise InputError(f"--landmarks: a mesh --target ({target}) needs its landmarks to register the face model")
+        raise InputError(
+            f"--landmarks: a mesh --target ({target}) needs its landmarks to register the face model: a file, "
+            "or 'auto' to find them"
+        )
     if not user_mesh and landmarks is not None:
         raise InputError("--landmarks: only for a mesh --target, not a built-in identity")
+    if not user_mesh and frames is not None:
+        raise InputError("--frames: only for a mesh --target (a built-in one gets its own expression's geometry)")
+    if frames is not None and frames not in FRAMES:
+        raise InputError(f"--frames: {frames!r}; expected 'local' or 'global'")
     if expression not in EXPRESSIONS:
         raise InputError(f"--expression: unknown expression {expression!r}; valid: {', '.join(EXPRESSIONS)}")
     if use not in ("shaded", "appearance"):
@@ -126,7 +151,9 @@ def map3d(
     if size < 64:
         raise InputError(f"--size: {size}; expected at least 64 pixels")
     if user_mesh:
-        _map_user_mesh(source, expression, Path(target), landmarks, out, use, texture_size, size, subdivisions)
+        _map_user_mesh(
+            source, expression, Path(target), landmarks, out, use, texture_size, size, subdivisions, frames or "local"
+        )
         return
     folder = OutputFolder(out, last="scores.json")
     try:
@@ -170,19 +197,33 @@ def _write_common(folder: OutputFolder, result) -> None:
     folder.adopt_staged()
 
 
-def _map_user_mesh(source, expression, target: Path, landmarks: Path, out: Path, use, texture_size, size, subdivisions):
+def _map_user_mesh(
+    source, expression, target: Path, landmarks: str, out: Path, use, texture_size, size, subdivisions, frames
+):
     from dataclasses import asdict
 
     from ..meshes.transfer import map_to_user_mesh
+    from ..meshes.unwrap import prepare_user_mesh
 
+    auto = landmarks == AUTO
     data = read_mesh(target)
-    marks = load_mesh_landmarks(landmarks)
-    folder = OutputFolder(out, last="scores.json", protect=(target, landmarks))
+    marks = None if auto else load_mesh_landmarks(Path(landmarks))
+    folder = OutputFolder(out, last="scores.json", protect=(target,) if auto else (target, Path(landmarks)))
     try:
         model = load_face_model()
         scene = default_scene(size)
+        user = prepare_user_mesh(data, texture_size)
+        found = None
+        if auto:
+            from ..meshes.autolandmarks import detect_mesh_landmarks
+
+            detail(f"finding the landmarks of {target.name} on a front render")
+            found = detect_mesh_landmarks(user.mesh, name=str(target))
+            marks = found.landmarks
+            folder.write_text("landmarks_auto.json", found.to_json())
+            folder.write_png("landmarks_auto.png", to_uint8_srgb(found.picture(), linear=False))
         result = map_to_user_mesh(
-            model, source, expression, data, marks, scene, use=use, texture_size=texture_size, subdivisions=subdivisions
+            model, source, expression, user, marks, scene, use=use, subdivisions=subdivisions, frames=frames
         )
         _write_common(folder, result)
         renderer = shared_renderer(size, size)
@@ -201,6 +242,12 @@ def _map_user_mesh(source, expression, target: Path, landmarks: Path, out: Path,
             "expression": expression,
             "target": str(target),
             "use": use,
+            "frames": frames,
+            "landmarks": (
+                {"file": "landmarks_auto.json", "kept": int(found.kept.sum()), "dropped": int((~found.kept).sum())}
+                if auto
+                else {"file": str(landmarks), "count": len(reg.landmarks.names)}
+            ),
             "uv_layout": result.user.unwrapped or "the file's",
             "registration": {**asdict(reg.residual), "scale": reg.similarity.scale, "template": reg.template},
         }
@@ -210,8 +257,9 @@ def _map_user_mesh(source, expression, target: Path, landmarks: Path, out: Path,
         raise
     written = folder.commit()
     r = result.registration.residual
+    how = f"{int(found.kept.sum())} landmarks found, " if auto else ""
     typer.echo(
-        f"eri3d map3d: {source} -> {target.name}, {expression} ({use}): fit residual {r.rms_mm:.2f} mm RMS "
-        f"({r.p95_mm:.2f} mm 95th percentile, {100 * r.mapped:.0f}% of the mesh mapped); "
+        f"eri3d map3d: {source} -> {target.name}, {expression} ({use}, {frames} frames): {how}fit residual "
+        f"{r.rms_mm:.2f} mm RMS ({r.p95_mm:.2f} mm 95th percentile, {100 * r.mapped:.0f}% of the mesh mapped); "
         f"wrote {len(written)} files to {Path(out).resolve()}"
     )

@@ -1,6 +1,8 @@
 """Users' own meshes: UV layouts where there are none (xatlas), registration to the face
-model (landmarks, similarity, non-rigid ICP), and carrying expressions and ERIs onto them."""
+model (landmarks, given or found on a render; similarity, non-rigid ICP), and carrying
+expressions and ERIs onto them."""
 
+from .autolandmarks import MeshLandmarks, NoFaceFoundError, detect_mesh_landmarks
 from .register import (
     FitResidual,
     LandmarkPairs,
@@ -36,4 +38,7 @@ __all__ = [
     "transfer_expression",
     "UserMappingResult",
     "map_to_user_mesh",
+    "MeshLandmarks",
+    "NoFaceFoundError",
+    "detect_mesh_landmarks",
 ]
