@@ -10,7 +10,7 @@ points are the model's (:attr:`FaceModel.landmark_indices` on the identity's sur
    (:func:`eri3d.meshes.autolandmarks.detect_mesh_landmarks` with nothing dropped) to the
    true one, lit and unlit renders: this is what decides which groups are dropped;
 2. the kept points' error (median, p95, max) for lit / unlit and one view / three yaws;
-3. registration residual and the mapping's PSNR (erik's smile, local frames, scored
+3. registration residual and the mapping's PSNR (erik's smile, local and global frames, scored
    against the true expression as scripts/bench_usermesh.py does) with the automatic
    landmarks against the true 68.
 
@@ -96,22 +96,30 @@ def main() -> None:
     if args.quick:
         return
 
-    print("\n3. registration and mapping (erik's smile, level 1, local frames, front view, expression region)\n")
-    print("| head | landmarks | landmark RMS | residual RMS | p95 | PSNR geometry -> ERI (dB) | geometry p95 (mm) |")
-    print("|---|---|---:|---:|---:|---:|---:|")
+    print("\n3. registration and mapping (erik's smile, level 1, front view, expression region)\n")
+    print(
+        "| head | landmarks | frames | landmark RMS | residual RMS | p95 "
+        "| PSNR geometry -> ERI (dB) | geometry p95 (mm) |"
+    )
+    print("|---|---|---|---:|---:|---:|---:|---:|")
     scene = default_scene(256)
     for k, h in heads.items():
         if k == "erik":
             continue
         for label, marks in (("true 68", h.landmarks), ("auto", chosen[k].landmarks)):
-            result = map_to_user_mesh(model, "erik", "smile", users[k], marks, scene, subdivisions=s)
-            sc = evaluate_user_mapping(model, h, result, "smile", scene, renderer, views={"front": 0.0})
-            row = next(r for r in sc.rows if r["region"] == "expression")
-            r = result.registration.residual
-            print(
-                f"| {k} | {label} | {r.landmark_rms_mm:.2f} | {r.rms_mm:.2f} | {r.p95_mm:.2f} | "
-                f"{row['psnr_geometric']:.2f} -> {row['psnr_eri']:.2f} | {sc.geometry['p95_mm']:.2f} |"
-            )
+            reg = None
+            for frames in ("local", "global"):
+                result = map_to_user_mesh(
+                    model, "erik", "smile", users[k], marks, scene, subdivisions=s, frames=frames, registration=reg
+                )
+                reg = result.registration
+                sc = evaluate_user_mapping(model, h, result, "smile", scene, renderer, views={"front": 0.0})
+                row = next(r for r in sc.rows if r["region"] == "expression")
+                r = reg.residual
+                print(
+                    f"| {k} | {label} | {frames} | {r.landmark_rms_mm:.2f} | {r.rms_mm:.2f} | {r.p95_mm:.2f} | "
+                    f"{row['psnr_geometric']:.2f} -> {row['psnr_eri']:.2f} | {sc.geometry['p95_mm']:.2f} |"
+                )
 
 
 if __name__ == "__main__":
