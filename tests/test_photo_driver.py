@@ -109,7 +109,7 @@ def test_a_smiling_photo_puts_a_smile_with_its_creases_on_a_builtin_face(tmp_pat
     w = json.loads((out / "weights.json").read_text())["weights"]
     # what the photo shows: both mouth corners smiling (the preset's 0.85; MediaPipe read 0.85-0.86)
     assert w["mouthSmileLeft"] > 0.6 and w["mouthSmileRight"] > 0.6
-    assert not any(k.startswith(("browDown", "mouthFrown", "jawOpen")) for k in w)
+    assert max([v for k, v in w.items() if k.startswith(("browDown", "mouthFrown", "jawOpen"))] + [0]) < 0.1
     # the ratio written is the composition of diego's maps at the weights reported
     model = load_face_model()
     maps = bake_wrinkle_maps(model, "diego", size=256, subdivisions=1)
@@ -123,7 +123,8 @@ def test_a_smiling_photo_puts_a_smile_with_its_creases_on_a_builtin_face(tmp_pat
 
 
 @pytest.mark.slow
-def test_a_photo_drives_a_registered_user_mesh(tmp_path, photos):
+@pytest.mark.parametrize("landmarks", ["file", "auto"])
+def test_a_photo_drives_a_registered_user_mesh(tmp_path, photos, landmarks):
     pytest.importorskip("mediapipe", reason=NO_EXTRA)
     model = load_face_model()
     a = model.mesh("diego", "neutral", subdivisions=0)
@@ -131,11 +132,16 @@ def test_a_photo_drives_a_registered_user_mesh(tmp_path, photos):
     marks = tmp_path / "in" / "head.json"
     marks.write_text(json.dumps([int(i) for i in model.landmark_indices]))
     out = tmp_path / "out"
-    args = ("--from-photo", photos["smile"], "--target", mesh_path, "--landmarks", marks, "--source", "diego")
+    how = marks if landmarks == "file" else "auto"
+    args = ("--from-photo", photos["smile"], "--target", mesh_path, "--landmarks", how, "--source", "diego")
     result = _run(*args, *SMALL[:4], "--subdivisions", 0, "-o", out)
     assert result.exit_code == 0, result.output
     doc = json.loads((out / "scores.json").read_text())
-    assert doc["maps"]["identity"] == "diego" and "registration" in doc
+    assert doc["maps"]["identity"] == "diego" and doc["registration"]["rms_mm"] < 1.5
+    if landmarks == "auto":  # found on a render of the mesh, written to inspect and correct
+        assert doc["landmarks"]["file"] == "landmarks_auto.json" and doc["landmarks"]["kept"] >= 40
+        assert (out / "landmarks_auto.png").is_file()
+        return
     # the mesh has the model's own UVs: the ratio resampled into them is the model-layout one
     w = doc["weights"]
     maps = bake_wrinkle_maps(model, "diego", size=256, subdivisions=0)

@@ -211,7 +211,9 @@ def animate(
         "(.obj, .glb, .gltf, .ply) with --landmarks.",
     ),
     landmarks: Path = typer.Option(
-        None, "--landmarks", help="With --from-photo and a mesh --target: its iBUG-68 landmarks (as map3d's)."
+        None,
+        "--landmarks",
+        help="With --from-photo and a mesh --target: its iBUG-68 landmarks file, or 'auto' (as map3d's).",
     ),
     source: str = typer.Option(
         "default", "--source", help="With --from-photo and a mesh --target: the built-in face whose maps it gets."

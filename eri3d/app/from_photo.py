@@ -12,7 +12,8 @@ weights gets its creases from the composed wrinkle maps
 * a built-in ``--target``: its own maps (creases of its age); the panels are geometry
   only | wrinkle maps | the wrinkled mesh at the same weights (the ground truth of what
   the maps approximate), and ``scores.json`` holds their PSNR;
-* a mesh file ``--target`` with ``--landmarks``: the maps of ``--source`` (a built-in
+* a mesh file ``--target`` with ``--landmarks`` (a file, or ``auto``: found on a render of
+  the mesh, :func:`eri3d.meshes.autolandmarks.detect_mesh_landmarks`): the maps of ``--source`` (a built-in
   identity) resampled into the mesh's UVs and the expression carried over
   (:func:`eri3d.meshes.map_to_user_mesh` with ``ratio=``); panels geometry only | with
   the maps, in the model frame; ``scores.json`` holds the fit's residuals.
@@ -48,7 +49,7 @@ from ..render.scene import Scene, front_camera
 from ..texture.bake import TextureRatio
 from ..texture.wrinklemaps import CANONICAL_AMBIENT, CANONICAL_RIG, bake_wrinkle_maps, compose, creasing_blendshapes
 from .cli import detail
-from .map3d import VIEWS, _write_common
+from .map3d import AUTO, VIEWS, _write_common
 
 MAX_PHOTO_PIXELS = 40_000_000
 """Photos larger than this are refused from their header (the detector works at 256 px)."""
@@ -185,13 +186,13 @@ def animate_photo(
         raise InputError(f"--size: {size}; expected at least 64 pixels")
     if not 0.0 <= floor < 1.0:
         raise InputError(f"--floor: {floor}; expected a weight in [0, 1)")
-    inputs = (
-        [Path(photo)] + ([Path(neutral)] if neutral else []) + ([Path(target), Path(landmarks)] if user_mesh else [])
-    )
+    auto = user_mesh and str(landmarks) == AUTO
+    inputs = [Path(photo)] + ([Path(neutral)] if neutral else []) + ([Path(target)] if user_mesh else [])
+    inputs += [Path(landmarks)] if user_mesh and not auto else []
     model = load_face_model()
     expr = read_photo_expression(photo, neutral, model, floor=floor)
     data = read_mesh(target) if user_mesh else None
-    marks = load_mesh_landmarks(landmarks) if user_mesh else None
+    marks = AUTO if auto else load_mesh_landmarks(landmarks) if user_mesh else None
     folder = OutputFolder(out, last="scores.json", protect=inputs)
     try:
         folder.write_png("detection.png", detection_picture(expr))
@@ -287,13 +288,21 @@ def _onto_builtin(folder, model, expr, target, size, texture_size, subdivisions,
 
 def _onto_user_mesh(folder, model, expr, source, target, data, marks, size, texture_size, subdivisions, mode) -> dict:
     from ..meshes.transfer import map_to_user_mesh
+    from ..meshes.unwrap import prepare_user_mesh
 
     w = expr.weights
+    user = prepare_user_mesh(data, texture_size)
+    found = None
+    if marks == AUTO:
+        from ..meshes.autolandmarks import detect_mesh_landmarks
+
+        detail(f"finding the landmarks of {target.name} on a front render")
+        found = detect_mesh_landmarks(user.mesh, name=str(target))
+        marks = found.landmarks
+        folder.write_text("landmarks_auto.json", found.to_json())
+        folder.write_png("landmarks_auto.png", to_uint8_srgb(found.picture(), linear=False))
     ratio, active = wrinkle_ratio(model, source, w, size=texture_size, subdivisions=subdivisions, mode=mode)
-    result = map_to_user_mesh(
-        model, source, w, data, marks, _scene(size, 0.0), texture_size=texture_size, subdivisions=subdivisions,
-        ratio=ratio,
-    )  # fmt: skip
+    result = map_to_user_mesh(model, source, w, user, marks, _scene(size, 0.0), subdivisions=subdivisions, ratio=ratio)
     _write_common(folder, result)
     renderer = shared_renderer(size, size)
     to_model = result.registration.to_model_frame
@@ -308,5 +317,10 @@ def _onto_user_mesh(folder, model, expr, source, target, data, marks, size, text
     return {
         "maps": {"identity": source, "blendshapes": active, "texture_size": texture_size},
         "panels": "geometry only | wrinkle maps",
+        "landmarks": (
+            {"file": "landmarks_auto.json", "kept": int(found.kept.sum()), "dropped": int((~found.kept).sum())}
+            if found is not None
+            else {"count": len(reg.landmarks.names)}
+        ),
         "registration": {**asdict(reg.residual), "scale": reg.similarity.scale, "template": reg.template},
     }
