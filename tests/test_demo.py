@@ -94,6 +94,8 @@ def test_wrinkle_maps_beat_geometry_for_every_case_and_a_photo_drives_them(demo_
     (front,) = doc["renders"]["rows"]
     assert front["psnr_maps_region"] > front["psnr_geometry_region"] + 1.0, front
     assert (out / f"wrinkle_maps_{doc['renders']['case']}.png").is_file()
+    assert "href='wrinklemaps.html'" in (out / "index.html").read_text()
+    assert 'id="wm-data"' in (out / "wrinklemaps.html").read_text()  # the slider page with its GLB
     if importlib.util.find_spec("mediapipe") is None:
         assert doc["photo"] is None and "pip install 'eri3d[landmarks]'" in doc["photo_skipped"]
         return

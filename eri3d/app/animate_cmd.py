@@ -1,6 +1,7 @@
 """``eri3d animate TRACK.csv``: an ARKit blendshape track played on a built-in face, with
 its creases from composed wrinkle maps (:mod:`eri3d.texture.wrinklemaps`), side by side
-with geometry alone and the ground truth.
+with geometry alone and the ground truth. ``eri3d animate --from-photo PHOTO`` takes the
+weights from a photo instead (:mod:`eri3d.app.from_photo`).
 
 Registered on the command line by :mod:`eri3d.app.cli`. The track is a CSV with a
 ``Timecode`` column and blendshape columns named as ARKit (or Live Link Face, which

@@ -199,6 +199,7 @@ class WrinkleSection:
     picture_rows: list[dict]
     photo: dict | None = None
     photo_skipped: str | None = None
+    viewer_html: str | None = None
 
 
 def astronaut_photo() -> np.ndarray:
@@ -214,8 +215,10 @@ def run_wrinkle_section(studio: Studio, settings: DemoSettings, step=lambda labe
     """Bake B's wrinkle maps, compose them at every case's weights, render one case and
     the astronaut photo's expression (see :class:`WrinkleSection`)."""
     from ..io.detect import LandmarksUnavailableError
+    from ..texture.wrinkle_export import encode_wrinkle_glb
     from ..texture.wrinklemaps import bake_wrinkle_maps, compose, composition_error
     from .from_photo import PhotoExpression, detection_picture, wrinkle_panels
+    from .wrinkle_viewer import wrinkle_viewer_html
 
     model, pb = studio.model, settings.person_b
     ident = pb.identity_spec()
@@ -239,6 +242,8 @@ def run_wrinkle_section(studio: Studio, settings: DemoSettings, step=lambda labe
         model, ident, w, albedo, compose(maps, w), size=settings.size, subdivisions=settings.subdivisions, views=front
     )
     section = WrinkleSection(str(pb.identity), rows, case.name, picture, picture_rows)
+    glb = encode_wrinkle_glb(model, maps, albedo=albedo, subdivisions=1)
+    section.viewer_html = wrinkle_viewer_html(glb, title=f"eri3d wrinkle maps: {pb.identity}")
     step("wrinkle maps")
     try:
         from ..faces.driver import weights_from_scores

@@ -318,7 +318,14 @@ def _wrinkles_html(section, pngs: dict[str, bytes]) -> str:
         "at weight 1 under a fixed 3-light rig, composed at any weights as R(w) = exp(&Sigma; w<sub>i</sub> log "
         "R<sub>i</sub>) and multiplied into the albedo of the smooth blendshape mesh (<code>eri3d wrinklemaps</code> "
         "exports them for engines, <code>eri3d animate</code> plays a track). Shading PSNR (dB) in texture space, "
-        "in the wrinkle regions the weights drive, against the wrinkled mesh at the same weights.</p>",
+        "in the wrinkle regions the weights drive, against the wrinkled mesh at the same weights."
+        + (
+            " <a href='wrinklemaps.html'>The slider viewer</a> (the exported GLB in three.js: sliders drive the "
+            "morph targets and the wrinkle maps together)."
+            if section.viewer_html
+            else ""
+        )
+        + "</p>",
         _html_table(section.rows, best_groups=[["PSNR geometry only (dB)", "PSNR wrinkle maps (dB)"]]),
         f"<figure>{_img(fig, pngs[fig], fig)}<figcaption>{html.escape(section.case)}: geometry only | wrinkle "
         f"maps | wrinkled mesh; front view, wrinkle region PSNR {front['psnr_geometry_region']:.2f} dB &rarr; "
@@ -478,6 +485,8 @@ def write_report(result: DemoResult, folder: OutputFolder) -> Path:
     doc = {"image_space": rows, "texture_space": trows, "relighting": result.relighting, "headline": headline(result)}
     if result.wrinkles is not None:
         w = result.wrinkles
+        if w.viewer_html:
+            folder.write_text("wrinklemaps.html", w.viewer_html)
         doc["wrinkle_maps"] = {
             "identity": w.identity,
             "composition": w.rows,
