@@ -8,6 +8,11 @@ dead zone). B's wrinkle maps are composed at ``w_hat`` on B's smooth expression 
 and compared, in texture space (Lambert shading under the maps' baking rig), with B's
 wrinkled mesh at the *true* ``w``: the whole chain photo -> weights -> geometry + creases.
 
+The ``calibrated`` driver (:class:`eri3d.faces.driver.DriverCalibration`) is evaluated on
+held-out identities only: for each person A it is refitted on the stored training samples
+(``--samples``, written by ``scripts/fit_driver_calibration.py``) of the other identities,
+never with the shipped calibration (fitted on all seven, A included).
+
 Printed per driver (mean over A x expression, n = persons x expressions):
 
 * ``|w_hat - w|_1``: the sum of absolute weight errors over the model's 52 blendshapes;
@@ -42,11 +47,16 @@ from eri3d.texture.bake import bake_irradiance  # noqa: E402
 from eri3d.texture.rasterize import uv_rasterize  # noqa: E402
 from eri3d.texture.wrinklemaps import CANONICAL_AMBIENT, CANONICAL_RIG, bake_wrinkle_maps, compose, family_regions  # noqa: E402
 
+sys.path.insert(0, str(ROOT / "scripts"))
+import fit_driver_calibration  # noqa: E402
+
+HELD_OUT = "calibrated (fit without the photo's identity)"
 DRIVERS = {
     "raw": {"neutral": False, "floor": 0.0},
     "raw, floor 0.1": {"neutral": False, "floor": 0.1},
     "neutral-referenced": {"neutral": True, "floor": 0.0},
     "neutral-referenced, floor 0.1": {"neutral": True, "floor": 0.1},
+    HELD_OUT: {"neutral": False, "floor": 0.0, "calibrated": True},
 }
 
 
@@ -60,6 +70,9 @@ def main(argv=None) -> int:
     ap.add_argument("--persons", default="erik,margaret,tunde")
     ap.add_argument("--target", default="diego")
     ap.add_argument("--size", type=int, default=512, help="render size (px) and map size (texels)")
+    ap.add_argument(
+        "--samples", type=Path, default=fit_driver_calibration.SAMPLES, help="the calibration's training samples"
+    )
     ap.add_argument("--json", type=Path)
     ap.add_argument("--markdown", type=Path)
     args = ap.parse_args(argv)
@@ -86,6 +99,15 @@ def main(argv=None) -> int:
         m = model.mesh(args.target, weights, wrinkles=wrinkles, subdivisions=2)
         return bake_irradiance(m, uvmap, CANONICAL_RIG, CANONICAL_AMBIENT).mean(axis=-1)
 
+    samples = fit_driver_calibration.read_samples(args.samples)
+    held_out: dict[str, object] = {}  # person -> the calibration fitted on every other identity's samples
+
+    def calibration_without(person):
+        if person not in held_out:
+            held_out[person] = fit_driver_calibration.fit_excluding(samples, person)
+            assert person not in held_out[person].meta["training"]["identities"]
+        return held_out[person]
+
     rows = []
     for (person, e), s in scores.items():
         if e == "neutral" or (person, "neutral") not in scores:
@@ -97,7 +119,8 @@ def main(argv=None) -> int:
         row = {"person": person, "expression": e, "oracle": psnr(oracle, truth, region), "drivers": {}}
         for label, d in DRIVERS.items():
             neutral = scores[person, "neutral"] if d["neutral"] else None
-            w_hat = weights_from_scores(s, names, neutral=neutral, floor=d["floor"])
+            cal = calibration_without(person) if d.get("calibrated") else None
+            w_hat = weights_from_scores(s, names, neutral=neutral, floor=d["floor"], calibration=cal)
             err = float(sum(abs(w_hat.get(k, 0.0) - w.get(k, 0.0)) for k in names))
             geo = shading(w_hat, False)
             row["drivers"][label] = {
@@ -119,7 +142,10 @@ def main(argv=None) -> int:
     lines = [
         f"Photo-driven wrinkle maps on {args.target} (n = {n} photos: {args.persons} x {len(expressions)} "
         f"expressions, {args.size} px renders, {args.size}^2 maps). Shading PSNR (dB) in the true expression's "
-        "wrinkle regions against the wrinkled mesh at the true weights; mean over the photos.",
+        "wrinkle regions against the wrinkled mesh at the true weights; mean over the photos. The calibrated row "
+        "maps each photo's scores with a calibration fitted (scripts/fit_driver_calibration.py) on the renders of "
+        "the other six identities only: the photo's person is never in its training data (the expressions are: "
+        "the presets at other intensities are).",
         "",
         "| driver | weight error (L1 over 52) | geometry only | with wrinkle maps | gain |",
         "|---|---|---|---|---|",

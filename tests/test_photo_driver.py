@@ -165,6 +165,7 @@ def test_a_photo_without_a_face_is_refused_by_name(tmp_path):
         (("track.csv", "--from-photo", "a.png"), "give a TRACK.csv or --from-photo PHOTO"),
         (("track.csv", "--neutral", "n.png"), "--neutral: only with --from-photo"),
         (("track.csv", "--landmarks", "m.json"), "--landmarks: only with --from-photo"),
+        (("track.csv", "--driver", "raw"), "--driver: only with --from-photo"),
     ],
 )
 def test_track_and_photo_options_are_checked(args, needle):
@@ -181,6 +182,10 @@ def test_photo_targets_are_checked_before_any_work(tmp_path):
         (("--source", "nobody"), "--source: unknown identity 'nobody'"),
         (("--mode", "sum"), "--mode: 'sum'"),
         (("--floor", "1"), "--floor: 1.0; expected a weight in [0, 1)"),
+        (("--driver", "magic"), "--driver: 'magic'; expected one of raw, neutral, calibrated"),
+        (("--driver", "neutral"), "--driver neutral: needs --neutral PHOTO"),
+        (("--driver", "calibrated", "--neutral", str(photo)), "--neutral: only with --driver neutral"),
+        (("--driver", "raw", "--calibration", "c.json"), "--calibration: only with --driver calibrated"),
     ]
     for extra, needle in cases:
         result = _run("--from-photo", photo, *extra, "-o", tmp_path / "out")

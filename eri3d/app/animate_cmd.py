@@ -30,6 +30,7 @@ import typer
 
 from ..errors import InputError
 from ..faces.albedo import skin_albedo
+from ..faces.driver import DEFAULT_DRIVER, DRIVERS
 from ..faces.model import load_face_model
 from ..faces.presets import IDENTITIES
 from ..faces.regions import pixel_region, region_vertices
@@ -204,6 +205,15 @@ def animate(
     neutral: Path = typer.Option(
         None, "--neutral", help="With --from-photo: a neutral photo of the same person; its scores are subtracted."
     ),
+    driver: str = typer.Option(
+        None,
+        "--driver",
+        help=f"With --from-photo: how scores become weights: {', '.join(DRIVERS)} (default: neutral with "
+        f"--neutral, else {DEFAULT_DRIVER}).",
+    ),
+    calibration: Path = typer.Option(
+        None, "--calibration", help="With --driver calibrated: a calibration JSON (default: the shipped one)."
+    ),
     target: str = typer.Option(
         "diego",
         "--target",
@@ -231,7 +241,8 @@ def animate(
     if (track is None) == (from_photo is None):
         raise InputError("animate: give a TRACK.csv or --from-photo PHOTO (one of them)")
     if from_photo is None:
-        for option, value in (("--neutral", neutral), ("--landmarks", landmarks)):
+        for option, value in (("--neutral", neutral), ("--landmarks", landmarks), ("--driver", driver),
+                              ("--calibration", calibration)):  # fmt: skip
             if value is not None:
                 raise InputError(f"{option}: only with --from-photo")
     else:
@@ -239,7 +250,8 @@ def animate(
 
         doc = animate_photo(
             from_photo, target, out, neutral=neutral, source=source, landmarks=landmarks, size=size,
-            texture_size=texture_size, subdivisions=subdivisions, mode=mode, floor=floor,
+            texture_size=texture_size, subdivisions=subdivisions, mode=mode, floor=floor, driver=driver,
+            calibration=calibration,
         )  # fmt: skip
         front = next((r for r in doc.get("psnr_db_srgb", []) if r["view"] == "front"), None)
         scored = (

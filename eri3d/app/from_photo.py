@@ -34,7 +34,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..faces.albedo import skin_albedo
-from ..faces.driver import weights_from_scores
+from ..faces.driver import DEFAULT_DRIVER, DRIVERS, load_driver_calibration, weights_from_scores
 from ..faces.model import FaceModel, load_face_model
 from ..faces.presets import IDENTITIES
 from ..faces.regions import pixel_region, region_vertices
@@ -58,27 +58,57 @@ MAX_PHOTO_PIXELS = 40_000_000
 class PhotoExpression:
     """What was read from the photo(s): ``weights`` (model blendshape -> weight in (0, 1]),
     the raw ``scores`` and ``neutral_scores`` (None without ``--neutral``), the linear
-    photos and their 68 detected points ((68, 2) float64 px)."""
+    photos and their 68 detected points ((68, 2) float64 px), and ``driver``: how the
+    scores became the weights (JSON-able, for weights.json)."""
 
     weights: dict
     scores: dict
     neutral_scores: dict | None
     photos: list
     points: list
+    driver: dict
+
+
+def resolve_driver(driver: str | None, neutral, calibration) -> str:
+    """The driver to use: ``driver``, else ``neutral`` with a neutral photo, else
+    :data:`~eri3d.faces.driver.DEFAULT_DRIVER`; InputError for inconsistent options."""
+    if driver is None:
+        driver = "neutral" if neutral is not None else DEFAULT_DRIVER
+    if driver not in DRIVERS:
+        raise InputError(f"--driver: {driver!r}; expected one of {', '.join(DRIVERS)}")
+    if driver == "neutral" and neutral is None:
+        raise InputError("--driver neutral: needs --neutral PHOTO (a neutral photo of the same person)")
+    if driver != "neutral" and neutral is not None:
+        raise InputError(f"--neutral: only with --driver neutral (not {driver})")
+    if calibration is not None and driver != "calibrated":
+        raise InputError(f"--calibration: only with --driver calibrated (not {driver})")
+    return driver
 
 
 def read_photo_expression(
-    photo: Path, neutral: Path | None, model: FaceModel, *, floor: float = 0.0
+    photo: Path,
+    neutral: Path | None,
+    model: FaceModel,
+    *,
+    floor: float = 0.0,
+    driver: str | None = None,
+    calibration: Path | None = None,
 ) -> PhotoExpression:
-    """Detect the face in ``photo`` (and ``neutral``) and derive the model's weights.
+    """Detect the face in ``photo`` (and ``neutral``) and derive the model's weights with
+    ``driver`` (:func:`resolve_driver`; ``calibrated`` uses the calibration file
+    ``calibration``, default the shipped one).
 
     Raises
     ------
     InputError
-        A photo is unreadable, too large, or shows no face (named);
+        A photo is unreadable, too large, or shows no face (named); inconsistent driver
+        options; a bad calibration file (named);
         :class:`~eri3d.io.detect.LandmarksUnavailableError` without the landmarks extra.
     """
     from ..io.detect import FaceLandmarker
+
+    driver = resolve_driver(driver, neutral, calibration)
+    cal = load_driver_calibration(calibration, names=model.blendshape_names) if driver == "calibrated" else None
 
     paths = [("--from-photo", Path(photo))] + ([("--neutral", Path(neutral))] if neutral is not None else [])
     images = [read_image(p, max_pixels=MAX_PHOTO_PIXELS) for _, p in paths]
@@ -93,8 +123,25 @@ def read_photo_expression(
                 )
             found.append(face)
     neutral_scores = found[1].blendshapes if neutral is not None else None
-    weights = weights_from_scores(found[0].blendshapes, model.blendshape_names, neutral=neutral_scores, floor=floor)
-    return PhotoExpression(weights, found[0].blendshapes, neutral_scores, images, [f.points.xy.copy() for f in found])
+    weights = weights_from_scores(
+        found[0].blendshapes, model.blendshape_names, neutral=neutral_scores, floor=floor, calibration=cal
+    )
+    how = {
+        "raw": "w = clip(s, 0, 1): the scores taken as the weights",
+        "neutral": "w = clip((s - n) / (1 - n), 0, 1), n = the neutral photo's scores",
+        "calibrated": "w = clip(bias + A s, 0, 1), the calibration's coefficients",
+    }[driver]
+    doc = {"name": driver, "rule": how + "; w < floor -> 0", "floor": floor}
+    if cal is not None:
+        doc["calibration"] = {
+            "file": str(calibration) if calibration is not None else "shipped (assets/driver_calibration.json)",
+            "fit_version": cal.meta.get("fit_version"),
+            "seed": cal.meta.get("seed"),
+            "ridge": cal.meta.get("ridge"),
+            "training": (cal.meta.get("training") or {}).get("description"),
+        }
+    points = [f.points.xy.copy() for f in found]
+    return PhotoExpression(weights, found[0].blendshapes, neutral_scores, images, points, doc)
 
 
 def detection_picture(expr: PhotoExpression, height: int = 512) -> np.ndarray:
@@ -157,6 +204,8 @@ def animate_photo(
     subdivisions: int = 2,
     mode: str = "product",
     floor: float = 0.0,
+    driver: str | None = None,
+    calibration: Path | None = None,
 ) -> dict:
     """Put the photo's expression on ``target`` (module docstring); returns scores.json's document."""
     user_mesh = Path(target).suffix.lower() in MESH_FORMATS
@@ -177,11 +226,12 @@ def animate_photo(
         raise InputError(f"--size: {size}; expected at least 64 pixels")
     if not 0.0 <= floor < 1.0:
         raise InputError(f"--floor: {floor}; expected a weight in [0, 1)")
+    resolve_driver(driver, neutral, calibration)
     inputs = (
         [Path(photo)] + ([Path(neutral)] if neutral else []) + ([Path(target), Path(landmarks)] if user_mesh else [])
     )
     model = load_face_model()
-    expr = read_photo_expression(photo, neutral, model, floor=floor)
+    expr = read_photo_expression(photo, neutral, model, floor=floor, driver=driver, calibration=calibration)
     data = read_mesh(target) if user_mesh else None
     marks = load_mesh_landmarks(landmarks) if user_mesh else None
     folder = OutputFolder(out, last="scores.json", protect=inputs)
@@ -193,10 +243,7 @@ def animate_photo(
                 {
                     "photo": str(photo),
                     "neutral_photo": str(neutral) if neutral else None,
-                    "driver": {
-                        "rule": "w = clip((s - n) / (1 - n), 0, 1), n = neutral scores (0 without one); w < floor -> 0",
-                        "floor": floor,
-                    },
+                    "driver": expr.driver,
                     "weights": expr.weights,
                     "scores": expr.scores,
                     "neutral_scores": expr.neutral_scores,
@@ -213,7 +260,7 @@ def animate_photo(
         else:
             doc = _onto_builtin(folder, model, expr, target, size, texture_size, subdivisions, mode)
         doc = {"photo": str(photo), "neutral_photo": str(neutral) if neutral else None, "target": str(target),
-               "mode": mode, "weights": expr.weights, **doc}  # fmt: skip
+               "mode": mode, "driver": expr.driver["name"], "weights": expr.weights, **doc}  # fmt: skip
         folder.write_text("scores.json", json.dumps(doc, indent=2) + "\n")
     except BaseException:
         folder.abort()
