@@ -138,8 +138,8 @@ def write_samples(path: Path, records: list[dict], meta: dict) -> None:
     doc = {**meta, "score_names": list(load_face_model().blendshape_names), "samples": records}
     data = (json.dumps(doc, separators=(",", ":")) + "\n").encode()
     tmp = path.with_suffix(".tmp")
-    with open(tmp, "wb") as f:  # mtime 0: the same bytes from the same samples
-        with gzip.GzipFile(fileobj=f, mode="wb", mtime=0) as gz:
+    with open(tmp, "wb") as f:  # no name, mtime 0: the same bytes from the same samples
+        with gzip.GzipFile(filename="", fileobj=f, mode="wb", mtime=0) as gz:
             gz.write(data)
     tmp.replace(path)
 
@@ -183,11 +183,17 @@ def choose_ridge(records: list[dict], score_names) -> tuple[float, dict]:
     return best, curve
 
 
-def fit_excluding(samples: dict, held_out: str | None) -> DriverCalibration:
+def fit_excluding(samples: dict, held_out: str | None, expression: str | None = None) -> DriverCalibration:
     """The calibration fitted, with its ridge chosen by inner cross-validation, on every
-    stored sample whose identity is not ``held_out`` (None: all)."""
+    stored sample whose identity is not ``held_out`` (None: all) and, with ``expression``
+    (a preset's name), whose expression does not involve that preset (alone or in a
+    mixture)."""
     names = samples["score_names"]
-    train = [r for r in samples["samples"] if r["identity"] != held_out]
+    train = [
+        r
+        for r in samples["samples"]
+        if r["identity"] != held_out and (expression is None or expression not in r["label"].split("+"))
+    ]
     ridge, curve = choose_ridge(train, names)
     identities = sorted({r["identity"] for r in train})
     meta = {
@@ -196,6 +202,7 @@ def fit_excluding(samples: dict, held_out: str | None) -> DriverCalibration:
         "training": {
             "description": samples["description"],
             "identities": identities,
+            **({"without_expression": expression} if expression else {}),
             "samples": len(train),
             "render_size": samples["size"],
             "ridge_cv_mean_l1": curve,

@@ -11,7 +11,10 @@ wrinkled mesh at the *true* ``w``: the whole chain photo -> weights -> geometry 
 The ``calibrated`` driver (:class:`eri3d.faces.driver.DriverCalibration`) is evaluated on
 held-out identities only: for each person A it is refitted on the stored training samples
 (``--samples``, written by ``scripts/fit_driver_calibration.py``) of the other identities,
-never with the shipped calibration (fitted on all seven, A included).
+never with the shipped calibration (fitted on all seven, A included). A second calibrated
+row also leaves out every training render whose expression involves the photo's preset
+(the training data hold the presets at other intensities and in mixtures, a prior the
+first row benefits from).
 
 Printed per driver (mean over A x expression, n = persons x expressions):
 
@@ -51,12 +54,14 @@ sys.path.insert(0, str(ROOT / "scripts"))
 import fit_driver_calibration  # noqa: E402
 
 HELD_OUT = "calibrated (fit without the photo's identity)"
+HELD_OUT_BOTH = "calibrated (fit without the photo's identity and expression)"
 DRIVERS = {
     "raw": {"neutral": False, "floor": 0.0},
     "raw, floor 0.1": {"neutral": False, "floor": 0.1},
     "neutral-referenced": {"neutral": True, "floor": 0.0},
     "neutral-referenced, floor 0.1": {"neutral": True, "floor": 0.1},
-    HELD_OUT: {"neutral": False, "floor": 0.0, "calibrated": True},
+    HELD_OUT: {"neutral": False, "floor": 0.0, "calibrated": "identity"},
+    HELD_OUT_BOTH: {"neutral": False, "floor": 0.0, "calibrated": "identity+expression"},
 }
 
 
@@ -100,13 +105,14 @@ def main(argv=None) -> int:
         return bake_irradiance(m, uvmap, CANONICAL_RIG, CANONICAL_AMBIENT).mean(axis=-1)
 
     samples = fit_driver_calibration.read_samples(args.samples)
-    held_out: dict[str, object] = {}  # person -> the calibration fitted on every other identity's samples
+    held_out: dict[tuple, object] = {}  # (person, expression or None) -> calibration fitted without them
 
-    def calibration_without(person):
-        if person not in held_out:
-            held_out[person] = fit_driver_calibration.fit_excluding(samples, person)
-            assert person not in held_out[person].meta["training"]["identities"]
-        return held_out[person]
+    def calibration_without(person, expression=None):
+        key = (person, expression)
+        if key not in held_out:
+            held_out[key] = fit_driver_calibration.fit_excluding(samples, person, expression)
+            assert person not in held_out[key].meta["training"]["identities"]
+        return held_out[key]
 
     rows = []
     for (person, e), s in scores.items():
@@ -119,7 +125,8 @@ def main(argv=None) -> int:
         row = {"person": person, "expression": e, "oracle": psnr(oracle, truth, region), "drivers": {}}
         for label, d in DRIVERS.items():
             neutral = scores[person, "neutral"] if d["neutral"] else None
-            cal = calibration_without(person) if d.get("calibrated") else None
+            held = d.get("calibrated")
+            cal = calibration_without(person, e if held == "identity+expression" else None) if held else None
             w_hat = weights_from_scores(s, names, neutral=neutral, floor=d["floor"], calibration=cal)
             err = float(sum(abs(w_hat.get(k, 0.0) - w.get(k, 0.0)) for k in names))
             geo = shading(w_hat, False)
@@ -144,8 +151,9 @@ def main(argv=None) -> int:
         f"expressions, {args.size} px renders, {args.size}^2 maps). Shading PSNR (dB) in the true expression's "
         "wrinkle regions against the wrinkled mesh at the true weights; mean over the photos. The calibrated row "
         "maps each photo's scores with a calibration fitted (scripts/fit_driver_calibration.py) on the renders of "
-        "the other six identities only: the photo's person is never in its training data (the expressions are: "
-        "the presets at other intensities are).",
+        "the other six identities only: the photo's person is never in its training data (its expression is, as "
+        "the preset at other intensities and in mixtures); the last calibrated row also leaves out every "
+        "training render whose expression involves the photo's preset (alone or in a mixture).",
         "",
         "| driver | weight error (L1 over 52) | geometry only | with wrinkle maps | gain |",
         "|---|---|---|---|---|",
@@ -159,6 +167,15 @@ def main(argv=None) -> int:
         lines.append(f"| {label} | {err:.3f} | {geo:.2f} | {mp:.2f} | {mp - geo:+.2f} |")
     oracle = np.mean([r["oracle"] for r in rows])
     lines.append(f"| true weights (oracle) | 0 | - | {oracle:.2f} | - |")
+    lines.append("")
+    for label in (HELD_OUT, HELD_OUT_BOTH):
+        diff = np.array([r["drivers"][label]["maps"] - r["drivers"]["raw"]["maps"] for r in rows])
+        closer = sum(r["drivers"][label]["weight_error"] < r["drivers"]["raw"]["weight_error"] for r in rows)
+        lines.append(
+            f"- {label} vs raw, with wrinkle maps: {diff.mean():+.2f} dB (sd {diff.std(ddof=1):.2f} over the "
+            f"photos, {diff.min():+.2f} to {diff.max():+.2f}); better on {int((diff > 0).sum())} of {n} photos, "
+            f"weights closer to the truth on {closer} of {n}."
+        )
     text = "\n".join(lines)
     print(text)
     if args.markdown:

@@ -160,8 +160,9 @@ PHOTO_EXPRESSIONS = ("smile", "sad", "frown", "raised_eyebrows", "surprise")
 @pytest.mark.slow
 def test_on_an_identity_left_out_of_the_fit_calibrated_weights_are_closer_to_the_truth(script, samples, renderer):
     """Fit on the six other identities' stored samples; fresh 256 px renders of erik
-    (demo scene, wrinkles on) at five presets. Measured (fit_driver_calibration.py's
-    leave-one-identity-out report, erik): see scripts/photo_driver_study.md."""
+    (demo scene, wrinkles on) at five presets. Measured: mean L1 weight error over the 52
+    names 4.33 raw -> 2.24 calibrated (frown alone gets no better, 4.25 -> 4.40); the
+    margin asked is half the measured gap."""
     pytest.importorskip("mediapipe", reason=NO_EXTRA)
     from eri3d.io.detect import FaceLandmarker
 
@@ -179,7 +180,4 @@ def test_on_an_identity_left_out_of_the_fit_calibrated_weights_are_closer_to_the
             raw.append(script.weight_error(weights_from_scores(s, NAMES), truth, NAMES))
             calibrated.append(script.weight_error(weights_from_scores(s, NAMES, calibration=cal), truth, NAMES))
     raw, calibrated = np.mean(raw), np.mean(calibrated)
-    assert calibrated < raw - MARGIN, (raw, calibrated)
-
-
-MARGIN = 1.0
+    assert calibrated < raw - 1.0, (raw, calibrated)

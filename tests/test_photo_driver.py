@@ -109,7 +109,8 @@ def test_a_smiling_photo_puts_a_smile_with_its_creases_on_a_builtin_face(tmp_pat
     w = json.loads((out / "weights.json").read_text())["weights"]
     # what the photo shows: both mouth corners smiling (the preset's 0.85; MediaPipe read 0.85-0.86)
     assert w["mouthSmileLeft"] > 0.6 and w["mouthSmileRight"] > 0.6
-    assert not any(k.startswith(("browDown", "mouthFrown", "jawOpen")) for k in w)
+    # and no frown or open jaw beyond the tracker's noise (browDown read 0.012-0.015 here)
+    assert all(v < 0.05 for k, v in w.items() if k.startswith(("browDown", "mouthFrown", "jawOpen"))), w
     # the ratio written is the composition of diego's maps at the weights reported
     model = load_face_model()
     maps = bake_wrinkle_maps(model, "diego", size=256, subdivisions=1)
@@ -190,3 +191,24 @@ def test_photo_targets_are_checked_before_any_work(tmp_path):
     for extra, needle in cases:
         result = _run("--from-photo", photo, *extra, "-o", tmp_path / "out")
         assert result.exit_code == 2 and needle in result.output, (extra, result.output)
+
+
+def test_the_default_driver_is_the_shipped_calibration_and_is_recorded(photos):
+    """The default ``--driver`` maps the scores with the shipped calibration: on erik's
+    smile (a face the calibration was fitted on: a check of the wiring, not a held-out
+    measurement, which is tests/test_driver_calibration.py's) it reads the cheek raise
+    MediaPipe never reports, which the raw driver leaves at 0."""
+    pytest.importorskip("mediapipe", reason=NO_EXTRA)
+    from eri3d.app.from_photo import read_photo_expression
+    from eri3d.faces.driver import DEFAULT_DRIVER, load_driver_calibration
+
+    model = load_face_model()
+    expr = read_photo_expression(photos["smile"], None, model)
+    assert expr.driver["name"] == DEFAULT_DRIVER == "calibrated" and expr.driver["calibration"]["fit_version"] >= 1
+    assert expr.weights == weights_from_scores(expr.scores, NAMES, calibration=load_driver_calibration())
+    assert expr.weights["cheekSquintLeft"] > 0.3 and expr.weights["mouthSmileLeft"] > 0.6
+    raw = read_photo_expression(photos["smile"], None, model, driver="raw")
+    assert raw.driver["name"] == "raw" and raw.weights == weights_from_scores(raw.scores, NAMES)
+    assert raw.weights.get("cheekSquintLeft", 0.0) < 0.05
+    with pytest.raises(InputError, match="--driver neutral: needs --neutral"):
+        read_photo_expression(photos["smile"], None, model, driver="neutral")

@@ -3,8 +3,13 @@ built-in face or a user's registered mesh (issue 14, item 5).
 
 MediaPipe's FaceLandmarker (the ``eri3d[landmarks]`` extra, :mod:`eri3d.io.detect`) reads
 the photo's 52 ARKit blendshape scores; :func:`eri3d.faces.driver.weights_from_scores`
-makes them the model's weights (optionally referenced to a neutral photo of the same
-person, ``--neutral``: the paper's A next to A'). The target's smooth expression at those
+makes them the model's weights with ``--driver`` (:data:`eri3d.faces.driver.DRIVERS`):
+``calibrated`` (the default, :data:`~eri3d.faces.driver.DEFAULT_DRIVER`: the shipped
+learned map of the scores, or ``--calibration FILE``), ``raw`` (the scores as weights) or
+``neutral`` (referenced to a neutral photo of the same person, ``--neutral``: the paper's
+A next to A'; implied by ``--neutral``). Which is best is measured in
+``scripts/photo_driver_study.md``; ``weights.json`` records the driver used. The target's
+smooth expression at those
 weights gets its creases from the composed wrinkle maps
 (:func:`eri3d.texture.wrinklemaps.compose`), rendered under the maps' baking rig
 (:data:`~eri3d.texture.wrinklemaps.CANONICAL_RIG`):

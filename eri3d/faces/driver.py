@@ -4,23 +4,36 @@ A face tracker (MediaPipe's FaceLandmarker, :func:`eri3d.io.detect.detect_face`,
 ARKit / Live Link Face capture) reports 52 ARKit-named *scores* in [0, 1]. They are not
 the model's weights: the tracker's rig is not the model's, and its scores are not 0 on a
 neutral face (on renders of the built-in neutral faces MediaPipe reports eyeSquint and
-browInnerUp up to 0.6; ``scripts/photo_driver_study.py`` measures it). This module turns
-scores into weights of :class:`~eri3d.faces.model.FaceModel` (pure functions on dicts).
+browInnerUp up to 0.6; it never reports cheekSquint on a smile, and under-reports browDown,
+mouthFrown and eyeWide; ``scripts/photo_driver_study.py`` measures it). This module turns
+scores into weights of :class:`~eri3d.faces.model.FaceModel` (pure functions on dicts), by
+one of three :data:`DRIVERS`:
 
-Neutral reference (``neutral``, the paper's A next to A'): with the scores ``n_i`` of a
-neutral photo of the same person under the same camera,
+* ``raw``: the scores taken as the weights, ``w_i = s_i``;
+* ``neutral`` (the paper's A next to A'): with the scores ``n_i`` of a neutral photo of the
+  same person under the same camera,
 
-    w_i = clip((s_i - n_i) / (1 - n_i), 0, 1)
+      w_i = clip((s_i - n_i) / (1 - n_i), 0, 1)
 
-so the neutral photo maps to weight 0 and a score of 1 stays 1: what the expression adds
-to that person's resting face. Without one ``n_i = 0`` (the scores taken as weights).
+  so the neutral photo maps to weight 0 and a score of 1 stays 1;
+* ``calibrated``: a learned affine map of all 52 scores per weight, clipped to [0, 1]
+  (:class:`DriverCalibration`; the shipped one, :func:`load_driver_calibration`, is fitted
+  by ``scripts/fit_driver_calibration.py`` on renders of the built-in faces whose weights
+  are known, each also mirrored). It can, for instance, give cheekSquint from mouthSmile.
+
 Weights below ``floor`` after that are set to 0 (a dead zone against tracker noise).
 
-Which of these helps is measured, not assumed (``scripts/photo_driver_study.py``, renders
-of built-in faces as photos): the raw scores drive the maps best; the neutral reference
-and a floor of 0.1 each cost about 1 dB and 0.1 dB, because the tracker's responses are
-not additive (an expression's scores of blendshapes also active at rest are not the
-resting score plus the expression's own).
+Which helps is measured, not assumed (``scripts/photo_driver_study.py``, renders of built-in
+faces as photos, table in ``scripts/photo_driver_study.md``): on identities left out of its
+fit the calibration drives the wrinkle maps best, ahead of the raw scores, which beat the
+neutral reference (the tracker's responses are not additive: an expression's scores of
+blendshapes also active at rest are not the resting score plus the expression's own) and a
+floor. :data:`DEFAULT_DRIVER` is therefore ``calibrated``. Much of its gain is a prior: its
+training renders hold the presets (at other intensities, on other faces); with the photo's
+preset also left out of the fit its weights are still closer to the truth than the raw
+scores, but the maps gain little over raw and lose on some photos. On a real photo it pulls
+the expression towards the presets it has seen (a smile gets the smile preset's cheek
+raise, also some brow lowering the photo does not show).
 """
 
 from __future__ import annotations
@@ -126,9 +139,9 @@ DRIVERS = ("raw", "neutral", "calibrated")
 """How scores become weights: as they are, referenced to a neutral photo, or mapped by a
 :class:`DriverCalibration`."""
 
-DEFAULT_DRIVER = "raw"
-"""The driver without a neutral photo: the one measured best on held-out identities
-(``scripts/photo_driver_study.py``)."""
+DEFAULT_DRIVER = "calibrated"
+"""The driver without a neutral photo: the one measured best on identities left out of the
+calibration's fit (``scripts/photo_driver_study.md``)."""
 
 CALIBRATION_FORMAT = "eri3d-driver-calibration"
 CALIBRATION_VERSION = 1
