@@ -8,6 +8,14 @@ dead zone). B's wrinkle maps are composed at ``w_hat`` on B's smooth expression 
 and compared, in texture space (Lambert shading under the maps' baking rig), with B's
 wrinkled mesh at the *true* ``w``: the whole chain photo -> weights -> geometry + creases.
 
+The ``calibrated`` driver (:class:`eri3d.faces.driver.DriverCalibration`) is evaluated on
+held-out identities only: for each person A it is refitted on the stored training samples
+(``--samples``, written by ``scripts/fit_driver_calibration.py``) of the other identities,
+never with the shipped calibration (fitted on all seven, A included). A second calibrated
+row also leaves out every training render whose expression involves the photo's preset
+(the training data hold the presets at other intensities and in mixtures, a prior the
+first row benefits from).
+
 Printed per driver (mean over A x expression, n = persons x expressions):
 
 * ``|w_hat - w|_1``: the sum of absolute weight errors over the model's 52 blendshapes;
@@ -42,11 +50,18 @@ from eri3d.texture.bake import bake_irradiance  # noqa: E402
 from eri3d.texture.rasterize import uv_rasterize  # noqa: E402
 from eri3d.texture.wrinklemaps import CANONICAL_AMBIENT, CANONICAL_RIG, bake_wrinkle_maps, compose, family_regions  # noqa: E402
 
+sys.path.insert(0, str(ROOT / "scripts"))
+import fit_driver_calibration  # noqa: E402
+
+HELD_OUT = "calibrated (fit without the photo's identity)"
+HELD_OUT_BOTH = "calibrated (fit without the photo's identity and expression)"
 DRIVERS = {
     "raw": {"neutral": False, "floor": 0.0},
     "raw, floor 0.1": {"neutral": False, "floor": 0.1},
     "neutral-referenced": {"neutral": True, "floor": 0.0},
     "neutral-referenced, floor 0.1": {"neutral": True, "floor": 0.1},
+    HELD_OUT: {"neutral": False, "floor": 0.0, "calibrated": "identity"},
+    HELD_OUT_BOTH: {"neutral": False, "floor": 0.0, "calibrated": "identity+expression"},
 }
 
 
@@ -60,6 +75,9 @@ def main(argv=None) -> int:
     ap.add_argument("--persons", default="erik,margaret,tunde")
     ap.add_argument("--target", default="diego")
     ap.add_argument("--size", type=int, default=512, help="render size (px) and map size (texels)")
+    ap.add_argument(
+        "--samples", type=Path, default=fit_driver_calibration.SAMPLES, help="the calibration's training samples"
+    )
     ap.add_argument("--json", type=Path)
     ap.add_argument("--markdown", type=Path)
     args = ap.parse_args(argv)
@@ -86,6 +104,16 @@ def main(argv=None) -> int:
         m = model.mesh(args.target, weights, wrinkles=wrinkles, subdivisions=2)
         return bake_irradiance(m, uvmap, CANONICAL_RIG, CANONICAL_AMBIENT).mean(axis=-1)
 
+    samples = fit_driver_calibration.read_samples(args.samples)
+    held_out: dict[tuple, object] = {}  # (person, expression or None) -> calibration fitted without them
+
+    def calibration_without(person, expression=None):
+        key = (person, expression)
+        if key not in held_out:
+            held_out[key] = fit_driver_calibration.fit_excluding(samples, person, expression)
+            assert person not in held_out[key].meta["training"]["identities"]
+        return held_out[key]
+
     rows = []
     for (person, e), s in scores.items():
         if e == "neutral" or (person, "neutral") not in scores:
@@ -97,7 +125,9 @@ def main(argv=None) -> int:
         row = {"person": person, "expression": e, "oracle": psnr(oracle, truth, region), "drivers": {}}
         for label, d in DRIVERS.items():
             neutral = scores[person, "neutral"] if d["neutral"] else None
-            w_hat = weights_from_scores(s, names, neutral=neutral, floor=d["floor"])
+            held = d.get("calibrated")
+            cal = calibration_without(person, e if held == "identity+expression" else None) if held else None
+            w_hat = weights_from_scores(s, names, neutral=neutral, floor=d["floor"], calibration=cal)
             err = float(sum(abs(w_hat.get(k, 0.0) - w.get(k, 0.0)) for k in names))
             geo = shading(w_hat, False)
             row["drivers"][label] = {
@@ -119,7 +149,11 @@ def main(argv=None) -> int:
     lines = [
         f"Photo-driven wrinkle maps on {args.target} (n = {n} photos: {args.persons} x {len(expressions)} "
         f"expressions, {args.size} px renders, {args.size}^2 maps). Shading PSNR (dB) in the true expression's "
-        "wrinkle regions against the wrinkled mesh at the true weights; mean over the photos.",
+        "wrinkle regions against the wrinkled mesh at the true weights; mean over the photos. The calibrated row "
+        "maps each photo's scores with a calibration fitted (scripts/fit_driver_calibration.py) on the renders of "
+        "the other six identities only: the photo's person is never in its training data (its expression is, as "
+        "the preset at other intensities and in mixtures); the last calibrated row also leaves out every "
+        "training render whose expression involves the photo's preset (alone or in a mixture).",
         "",
         "| driver | weight error (L1 over 52) | geometry only | with wrinkle maps | gain |",
         "|---|---|---|---|---|",
@@ -133,6 +167,15 @@ def main(argv=None) -> int:
         lines.append(f"| {label} | {err:.3f} | {geo:.2f} | {mp:.2f} | {mp - geo:+.2f} |")
     oracle = np.mean([r["oracle"] for r in rows])
     lines.append(f"| true weights (oracle) | 0 | - | {oracle:.2f} | - |")
+    lines.append("")
+    for label in (HELD_OUT, HELD_OUT_BOTH):
+        diff = np.array([r["drivers"][label]["maps"] - r["drivers"]["raw"]["maps"] for r in rows])
+        closer = sum(r["drivers"][label]["weight_error"] < r["drivers"]["raw"]["weight_error"] for r in rows)
+        lines.append(
+            f"- {label} vs raw, with wrinkle maps: {diff.mean():+.2f} dB (sd {diff.std(ddof=1):.2f} over the "
+            f"photos, {diff.min():+.2f} to {diff.max():+.2f}); better on {int((diff > 0).sum())} of {n} photos, "
+            f"weights closer to the truth on {closer} of {n}."
+        )
     text = "\n".join(lines)
     print(text)
     if args.markdown:

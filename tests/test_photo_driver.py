@@ -109,7 +109,8 @@ def test_a_smiling_photo_puts_a_smile_with_its_creases_on_a_builtin_face(tmp_pat
     w = json.loads((out / "weights.json").read_text())["weights"]
     # what the photo shows: both mouth corners smiling (the preset's 0.85; MediaPipe read 0.85-0.86)
     assert w["mouthSmileLeft"] > 0.6 and w["mouthSmileRight"] > 0.6
-    assert max([v for k, v in w.items() if k.startswith(("browDown", "mouthFrown", "jawOpen"))] + [0]) < 0.1
+    # and no frown or open jaw beyond the tracker's noise (browDown read 0.012-0.015 here)
+    assert all(v < 0.05 for k, v in w.items() if k.startswith(("browDown", "mouthFrown", "jawOpen"))), w
     # the ratio written is the composition of diego's maps at the weights reported
     model = load_face_model()
     maps = bake_wrinkle_maps(model, "diego", size=256, subdivisions=1)
@@ -171,6 +172,7 @@ def test_a_photo_without_a_face_is_refused_by_name(tmp_path):
         (("track.csv", "--from-photo", "a.png"), "give a TRACK.csv or --from-photo PHOTO"),
         (("track.csv", "--neutral", "n.png"), "--neutral: only with --from-photo"),
         (("track.csv", "--landmarks", "m.json"), "--landmarks: only with --from-photo"),
+        (("track.csv", "--driver", "raw"), "--driver: only with --from-photo"),
     ],
 )
 def test_track_and_photo_options_are_checked(args, needle):
@@ -187,7 +189,32 @@ def test_photo_targets_are_checked_before_any_work(tmp_path):
         (("--source", "nobody"), "--source: unknown identity 'nobody'"),
         (("--mode", "sum"), "--mode: 'sum'"),
         (("--floor", "1"), "--floor: 1.0; expected a weight in [0, 1)"),
+        (("--driver", "magic"), "--driver: 'magic'; expected one of raw, neutral, calibrated"),
+        (("--driver", "neutral"), "--driver neutral: needs --neutral PHOTO"),
+        (("--driver", "calibrated", "--neutral", str(photo)), "--neutral: only with --driver neutral"),
+        (("--driver", "raw", "--calibration", "c.json"), "--calibration: only with --driver calibrated"),
     ]
     for extra, needle in cases:
         result = _run("--from-photo", photo, *extra, "-o", tmp_path / "out")
         assert result.exit_code == 2 and needle in result.output, (extra, result.output)
+
+
+def test_the_default_driver_is_the_shipped_calibration_and_is_recorded(photos):
+    """The default ``--driver`` maps the scores with the shipped calibration: on erik's
+    smile (a face the calibration was fitted on: a check of the wiring, not a held-out
+    measurement, which is tests/test_driver_calibration.py's) it reads the cheek raise
+    MediaPipe never reports, which the raw driver leaves at 0."""
+    pytest.importorskip("mediapipe", reason=NO_EXTRA)
+    from eri3d.app.from_photo import read_photo_expression
+    from eri3d.faces.driver import DEFAULT_DRIVER, load_driver_calibration
+
+    model = load_face_model()
+    expr = read_photo_expression(photos["smile"], None, model)
+    assert expr.driver["name"] == DEFAULT_DRIVER == "calibrated" and expr.driver["calibration"]["fit_version"] >= 1
+    assert expr.weights == weights_from_scores(expr.scores, NAMES, calibration=load_driver_calibration())
+    assert expr.weights["cheekSquintLeft"] > 0.3 and expr.weights["mouthSmileLeft"] > 0.6
+    raw = read_photo_expression(photos["smile"], None, model, driver="raw")
+    assert raw.driver["name"] == "raw" and raw.weights == weights_from_scores(raw.scores, NAMES)
+    assert raw.weights.get("cheekSquintLeft", 0.0) < 0.05
+    with pytest.raises(InputError, match="--driver neutral: needs --neutral"):
+        read_photo_expression(photos["smile"], None, model, driver="neutral")

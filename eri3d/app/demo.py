@@ -246,7 +246,7 @@ def run_wrinkle_section(studio: Studio, settings: DemoSettings, step=lambda labe
     section.viewer_html = wrinkle_viewer_html(glb, title=f"eri3d wrinkle maps: {pb.identity}")
     step("wrinkle maps")
     try:
-        from ..faces.driver import weights_from_scores
+        from ..faces.driver import load_driver_calibration, weights_from_scores
         from ..io.detect import detect_face
 
         photo = astronaut_photo()
@@ -254,8 +254,9 @@ def run_wrinkle_section(studio: Studio, settings: DemoSettings, step=lambda labe
     except LandmarksUnavailableError as exc:
         section.photo_skipped = str(exc)
     else:
-        pw = weights_from_scores(found.blendshapes, model.blendshape_names)
-        expr = PhotoExpression(pw, found.blendshapes, None, [photo], [found.points.xy])
+        names = model.blendshape_names  # the command's default driver: the shipped calibration
+        pw = weights_from_scores(found.blendshapes, names, calibration=load_driver_calibration(names=names))
+        expr = PhotoExpression(pw, found.blendshapes, None, [photo], [found.points.xy], {"name": "calibrated"})
         prow, ppic, _ = wrinkle_panels(
             model, ident, pw, albedo, compose(maps, pw), size=settings.size, subdivisions=settings.subdivisions,
             views=front,

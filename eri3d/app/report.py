@@ -340,8 +340,9 @@ def _wrinkles_html(section, pngs: dict[str, bytes]) -> str:
     parts.append(
         "<h3>Driven by a photo</h3><p class='note'><code>eri3d animate --from-photo PHOTO --target "
         f"{html.escape(section.identity)}</code>: MediaPipe's FaceLandmarker reads the photo's 52 blendshape "
-        "scores (here <code>skimage.data.astronaut()</code>, public domain), which drive the morphs and the "
-        "wrinkle maps. Weights read: "
+        "scores (here <code>skimage.data.astronaut()</code>, public domain); the default driver, a linear "
+        "calibration fitted on renders of the built-in faces (<code>eri3d.faces.driver</code>), turns them into "
+        "the model's weights, which drive the morphs and the wrinkle maps. Weights: "
         + ", ".join(f"{html.escape(n)} {w:.2f}" for n, w in top)
         + f". The wrinkled mesh at those weights scores {row['psnr_geometry_region']:.2f} dB (geometry only) "
         f"&rarr; {row['psnr_maps_region']:.2f} dB (wrinkle maps) in the wrinkle region; there is no ground "
