@@ -24,13 +24,15 @@ Printed per driver (mean over A x expression, n = persons x expressions):
   ``oracle`` row composes at the true ``w``.
 
 Run: ``python scripts/photo_driver_study.py [--persons erik,margaret,tunde] [--target diego]
-[--size 512] [--json FILE] [--markdown FILE]``.
+[--size 512] [--json FILE] [--markdown FILE] [--readme]`` (``--readme``: rewrite the
+README's block between ``<!-- photo:start -->`` and ``<!-- photo:end -->``).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -44,6 +46,7 @@ from eri3d.faces.driver import weights_from_scores  # noqa: E402
 from eri3d.faces.model import load_face_model  # noqa: E402
 from eri3d.faces.presets import EXPRESSIONS  # noqa: E402
 from eri3d.io.detect import FaceLandmarker  # noqa: E402
+from eri3d.io.images import write_text  # noqa: E402
 from eri3d.render.renderer import shared_renderer  # noqa: E402
 from eri3d.render.scene import default_scene  # noqa: E402
 from eri3d.texture.bake import bake_irradiance  # noqa: E402
@@ -80,6 +83,7 @@ def main(argv=None) -> int:
     )
     ap.add_argument("--json", type=Path)
     ap.add_argument("--markdown", type=Path)
+    ap.add_argument("--readme", action="store_true", help="also rewrite the README block <!-- photo:start/end -->")
     args = ap.parse_args(argv)
     model = load_face_model()
     names = model.blendshape_names
@@ -180,6 +184,14 @@ def main(argv=None) -> int:
     print(text)
     if args.markdown:
         args.markdown.write_text(text + "\n")
+    if args.readme:
+        readme = ROOT / "README.md"
+        start, end = "<!-- photo:start -->", "<!-- photo:end -->"
+        doc = readme.read_text()
+        if start not in doc or end not in doc:
+            raise SystemExit(f"{readme}: markers {start} / {end} not found")
+        block = f"{start}\n{text}\n{end}"
+        write_text(readme, re.sub(re.escape(start) + ".*?" + re.escape(end), lambda _: block, doc, flags=re.S))
     if args.json:
         args.json.write_text(json.dumps({"summary": summary, "oracle": oracle, "rows": rows}, indent=2) + "\n")
     return 0
