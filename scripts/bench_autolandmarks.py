@@ -10,9 +10,13 @@ points are the model's (:attr:`FaceModel.landmark_indices` on the identity's sur
    (:func:`eri3d.meshes.autolandmarks.detect_mesh_landmarks` with nothing dropped) to the
    true one, lit and unlit renders: this is what decides which groups are dropped;
 2. the kept points' error (median, p95, max) for lit / unlit and one view / three yaws;
-3. registration residual and the mapping's PSNR (erik's smile, local and global frames, scored
-   against the true expression as scripts/bench_usermesh.py does) with the automatic
-   landmarks against the true 68.
+3. registration (landmark RMS after the similarity, residual RMS / p95) and the mapping's PSNR
+   (erik's smile, local and global frames, scored against the true expression as
+   scripts/bench_usermesh.py does) for three landmark sets: the true 68 (paired with the
+   model's landmark vertices), ``auto`` paired with the model's landmark vertices (the
+   previous default), and ``auto, offsets cancelled``: paired with the points the detector
+   finds on the model's own template (:func:`eri3d.meshes.autolandmarks.model_landmarks`,
+   ``register_to_model(model_landmarks=...)``), only points kept on both sides.
 
 Needs the ``eri3d[landmarks]`` extra. Prints markdown tables.
 """
@@ -31,7 +35,7 @@ sys.path.insert(0, str(ROOT))
 
 from eri3d.faces import load_face_model  # noqa: E402
 from eri3d.meshes import autolandmarks, map_to_user_mesh, prepare_user_mesh  # noqa: E402
-from eri3d.meshes.autolandmarks import detect_mesh_landmarks  # noqa: E402
+from eri3d.meshes.autolandmarks import detect_mesh_landmarks, model_landmarks  # noqa: E402
 from eri3d.render import default_scene, shared_renderer  # noqa: E402
 from eri3d.validate.user_meshes import evaluate_user_mapping, original_head, remeshed_head  # noqa: E402
 
@@ -103,14 +107,30 @@ def main() -> None:
     )
     print("|---|---|---|---:|---:|---:|---:|---:|")
     scene = default_scene(256)
+    model_side = model_landmarks(model, renderer=renderer)
+    print(f"(model side: {int(model_side.kept.sum())} points kept on the template)\n")
     for k, h in heads.items():
         if k == "erik":
             continue
-        for label, marks in (("true 68", h.landmarks), ("auto", chosen[k].landmarks)):
+        variants = (
+            ("true 68", h.landmarks, None),
+            ("auto", chosen[k].landmarks, None),
+            ("auto, offsets cancelled", chosen[k].landmarks, model_side.points),
+        )
+        for label, marks, side in variants:
             reg = None
             for frames in ("local", "global"):
                 result = map_to_user_mesh(
-                    model, "erik", "smile", users[k], marks, scene, subdivisions=s, frames=frames, registration=reg
+                    model,
+                    "erik",
+                    "smile",
+                    users[k],
+                    marks,
+                    scene,
+                    subdivisions=s,
+                    frames=frames,
+                    registration=reg,
+                    model_landmarks=side,
                 )
                 reg = result.registration
                 sc = evaluate_user_mapping(model, h, result, "smile", scene, renderer, views={"front": 0.0})

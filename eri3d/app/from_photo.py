@@ -43,7 +43,7 @@ from ..geometry.mesh import TexturedMesh
 from ..io.images import read_image, to_uint8_srgb
 from ..io.meshfiles import MESH_FORMATS, read_mesh
 from ..io.outputs import OutputFolder
-from ..io.pointfiles import load_mesh_landmarks
+from ..io.pointfiles import load_mesh_landmarks, load_model_side
 from ..render.renderer import shared_renderer
 from ..render.scene import Scene, front_camera
 from ..texture.bake import TextureRatio
@@ -193,6 +193,7 @@ def animate_photo(
     expr = read_photo_expression(photo, neutral, model, floor=floor)
     data = read_mesh(target) if user_mesh else None
     marks = AUTO if auto else load_mesh_landmarks(landmarks) if user_mesh else None
+    side = load_model_side(landmarks) if user_mesh and not auto else None
     folder = OutputFolder(out, last="scores.json", protect=inputs)
     try:
         folder.write_png("detection.png", detection_picture(expr))
@@ -217,7 +218,7 @@ def animate_photo(
         detail(f"weights from the photo: {top_weights(expr.weights)}")
         if user_mesh:
             doc = _onto_user_mesh(
-                folder, model, expr, source, Path(target), data, marks, size, texture_size, subdivisions, mode
+                folder, model, expr, source, Path(target), data, marks, size, texture_size, subdivisions, mode, side
             )
         else:
             doc = _onto_builtin(folder, model, expr, target, size, texture_size, subdivisions, mode)
@@ -286,7 +287,9 @@ def _onto_builtin(folder, model, expr, target, size, texture_size, subdivisions,
     }
 
 
-def _onto_user_mesh(folder, model, expr, source, target, data, marks, size, texture_size, subdivisions, mode) -> dict:
+def _onto_user_mesh(
+    folder, model, expr, source, target, data, marks, size, texture_size, subdivisions, mode, side=None
+) -> dict:
     from ..meshes.transfer import map_to_user_mesh
     from ..meshes.unwrap import prepare_user_mesh
 
@@ -294,15 +297,19 @@ def _onto_user_mesh(folder, model, expr, source, target, data, marks, size, text
     user = prepare_user_mesh(data, texture_size)
     found = None
     if marks == AUTO:
-        from ..meshes.autolandmarks import detect_mesh_landmarks
+        from ..meshes.autolandmarks import detect_mesh_landmarks, model_landmarks
 
         detail(f"finding the landmarks of {target.name} on a front render")
         found = detect_mesh_landmarks(user.mesh, name=str(target))
         marks = found.landmarks
-        folder.write_text("landmarks_auto.json", found.to_json())
+        model_side = model_landmarks(model)
+        side = model_side.points
+        folder.write_text("landmarks_auto.json", found.to_json(model_side))
         folder.write_png("landmarks_auto.png", to_uint8_srgb(found.picture(), linear=False))
     ratio, active = wrinkle_ratio(model, source, w, size=texture_size, subdivisions=subdivisions, mode=mode)
-    result = map_to_user_mesh(model, source, w, user, marks, _scene(size, 0.0), subdivisions=subdivisions, ratio=ratio)
+    result = map_to_user_mesh(
+        model, source, w, user, marks, _scene(size, 0.0), subdivisions=subdivisions, ratio=ratio, model_landmarks=side
+    )
     _write_common(folder, result)
     renderer = shared_renderer(size, size)
     to_model = result.registration.to_model_frame
@@ -321,6 +328,7 @@ def _onto_user_mesh(folder, model, expr, source, target, data, marks, size, text
             {"file": "landmarks_auto.json", "kept": int(found.kept.sum()), "dropped": int((~found.kept).sum())}
             if found is not None
             else {"count": len(reg.landmarks.names)}
-        ),
+        )
+        | {"paired": len(reg.landmarks.names), "model_side": "detected" if side is not None else "landmark vertices"},
         "registration": {**asdict(reg.residual), "scale": reg.similarity.scale, "template": reg.template},
     }

@@ -43,7 +43,7 @@ from ..faces.regions import pixel_region, region_vertices
 from ..io.images import to_uint8_srgb
 from ..io.meshfiles import MESH_FORMATS, read_mesh, write_glb, write_obj
 from ..io.outputs import OutputFolder
-from ..io.pointfiles import load_mesh_landmarks
+from ..io.pointfiles import load_mesh_landmarks, load_model_side
 from ..render.renderer import shared_renderer
 from ..render.scene import Scene, default_scene, front_camera
 from ..texture.builtin import map_builtin
@@ -53,6 +53,8 @@ from .cli import app, detail, guarded, say
 VIEWS = {"front": 0.0, "three_quarter": 35.0}
 FRAMES = ("local", "global")
 AUTO = "auto"
+MODEL_SIDE_DETECTED = "the detector's points on the template (offsets cancelled)"
+MODEL_SIDE_VERTICES = "the model's landmark vertices"
 
 
 def _npz(**arrays) -> bytes:
@@ -208,6 +210,7 @@ def _map_user_mesh(
     auto = landmarks == AUTO
     data = read_mesh(target)
     marks = None if auto else load_mesh_landmarks(Path(landmarks))
+    side = None if auto else load_model_side(Path(landmarks))
     folder = OutputFolder(out, last="scores.json", protect=(target,) if auto else (target, Path(landmarks)))
     try:
         model = load_face_model()
@@ -215,15 +218,26 @@ def _map_user_mesh(
         user = prepare_user_mesh(data, texture_size)
         found = None
         if auto:
-            from ..meshes.autolandmarks import detect_mesh_landmarks
+            from ..meshes.autolandmarks import detect_mesh_landmarks, model_landmarks
 
             detail(f"finding the landmarks of {target.name} on a front render")
             found = detect_mesh_landmarks(user.mesh, name=str(target))
             marks = found.landmarks
-            folder.write_text("landmarks_auto.json", found.to_json())
+            model_side = model_landmarks(model)
+            side = model_side.points
+            folder.write_text("landmarks_auto.json", found.to_json(model_side))
             folder.write_png("landmarks_auto.png", to_uint8_srgb(found.picture(), linear=False))
         result = map_to_user_mesh(
-            model, source, expression, user, marks, scene, use=use, subdivisions=subdivisions, frames=frames
+            model,
+            source,
+            expression,
+            user,
+            marks,
+            scene,
+            use=use,
+            subdivisions=subdivisions,
+            frames=frames,
+            model_landmarks=side,
         )
         _write_common(folder, result)
         renderer = shared_renderer(size, size)
@@ -244,10 +258,16 @@ def _map_user_mesh(
             "use": use,
             "frames": frames,
             "landmarks": (
-                {"file": "landmarks_auto.json", "kept": int(found.kept.sum()), "dropped": int((~found.kept).sum())}
+                {
+                    "file": "landmarks_auto.json",
+                    "kept": int(found.kept.sum()),
+                    "dropped": int((~found.kept).sum()),
+                    "paired": len(reg.landmarks.names),
+                }
                 if auto
                 else {"file": str(landmarks), "count": len(reg.landmarks.names)}
-            ),
+            )
+            | {"model_side": MODEL_SIDE_DETECTED if side is not None else MODEL_SIDE_VERTICES},
             "uv_layout": result.user.unwrapped or "the file's",
             "registration": {**asdict(reg.residual), "scale": reg.similarity.scale, "template": reg.template},
         }

@@ -45,7 +45,13 @@ from ..core.points import FeaturePoints, _image_size, ibug_names
 from ..errors import InputError
 from .images import write_text
 
-__all__ = ["load_points", "save_points", "encode_points", "load_mesh_landmarks"]
+__all__ = ["load_points", "save_points", "encode_points", "load_mesh_landmarks", "load_model_side", "MODEL_SIDE_KEY"]
+
+MODEL_SIDE_KEY = "model_side"
+"""Key of a mesh landmarks JSON file (as ``map3d --landmarks auto`` writes it) holding the
+model side its points pair with: ``{"note": str, "points": {iBUG name: [x, y, z]}}``, the
+detector's points on the face model's template (model frame, metres). Delete it from a
+file whose points were moved onto the true iBUG-68 positions by hand."""
 
 FORMAT = "eri3d-points"
 VERSION = 1
@@ -215,3 +221,34 @@ def load_mesh_landmarks(path):
             int(fields[0]) if len(fields) == 1 and float(fields[0]).is_integer() else [float(f) for f in fields]
         )
     return rows
+
+
+def load_model_side(path) -> np.ndarray | None:
+    """The model-side points of a mesh landmarks file (:data:`MODEL_SIDE_KEY`): (68, 3)
+    float64, model frame, metres, NaN for a name it lacks; ``None`` when the file has none
+    (its points pair with the model's landmark vertices)."""
+    from ..core.points import IBUG68_NAMES
+
+    path = Path(path)
+    if path.suffix.lower() != ".json":
+        return None
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return None  # load_mesh_landmarks says what is wrong with it
+    side = doc.get(MODEL_SIDE_KEY) if isinstance(doc, dict) else None
+    if side is None:
+        return None
+    points = side.get("points") if isinstance(side, dict) else None
+    if not isinstance(points, dict):
+        raise InputError(f'{path}: {MODEL_SIDE_KEY!r} must be {{"points": {{name: [x, y, z]}}}}')
+    out = np.full((68, 3), np.nan)
+    for name, xyz in points.items():
+        ok = isinstance(xyz, list) and len(xyz) == 3
+        ok = ok and all(isinstance(c, (int, float)) and not isinstance(c, bool) and np.isfinite(c) for c in xyz)
+        if name not in IBUG68_NAMES or not ok:
+            raise InputError(
+                f"{path}: {MODEL_SIDE_KEY}.points[{name!r}] = {xyz!r}; expected an iBUG-68 name and [x, y, z]"
+            )
+        out[IBUG68_NAMES.index(name)] = np.asarray(xyz, dtype=np.float64)
+    return out

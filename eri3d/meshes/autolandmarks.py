@@ -37,6 +37,7 @@ from ..core.points import IBUG68_NAMES
 from ..errors import InputError
 from ..geometry.camera import Camera
 from ..geometry.mesh import TexturedMesh
+from ..io.pointfiles import MODEL_SIDE_KEY
 from ..render.scene import DEFAULT_AMBIENT, DEFAULT_LIGHTS, Scene, framing_camera
 
 __all__ = [
@@ -44,6 +45,7 @@ __all__ = [
     "MIN_FACING",
     "MeshLandmarks",
     "detect_mesh_landmarks",
+    "model_landmarks",
     "NoFaceFoundError",
 ]
 
@@ -61,6 +63,13 @@ camera (75.5 degrees); a more grazing point is on its way to a silhouette and dr
 EDGE_PX = 2
 """A point with a background pixel within this many pixels (Chebyshev) is on the mesh's
 outline and dropped."""
+
+
+MODEL_SIDE_NOTE = (
+    "the points above pair with these: the same detection on the face model's template "
+    "(eri3d.meshes.autolandmarks.model_landmarks, model frame, metres); delete this entry if you move the "
+    "points above onto the true iBUG-68 positions"
+)
 
 
 class NoFaceFoundError(InputError):
@@ -103,14 +112,20 @@ class MeshLandmarks:
         :func:`~eri3d.meshes.register.landmark_pairs`."""
         return {IBUG68_NAMES[i]: tuple(float(c) for c in self.points[i]) for i in np.flatnonzero(self.kept)}
 
-    def to_json(self) -> str:
+    def to_json(self, model_side: MeshLandmarks | None = None) -> str:
         """The kept points as :func:`eri3d.io.pointfiles.load_mesh_landmarks` reads them
-        (``{"landmarks": {name: [x, y, z]}}``), with the dropped names and reasons."""
+        (``{"landmarks": {name: [x, y, z]}}``), with the dropped names and reasons; with
+        ``model_side`` (:func:`model_landmarks`) also the model-side points they pair with
+        (:data:`eri3d.io.pointfiles.MODEL_SIDE_KEY`, read by
+        :func:`eri3d.io.pointfiles.load_model_side`)."""
         doc = {
             "landmarks": {k: list(v) for k, v in self.landmarks.items()},
             "dropped": {IBUG68_NAMES[i]: self.reasons[i] for i in np.flatnonzero(~self.kept)},
             "detector": "MediaPipe FaceLandmarker on a render (eri3d.meshes.autolandmarks)",
         }
+        if model_side is not None:
+            points = {k: list(v) for k, v in model_side.landmarks.items()}
+            doc[MODEL_SIDE_KEY] = {"note": MODEL_SIDE_NOTE, "points": points}
         return json.dumps(doc, indent=2) + "\n"
 
     def picture(self, radius: int | None = None) -> np.ndarray:
@@ -261,3 +276,38 @@ def _no_face_message(name: str, mesh: TexturedMesh) -> str:
         "+Y up, that the mesh is one head rather than a scene or a full body, and that it has its colour "
         "(texture or vertex colours) or at least its shape; or give --landmarks as a file"
     )
+
+
+MODEL_SIDE_LEVEL = 2
+"""Subdivision level of the template rendered by :func:`model_landmarks`."""
+MODEL_SIDE_TEXTURE = 512
+"""Texels of its albedo (:func:`eri3d.faces.albedo.skin_albedo`, the identity's tone, seed 1,
+as :func:`eri3d.validate.user_meshes.original_head` paints the built-in heads)."""
+
+_MODEL_SIDE: dict = {}
+
+
+def model_landmarks(model, template: str = "default", *, renderer=None) -> MeshLandmarks:
+    """Where the detector puts the 68 points on the face model itself: the model side of
+    automatic landmarks (see the module docstring).
+
+    ``template``'s neutral head (level :data:`MODEL_SIDE_LEVEL`, its albedo of
+    :data:`MODEL_SIDE_TEXTURE` texels; ``"default"`` has the ``"medium"`` tone) is
+    rendered and lifted by :func:`detect_mesh_landmarks` with its default settings, so
+    its ``points`` ((68, 3) float64, model frame, metres, NaN where dropped) are defined
+    as a user's mesh's are. Computed once per process and (model, template): a render and
+    a detection, deterministic for one model, renderer and detector version.
+    """
+    from ..faces.albedo import skin_albedo
+    from ..faces.presets import IDENTITIES
+
+    key = (id(model), template)
+    hit = _MODEL_SIDE.get(key)
+    if hit is not None and hit[0] is model:
+        return hit[1]
+    tone = model.identity_tone(template) if template in IDENTITIES else "medium"
+    albedo = skin_albedo(tone, seed=1, size=MODEL_SIDE_TEXTURE, model=model)
+    head = model.mesh(template, "neutral", subdivisions=MODEL_SIDE_LEVEL, albedo=albedo)
+    found = detect_mesh_landmarks(head, renderer=renderer, name=f"the face model's {template!r} head")
+    _MODEL_SIDE[key] = (model, found)
+    return found

@@ -384,6 +384,7 @@ def register_to_model(
     distance_threshold: float = 0.01,
     steps=NRICP_STEPS,
     check: bool = True,
+    model_landmarks=None,
 ) -> Registration:
     """Fit the face model to a user's mesh (see the module docstring for the steps).
 
@@ -405,6 +406,15 @@ def register_to_model(
     check : bool
         Raise :class:`~eri3d.errors.FitError` on a failed fit (see the module docstring);
         ``False`` returns it with its residual (for measuring).
+    model_landmarks : (68, 3) float, optional
+        The model side of the pairs as points on ``template``'s neutral surface (model
+        frame, metres, iBUG-68 order, NaN where there is none) instead of the model's
+        landmark vertices: for landmarks found by a detector, where that detector puts
+        them on the model (:func:`eri3d.meshes.autolandmarks.model_landmarks`), so that
+        the scheme's own definition of each point cancels. Only landmarks with a point on
+        both sides are paired. Each point enters the ICP as the closest point of the base
+        mesh (a triangle and barycentrics), its target moved by the same small offset so
+        that a mesh equal to the template needs no motion.
 
     Returns
     -------
@@ -415,6 +425,20 @@ def register_to_model(
     if not isinstance(mesh, TexturedMesh):
         raise InputError(f"mesh: expected a TexturedMesh (eri3d.meshes.prepare_user_mesh), got {type(mesh).__name__}")
     pairs = landmark_pairs(landmarks, mesh.vertices)
+    model_side = None
+    if model_landmarks is not None:
+        model_side = np.asarray(model_landmarks, dtype=np.float64)
+        if model_side.shape != (68, 3):
+            raise InputError(f"model_landmarks: shape {model_side.shape}; expected (68, 3) points (NaN for none)")
+        both = np.isfinite(model_side[pairs.model_index]).all(axis=1)
+        pairs = LandmarkPairs(
+            tuple(n for n, ok in zip(pairs.names, both) if ok), pairs.model_index[both], pairs.points[both]
+        )
+        if len(pairs.names) < MIN_LANDMARKS:
+            raise InputError(
+                f"landmarks: only {len(pairs.names)} of them have a point on the model side too; expected at "
+                f"least {MIN_LANDMARKS}"
+            )
     base, base_faces, weld0 = _welded_base(model, template)
     lv = model.level(subdivisions)
     welded_s = lv.topology.position_matrix @ base
@@ -422,10 +446,19 @@ def register_to_model(
     # (base vertices keep their index at every level), so a perfect fit is no motion;
     # the level's surface is then the template's plus the motion, subdivided.
     on_surface = welded_s[: len(base)]
-    model_lmk = weld0[model.landmark_indices[pairs.model_index]]
-    sim = similarity_from_points(on_surface[model_lmk], pairs.points)
+    source = trimesh.Trimesh(on_surface.copy(), base_faces, process=False)
+    if model_side is None:
+        model_lmk = weld0[model.landmark_indices[pairs.model_index]]
+        model_pts, offset = on_surface[model_lmk], 0.0
+    else:
+        # a point on the smooth surface, carried by the base mesh: its closest point there
+        model_pts = model_side[pairs.model_index]
+        closest, _, tid = trimesh.proximity.closest_point(source, model_pts)
+        bary = trimesh.triangles.points_to_barycentric(on_surface[base_faces[tid]], closest)
+        model_lmk, offset = (tid, bary), closest - model_pts
+    sim = similarity_from_points(model_pts, pairs.points)
     target_lmk = sim.invert(pairs.points)
-    landmark_rms = 1000.0 * float(np.sqrt(np.mean(np.sum((target_lmk - on_surface[model_lmk]) ** 2, axis=1))))
+    landmark_rms = 1000.0 * float(np.sqrt(np.mean(np.sum((target_lmk - model_pts) ** 2, axis=1))))
     if check and landmark_rms > MAX_LANDMARK_RMS_MM:
         raise FitError(
             f"landmarks: after the best rotation, scale and translation they are {landmark_rms:.1f} mm (RMS, at "
@@ -439,12 +472,11 @@ def register_to_model(
     area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
     # zero-area faces give the ICP's closest points no barycentrics (NaN normals)
     target = trimesh.Trimesh(positions, welded[area > 1e-14], process=False)
-    source = trimesh.Trimesh(on_surface.copy(), base_faces, process=False)
     moved = trimesh.registration.nricp_amberg(
         source,
         target,
         source_landmarks=model_lmk,
-        target_positions=target_lmk,
+        target_positions=target_lmk + offset,
         steps=[list(s) for s in steps],
         distance_threshold=distance_threshold / source.scale,
     )
