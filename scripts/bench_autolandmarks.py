@@ -57,6 +57,7 @@ def stats(e):
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="two identities, no mapping")
+    ap.add_argument("--registration", action="store_true", help="table 3 only")
     args = ap.parse_args()
     model = load_face_model()
     renderer = shared_renderer()
@@ -67,6 +68,16 @@ def main() -> None:
     heads["diego remeshed"] = remeshed_head(model, "diego", subdivisions=s, faces=16000, texture_size=tex)
     users = {k: prepare_user_mesh(h.data, tex) for k, h in heads.items()}
 
+    if args.registration:
+        chosen = {k: detect_mesh_landmarks(u.mesh, renderer=renderer) for k, u in users.items() if k != "erik"}
+    else:
+        chosen = detection_tables(heads, users, renderer)
+    if args.quick:
+        return
+    registration_table(model, heads, users, chosen, renderer, s)
+
+
+def detection_tables(heads, users, renderer):
     print("\n1. every point lifted (nothing dropped), error to the true point, mm: median / max per group\n")
     print("| head | render | " + " | ".join(GROUPS) + " |")
     print("|---|---|" + "---:|" * len(GROUPS))
@@ -97,9 +108,10 @@ def main() -> None:
                 )
                 if lit and len(yaws) == 1:
                     chosen[k] = found
-    if args.quick:
-        return
+    return chosen
 
+
+def registration_table(model, heads, users, chosen, renderer, s):
     print("\n3. registration and mapping (erik's smile, level 1, front view, expression region)\n")
     print(
         "| head | landmarks | frames | landmark RMS | residual RMS | p95 "

@@ -214,3 +214,86 @@ def test_map3d_auto_landmarks_write_a_file_that_reads_back_and_frames_are_record
     assert abs(doc2["registration"]["rms_mm"] - doc["registration"]["rms_mm"]) < 1e-6
     local, glob = read_mesh(again / "B_prime.glb").vertices, read_mesh(auto / "B_prime.glb").vertices
     assert local.shape == glob.shape and 0 < np.abs(local - glob).max() < 5.0  # mm: frames turn, not scramble
+
+
+# --- offsets cancelled: the model side detected the same way ---------------------------
+
+
+def test_model_side_points_at_the_landmark_vertices_give_the_vertex_fit(model):
+    # register_to_model(model_landmarks=...) with the model's own landmark vertices as the
+    # model-side points is the vertex-paired fit: the same similarity, the same ICP (a
+    # vertex is a triangle corner with barycentric 1), to float precision.
+    from eri3d.meshes import register_to_model
+
+    head = original_head(model, "amara", subdivisions=0, texture_size=64)
+    user = _user(head)
+    marks = {n: tuple(p) for n, p in zip(IBUG68_NAMES, head.landmarks)}
+    on_template = model.mesh("default", "neutral", subdivisions=0).vertices[model.landmark_indices]
+    a = register_to_model(model, user, marks, subdivisions=0)
+    b = register_to_model(model, user, marks, subdivisions=0, model_landmarks=on_template)
+    assert abs(a.residual.landmark_rms_mm - b.residual.landmark_rms_mm) < 1e-9
+    assert np.abs(a.fitted - b.fitted).max() < 1e-7  # metres
+    assert np.allclose(a.similarity.rotation, b.similarity.rotation, atol=1e-12)
+
+
+def test_only_points_on_both_sides_are_paired(model):
+    from eri3d.meshes import register_to_model
+
+    head = original_head(model, "amara", subdivisions=0, texture_size=64)
+    user = _user(head)
+    marks = {n: tuple(p) for n, p in zip(IBUG68_NAMES, head.landmarks)}
+    side = model.mesh("default", "neutral", subdivisions=0).vertices[model.landmark_indices].copy()
+    side[:17] = np.nan  # no jaw on the model side
+    reg = register_to_model(model, user, marks, subdivisions=0, model_landmarks=side)
+    assert reg.landmarks.names == IBUG68_NAMES[17:]
+    side[3:] = np.nan
+    with pytest.raises(InputError, match="only 0 of them have a point on the model side"):
+        register_to_model(model, user, marks, subdivisions=0, model_landmarks=side)
+    with pytest.raises(InputError, match=r"model_landmarks: shape \(3,\)"):
+        register_to_model(model, user, marks, subdivisions=0, model_landmarks=[0.0, 0.0, 0.0])
+
+
+def test_landmarks_auto_json_carries_the_model_side_and_reads_it_back(tmp_path):
+    from eri3d.io.pointfiles import MODEL_SIDE_KEY, load_model_side
+    from eri3d.meshes.autolandmarks import MeshLandmarks
+
+    rng = np.random.default_rng(0)
+
+    def marks(kept):
+        pts = np.where(kept[:, None], rng.normal(size=(68, 3)), np.nan)
+        why = tuple("" if k else "jaw contour" for k in kept)
+        return MeshLandmarks(pts, kept, why, np.zeros((68, 2)), np.zeros((4, 4, 3), np.float32), None)
+
+    user = marks(np.arange(68) >= 17)
+    side = marks(np.arange(68) % 5 != 0)
+    path = tmp_path / "landmarks_auto.json"
+    path.write_text(user.to_json(side))
+    back = load_model_side(path)
+    assert np.array_equal(np.isfinite(back).all(axis=1), side.kept)
+    assert np.array_equal(back[side.kept], side.points[side.kept])  # JSON floats round-trip exactly
+    assert set(load_mesh_landmarks(path)) == set(user.landmarks)
+    plain = tmp_path / "plain.json"
+    plain.write_text(user.to_json())
+    assert load_model_side(plain) is None
+    doc = json.loads(path.read_text())
+    doc[MODEL_SIDE_KEY]["points"][IBUG68_NAMES[30]] = [0, "x", 1]
+    path.write_text(json.dumps(doc))
+    with pytest.raises(InputError, match=f"{MODEL_SIDE_KEY}.points"):
+        load_model_side(path)
+
+
+@pytest.mark.gl
+@pytest.mark.slow
+def test_model_side_detection_is_deterministic_and_near_the_model_landmarks(extra, model):
+    from eri3d.meshes import autolandmarks as al
+
+    first = al.model_landmarks(model)
+    assert al.model_landmarks(model) is first  # once per process
+    al._MODEL_SIDE.clear()
+    again = al.model_landmarks(model)
+    assert again is not first
+    assert np.array_equal(first.kept, again.kept) and not first.kept[list(CONTOUR_POINTS)].any()
+    assert np.array_equal(first.points[first.kept], again.points[first.kept])  # the same render, the same detector
+    on_template = model.mesh("default", "neutral", subdivisions=2).vertices[model.landmark_indices]
+    err = 1000 * np.linalg.norm(first.points - on_template, axis=1)[first.kept]
+    assert first.kept.sum() >= 40 and np.median(err) < MEDIAN_MM and err.max() < MAX_MM

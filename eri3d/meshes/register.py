@@ -412,9 +412,9 @@ def register_to_model(
         landmark vertices: for landmarks found by a detector, where that detector puts
         them on the model (:func:`eri3d.meshes.autolandmarks.model_landmarks`), so that
         the scheme's own definition of each point cancels. Only landmarks with a point on
-        both sides are paired. Each point enters the ICP as the closest point of the base
-        mesh (a triangle and barycentrics), its target moved by the same small offset so
-        that a mesh equal to the template needs no motion.
+        both sides are paired. Each point enters the ICP as its nearest vertex of the base
+        mesh, asked to move as the point should (its target shifted by the same offset),
+        so that a mesh equal to the template needs no motion.
 
     Returns
     -------
@@ -451,11 +451,16 @@ def register_to_model(
         model_lmk = weld0[model.landmark_indices[pairs.model_index]]
         model_pts, offset = on_surface[model_lmk], 0.0
     else:
-        # a point on the smooth surface, carried by the base mesh: its closest point there
+        # A point on the surface enters the ICP as its nearest base vertex, asked to move as
+        # the point should (its target shifted by the same offset). Not as a triangle and
+        # barycentrics: trimesh's barycentric landmark term solves each corner as if the other
+        # two stayed, which overshoots (a point at the triangle's centre moves 3x as far).
+        from scipy.spatial import cKDTree
+
         model_pts = model_side[pairs.model_index]
-        closest, _, tid = trimesh.proximity.closest_point(source, model_pts)
-        bary = trimesh.triangles.points_to_barycentric(on_surface[base_faces[tid]], closest)
-        model_lmk, offset = (tid, bary), closest - model_pts
+        _, model_lmk = cKDTree(on_surface[np.unique(base_faces)]).query(model_pts)
+        model_lmk = np.unique(base_faces)[model_lmk]
+        offset = on_surface[model_lmk] - model_pts
     sim = similarity_from_points(model_pts, pairs.points)
     target_lmk = sim.invert(pairs.points)
     landmark_rms = 1000.0 * float(np.sqrt(np.mean(np.sum((target_lmk - model_pts) ** 2, axis=1))))
