@@ -7,8 +7,13 @@
 * A mesh with no face (a sphere, a cube, a head facing away) raises an InputError naming
   the mesh and saying no face was detected.
 * Without the ``eri3d[landmarks]`` extra (simulated) the error says how to install it.
-* ``map3d --landmarks auto`` writes landmarks_auto.json (read back as a landmarks file)
-  and landmarks_auto.png; ``--frames`` is validated and recorded in scores.json.
+* ``map3d --landmarks auto`` writes landmarks_auto.json (read back as a landmarks file,
+  pairing the same way) and landmarks_auto.png; ``--frames`` is validated and recorded in
+  scores.json.
+* Offsets cancelled: the detector's points on the model's own template (the model side)
+  are deterministic; paired with a user's detected points they fit closer than the
+  model's landmark vertices do, by the measured margin; model-side points placed at the
+  landmark vertices reproduce the vertex-paired fit; only points on both sides pair.
 """
 
 import importlib.util
@@ -20,6 +25,7 @@ import pytest
 from typer.testing import CliRunner
 
 from eri3d.app.cli import app
+from eri3d.app.map3d import MODEL_SIDE_DETECTED
 from eri3d.core.points import IBUG68_NAMES
 from eri3d.errors import InputError
 from eri3d.faces import load_face_model
@@ -202,7 +208,7 @@ def test_map3d_auto_landmarks_write_a_file_that_reads_back_and_frames_are_record
     assert picture.shape == (512, 512, 3)
     marks = load_mesh_landmarks(auto / "landmarks_auto.json")  # the format users pass back
     pairs = landmark_pairs(marks, read_mesh(mesh_path).vertices)
-    assert len(pairs.names) == doc["landmarks"]["kept"] >= 40
+    assert len(pairs.names) == doc["landmarks"]["kept"] >= doc["landmarks"]["paired"] >= 38
     assert not set(pairs.names) & {IBUG68_NAMES[i] for i in CONTOUR_POINTS}
     # again from that file, local frames: same fit, another displacement field
     again = tmp_path / "again"
@@ -210,7 +216,8 @@ def test_map3d_auto_landmarks_write_a_file_that_reads_back_and_frames_are_record
     result = CliRunner().invoke(app, [*argv, "--out", str(again)])
     assert result.exit_code == 0, result.output
     doc2 = json.loads((again / "scores.json").read_text())
-    assert doc2["frames"] == "local" and doc2["landmarks"]["count"] == len(pairs.names)
+    assert doc["landmarks"]["model_side"] == doc2["landmarks"]["model_side"] == MODEL_SIDE_DETECTED
+    assert doc2["frames"] == "local" and doc2["landmarks"]["count"] == doc["landmarks"]["paired"]
     assert abs(doc2["registration"]["rms_mm"] - doc["registration"]["rms_mm"]) < 1e-6
     local, glob = read_mesh(again / "B_prime.glb").vertices, read_mesh(auto / "B_prime.glb").vertices
     assert local.shape == glob.shape and 0 < np.abs(local - glob).max() < 5.0  # mm: frames turn, not scramble
@@ -297,3 +304,31 @@ def test_model_side_detection_is_deterministic_and_near_the_model_landmarks(extr
     on_template = model.mesh("default", "neutral", subdivisions=2).vertices[model.landmark_indices]
     err = 1000 * np.linalg.norm(first.points - on_template, axis=1)[first.kept]
     assert first.kept.sum() >= 40 and np.median(err) < MEDIAN_MM and err.max() < MAX_MM
+
+
+# Registration of diego (level 1) from its automatic landmarks, measured by
+# scripts/bench_autolandmarks.py: landmark RMS after the similarity 4.33 mm paired with the
+# model's landmark vertices, 2.01 mm paired with the detector's points on the template
+# (2.3-3.2 mm less over the four heads measured), residual RMS 0.43 -> 0.36 mm. Bound: the
+# cancelled pairing is at least 1.5 mm closer and its residual no worse.
+CANCELLED_GAIN_MM = 1.5
+
+
+@pytest.mark.gl
+@pytest.mark.slow
+def test_offsets_cancelled_pair_closer_and_fit_at_least_as_well(extra, model):
+    from eri3d.meshes import register_to_model
+    from eri3d.meshes.autolandmarks import model_landmarks
+
+    head = original_head(model, "diego", subdivisions=1, texture_size=TEX)
+    user = _user(head)
+    found = detect_mesh_landmarks(user)
+    side = model_landmarks(model)
+    before = register_to_model(model, user, found.landmarks, subdivisions=1).residual
+    reg = register_to_model(model, user, found.landmarks, subdivisions=1, model_landmarks=side.points)
+    after = reg.residual
+    print(f"landmark RMS {before.landmark_rms_mm:.2f} -> {after.landmark_rms_mm:.2f} mm, residual "
+          f"{before.rms_mm:.2f} / {before.p95_mm:.2f} -> {after.rms_mm:.2f} / {after.p95_mm:.2f} mm")  # fmt: skip
+    assert after.landmark_rms_mm < before.landmark_rms_mm - CANCELLED_GAIN_MM
+    assert after.rms_mm <= before.rms_mm and after.p95_mm <= before.p95_mm
+    assert set(reg.landmarks.names) == set(found.landmarks) & set(side.landmarks)

@@ -5,8 +5,11 @@ user's mesh.
 ``.ply``) with ``--landmarks``: a file (:func:`eri3d.io.pointfiles.load_mesh_landmarks`)
 or ``auto``, found on a front render of the mesh
 (:func:`eri3d.meshes.autolandmarks.detect_mesh_landmarks`, the ``eri3d[landmarks]``
-extra; the jaw line and inner lips are dropped, they do not lift onto the surface) and
-written as ``landmarks_auto.json`` (a landmarks file to correct and pass back) and
+extra; the jaw line and inner lips are dropped, they do not lift onto the surface;
+they pair with the detector's own points on the model's template,
+:func:`eri3d.meshes.autolandmarks.model_landmarks`, not its landmark vertices) and
+written as ``landmarks_auto.json`` (a landmarks file to correct and pass back; it carries
+those model-side points, :func:`eri3d.io.pointfiles.load_model_side`) and
 ``landmarks_auto.png`` (the render with the kept points green, the dropped red). The face
 model is registered to it and the expression and ERI carried over
 (:func:`eri3d.meshes.map_to_user_mesh`) in ``--frames local`` (surface frames, the

@@ -24,6 +24,21 @@ as a dict ``{iBUG name: (x, y, z)}``.
 
 With several ``yaws`` the mesh is rendered from each, and a landmark kept in more than
 one view is the per-coordinate median of its lifts.
+
+**The model side.** MediaPipe's points are not defined as the face model's landmark
+vertices (its brow points follow the brow's upper edge, its eyelid points sit off the
+model's lid-margin rule), so pairing them with those vertices puts a fixed, per-point
+offset into every registration. :func:`model_landmarks` detects the points the same way
+(this function, its default settings) on the model's own template head, and
+``register_to_model(..., model_landmarks=model_landmarks(model).points)`` pairs each user
+point with "where the detector puts that point on the model" instead, so the definition
+offsets cancel; only points kept on both sides are paired. ``eri3d map3d`` and ``animate
+--from-photo`` with ``--landmarks auto`` do this (the measurements are in the README,
+User meshes), and write the model side into ``landmarks_auto.json``
+(:data:`eri3d.io.pointfiles.MODEL_SIDE_KEY`) so that the file passed back pairs the same way.
+The model side is computed once per process (one render and detection, with the installed
+detector and renderer, as the user's side is) rather than shipped as a file, which a
+detector update would silently put out of step with the user's side.
 """
 
 from __future__ import annotations

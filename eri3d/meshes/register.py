@@ -5,7 +5,10 @@ Steps (all in :func:`register_to_model`):
 1. **Landmarks.** The user names points of their mesh in the iBUG-68 scheme
    (:data:`eri3d.core.points.IBUG68_NAMES`): 68 vertex indices or 68 3D points in that
    order, or a dict ``{name: index or (x, y, z)}`` for a subset of at least
-   :data:`MIN_LANDMARKS`. The model's own 68 are :attr:`eri3d.faces.FaceModel.landmark_indices`.
+   :data:`MIN_LANDMARKS`. The model's own 68 are :attr:`eri3d.faces.FaceModel.landmark_indices`,
+   or, for points found by a detector, ``model_landmarks``: where that detector puts them
+   on the template (:func:`eri3d.meshes.autolandmarks.model_landmarks`), so that the
+   detector's definition of each point cancels.
 2. **Similarity.** Rotation, uniform scale and translation from the model's landmarks
    (on the ``template`` identity) to the user's, by Umeyama's least-squares method (no
    reflection). Every later step works in the *model frame*: the user's mesh moved by
