@@ -105,8 +105,9 @@ def map3d(
         "--landmarks",
         help="For a mesh --target: its iBUG-68 landmarks, .json ({name: vertex index or [x, y, z]}, or a "
         "list of 68) or .txt (68 lines of an index or 'x y z'); or 'auto': found on a front render of the "
-        "mesh (needs pip install 'eri3d[landmarks]'; the face must look along +Z, +Y up), written to "
-        "landmarks_auto.json and .png to inspect, correct and pass back.",
+        "mesh (needs pip install 'eri3d[landmarks]'; the face must look along +Z, +Y up) and paired with the "
+        "detector's points on the model's template, written to landmarks_auto.json and .png to inspect, "
+        "correct and pass back.",
     ),
     frames: str = typer.Option(
         None,
