@@ -449,7 +449,6 @@ def register_to_model(
     # (base vertices keep their index at every level), so a perfect fit is no motion;
     # the level's surface is then the template's plus the motion, subdivided.
     on_surface = welded_s[: len(base)]
-    source = trimesh.Trimesh(on_surface.copy(), base_faces, process=False)
     if model_side is None:
         model_lmk = weld0[model.landmark_indices[pairs.model_index]]
         model_pts, offset = on_surface[model_lmk], 0.0
@@ -461,8 +460,8 @@ def register_to_model(
         from scipy.spatial import cKDTree
 
         model_pts = model_side[pairs.model_index]
-        _, model_lmk = cKDTree(on_surface[np.unique(base_faces)]).query(model_pts)
-        model_lmk = np.unique(base_faces)[model_lmk]
+        used = np.unique(base_faces)
+        model_lmk = used[cKDTree(on_surface[used]).query(model_pts)[1]]
         offset = on_surface[model_lmk] - model_pts
     sim = similarity_from_points(model_pts, pairs.points)
     target_lmk = sim.invert(pairs.points)
@@ -480,6 +479,7 @@ def register_to_model(
     area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
     # zero-area faces give the ICP's closest points no barycentrics (NaN normals)
     target = trimesh.Trimesh(positions, welded[area > 1e-14], process=False)
+    source = trimesh.Trimesh(on_surface.copy(), base_faces, process=False)
     moved = trimesh.registration.nricp_amberg(
         source,
         target,
