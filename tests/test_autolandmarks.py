@@ -7,8 +7,13 @@
 * A mesh with no face (a sphere, a cube, a head facing away) raises an InputError naming
   the mesh and saying no face was detected.
 * Without the ``eri3d[landmarks]`` extra (simulated) the error says how to install it.
-* ``map3d --landmarks auto`` writes landmarks_auto.json (read back as a landmarks file)
-  and landmarks_auto.png; ``--frames`` is validated and recorded in scores.json.
+* ``map3d --landmarks auto`` writes landmarks_auto.json (read back as a landmarks file,
+  pairing the same way) and landmarks_auto.png; ``--frames`` is validated and recorded in
+  scores.json.
+* Offsets cancelled: the detector's points on the model's own template (the model side)
+  are deterministic; paired with a user's detected points they fit closer than the
+  model's landmark vertices do, by the measured margin; model-side points placed at the
+  landmark vertices reproduce the vertex-paired fit; only points on both sides pair.
 """
 
 import importlib.util
@@ -20,6 +25,7 @@ import pytest
 from typer.testing import CliRunner
 
 from eri3d.app.cli import app
+from eri3d.app.map3d import MODEL_SIDE_DETECTED
 from eri3d.core.points import IBUG68_NAMES
 from eri3d.errors import InputError
 from eri3d.faces import load_face_model
@@ -202,7 +208,7 @@ def test_map3d_auto_landmarks_write_a_file_that_reads_back_and_frames_are_record
     assert picture.shape == (512, 512, 3)
     marks = load_mesh_landmarks(auto / "landmarks_auto.json")  # the format users pass back
     pairs = landmark_pairs(marks, read_mesh(mesh_path).vertices)
-    assert len(pairs.names) == doc["landmarks"]["kept"] >= 40
+    assert len(pairs.names) == doc["landmarks"]["kept"] >= doc["landmarks"]["paired"] >= 38
     assert not set(pairs.names) & {IBUG68_NAMES[i] for i in CONTOUR_POINTS}
     # again from that file, local frames: same fit, another displacement field
     again = tmp_path / "again"
@@ -210,7 +216,119 @@ def test_map3d_auto_landmarks_write_a_file_that_reads_back_and_frames_are_record
     result = CliRunner().invoke(app, [*argv, "--out", str(again)])
     assert result.exit_code == 0, result.output
     doc2 = json.loads((again / "scores.json").read_text())
-    assert doc2["frames"] == "local" and doc2["landmarks"]["count"] == len(pairs.names)
+    assert doc["landmarks"]["model_side"] == doc2["landmarks"]["model_side"] == MODEL_SIDE_DETECTED
+    assert doc2["frames"] == "local" and doc2["landmarks"]["count"] == doc["landmarks"]["paired"]
     assert abs(doc2["registration"]["rms_mm"] - doc["registration"]["rms_mm"]) < 1e-6
     local, glob = read_mesh(again / "B_prime.glb").vertices, read_mesh(auto / "B_prime.glb").vertices
     assert local.shape == glob.shape and 0 < np.abs(local - glob).max() < 5.0  # mm: frames turn, not scramble
+
+
+# --- offsets cancelled: the model side detected the same way ---------------------------
+
+
+def test_model_side_points_at_the_landmark_vertices_give_the_vertex_fit(model):
+    # register_to_model(model_landmarks=...) with the model's own landmark vertices as the
+    # model-side points is the vertex-paired fit: the same similarity, the same ICP (a
+    # vertex is a triangle corner with barycentric 1), to float precision.
+    from eri3d.meshes import register_to_model
+
+    head = original_head(model, "amara", subdivisions=0, texture_size=64)
+    user = _user(head)
+    marks = {n: tuple(p) for n, p in zip(IBUG68_NAMES, head.landmarks)}
+    on_template = model.mesh("default", "neutral", subdivisions=0).vertices[model.landmark_indices]
+    a = register_to_model(model, user, marks, subdivisions=0)
+    b = register_to_model(model, user, marks, subdivisions=0, model_landmarks=on_template)
+    assert abs(a.residual.landmark_rms_mm - b.residual.landmark_rms_mm) < 1e-9
+    assert np.abs(a.fitted - b.fitted).max() < 1e-7  # metres
+    assert np.allclose(a.similarity.rotation, b.similarity.rotation, atol=1e-12)
+
+
+def test_only_points_on_both_sides_are_paired(model):
+    from eri3d.meshes import register_to_model
+
+    head = original_head(model, "amara", subdivisions=0, texture_size=64)
+    user = _user(head)
+    marks = {n: tuple(p) for n, p in zip(IBUG68_NAMES, head.landmarks)}
+    side = model.mesh("default", "neutral", subdivisions=0).vertices[model.landmark_indices].copy()
+    side[:17] = np.nan  # no jaw on the model side
+    reg = register_to_model(model, user, marks, subdivisions=0, model_landmarks=side)
+    assert reg.landmarks.names == IBUG68_NAMES[17:]
+    side[3:] = np.nan
+    with pytest.raises(InputError, match="only 0 of them have a point on the model side"):
+        register_to_model(model, user, marks, subdivisions=0, model_landmarks=side)
+    with pytest.raises(InputError, match=r"model_landmarks: shape \(3,\)"):
+        register_to_model(model, user, marks, subdivisions=0, model_landmarks=[0.0, 0.0, 0.0])
+
+
+def test_landmarks_auto_json_carries_the_model_side_and_reads_it_back(tmp_path):
+    from eri3d.io.pointfiles import MODEL_SIDE_KEY, load_model_side
+    from eri3d.meshes.autolandmarks import MeshLandmarks
+
+    rng = np.random.default_rng(0)
+
+    def marks(kept):
+        pts = np.where(kept[:, None], rng.normal(size=(68, 3)), np.nan)
+        why = tuple("" if k else "jaw contour" for k in kept)
+        return MeshLandmarks(pts, kept, why, np.zeros((68, 2)), np.zeros((4, 4, 3), np.float32), None)
+
+    user = marks(np.arange(68) >= 17)
+    side = marks(np.arange(68) % 5 != 0)
+    path = tmp_path / "landmarks_auto.json"
+    path.write_text(user.to_json(side))
+    back = load_model_side(path)
+    assert np.array_equal(np.isfinite(back).all(axis=1), side.kept)
+    assert np.array_equal(back[side.kept], side.points[side.kept])  # JSON floats round-trip exactly
+    assert set(load_mesh_landmarks(path)) == set(user.landmarks)
+    plain = tmp_path / "plain.json"
+    plain.write_text(user.to_json())
+    assert load_model_side(plain) is None
+    doc = json.loads(path.read_text())
+    doc[MODEL_SIDE_KEY]["points"][IBUG68_NAMES[30]] = [0, "x", 1]
+    path.write_text(json.dumps(doc))
+    with pytest.raises(InputError, match=f"{MODEL_SIDE_KEY}.points"):
+        load_model_side(path)
+
+
+@pytest.mark.gl
+@pytest.mark.slow
+def test_model_side_detection_is_deterministic_and_near_the_model_landmarks(extra, model):
+    from eri3d.meshes import autolandmarks as al
+
+    first = al.model_landmarks(model)
+    assert al.model_landmarks(model) is first  # once per process
+    al._MODEL_SIDE.clear()
+    again = al.model_landmarks(model)
+    assert again is not first
+    assert np.array_equal(first.kept, again.kept) and not first.kept[list(CONTOUR_POINTS)].any()
+    assert np.array_equal(first.points[first.kept], again.points[first.kept])  # the same render, the same detector
+    on_template = model.mesh("default", "neutral", subdivisions=2).vertices[model.landmark_indices]
+    err = 1000 * np.linalg.norm(first.points - on_template, axis=1)[first.kept]
+    assert first.kept.sum() >= 40 and np.median(err) < MEDIAN_MM and err.max() < MAX_MM
+
+
+# Registration of diego (level 1) from its automatic landmarks, measured by
+# scripts/bench_autolandmarks.py: landmark RMS after the similarity 4.33 mm paired with the
+# model's landmark vertices, 2.01 mm paired with the detector's points on the template
+# (2.3-3.2 mm less over the four heads measured), residual RMS 0.43 -> 0.36 mm. Bound: the
+# cancelled pairing is at least 1.5 mm closer and its residual no worse.
+CANCELLED_GAIN_MM = 1.5
+
+
+@pytest.mark.gl
+@pytest.mark.slow
+def test_offsets_cancelled_pair_closer_and_fit_at_least_as_well(extra, model):
+    from eri3d.meshes import register_to_model
+    from eri3d.meshes.autolandmarks import model_landmarks
+
+    head = original_head(model, "diego", subdivisions=1, texture_size=TEX)
+    user = _user(head)
+    found = detect_mesh_landmarks(user)
+    side = model_landmarks(model)
+    before = register_to_model(model, user, found.landmarks, subdivisions=1).residual
+    reg = register_to_model(model, user, found.landmarks, subdivisions=1, model_landmarks=side.points)
+    after = reg.residual
+    print(f"landmark RMS {before.landmark_rms_mm:.2f} -> {after.landmark_rms_mm:.2f} mm, residual "
+          f"{before.rms_mm:.2f} / {before.p95_mm:.2f} -> {after.rms_mm:.2f} / {after.p95_mm:.2f} mm")  # fmt: skip
+    assert after.landmark_rms_mm < before.landmark_rms_mm - CANCELLED_GAIN_MM
+    assert after.rms_mm <= before.rms_mm and after.p95_mm <= before.p95_mm
+    assert set(reg.landmarks.names) == set(found.landmarks) & set(side.landmarks)

@@ -5,7 +5,10 @@ Steps (all in :func:`register_to_model`):
 1. **Landmarks.** The user names points of their mesh in the iBUG-68 scheme
    (:data:`eri3d.core.points.IBUG68_NAMES`): 68 vertex indices or 68 3D points in that
    order, or a dict ``{name: index or (x, y, z)}`` for a subset of at least
-   :data:`MIN_LANDMARKS`. The model's own 68 are :attr:`eri3d.faces.FaceModel.landmark_indices`.
+   :data:`MIN_LANDMARKS`. The model's own 68 are :attr:`eri3d.faces.FaceModel.landmark_indices`,
+   or, for points found by a detector, ``model_landmarks``: where that detector puts them
+   on the template (:func:`eri3d.meshes.autolandmarks.model_landmarks`), so that the
+   detector's definition of each point cancels.
 2. **Similarity.** Rotation, uniform scale and translation from the model's landmarks
    (on the ``template`` identity) to the user's, by Umeyama's least-squares method (no
    reflection). Every later step works in the *model frame*: the user's mesh moved by
@@ -384,6 +387,7 @@ def register_to_model(
     distance_threshold: float = 0.01,
     steps=NRICP_STEPS,
     check: bool = True,
+    model_landmarks=None,
 ) -> Registration:
     """Fit the face model to a user's mesh (see the module docstring for the steps).
 
@@ -405,6 +409,15 @@ def register_to_model(
     check : bool
         Raise :class:`~eri3d.errors.FitError` on a failed fit (see the module docstring);
         ``False`` returns it with its residual (for measuring).
+    model_landmarks : (68, 3) float, optional
+        The model side of the pairs as points on ``template``'s neutral surface (model
+        frame, metres, iBUG-68 order, NaN where there is none) instead of the model's
+        landmark vertices: for landmarks found by a detector, where that detector puts
+        them on the model (:func:`eri3d.meshes.autolandmarks.model_landmarks`), so that
+        the scheme's own definition of each point cancels. Only landmarks with a point on
+        both sides are paired. Each point enters the ICP as its nearest vertex of the base
+        mesh, asked to move as the point should (its target shifted by the same offset),
+        so that a mesh equal to the template needs no motion.
 
     Returns
     -------
@@ -415,6 +428,20 @@ def register_to_model(
     if not isinstance(mesh, TexturedMesh):
         raise InputError(f"mesh: expected a TexturedMesh (eri3d.meshes.prepare_user_mesh), got {type(mesh).__name__}")
     pairs = landmark_pairs(landmarks, mesh.vertices)
+    model_side = None
+    if model_landmarks is not None:
+        model_side = np.asarray(model_landmarks, dtype=np.float64)
+        if model_side.shape != (68, 3):
+            raise InputError(f"model_landmarks: shape {model_side.shape}; expected (68, 3) points (NaN for none)")
+        both = np.isfinite(model_side[pairs.model_index]).all(axis=1)
+        pairs = LandmarkPairs(
+            tuple(n for n, ok in zip(pairs.names, both) if ok), pairs.model_index[both], pairs.points[both]
+        )
+        if len(pairs.names) < MIN_LANDMARKS:
+            raise InputError(
+                f"landmarks: only {len(pairs.names)} of them have a point on the model side too; expected at "
+                f"least {MIN_LANDMARKS}"
+            )
     base, base_faces, weld0 = _welded_base(model, template)
     lv = model.level(subdivisions)
     welded_s = lv.topology.position_matrix @ base
@@ -422,10 +449,23 @@ def register_to_model(
     # (base vertices keep their index at every level), so a perfect fit is no motion;
     # the level's surface is then the template's plus the motion, subdivided.
     on_surface = welded_s[: len(base)]
-    model_lmk = weld0[model.landmark_indices[pairs.model_index]]
-    sim = similarity_from_points(on_surface[model_lmk], pairs.points)
+    if model_side is None:
+        model_lmk = weld0[model.landmark_indices[pairs.model_index]]
+        model_pts, offset = on_surface[model_lmk], 0.0
+    else:
+        # A point on the surface enters the ICP as its nearest base vertex, asked to move as
+        # the point should (its target shifted by the same offset). Not as a triangle and
+        # barycentrics: trimesh's barycentric landmark term solves each corner as if the other
+        # two stayed, which overshoots (a point at the triangle's centre moves 3x as far).
+        from scipy.spatial import cKDTree
+
+        model_pts = model_side[pairs.model_index]
+        used = np.unique(base_faces)
+        model_lmk = used[cKDTree(on_surface[used]).query(model_pts)[1]]
+        offset = on_surface[model_lmk] - model_pts
+    sim = similarity_from_points(model_pts, pairs.points)
     target_lmk = sim.invert(pairs.points)
-    landmark_rms = 1000.0 * float(np.sqrt(np.mean(np.sum((target_lmk - on_surface[model_lmk]) ** 2, axis=1))))
+    landmark_rms = 1000.0 * float(np.sqrt(np.mean(np.sum((target_lmk - model_pts) ** 2, axis=1))))
     if check and landmark_rms > MAX_LANDMARK_RMS_MM:
         raise FitError(
             f"landmarks: after the best rotation, scale and translation they are {landmark_rms:.1f} mm (RMS, at "
@@ -444,7 +484,7 @@ def register_to_model(
         source,
         target,
         source_landmarks=model_lmk,
-        target_positions=target_lmk,
+        target_positions=target_lmk + offset,
         steps=[list(s) for s in steps],
         distance_threshold=distance_threshold / source.scale,
     )
