@@ -49,3 +49,21 @@ def test_grey_images_and_bad_values():
             apply_ratio(IMG, r, mode="yuv")
     with pytest.raises(InputError, match="ratio: shape"):
         apply_ratio(IMG, R1[:-1], mode="single")
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -0.5])
+def test_the_flat_kernel_checks_every_value_too(bad):
+    """Element-by-element products (mode rgb, and a grey image with its ratio) take the
+    flat kernel; a bad value anywhere, including the last element, is still caught."""
+    r3 = np.repeat(R1[..., None], 3, axis=2) * np.float32(0.9)
+    np.testing.assert_array_equal(apply_ratio(IMG, r3, mode="rgb"), IMG * r3)
+    grey = IMG[..., 0].copy()
+    np.testing.assert_array_equal(apply_ratio(grey, R1, mode="rgb"), grey * R1)
+    for where in ((0, 0, 0), (-1, -1, -1)):
+        img, r = IMG.copy(), r3.copy()
+        img[where] = bad
+        with pytest.raises(InputError, match="image"):
+            apply_ratio(img, r3, mode="rgb")
+        r[where] = bad
+        with pytest.raises(InputError, match="ratio"):
+            apply_ratio(IMG, r, mode="rgb")

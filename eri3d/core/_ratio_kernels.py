@@ -50,3 +50,31 @@ def apply(img, r, img_bits, r_bits, mode):  # pragma: no cover - compiled
         worst_img[y] = mi
         worst_r[y] = mr
     return out, worst_img.max(), worst_r.max()
+
+
+FLAT_CHUNKS = 64  # blocks of the flat kernel: enough to balance the threads, few enough to reduce
+
+
+@njit(parallel=True, cache=True, nogil=True)
+def apply_flat(img, r, img_bits, r_bits):  # pragma: no cover - compiled
+    """Element by element ``img * r`` of two 1-D float32 arrays of one length (mode rgb on
+    (H, W, 3), or a grey image with its ratio), with the same checks as :func:`apply`.
+    A straight loop over memory the compiler vectorises; :func:`apply`'s per-pixel channel
+    loops do not, which costs the rgb mode ~1.8x a bare multiply instead of ~1.2x."""
+    n = img.size
+    out = np.empty_like(img)
+    step = (n + FLAT_CHUNKS - 1) // FLAT_CHUNKS
+    worst_img = np.zeros(FLAT_CHUNKS, np.uint32)
+    worst_r = np.zeros(FLAT_CHUNKS, np.uint32)
+    for k in prange(FLAT_CHUNKS):
+        lo = k * step
+        hi = min(n, lo + step)
+        mi = np.uint32(0)
+        mr = np.uint32(0)
+        for i in range(lo, hi):
+            out[i] = img[i] * r[i]
+            mi = max(mi, img_bits[i])
+            mr = max(mr, r_bits[i])
+        worst_img[k] = mi
+        worst_r[k] = mr
+    return out, worst_img.max(), worst_r.max()
