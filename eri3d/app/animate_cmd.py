@@ -41,6 +41,7 @@ from ..render.renderer import shared_renderer
 from ..render.scene import Scene, front_camera
 from ..texture.wrinklemaps import CANONICAL_AMBIENT, CANONICAL_RIG, bake_wrinkle_maps, compose
 from .cli import app, guarded, say
+from .from_photo import psnr_or_none
 
 
 def read_track(path: Path, names) -> tuple[list[str], list[dict]]:
@@ -74,14 +75,6 @@ def read_track(path: Path, names) -> tuple[list[str], list[dict]]:
     if not frames:
         raise InputError(f"TRACK: {path}: no frames")
     return times, frames
-
-
-def _psnr(a, b, mask) -> float | None:
-    """PSNR (dB) over ``mask``; None (JSON null) for an empty mask or identical pixels."""
-    if not mask.any():
-        return None
-    mse = float(np.mean((a[mask] - b[mask]) ** 2))
-    return None if mse == 0 else float(10 * np.log10(1.0 / mse))
 
 
 def animate_track(
@@ -150,10 +143,10 @@ def animate_track(
                     {
                         "frame": k,
                         "timecode": times[k],
-                        "psnr_geometry_face": _psnr(gd, td, face),
-                        "psnr_eri_face": _psnr(ed, td, face),
-                        "psnr_geometry_region": _psnr(gd, td, region),
-                        "psnr_eri_region": _psnr(ed, td, region),
+                        "psnr_geometry_face": psnr_or_none(gd, td, face),
+                        "psnr_eri_face": psnr_or_none(ed, td, face),
+                        "psnr_geometry_region": psnr_or_none(gd, td, region),
+                        "psnr_eri_region": psnr_or_none(ed, td, region),
                         "region_pixels": int(region.sum()),
                     }
                 )

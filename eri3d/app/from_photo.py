@@ -54,7 +54,7 @@ from ..render.scene import Scene, front_camera
 from ..texture.bake import TextureRatio
 from ..texture.wrinklemaps import CANONICAL_AMBIENT, CANONICAL_RIG, bake_wrinkle_maps, compose, creasing_blendshapes
 from .cli import detail
-from .map3d import AUTO, VIEWS, _write_common
+from .map3d import AUTO, VIEWS, _write_common, auto_landmarks
 
 MAX_PHOTO_PIXELS = 40_000_000
 """Photos larger than this are refused from their header (the detector works at 256 px)."""
@@ -191,7 +191,8 @@ def wrinkle_ratio(model: FaceModel, identity: str, weights: dict, *, size: int, 
     return TextureRatio(compose(maps, weights, mode=mode), maps.valid, "single"), active
 
 
-def _psnr(a, b, mask) -> float | None:
+def psnr_or_none(a, b, mask) -> float | None:
+    """PSNR (dB, data range 1) over ``mask``; None (JSON null) for an empty mask or identical pixels."""
     if not mask.any():
         return None
     mse = float(np.mean((a[mask] - b[mask]) ** 2))
@@ -315,10 +316,10 @@ def wrinkle_panels(model, identity, weights, albedo, ratio, *, size: int, subdiv
         rows.append(
             {
                 "view": view,
-                "psnr_geometry_face": _psnr(g.display, t.display, face),
-                "psnr_maps_face": _psnr(e.display, t.display, face),
-                "psnr_geometry_region": _psnr(g.display, t.display, region),
-                "psnr_maps_region": _psnr(e.display, t.display, region),
+                "psnr_geometry_face": psnr_or_none(g.display, t.display, face),
+                "psnr_maps_face": psnr_or_none(e.display, t.display, face),
+                "psnr_geometry_region": psnr_or_none(g.display, t.display, region),
+                "psnr_maps_region": psnr_or_none(e.display, t.display, region),
                 "region_pixels": int(region.sum()),
             }
         )
@@ -350,15 +351,7 @@ def _onto_user_mesh(
     user = prepare_user_mesh(data, texture_size)
     found = None
     if marks == AUTO:
-        from ..meshes.autolandmarks import detect_mesh_landmarks, model_landmarks
-
-        detail(f"finding the landmarks of {target.name} on a front render")
-        found = detect_mesh_landmarks(user.mesh, name=str(target))
-        marks = found.landmarks
-        model_side = model_landmarks(model)
-        side = model_side.points
-        folder.write_text("landmarks_auto.json", found.to_json(model_side))
-        folder.write_png("landmarks_auto.png", to_uint8_srgb(found.picture(), linear=False))
+        found, marks, side = auto_landmarks(folder, model, user.mesh, target)
     ratio, active = wrinkle_ratio(model, source, w, size=texture_size, subdivisions=subdivisions, mode=mode)
     result = map_to_user_mesh(
         model, source, w, user, marks, _scene(size, 0.0), subdivisions=subdivisions, ratio=ratio, model_landmarks=side

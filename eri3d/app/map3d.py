@@ -203,6 +203,21 @@ def _write_common(folder: OutputFolder, result) -> None:
     folder.adopt_staged()
 
 
+def auto_landmarks(folder: OutputFolder, model, mesh, target: Path):
+    """Find ``mesh``'s landmarks on a front render, with the model side detected the same
+    way (offsets cancelled); stage ``landmarks_auto.json`` and ``.png``. Returns (the
+    :class:`~eri3d.meshes.autolandmarks.MeshLandmarks`, its landmarks, the model side's
+    (68, 3) points)."""
+    from ..meshes.autolandmarks import detect_mesh_landmarks, model_landmarks
+
+    detail(f"finding the landmarks of {target.name} on a front render")
+    found = detect_mesh_landmarks(mesh, name=str(target))
+    model_side = model_landmarks(model)
+    folder.write_text("landmarks_auto.json", found.to_json(model_side))
+    folder.write_png("landmarks_auto.png", to_uint8_srgb(found.picture(), linear=False))
+    return found, found.landmarks, model_side.points
+
+
 def _map_user_mesh(
     source, expression, target: Path, landmarks: str, out: Path, use, texture_size, size, subdivisions, frames
 ):
@@ -222,15 +237,7 @@ def _map_user_mesh(
         user = prepare_user_mesh(data, texture_size)
         found = None
         if auto:
-            from ..meshes.autolandmarks import detect_mesh_landmarks, model_landmarks
-
-            detail(f"finding the landmarks of {target.name} on a front render")
-            found = detect_mesh_landmarks(user.mesh, name=str(target))
-            marks = found.landmarks
-            model_side = model_landmarks(model)
-            side = model_side.points
-            folder.write_text("landmarks_auto.json", found.to_json(model_side))
-            folder.write_png("landmarks_auto.png", to_uint8_srgb(found.picture(), linear=False))
+            found, marks, side = auto_landmarks(folder, model, user.mesh, target)
         result = map_to_user_mesh(
             model,
             source,
