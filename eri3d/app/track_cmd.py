@@ -61,6 +61,12 @@ IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".webp")
 _GLOB = re.compile(r"[*?\[]")
 
 
+def _why(exc: Exception) -> str:
+    """The first line of a decoder's message, shortened."""
+    line = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+    return line if len(line) <= 160 else line[:157] + "..."
+
+
 def _natural(path: Path):
     return [int(t) if t.isdigit() else t.lower() for t in re.split(r"(\d+)", path.name)]
 
@@ -102,7 +108,7 @@ def read_frames(source: str, fps: float | None) -> tuple[float, int | None, Iter
         reader = iio.get_reader(path, "ffmpeg")
         meta = reader.get_meta_data()
     except Exception as exc:  # imageio-ffmpeg raises OSError, RuntimeError, ... for bad files
-        raise InputError(f"VIDEO: {path}: not a readable video ({str(exc).splitlines()[0][:200]})") from None
+        raise InputError(f"VIDEO: {path}: not a readable video ({_why(exc)})") from None
     w, h = meta.get("size", (0, 0))
     if w * h > MAX_PHOTO_PIXELS:
         reader.close()
@@ -124,7 +130,7 @@ def read_frames(source: str, fps: float | None) -> tuple[float, int | None, Iter
         except InputError:
             raise
         except Exception as exc:
-            raise InputError(f"VIDEO: {path}: cannot decode it ({str(exc).splitlines()[0][:200]})") from None
+            raise InputError(f"VIDEO: {path}: cannot decode it ({_why(exc)})") from None
         finally:
             reader.close()
 
