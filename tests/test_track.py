@@ -16,7 +16,7 @@ from typer.testing import CliRunner
 
 from eri3d.app.animate_cmd import read_track
 from eri3d.app.cli import app
-from eri3d.app.track_cmd import live_link_name, timecode, track_csv
+from eri3d.app.track_cmd import image_sequence, live_link_name, timecode, track_csv
 from eri3d.errors import InputError
 from eri3d.faces import load_face_model, skin_albedo
 from eri3d.faces.presets import EXPRESSIONS
@@ -65,6 +65,14 @@ def test_the_csv_reads_back_with_animates_reader_to_its_six_decimals(tmp_path):
     assert times == [timecode(k, 30) for k in range(4)]
     for want, got in zip(frames, back):
         assert max(abs(want[n] - got.get(n, 0.0)) for n in NAMES) <= 5e-7
+
+
+def test_image_sequences_are_taken_in_natural_name_order(tmp_path):
+    for name in ("f10.png", "f2.png", "f1.PNG", "notes.txt"):
+        (tmp_path / name).write_bytes(b"")
+    assert [p.name for p in image_sequence(str(tmp_path))] == ["f1.PNG", "f2.png", "f10.png"]
+    assert [p.name for p in image_sequence(str(tmp_path / "f*.png"))] == ["f2.png", "f10.png"]
+    assert image_sequence(str(tmp_path / "f2.png")) is None  # a single file is read as a video
 
 
 @pytest.mark.parametrize(

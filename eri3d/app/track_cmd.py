@@ -89,8 +89,8 @@ def image_sequence(source: str) -> list[Path] | None:
     return sorted(files, key=_natural)
 
 
-def read_frames(source: str, fps: float | None) -> tuple[float, int | None, Iterator[np.ndarray]]:
-    """``(fps, frame count or None, frames)`` of a video file, image folder or glob.
+def read_frames(source: str, fps: float | None) -> tuple[float, Iterator[np.ndarray]]:
+    """``(fps, frames)`` of a video file, image folder or glob.
 
     Frames are (H, W, 3) float32 linear light, decoded one at a time. ``fps`` overrides a
     video's own rate and is the rate of an image sequence (default 30).
@@ -98,7 +98,7 @@ def read_frames(source: str, fps: float | None) -> tuple[float, int | None, Iter
     images = image_sequence(source)
     if images is not None:
         rate = 30.0 if fps is None else fps
-        return rate, len(images), (read_image(p, max_pixels=MAX_PHOTO_PIXELS) for p in images)
+        return rate, (read_image(p, max_pixels=MAX_PHOTO_PIXELS) for p in images)
     path = Path(source)
     if not path.is_file():
         raise InputError(f"VIDEO: {source}: no such file; expected a video file, a folder of images or a glob pattern")
@@ -117,8 +117,6 @@ def read_frames(source: str, fps: float | None) -> tuple[float, int | None, Iter
     if not (math.isfinite(rate) and rate > 0):
         reader.close()
         raise InputError(f"VIDEO: {path}: no frame rate in the file; give --fps")
-    count = meta.get("nframes")
-    count = int(count) if isinstance(count, (int, float)) and math.isfinite(count) else None
 
     def frames() -> Iterator[np.ndarray]:
         try:
@@ -134,7 +132,7 @@ def read_frames(source: str, fps: float | None) -> tuple[float, int | None, Iter
         finally:
             reader.close()
 
-    return rate, count, frames()
+    return rate, frames()
 
 
 def live_link_name(name: str) -> str:
@@ -190,7 +188,7 @@ def track_video(
     inputs = images if images is not None else [Path(source)]
     if any(out.resolve() == p.resolve() for p in inputs):
         raise InputError(f"--out: {out}: is the input; choose another output file")
-    rate, count, frames = read_frames(source, fps)
+    rate, frames = read_frames(source, fps)
     scores: list[dict | None] = []
     with FaceLandmarker(video=True, min_confidence=min_confidence) as landmarker:
         t0 = time.perf_counter()  # decoding and tracking, not loading the model
