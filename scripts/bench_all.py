@@ -1,11 +1,12 @@
 """Run every benchmark in scripts/ and print one table of ratios against baselines and goals.
 
-Each ``scripts/bench_*.py`` (bench_2d, bench_render, bench_texture, bench_dataset when
-present, any later one) runs as a subprocess with ``--json`` (and ``--repeats`` when given)
-and this checkout first on ``PYTHONPATH``; its JSON results (:mod:`benchlib`) become rows
-of one table: the value (a ratio against the baseline measured in the same run, or a plain
-measurement where there is none), the baseline, the goal and whether it is met. A script
-that does not take ``--json`` yet is run plainly and its last lines are shown instead.
+Each ``scripts/bench_*.py`` (bench_2d, bench_render, bench_texture, bench_wrinklemaps,
+bench_dataset, bench_usermesh, bench_autolandmarks, any later one) runs as a subprocess
+with ``--json`` (and ``--repeats`` when given) and this checkout first on ``PYTHONPATH``;
+its JSON results (:mod:`benchlib`) become rows of one table: the value (a ratio against
+the baseline measured in the same run, or a plain measurement where there is none), the
+baseline, the goal and whether it is met. A script that does not take ``--json`` yet is
+run plainly and its last lines are shown instead.
 
 Run: ``python scripts/bench_all.py [--repeats N] [--only 2d,render] [--json FILE]``.
 Exit status 1 when a script fails or a goal is missed (0 otherwise).
@@ -41,7 +42,8 @@ def run(script: Path, repeats: int | None) -> dict:
     extra = [] if repeats is None else ["--repeats", str(repeats)]
     t0 = time.perf_counter()
     proc = subprocess.run([sys.executable, str(script), "--json", *extra], capture_output=True, text=True, env=env)
-    if proc.returncode == 2 and "--json" in proc.stderr:  # argparse: no --json option in this script
+    # argparse: no --json option in this script (its usage line alone may name --json, so not just "--json")
+    if proc.returncode == 2 and "unrecognized arguments: --json" in proc.stderr:
         proc = subprocess.run([sys.executable, str(script), *extra], capture_output=True, text=True, env=env)
         return {"script": script.name, "error": "no --json option", "tail": proc.stdout.strip().splitlines()[-5:]}
     seconds = time.perf_counter() - t0

@@ -1,6 +1,6 @@
 """Automatic landmarks on a user's mesh measured against the model's own.
 
-    python scripts/bench_autolandmarks.py [--quick]
+    python scripts/bench_autolandmarks.py [--quick] [--registration] [--json]
 
 For built-in identities exported as user meshes (:func:`eri3d.validate.user_meshes.original_head`,
 and diego remeshed: :func:`~eri3d.validate.user_meshes.remeshed_head`), whose true landmark
@@ -18,7 +18,11 @@ points are the model's (:attr:`FaceModel.landmark_indices` on the identity's sur
    finds on the model's own template (:func:`eri3d.meshes.autolandmarks.model_landmarks`,
    ``register_to_model(model_landmarks=...)``), only points kept on both sides.
 
-Needs the ``eri3d[landmarks]`` extra. Prints markdown tables.
+Needs the ``eri3d[landmarks]`` extra. Prints markdown tables; ``--json``: the tables on
+stderr and, as JSON on stdout for ``scripts/bench_all.py``, plain measurements (no goals):
+the kept points' error (median, p95, mm; lit, one view) per head, and for table 3 the
+landmark RMS, residual RMS / p95 (mm) and the expression region's PSNR with the ERI (dB).
+``--repeats`` is accepted for bench_all and ignored: nothing here is timed.
 """
 
 from __future__ import annotations
@@ -32,6 +36,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+
+from benchlib import json_mode, record  # noqa: E402  (scripts/ is on sys.path when a script runs)
 
 from eri3d.faces import load_face_model  # noqa: E402
 from eri3d.meshes import autolandmarks, map_to_user_mesh, prepare_user_mesh  # noqa: E402
@@ -55,10 +61,14 @@ def stats(e):
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser()
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="two identities, no mapping")
     ap.add_argument("--registration", action="store_true", help="table 3 only")
+    ap.add_argument("--repeats", type=int, help="ignored (for bench_all.py): nothing is timed")
+    ap.add_argument("--json", action="store_true", help="print the results as JSON on stdout (tables on stderr)")
     args = ap.parse_args()
+    if args.json:
+        json_mode("bench_autolandmarks.py")
     model = load_face_model()
     renderer = shared_renderer()
     tex, s = 256, 1
@@ -108,6 +118,8 @@ def detection_tables(heads, users, renderer):
                 )
                 if lit and len(yaws) == 1:
                     chosen[k] = found
+                    record(f"{k}, kept points (lit, one view): error median", med, unit="mm")
+                    record(f"{k}, kept points (lit, one view): error p95", p95, unit="mm")
     return chosen
 
 
@@ -152,6 +164,11 @@ def registration_table(model, heads, users, chosen, renderer, s):
                     f"| {k} | {label} | {frames} | {r.landmark_rms_mm:.2f} | {r.rms_mm:.2f} | {r.p95_mm:.2f} | "
                     f"{row['psnr_geometric']:.2f} -> {row['psnr_eri']:.2f} | {sc.geometry['p95_mm']:.2f} |"
                 )
+                if frames == "local":  # one registration for both frames
+                    record(f"{k}, {label}: landmark RMS", r.landmark_rms_mm, unit="mm")
+                    record(f"{k}, {label}: residual RMS", r.rms_mm, unit="mm")
+                    record(f"{k}, {label}: residual p95", r.p95_mm, unit="mm")
+                record(f"{k}, {label}, {frames} frames: PSNR with ERI (expression)", row["psnr_eri"], unit="dB")
 
 
 if __name__ == "__main__":

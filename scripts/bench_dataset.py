@@ -2,7 +2,7 @@
 processes, the same sets through a Dask LocalCluster with 2 workers, and peak memory per
 worker.
 
-    PYOPENGL_PLATFORM=egl python scripts/bench_dataset.py [--n256 12] [--n512 8] [--json out.json]
+    PYOPENGL_PLATFORM=egl python scripts/bench_dataset.py [--n256 12] [--n512 8] [--rows out.json] [--json]
 
 Every run makes a fresh set with the default config (subdivision 2, 512-texel skins) but
 the resolution. Two rates are given: ``wall`` (whole run, process start-up included) and
@@ -11,7 +11,11 @@ long run sees. The median CPU time per sample (of the worker process, all its th
 shows whether workers slow each other down beyond sharing the cores. Goals (issue 12):
 2 processes >= 1.8x one; Dask within 10 % of local processes. The machine's load average
 is printed: other jobs on the same cores skew every number.
-All runs of one resolution must give byte-identical sets (checked).
+All runs of one resolution must give byte-identical sets (checked). ``--rows FILE`` writes
+every run's numbers to FILE; ``--json``: the table on stderr and the results (speed-ups
+and Dask ratios against their goals, the steady rates) as JSON on stdout, for
+``scripts/bench_all.py``. ``--repeats`` is accepted for bench_all and ignored: each set
+runs once (its ``n`` samples are what the rates average over).
 """
 
 from __future__ import annotations
@@ -26,6 +30,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+
+from benchlib import json_mode, record  # noqa: E402  (scripts/ is on sys.path when a script runs)
 
 from eri3d.dataset import generate, resolve_config  # noqa: E402
 from eri3d.dataset.layout import read_manifest  # noqa: E402
@@ -71,8 +77,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--n256", type=int, default=12)
     ap.add_argument("--n512", type=int, default=8)
-    ap.add_argument("--json", type=Path)
+    ap.add_argument("--rows", type=Path, help="also write every run's numbers to this JSON file")
+    ap.add_argument("--repeats", type=int, help="ignored (for bench_all.py): each set runs once")
+    ap.add_argument("--json", action="store_true", help="print the results as JSON on stdout (table on stderr)")
     args = ap.parse_args()
+    if args.json:
+        json_mode("bench_dataset.py")
     print(f"load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -83,6 +93,12 @@ def main() -> None:
                 run_set(Path(tmp) / f"{resolution}-dask", n, resolution, dask=True),
             ]
             same = all(r["manifest"] == runs[0]["manifest"] for r in runs)
+            record(
+                f"{resolution} px: runs whose files equal the 1-process run's",
+                sum(r["manifest"] == runs[0]["manifest"] for r in runs),
+                unit="of 3",
+                goal=">= 3",
+            )
             for r in runs:
                 r["identical_files"] = same
                 r.pop("manifest")
@@ -103,9 +119,24 @@ def main() -> None:
                 f"{dask['wall_per_min'] / two['wall_per_min']:.2f} wall; identical files: {same}",
                 flush=True,
             )
+            for r in runs:
+                record(f"{resolution} px, {r['mode']}: steady rate", r["steady_per_min"], unit="samples/min")
+                record(f"{resolution} px, {r['mode']}: wall rate", r["wall_per_min"], unit="samples/min")
+            record(
+                f"{resolution} px, 2 processes vs 1: steady rate",
+                two["steady_per_min"] / one["steady_per_min"],
+                baseline="1 local process",
+                goal=">= 1.8",
+            )
+            record(
+                f"{resolution} px, Dask LocalCluster (2 workers): steady rate",
+                dask["steady_per_min"] / two["steady_per_min"],
+                baseline="2 local processes",
+                goal=">= 0.9",
+            )
     print(f"load average after: {os.getloadavg()[0]:.2f}")
-    if args.json:
-        args.json.write_text(json.dumps(rows, indent=2) + "\n")
+    if args.rows:
+        args.rows.write_text(json.dumps(rows, indent=2) + "\n")
 
 
 if __name__ == "__main__":

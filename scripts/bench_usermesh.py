@@ -1,13 +1,17 @@
 """User meshes measured: registration residuals and the remeshed-target error table.
 
-    python scripts/bench_usermesh.py [--quick]
+    python scripts/bench_usermesh.py [--quick] [--json]
 
 For a built-in identity B on the model's own topology and remeshed to a topology of its
 own with xatlas UVs (:func:`eri3d.validate.user_meshes.remeshed_head`), fit the face model
 from B's 68 landmark points, map A's expression onto B through the registration
 (:func:`eri3d.meshes.map_to_user_mesh`, use "shaded", local and global frames) and score
 renders against B's true expression; the built-in mapping (B's own expression geometry,
-shared UVs) is the reference. Also the xatlas re-bake error. Prints markdown tables.
+shared UVs) is the reference. Also the xatlas re-bake error. Prints markdown tables;
+``--json``: the tables on stderr and, as JSON on stdout for ``scripts/bench_all.py``, the
+registration residuals (RMS, p95, mm) and the expression region's PSNR (dB) as plain
+measurements (no goals). ``--repeats`` is accepted for bench_all and ignored: nothing
+here is timed.
 """
 
 from __future__ import annotations
@@ -21,6 +25,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+
+from benchlib import json_mode, record  # noqa: E402  (scripts/ is on sys.path when a script runs)
 
 from eri3d.core.metrics import masked_psnr  # noqa: E402
 from eri3d.faces import load_face_model  # noqa: E402
@@ -53,9 +59,13 @@ def builtin_rows(model, scene, renderer, a, b, expr, s, tex, ss):
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser()
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="level 1, 256 px: about two minutes")
+    ap.add_argument("--repeats", type=int, help="ignored (for bench_all.py): nothing is timed")
+    ap.add_argument("--json", action="store_true", help="print the results as JSON on stdout (tables on stderr)")
     args = ap.parse_args()
+    if args.json:
+        json_mode("bench_usermesh.py")
     if args.quick:
         s, tex, size, faces, ss, pairs = 1, 256, 256, 16000, 1, [("erik", "diego", "smile")]
     else:
@@ -99,9 +109,13 @@ def main() -> None:
                         f"{r.p95_mm:.2f} | {r.max_mm:.2f} | {100 * r.mapped:.1f}% | {100 * r.flipped:.2f}% | "
                         f"{time.time() - t0:.0f} s |"
                     )
+                    record(f"{case}, {topo}: landmarks RMS", r.landmark_rms_mm, unit="mm")
+                    record(f"{case}, {topo}: residual RMS", r.rms_mm, unit="mm")
+                    record(f"{case}, {topo}: residual p95", r.p95_mm, unit="mm")
                 sc = evaluate_user_mapping(model, head, res, expr, scene, renderer, case=case, supersample=ss)
                 for row in sc.rows:
                     map_lines.append(_score_line(case, f"{topo}, {frames} frames", row))
+                    _record_psnr(case, f"{topo}, {frames} frames", row)
                 g = sc.geometry
                 geo_lines.append(
                     f"| {case} | {topo} | {frames} | {g['mean_mm']:.2f} | {g['p95_mm']:.2f} | {g['max_mm']:.2f} | "
@@ -110,6 +124,7 @@ def main() -> None:
                 print(f"# {case} {topo} {frames} done", file=sys.stderr, flush=True)
         for row in builtin_rows(model, scene, renderer, a, b, expr, s, tex, ss):
             map_lines.append(_score_line(case, "built-in (B's true smooth expression, shared UVs)", row))
+            _record_psnr(case, "built-in", row)
     print(f"Level {s}, texture {tex}, renders {size} px (supersample {ss}).\n")
     print("| case | B topology | faces | landmarks RMS | residual RMS | p95 | max | mapped | flipped | fit time |")
     print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|")
@@ -130,6 +145,13 @@ def _score_line(case, mapping, row):
     )
 
 
+def _record_psnr(case, mapping, row):
+    """The expression region's PSNR with the ERI and with geometry only (dB), as plain measurements."""
+    if row["region"] == "expression":
+        for key, label in (("psnr_eri", "with ERI"), ("psnr_geometric", "geometry only")):
+            record(f"{case}, {mapping}, {row['view']}, expression: PSNR {label}", row[key], unit="dB")
+
+
 def rebake(model, scene, renderer, s, tex):
     """Texture through overlapping UVs, and vertex colours without UVs -> xatlas -> render."""
     albedo = skin_albedo(model.identity_tone("diego"), seed=1, size=tex, model=model)
@@ -143,6 +165,7 @@ def rebake(model, scene, renderer, s, tex):
     new = scene.render(renderer, user.mesh)
     psnr = masked_psnr(new.display, ref.display, ref.mask & new.mask)
     print(f"| texture through mirrored UVs ({user.unwrapped}) | {psnr:.2f} |")
+    record(f"xatlas re-bake, level {s}, {tex} px: texture through mirrored UVs, PSNR", psnr, unit="dB")
     from eri3d.core.color import linear_to_srgb
     from eri3d.meshes._sampling import sample_bilinear
 
@@ -155,6 +178,7 @@ def rebake(model, scene, renderer, s, tex):
     mask = shading.mask & new.mask
     psnr = masked_psnr(new.display, linear_to_srgb(np.clip(reference, 0, 1)), mask)
     print(f"| vertex colours, no UVs ({user.unwrapped}) | {psnr:.2f} |")
+    record(f"xatlas re-bake, level {s}, {tex} px: vertex colours, no UVs, PSNR", psnr, unit="dB")
 
 
 if __name__ == "__main__":

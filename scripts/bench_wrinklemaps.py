@@ -15,7 +15,8 @@
    size with separate index sets per attribute, and how far normals would be off on the
    positions' index set alone.
 
-Run: ``python scripts/bench_wrinklemaps.py [--repeats 5] [--frames 6] [--parts compose,animate,glb]``.
+Run: ``python scripts/bench_wrinklemaps.py [--repeats 5] [--frames 6] [--parts compose,animate,glb]
+[--json]`` (``--json``: table on stderr, results as JSON on stdout, for ``scripts/bench_all.py``).
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from benchlib import median_times  # noqa: E402  (scripts/ is on sys.path when a script runs)
+from benchlib import json_mode, median_times, record  # noqa: E402  (scripts/ is on sys.path when a script runs)
 
 from eri3d.texture.wrinklemaps import WrinkleMaps, compose  # noqa: E402
 
@@ -137,18 +138,27 @@ def bench_glb(levels, repeats: int, texture_size: int = 1024) -> list[dict]:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--repeats", type=int, default=5)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=5, help="repeats per timing (median); default 5")
     ap.add_argument("--frames", type=int, default=6)
     ap.add_argument("--parts", default="compose,animate,glb", help="which of compose,animate,glb to run")
     ap.add_argument("--glb-levels", default="0,1,2", help="GLB mesh levels for part 3")
+    ap.add_argument("--json", action="store_true", help="print the results as JSON on stdout (table on stderr)")
     args = ap.parse_args()
+    if args.json:
+        json_mode("bench_wrinklemaps.py")
     parts = args.parts.split(",")
     if "compose" in parts:
         c = bench_compose(args.repeats)
         print(f"1. compose 52 maps at 2048^2 (median of {args.repeats} interleaved runs)")
         print(f"   compose {c['compose']:.3f} s   np.dot {c['dot']:.3f} s   loop {c['loop']:.3f} s")
         print(f"   ratio to the faster bare weighted sum: {c['ratio']:.2f}  (goal <= 1.5)")
+        record(
+            "compose 52 maps at 2048^2: time",
+            c["ratio"],
+            baseline="faster of np.dot and an in-place loop",
+            goal="<= 1.5",
+        )
     if "animate" in parts:
         a = bench_animate(args.frames)
         print(f"\n2. eri3d animate, 512 px, level 2, 1024^2 maps, {a['frames']} frames")
@@ -156,6 +166,7 @@ def main() -> None:
             f"   {a['render_fps']:.2f} frames/s (3 renders + 2 meshes a frame); compose "
             f"{1000 * a['compose_seconds_per_frame']:.1f} ms/frame; bake {a['bake_seconds']:.1f} s once"
         )
+        record("animate 512 px, level 2, 1024^2 maps: render loop", a["render_fps"], unit="frames/s")
     if "glb" in parts:
         print(f"\n3. eri3d wrinklemaps GLB, diego, 1024^2 maps (median of {args.repeats} interleaved encodes)")
         for r in bench_glb([int(x) for x in args.glb_levels.split(",")], args.repeats):
@@ -174,6 +185,8 @@ def main() -> None:
                 f"     normals on the positions' index set alone would drop {r['lost_normals']} normal "
                 f"changes (52 targets), up to {r['lost_max_deg']:.2f} deg"
             )
+            record(f"wrinklemaps GLB level {r['level']}: size, sparse morph targets", r["sparse_mb"], unit="MB")
+            record(f"wrinklemaps GLB level {r['level']}: size, dense morph targets", r["dense_mb"], unit="MB")
 
 
 if __name__ == "__main__":
