@@ -13,9 +13,10 @@ shows whether workers slow each other down beyond sharing the cores. Goals (issu
 is printed: other jobs on the same cores skew every number.
 All runs of one resolution must give byte-identical sets (checked). ``--rows FILE`` writes
 every run's numbers to FILE; ``--json``: the table on stderr and the results (speed-ups
-and Dask ratios against their goals, the steady rates) as JSON on stdout, for
-``scripts/bench_all.py``. ``--repeats`` is accepted for bench_all and ignored: each set
-runs once (its ``n`` samples are what the rates average over).
+and Dask ratios against their goals, the check that every run gave the same files, the
+steady and wall rates, the load averages) as JSON on stdout, for ``scripts/bench_all.py``.
+``--repeats`` is accepted for bench_all and ignored: each set runs once (its ``n`` samples
+are what the rates average over).
 """
 
 from __future__ import annotations
@@ -84,6 +85,7 @@ def main() -> None:
     if args.json:
         json_mode("bench_dataset.py")
     print(f"load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    record("load average before", os.getloadavg()[0], unit=f"on {os.cpu_count()} cores")
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for resolution, n in ((256, args.n256), (512, args.n512)):
@@ -135,6 +137,7 @@ def main() -> None:
                 goal=">= 0.9",
             )
     print(f"load average after: {os.getloadavg()[0]:.2f}")
+    record("load average after", os.getloadavg()[0], unit=f"on {os.cpu_count()} cores")
     if args.rows:
         args.rows.write_text(json.dumps(rows, indent=2) + "\n")
 
