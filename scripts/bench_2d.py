@@ -23,13 +23,11 @@ from __future__ import annotations
 
 import argparse
 import resource
-import statistics
 import subprocess
 import sys
-import time
 
 import numpy as np
-from benchlib import json_mode, record  # noqa: E402  (scripts/ is on sys.path when a script runs)
+from benchlib import json_mode, median_times, record  # noqa: E402  (scripts/ is on sys.path when a script runs)
 from skimage.transform import PiecewiseAffineTransform, warp
 
 from eri3d.core.filtering import FilterSettings, adaptive_filter, weight_map
@@ -39,18 +37,6 @@ from eri3d.image.mapping import MAPPING_BYTES_PER_PIXEL, hull_mask, map_expressi
 
 SIZE = 1024
 MEMORY_SIDES = (1000, 2000)  # 1 and 4 megapixels
-
-
-def median_times(fns, repeats: int) -> list[float]:
-    """Median wall time of each function, the functions interleaved within each repeat so
-    that a change of machine load hits all of them alike."""
-    times = [[] for _ in fns]
-    for _ in range(repeats):
-        for fn, ts in zip(fns, times):
-            t0 = time.perf_counter()
-            fn()
-            ts.append(time.perf_counter() - t0)
-    return [statistics.median(ts) for ts in times]
 
 
 def skimage_warp(image, src_points, dst_points, *, output_shape, border=True):
@@ -83,13 +69,14 @@ def bench_warp(repeats: int):
     src, dst, image = scene()
     ours = warp_image(image, src, dst, border=False)
     theirs = skimage_warp(image, src, dst, output_shape=image.shape, border=False)
-    t_ours, t_sk = median_times(
-        [
-            lambda: warp_image(image, src, dst, border=False),
-            lambda: skimage_warp(image, src, dst, output_shape=image.shape, border=False),
-        ],
+    t = median_times(
+        {
+            "ours": lambda: warp_image(image, src, dst, border=False),
+            "skimage": lambda: skimage_warp(image, src, dst, output_shape=image.shape, border=False),
+        },
         repeats,
     )
+    t_ours, t_sk = t["ours"], t["skimage"]
     return t_ours, t_sk, float(np.abs(ours - theirs).max())
 
 
@@ -104,7 +91,8 @@ def bench_mapping(repeats: int):
     ours, theirs = run(warp_image), run(skimage_warp)
     inside = hull_mask(ours.points_bg, b.shape)
     diff = float(np.abs(ours.b_prime - theirs.b_prime)[inside].max())
-    t_ours, t_sk = median_times([lambda: run(warp_image), lambda: run(skimage_warp)], repeats)
+    t = median_times({"ours": lambda: run(warp_image), "skimage": lambda: run(skimage_warp)}, repeats)
+    t_ours, t_sk = t["ours"], t["skimage"]
     return t_ours, t_sk, diff
 
 
@@ -121,14 +109,14 @@ def bench_filter(repeats: int):
     rows = []
     for s in settings:
         w = weight_map(a, a_prime, window=s.window)
-        t_ncc, t_filt = median_times(
-            [
-                lambda: weight_map(a, a_prime, window=s.window),
-                lambda: adaptive_filter(ratio, w, sigma_smooth=s.sigma_smooth),
-            ],
+        t = median_times(
+            {
+                "ncc": lambda: weight_map(a, a_prime, window=s.window),
+                "filter": lambda: adaptive_filter(ratio, w, sigma_smooth=s.sigma_smooth),
+            },
             repeats,
         )
-        rows.append((s, t_ncc, t_filt))
+        rows.append((s, t["ncc"], t["filter"]))
     return rows
 
 

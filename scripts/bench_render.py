@@ -21,10 +21,9 @@ from __future__ import annotations
 
 import argparse
 import functools
-import time
 
 import numpy as np
-from benchlib import json_mode, record  # noqa: E402  (scripts/ is on sys.path when a script runs)
+from benchlib import json_mode, median_times, record  # noqa: E402  (scripts/ is on sys.path when a script runs)
 
 from eri3d.geometry.camera import Camera, look_at
 from eri3d.geometry.mesh import TexturedMesh
@@ -81,20 +80,6 @@ LIGHTS = [
 ]
 
 
-def median_times(fns: dict, repeats: int) -> dict:
-    """Median wall time of each function; the functions take turns in every repeat, so
-    all of them see the same load from other processes."""
-    for fn in fns.values():
-        fn()  # warm-up: uploads, shader compilation
-    times = {name: [] for name in fns}
-    for _ in range(repeats):
-        for name, fn in fns.items():
-            t = time.perf_counter()
-            fn()
-            times[name].append(time.perf_counter() - t)
-    return {name: float(np.median(t)) for name, t in times.items()}
-
-
 def bare_pyrender(mesh: TexturedMesh, camera: Camera):
     """pyrender's own render of the same scene, on eri3d's EGL context."""
     g = _gl()
@@ -144,7 +129,7 @@ def main(repeats: int = 7) -> None:
                     renderer.render, meshes[0], camera, LIGHTS, shading=shading, passes=passes
                 )
         fns["set"] = lambda: [renderer.render(m, camera, LIGHTS, passes=ALL_PASSES) for m in meshes]
-        times = median_times(fns, repeats)
+        times = median_times(fns, repeats, warmup=True)
         bare.delete()
         t_set, t_bare = times.pop("set"), times["bare pyrender (PBR, 4x MSAA, 8-bit)"]
         rows = list(times.items())

@@ -47,9 +47,13 @@ def json_mode(script: str) -> None:
     atexit.register(dump)
 
 
-def median_times(fns: dict, repeats: int) -> dict:
+def median_times(fns: dict, repeats: int, *, warmup: bool = False) -> dict:
     """Median wall time (s) of each function of ``fns`` (name -> callable); the functions
-    take turns within every repeat, so a change of machine load hits all of them alike."""
+    take turns within every repeat, so a change of machine load hits all of them alike.
+    ``warmup``: call each once first, untimed (uploads, compilation)."""
+    if warmup:
+        for fn in fns.values():
+            fn()
     times = {k: [] for k in fns}
     for _ in range(repeats):
         for k, fn in fns.items():
