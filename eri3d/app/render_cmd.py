@@ -36,6 +36,7 @@ from ..faces.model import load_face_model
 from ..faces.presets import EXPRESSIONS, IDENTITIES
 from ..geometry.mesh import TexturedMesh
 from ..io.exr import encode_exr
+from ..io.jsonfiles import parse_json
 from ..io.meshfiles import MeshData, read_mesh, welded_normals
 from ..io.outputs import OutputFolder
 from ..render.renderer import shared_renderer
@@ -79,16 +80,10 @@ def read_lights(path: Path):
             f"{MAX_LIGHTS_FILE_BYTES} bytes)"
         )
     try:
-        doc = json.loads(path.read_bytes().decode("utf-8"))
+        text = path.read_bytes().decode("utf-8")
     except UnicodeDecodeError:
         raise InputError(f"{path}: not UTF-8 text; expected a JSON lights file") from None
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{path}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") from None
-    except RecursionError:
-        raise InputError(f"{path}: JSON nested too deeply; expected a lights file") from None
-    except ValueError as exc:  # e.g. an integer of more than 4300 digits
-        raise InputError(f"{path}: not valid JSON ({exc})") from None
-    return lights_from_dict(doc, name=str(path))
+    return lights_from_dict(parse_json(text, path, "lights"), name=str(path))
 
 
 def _builtin_face(identity: str, expression: str, tone: str | None, wrinkles: bool, subdivisions, texture_size, seed):

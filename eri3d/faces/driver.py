@@ -308,7 +308,7 @@ def load_driver_calibration(path=None, *, names: Sequence[str] | None = None) ->
         doc = json.loads(p.read_text(encoding="utf-8"))
     except OSError as exc:
         raise InputError(f"{p}: cannot read the driver calibration ({exc.strerror or exc})") from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+    except (UnicodeDecodeError, ValueError, RecursionError) as exc:  # ValueError: JSONDecodeError, huge ints
         raise InputError(f"{p}: not a JSON driver calibration ({exc})") from None
     cal = DriverCalibration.from_dict(doc, name=str(p))
     if names is not None and (gone := cal.missing(names)):

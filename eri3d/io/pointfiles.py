@@ -44,6 +44,7 @@ import numpy as np
 from ..core.points import FeaturePoints, _image_size, ibug_names
 from ..errors import InputError
 from .images import write_text
+from .jsonfiles import parse_json
 
 __all__ = ["load_points", "save_points", "encode_points", "load_mesh_landmarks", "load_model_side", "MODEL_SIDE_KEY"]
 
@@ -55,6 +56,20 @@ file whose points were moved onto the true iBUG-68 positions by hand."""
 
 FORMAT = "eri3d-points"
 VERSION = 1
+
+
+def _read_text(path: Path, kind: str, suffixes: tuple[str, ...]) -> tuple[str, str]:
+    """(UTF-8 text, lower-case suffix) of a ``kind`` file ("points", "landmarks") whose
+    suffix must be one of ``suffixes``; InputError naming the file otherwise."""
+    suffix = path.suffix.lower()
+    if suffix not in suffixes:
+        raise InputError(f"{path}: unknown {kind} file type {path.suffix!r}; expected {' or '.join(suffixes)}")
+    try:
+        return path.read_text(encoding="utf-8"), suffix
+    except FileNotFoundError:
+        raise InputError(f"{path}: {kind} file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: cannot read {kind} file ({exc.__class__.__name__}: {exc})") from None
 
 
 def load_points(path) -> FeaturePoints:
@@ -70,15 +85,7 @@ def load_points(path) -> FeaturePoints:
         message names the file and the problem.
     """
     path = Path(path)
-    suffix = path.suffix.lower()
-    if suffix not in (".json", ".pts"):
-        raise InputError(f"{path}: unknown points file type {path.suffix!r}; expected .json or .pts")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"{path}: points file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: cannot read points file ({exc.__class__.__name__}: {exc})") from None
+    text, suffix = _read_text(path, "points", (".json", ".pts"))
     points = _parse_json(text, path) if suffix == ".json" else _parse_pts(text, path)
     bad = ~np.all(np.isfinite(points.xy), axis=1)
     if bad.any():
@@ -90,14 +97,7 @@ def load_points(path) -> FeaturePoints:
 
 
 def _parse_json(text: str, path: Path) -> FeaturePoints:
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{path}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") from None
-    except RecursionError:
-        raise InputError(f"{path}: JSON nested too deeply; not an eri3d points file") from None
-    except ValueError as exc:  # e.g. an integer of more than 4300 digits
-        raise InputError(f"{path}: not valid JSON ({exc})") from None
+    doc = parse_json(text, path, "points")
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise InputError(f'{path}: not an eri3d points file; expected a JSON object with "format": "{FORMAT}"')
     if doc.get("version") != VERSION:
@@ -190,20 +190,9 @@ def load_mesh_landmarks(path):
     checked there.
     """
     path = Path(path)
-    suffix = path.suffix.lower()
-    if suffix not in (".json", ".txt"):
-        raise InputError(f"{path}: unknown landmarks file type {path.suffix!r}; expected .json or .txt")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"{path}: landmarks file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: cannot read landmarks file ({exc.__class__.__name__}: {exc})") from None
+    text, suffix = _read_text(path, "landmarks", (".json", ".txt"))
     if suffix == ".json":
-        try:
-            doc = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise InputError(f"{path}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") from None
+        doc = parse_json(text, path, "landmarks")
         if isinstance(doc, dict) and "landmarks" in doc:
             doc = doc["landmarks"]
         if not isinstance(doc, (list, dict)):
