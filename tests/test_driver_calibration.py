@@ -123,6 +123,7 @@ def test_a_calibration_and_a_neutral_reference_are_one_or_the_other():
     "content, needle",
     [
         ("{not json", "not a JSON driver calibration"),
+        ("[" * 100000 + "]" * 100000, "not a JSON driver calibration"),
         ("[1, 2]", "document: a list, not a JSON object"),
         ('{"format": "something", "version": 1}', "format/version: 'something' version 1"),
         ('{"format": "eri3d-driver-calibration", "version": 1, "inputs": [], "coefficients": {}}', "inputs: missing"),

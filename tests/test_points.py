@@ -172,3 +172,21 @@ def test_feature_points_reject_bad_construction():
     points = _points()
     with pytest.raises(ValueError):
         points.xy[0, 0] = 3.0  # read-only: a loaded point set cannot be changed behind its back
+
+
+@pytest.mark.parametrize(
+    "suffix, content, needle",
+    [
+        (".json", "[" * 100000 + "]" * 100000, "JSON nested too deeply; not an eri3d landmarks file"),
+        (".json", "{nope", "not valid JSON (line 1"),
+        (".obj", "[]", "unknown landmarks file type '.obj'; expected .json or .txt"),
+    ],
+)
+def test_bad_mesh_landmark_files_are_named(tmp_path, suffix, content, needle):
+    from eri3d.io.pointfiles import load_mesh_landmarks
+
+    path = tmp_path / f"marks{suffix}"
+    path.write_text(content)
+    with pytest.raises(InputError) as info:
+        load_mesh_landmarks(path)
+    assert str(path) in str(info.value) and needle in str(info.value)
