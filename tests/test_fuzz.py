@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import functools
 import json
+import os
 import struct
 import zlib
 
@@ -50,10 +51,15 @@ others ended in an InputError (or, for the CLI, exit status 2)."""
 _checked = [False]
 
 
+RANDOM_RUN = bool(os.environ.get("ERI3D_FUZZ_RANDOM"))
+"""Set ``ERI3D_FUZZ_RANDOM=1`` (with ``--hypothesis-seed=N``) to draw other examples than
+CI's fixed ones: every oracle must hold for any input a strategy can generate."""
+
+
 def fuzz(n: int):
     return settings(
         max_examples=n,
-        derandomize=True,
+        derandomize=not RANDOM_RUN,
         deadline=None,
         database=None,
         suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture, HealthCheck.data_too_large],
@@ -186,15 +192,30 @@ def corner_points(shape, inset=1.0, jitter=None):
 # --- the ratio maths (eri3d.core.ratio) --------------------------------------------------
 
 
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+def is_valid_image(x) -> bool:
+    """What a valid linear image is, written here independently of eri3d.core.checks (the
+    oracle): a real float array, (H, W) or (H, W, 3) with H, W >= 1, every value finite,
+    >= 0 and within float32's range."""
+    a = np.asarray(x)
+    if a.dtype.kind != "f" or not (a.ndim == 2 or (a.ndim == 3 and a.shape[2] == 3)) or 0 in a.shape[:2]:
+        return False
+    with np.errstate(all="ignore"):
+        return bool(np.all(np.isfinite(a)) and a.min() >= 0 and np.abs(a).max() <= FLOAT32_MAX)
+
+
 def bad_images():
     """Images that are wrong in one way: dtype, shape, emptiness, NaN / Inf / negative values,
-    float64 values beyond float32's range."""
+    float64 values beyond float32's range. Every draw is invalid (:func:`is_valid_image`):
+    a random array that happens to be a valid image is drawn again."""
 
     @st.composite
     def draw_bad(draw):
         how = draw(st.sampled_from(["random", "special", "special", "overflow", "empty", "dtype"]))
         if how == "random":
-            return draw(arrays())
+            return draw(arrays().filter(lambda a: not is_valid_image(a)))
         shape = (draw(st.integers(2, 6)), draw(st.integers(2, 6)), 3)
         if how == "empty":
             return np.zeros(draw(st.sampled_from([(0, 4), (4, 0, 3), (0, 0)])), np.float32)

@@ -21,7 +21,7 @@ import cv2
 import numpy as np
 
 from ..errors import InputError
-from .checks import check_image, check_mask
+from .checks import check_float32_range, check_image, check_mask
 from .color import luma
 
 NCC_WINDOW = 7
@@ -138,10 +138,15 @@ def fast_gaussian(image: np.ndarray, sigma: float, *, passes: int = BOX_PASSES) 
 
 
 def _check_filter_args(ratio, weight, valid, levels, sigma_detail, sigma_smooth):
-    r = np.asarray(ratio, dtype=np.float32)
+    r, w = np.asarray(ratio), np.asarray(weight)
+    if r.dtype.kind not in "fiu":
+        raise InputError(f"ratio: dtype {r.dtype}; expected a real-valued (H, W) or (H, W, 3) ratio image")
+    if w.dtype.kind not in "fiu":
+        raise InputError(f"weight: dtype {w.dtype}; expected a real-valued (H, W) map in [0, 1]")
     if r.ndim not in (2, 3) or not np.all(np.isfinite(r)):
         raise InputError(f"ratio: expected a finite (H, W) or (H, W, 3) ratio image, got shape {r.shape}")
-    w = np.asarray(weight, dtype=np.float64)
+    check_float32_range(r, "ratio", "finite ratios")
+    r, w = r.astype(np.float32), w.astype(np.float64)
     if w.shape != r.shape[:2] or not np.all((w >= 0) & (w <= 1)):
         rng = f", range [{w.min():.3g}, {w.max():.3g}]" if w.size and np.all(np.isfinite(w)) else ""
         raise InputError(f"weight: expected an (H, W) = {r.shape[:2]} map in [0, 1], got shape {w.shape}{rng}")
@@ -236,11 +241,25 @@ class FilterSettings:
     full_weight: float = FULL_WEIGHT
 
 
+def check_filter_settings(settings, name: str = "settings", *, allow_none: bool = False):
+    """``settings`` if it is a :class:`FilterSettings` (or None, when ``allow_none``), else an
+    InputError naming ``name``; the values inside are checked where they are used."""
+    if settings is None and allow_none:
+        return None
+    if not isinstance(settings, FilterSettings):
+        raise InputError(
+            f"{name}: {type(settings).__name__} {settings!r:.40}; expected eri3d.FilterSettings(...)"
+            + (" or None (no filtering)" if allow_none else "")
+        )
+    return settings
+
+
 def filter_ratio(ratio, a, a_prime, *, valid=None, settings: FilterSettings = FilterSettings()):
     """Section 4 end to end: weight map of aligned A, A', then the adaptive filter of R.
 
     Returns ``(filtered ratio float32 shaped as ratio, weight (H, W) float32)``.
     """
+    check_filter_settings(settings)
     weight = weight_map(a, a_prime, window=settings.window)
     filtered = adaptive_filter(
         ratio,

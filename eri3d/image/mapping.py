@@ -34,7 +34,7 @@ import numpy as np
 
 from ..core.checks import check_image, check_memory
 from ..core.color import match_histograms_shared
-from ..core.filtering import FilterSettings, filter_ratio, weight_map
+from ..core.filtering import FilterSettings, check_filter_settings, filter_ratio, weight_map
 from ..core.points import FeaturePoints, check_matching, check_points
 from ..core.ratio import DARK_THRESHOLD, Mode, apply_ratio, expression_ratio
 from ..core.warp import flipped_triangles, warp_image
@@ -380,6 +380,7 @@ def map_expression(
         sizes, different channel counts, point sets that are invalid for their image or
         do not match, or moved points that leave B.
     """
+    check_filter_settings(filtering, "filtering", allow_none=True)
     a, a_prime, b, pa, pap, pb, pbg, matrix = _check_inputs(a, a_prime, b, points_a, points_a_prime, points_b, motion)
     if motion == "similarity":  # A, A' (and masks) moved onto B's face first: see the docstring
         masks = _face_mask_pair(face_masks, a.shape) if face_masks is not None else ()
@@ -440,6 +441,7 @@ def precompute_ratio(
     :func:`map_with_ratio` (end of the paper's Section 3). Arguments as
     :func:`map_expression`; histogram matching depends on B and is not available here.
     """
+    check_filter_settings(filtering, "filtering", allow_none=True)
     a, a_prime, _, pa, pap, _, _, _ = _check_inputs(a, a_prime, None, points_a, points_a_prime, None)
     if frame == "a":
         a_al, ap_al, frame_points = a, warp(a_prime, pap.xy, pa.xy, output_shape=a.shape[:2]), pa
