@@ -126,6 +126,14 @@ def map3d(
     texture_size: int = typer.Option(1024, "--texture-size", help="Texture size in texels."),
     size: int = typer.Option(512, "--size", help="Render size in pixels."),
     subdivisions: int = typer.Option(2, "--subdivisions", help="Loop subdivision level of the meshes (0-3)."),
+    parts: str = typer.Option(
+        None,
+        "--parts",
+        help="For a mesh --target: override how its parts are told apart, NAME=ROLE,... with NAME a material, "
+        "group or piece:N and ROLE skin (fitted, carries the ERI), rigid (moves as one body: eyes, teeth) or "
+        "follow (rides on the skin: lashes, tear shells); by default found from names and shapes "
+        "(scores.json lists the parts and why).",
+    ),
 ) -> None:
     """Map a built-in person's expression, with its creases, onto another built-in person or a
     user's mesh in texture space (the paper's Section 6): new texture, textured mesh (OBJ,
@@ -156,9 +164,24 @@ def map3d(
         raise InputError(f"--use: {use!r}; expected 'shaded' or 'appearance'")
     if size < 64:
         raise InputError(f"--size: {size}; expected at least 64 pixels")
+    if not user_mesh and parts is not None:
+        raise InputError("--parts: only for a mesh --target")
     if user_mesh:
+        from ..meshes.parts import parse_part_overrides
+
+        overrides = parse_part_overrides(parts)
         _map_user_mesh(
-            source, expression, Path(target), landmarks, out, use, texture_size, size, subdivisions, frames or "local"
+            source,
+            expression,
+            Path(target),
+            landmarks,
+            out,
+            use,
+            texture_size,
+            size,
+            subdivisions,
+            frames or "local",
+            overrides,
         )
         return
     folder = OutputFolder(out, last="scores.json")
@@ -218,12 +241,52 @@ def auto_landmarks(folder: OutputFolder, model, mesh, target: Path):
     return found, found.landmarks, model_side.points
 
 
+def _write_fit_diagnostics(folder: OutputFolder, user, reg) -> None:
+    """Stage ``landmarks.png`` (the mesh with the landmarks used) and ``fit_residual.png``
+    (distance to the fitted model and the parts, :mod:`eri3d.meshes.diagnostics`)."""
+    from ..meshes.diagnostics import landmarks_picture, residual_picture
+
+    renderer = shared_renderer(768, 768)
+    folder.write_png("landmarks.png", landmarks_picture(renderer, user.mesh, reg.landmarks.points), linear=False)
+    folder.write_png("fit_residual.png", residual_picture(renderer, user.mesh, reg), linear=False)
+
+
+def _keep_diagnostics(out: Path, target: Path, user, reg) -> str:
+    """After a refused fit: write the diagnostics (and the fit's numbers) into ``out``, so
+    the user can see why; returns where they are."""
+    from dataclasses import asdict
+
+    folder = OutputFolder(out, protect=(target,))
+    _write_fit_diagnostics(folder, user, reg)
+    doc = {
+        "target": str(target),
+        "fit_failed": True,
+        "registration": asdict(reg.residual),
+        "parts": reg.parts.summary(),
+    }
+    folder.write_text("fit_failed.json", json.dumps(doc, indent=2) + "\n")
+    folder.commit()
+    return f"{Path(out) / 'fit_residual.png'}, {Path(out) / 'landmarks.png'}, {Path(out) / 'fit_failed.json'}"
+
+
 def _map_user_mesh(
-    source, expression, target: Path, landmarks: str, out: Path, use, texture_size, size, subdivisions, frames
+    source,
+    expression,
+    target: Path,
+    landmarks: str,
+    out: Path,
+    use,
+    texture_size,
+    size,
+    subdivisions,
+    frames,
+    part_overrides=None,
 ):
     from dataclasses import asdict
 
-    from ..meshes.transfer import map_to_user_mesh
+    from ..errors import FitError
+    from ..meshes.register import check_fit, fit_landmarks
+    from ..meshes.transfer import file_positions, map_to_user_mesh, register_user_mesh
     from ..meshes.unwrap import prepare_user_mesh
 
     auto = landmarks == AUTO
@@ -233,11 +296,31 @@ def _map_user_mesh(
     folder = OutputFolder(out, last="scores.json", protect=(target,) if auto else (target, Path(landmarks)))
     try:
         model = load_face_model()
+        if not auto:  # landmarks off the mesh, in other units or another order: seconds, not minutes
+            fit_landmarks(
+                model, data.vertices, data.faces, marks, landmark_vertices=file_positions(data), model_landmarks=side
+            )
         scene = default_scene(size)
         user = prepare_user_mesh(data, texture_size)
         found = None
         if auto:
             found, marks, side = auto_landmarks(folder, model, user.mesh, target)
+        detail(f"registering the face model to {target.name}")
+        reg = register_user_mesh(
+            model,
+            user,
+            marks,
+            subdivisions=subdivisions,
+            model_landmarks=side,
+            part_overrides=part_overrides,
+            check=False,
+        )
+        _write_fit_diagnostics(folder, user, reg)
+        try:
+            check_fit(reg)
+        except FitError as exc:
+            folder.abort()
+            raise FitError(f"{exc} Diagnostics: {_keep_diagnostics(out, target, user, reg)}") from None
         result = map_to_user_mesh(
             model,
             source,
@@ -248,7 +331,7 @@ def _map_user_mesh(
             use=use,
             subdivisions=subdivisions,
             frames=frames,
-            model_landmarks=side,
+            registration=reg,
         )
         _write_common(folder, result)
         renderer = shared_renderer(size, size)
@@ -280,7 +363,13 @@ def _map_user_mesh(
             )
             | {"model_side": MODEL_SIDE_DETECTED if side is not None else MODEL_SIDE_VERTICES},
             "uv_layout": result.user.unwrapped or "the file's",
-            "registration": {**asdict(reg.residual), "scale": reg.similarity.scale, "template": reg.template},
+            "registration": {
+                **asdict(reg.residual),
+                "scale": reg.similarity.scale,
+                "template": reg.template,
+                "landmark_weights": dict(zip(reg.landmarks.names, np.round(reg.landmark_weights, 3).tolist())),
+            },
+            "parts": reg.parts.summary(),
         }
         folder.write_text("scores.json", json.dumps(doc, indent=2) + "\n")
     except BaseException:

@@ -29,7 +29,15 @@ from scipy.spatial import cKDTree
 from ..errors import InputError
 from .checks import COINCIDENT_PX
 
-__all__ = ["FeaturePoints", "IBUG68_NAMES", "check_points", "check_matching", "ibug_names"]
+__all__ = [
+    "FeaturePoints",
+    "IBUG68_NAMES",
+    "IBUG68_MIRROR",
+    "IBUG68_GROUPS",
+    "check_points",
+    "check_matching",
+    "ibug_names",
+]
 
 COLLINEAR_PX = 1e-3  # all points within this of one line are "collinear"
 
@@ -55,6 +63,59 @@ def ibug_names(n: int) -> tuple[str, ...]:
 
 
 IBUG68_NAMES: tuple[str, ...] = ibug_names(68)
+
+IBUG68_MIRROR: tuple[int, ...] = (
+    *range(16, -1, -1),  # jaw
+    *range(26, 21, -1),  # right brow <-> left brow
+    *range(21, 16, -1),
+    27,
+    28,
+    29,
+    30,  # nose bridge
+    *range(35, 30, -1),  # nose base
+    45,
+    44,
+    43,
+    42,
+    47,
+    46,  # right eye <-> left eye
+    39,
+    38,
+    37,
+    36,
+    41,
+    40,
+    54,
+    53,
+    52,
+    51,
+    50,
+    49,
+    48,
+    59,
+    58,
+    57,
+    56,
+    55,  # outer lip
+    64,
+    63,
+    62,
+    61,
+    60,
+    67,
+    66,
+    65,  # inner lip
+)
+"""The iBUG-68 index each point becomes when the face is mirrored left to right."""
+
+IBUG68_GROUPS: dict[str, range] = {
+    "jaw line": range(0, 17),
+    "brows": range(17, 27),
+    "nose": range(27, 36),
+    "eyes": range(36, 48),
+    "mouth": range(48, 68),
+}
+"""The iBUG-68 points by face region."""
 """The 68 iBUG point names, in iBUG order (1..68 in the mark-up, 0..67 here)."""
 
 

@@ -1,36 +1,55 @@
 """Registration of the face model to a user's mesh of another topology (the dense correspondence).
 
-Steps (all in :func:`register_to_model`):
+:func:`register_to_model` runs these steps, each a function of its own:
 
-1. **Landmarks.** The user names points of their mesh in the iBUG-68 scheme
-   (:data:`eri3d.core.points.IBUG68_NAMES`): 68 vertex indices or 68 3D points in that
-   order, or a dict ``{name: index or (x, y, z)}`` for a subset of at least
-   :data:`MIN_LANDMARKS`. The model's own 68 are :attr:`eri3d.faces.FaceModel.landmark_indices`,
-   or, for points found by a detector, ``model_landmarks``: where that detector puts them
-   on the template (:func:`eri3d.meshes.autolandmarks.model_landmarks`), so that the
-   detector's definition of each point cancels.
-2. **Similarity.** Rotation, uniform scale and translation from the model's landmarks
-   (on the ``template`` identity) to the user's, by Umeyama's least-squares method (no
-   reflection). Every later step works in the *model frame*: the user's mesh moved by
-   the inverse similarity, so it is in metres, +Y up, looking along +Z, like the model.
-   Distances are reported in **millimetres at the model's scale** (user units divided
-   by the similarity's scale), so they mean the same whatever the file's units.
-3. **Non-rigid ICP.** trimesh's :func:`trimesh.registration.nricp_amberg` deforms the
-   template's base mesh (subdivision level 0, welded) onto the user's surface, the
-   landmarks as soft constraints; template points farther than ``distance_threshold``
-   from the user's surface get no data term (parts the user's mesh lacks).
-4. **Dense map.** The fitted base mesh is Loop-subdivided to ``subdivisions`` (the model's
-   own subdivision matrices), and every user vertex is mapped to its closest point on
-   that surface (:func:`trimesh.proximity.closest_point`): a model triangle and
+1. **Landmarks** (:func:`landmark_pairs`). The user names points of their mesh in the
+   iBUG-68 scheme (:data:`eri3d.core.points.IBUG68_NAMES`): 68 vertex indices or 68 3D
+   points in that order, or a dict ``{name: index or (x, y, z)}`` for a subset of at least
+   :data:`MIN_LANDMARKS`. Vertex indices mean the vertices of the array given (for a
+   file, its own index space: :meth:`eri3d.io.meshfiles.MeshData.file_positions`). The
+   model side is :attr:`eri3d.faces.FaceModel.landmark_indices`, or, for points found by a
+   detector, ``model_landmarks``: where that detector puts them on the template
+   (:func:`eri3d.meshes.autolandmarks.model_landmarks`), so the detector's definitions cancel.
+   Points given as positions are checked to lie on the mesh first
+   (:func:`check_landmarks_on_surface`): a file in other units or another mesh's points
+   is a one-line error in milliseconds, not a fit.
+2. **Similarity** (:func:`robust_similarity`). Rotation, uniform scale and translation
+   from the model's landmarks to the user's, by Umeyama's least squares (no reflection),
+   iteratively reweighted: points whose scheme differs (a jaw line drawn elsewhere, a
+   closed mouth's inner lip) get a small weight instead of bending the fit
+   (Tukey's biweight on the residuals, :data:`TUKEY_C` times their robust spread, never
+   below :data:`TUKEY_FLOOR_MM`). The jaw line (iBUG 0-16), a silhouette rather than a
+   surface point, starts at :data:`CONTOUR_WEIGHT`. Every later step works in the *model
+   frame*: the user's mesh moved by the inverse similarity, in metres, +Y up, looking
+   along +Z, like the model. Distances are reported in **millimetres at the model's
+   scale** (user units divided by the similarity's scale), so they mean the same whatever
+   the file's units. Landmarks that fit no similarity are diagnosed
+   (:func:`diagnose_landmarks`: mirrored, 1-based, or wrong order).
+3. **Surface fit** (:func:`fit_template`). The template's skin and mouth cavity at
+   subdivision level 0 are deformed onto the user's *skin* (:mod:`eri3d.meshes.parts`:
+   eyes, teeth, lashes and shells are not fitted) by non-rigid ICP
+   (:func:`eri3d.meshes.nicp.nonrigid_icp`), the landmarks as soft constraints. Only the
+   skin takes a data term; pairs farther than ``distance_threshold``, pairs whose normals
+   disagree, and pairs on an open border of the user's surface (the rim of an open scan's
+   eye or mouth hole) take none, so an open mesh does not drag the model into its holes.
+   The model's eyes, teeth and tongue then follow the fitted skin rigidly
+   (:func:`carry_template_parts`).
+4. **Dense map** (:func:`dense_map`). The fitted base mesh is Loop-subdivided to
+   ``subdivisions`` (the model's own subdivision matrices) and every user vertex is
+   mapped to its closest point on that surface (libigl's AABB tree): a model triangle and
    barycentrics (:class:`SurfaceMap`), valid on every identity and expression of the model
-   at that level. Vertices farther than :data:`MAP_DISTANCE_MM` are left unmapped
-   (outside what the model covers: hair, shoulders, the back of a full scan).
+   at that level. Skin maps onto the model's skin, each rigid piece onto the one model
+   part most of its points are closest to; pieces that follow the skin are not mapped
+   (they ride on the user's own skin). Vertices farther than :data:`MAP_DISTANCE_MM` are
+   unmapped (outside what the model covers: hair, shoulders, the back of a full scan).
+5. **Residual** (:func:`fit_residual`): over the mapped skin, overall and per part.
 
-A fit is refused (:class:`~eri3d.errors.FitError`) when the landmarks do not fit by a
-similarity (RMS above :data:`MAX_LANDMARK_RMS_MM`), when the mapped user vertices lie too
-far from the fitted surface (RMS above :data:`MAX_RMS_MM` or 95th percentile above
-:data:`MAX_P95_MM`), when too few user vertices are mapped (:data:`MIN_MAPPED`), or when
-the fit turned faces over (more than :data:`MAX_FLIPPED` of the template's faces).
+A fit is refused (:class:`~eri3d.errors.FitError`, :func:`check_fit`) when the landmarks do
+not fit by a similarity (weighted RMS above :data:`MAX_LANDMARK_RMS_MM`), when the mapped
+skin lies too far from the fitted surface (RMS above :data:`MAX_RMS_MM` or 95th percentile
+above :data:`MAX_P95_MM`), when too little of the skin is mapped (:data:`MIN_MAPPED`), or
+when the fit turned faces over (more than :data:`MAX_FLIPPED` of the template's fitted
+faces). The error names the worst part of the skin.
 """
 
 from __future__ import annotations
@@ -40,24 +59,41 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..core.points import IBUG68_NAMES
+from ..core.points import IBUG68_GROUPS, IBUG68_MIRROR, IBUG68_NAMES
 from ..errors import FitError, InputError
 from ..faces.model import FaceModel
+from ..geometry.closest import SurfaceQuery
+from ..geometry.graph import components
 from ..geometry.mesh import TexturedMesh
+from .nicp import Step, Targets, nonrigid_icp
+from .parts import HeadParts, find_parts
 
 __all__ = [
     "Similarity",
     "similarity_from_points",
+    "robust_similarity",
     "LandmarkPairs",
     "landmark_pairs",
+    "check_landmarks_on_surface",
+    "diagnose_landmarks",
+    "LandmarkFit",
+    "fit_landmarks",
     "SurfaceMap",
     "surface_map",
     "face_parts",
     "group_parts",
     "mesh_pieces",
+    "Template",
+    "template_for_fit",
+    "fit_template",
+    "carry_template_parts",
+    "dense_map",
     "FitResidual",
+    "PartResidual",
+    "fit_residual",
     "Registration",
     "register_to_model",
+    "check_fit",
     "MIN_LANDMARKS",
     "MAX_LANDMARK_RMS_MM",
     "MAX_RMS_MM",
@@ -65,30 +101,51 @@ __all__ = [
     "MAX_FLIPPED",
     "MIN_MAPPED",
     "MAP_DISTANCE_MM",
+    "MAP_NORMAL_DEG",
+    "NICP_STEPS",
 ]
 
 MIN_LANDMARKS = 4
 """Fewest landmarks accepted (a similarity needs 3 that are not on one line)."""
 MAX_LANDMARK_RMS_MM = 12.0
-"""Largest RMS landmark distance after the similarity (model mm); beyond it the landmarks
-are taken to be wrong (order, mirrored, another object) rather than another face."""
+"""Largest weighted RMS landmark distance after the similarity (model mm); beyond it the
+landmarks are taken to be wrong (order, mirrored, another object) rather than another face."""
 MAX_RMS_MM = 1.5
-"""Largest RMS distance of the mapped user vertices to the fitted surface (model mm)."""
+"""Largest RMS distance of the mapped skin to the fitted surface (model mm)."""
 MAX_P95_MM = 3.0
-"""Largest 95th-percentile distance of the mapped user vertices (model mm)."""
+"""Largest 95th-percentile distance of the mapped skin (model mm)."""
 MAX_FLIPPED = 0.005
-"""Largest fraction of template faces whose normal the fit may turn by more than 90 degrees."""
+"""Largest fraction of fitted template faces whose normal the fit may turn by more than 90 degrees."""
 MIN_MAPPED = 0.3
-"""Smallest fraction of the user's vertices that must map onto the model."""
+"""Smallest fraction of the user's skin vertices that must map onto the model."""
 MAP_DISTANCE_MM = 6.0
 """A user vertex farther than this from the fitted surface is outside the model (unmapped)."""
+MAP_NORMAL_DEG = 60.0
+"""A skin vertex whose normal is farther than this from the fitted surface's is unmapped."""
+CONTOUR_WEIGHT = 0.25
+"""Starting weight of the jaw-line landmarks (iBUG 0-16): a silhouette of the face seen
+from the front, which landmark schemes place differently in 3D."""
+TUKEY_C = 4.685
+"""Tukey's biweight constant (95 % efficiency for normal residuals), in robust standard
+deviations (1.4826 x the median absolute residual)."""
+TUKEY_FLOOR_MM = 6.0
+"""The biweight's scale never falls below this (model mm): landmark schemes differ by a
+few millimetres everywhere, which is not an outlier."""
+ON_SURFACE = 0.02
+"""Landmark points farther than this fraction of the mesh's bounding-box diagonal from its
+surface are not on it (5 mm on a 25 cm head)."""
 
-NRICP_STEPS = ((0.02, 10.0, 0.5, 3), (0.005, 2.5, 0.5, 3), (0.002, 0.0, 0.0, 3))
-"""The schedule for :func:`~trimesh.registration.nricp_amberg`: per step (stiffness,
-landmark weight, normal weight, iterations), on the template scaled to unit size.
-Stiffness decreasing as in Amberg et al.; after the similarity the template is already
-close, so three iterations per step (measured in scripts/bench_usermesh.py; trimesh's
-default schedule fits the built-in identities no better, in 40 iterations)."""
+NICP_STEPS = (
+    Step(0.02, 10.0, 0.5, 5),
+    Step(0.01, 5.0, 0.5, 5),
+    Step(0.005, 2.5, 0.5, 5),
+    Step(0.003, 0.0, 0.5, 5),
+)
+"""The non-rigid ICP's schedule (:class:`eri3d.meshes.nicp.Step`: stiffness, landmark
+weight, normal weight, iterations) on the template scaled to a unit bounding-box diagonal:
+stiffness falling as in Amberg et al.; the landmarks let go before the last step, so the
+final shape is the surface's (measured on ICT FaceKit heads and the built-in identities,
+scripts/benchmarks/bench_usermesh.py and bench_realheads.py)."""
 
 
 # --- similarity -------------------------------------------------------------------------
@@ -123,19 +180,22 @@ class Similarity:
         return np.asarray(vectors, dtype=np.float64) @ self.rotation
 
 
-def similarity_from_points(source, target) -> Similarity:
+def similarity_from_points(source, target, weights=None) -> Similarity:
     """Least-squares similarity ``target ~ s R source + t`` (Umeyama 1991, no reflection).
 
-    ``source``, ``target``: (K, 3) float, K >= 3 corresponding points, not all on a line.
+    ``source``, ``target``: (K, 3) float, K >= 3 corresponding points, not all on a line;
+    ``weights`` (K,) non-negative, optional.
     """
     x = np.asarray(source, dtype=np.float64)
     y = np.asarray(target, dtype=np.float64)
     if x.shape != y.shape or x.ndim != 2 or x.shape[1] != 3 or len(x) < 3:
         raise InputError(f"landmarks: shapes {x.shape} and {y.shape}; expected two (K, 3) arrays, K >= 3")
-    mx, my = x.mean(axis=0), y.mean(axis=0)
+    w = np.ones(len(x)) if weights is None else np.asarray(weights, dtype=np.float64)
+    w = w / w.sum()
+    mx, my = w @ x, w @ y
     xc, yc = x - mx, y - my
-    var_x = float(np.mean(np.sum(xc**2, axis=1)))
-    u, d, vt = np.linalg.svd(yc.T @ xc / len(x))
+    var_x = float(w @ np.sum(xc**2, axis=1))
+    u, d, vt = np.linalg.svd((yc * w[:, None]).T @ xc)
     if var_x <= 0 or d[1] <= 1e-9 * d[0]:
         raise InputError("landmarks: the points lie on one line (or one point); a similarity needs three not in a line")
     sign = np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vt)) or 1.0])
@@ -144,21 +204,49 @@ def similarity_from_points(source, target) -> Similarity:
     return Similarity(scale, rotation, my - scale * rotation @ mx)
 
 
+def robust_similarity(model_points, user_points, base_weights=None, *, iterations: int = 10):
+    """Umeyama's similarity, iteratively reweighted by Tukey's biweight (module docstring, step 2).
+
+    Returns ``(Similarity, weights (K,) in [0, 1], residual_mm (K,))``: the final weight of
+    every pair (``base_weights`` times the biweight) and its distance after the
+    similarity, in model mm. ``model_points`` are in metres (the model frame).
+    """
+    x = np.asarray(model_points, np.float64)
+    y = np.asarray(user_points, np.float64)
+    base = np.ones(len(x)) if base_weights is None else np.asarray(base_weights, np.float64)
+    w = base.copy()
+    sim = similarity_from_points(x, y, w)
+    for _ in range(iterations):
+        r = 1000.0 * np.linalg.norm(sim.invert(y) - x, axis=1)
+        scale = max(TUKEY_FLOOR_MM, 1.4826 * float(np.median(r)))
+        u = r / (TUKEY_C * scale)
+        new = base * np.where(u < 1.0, (1.0 - u**2) ** 2, 0.0)
+        if np.count_nonzero(new > 0) < 3 or np.allclose(new, w, atol=1e-6):
+            break
+        w = new
+        sim = similarity_from_points(x, y, w)
+    r = 1000.0 * np.linalg.norm(sim.invert(y) - x, axis=1)
+    return sim, w, r
+
+
 # --- landmarks -------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
 class LandmarkPairs:
     """User landmarks matched to the model's: ``names`` (K,), ``model_index`` (K,) int64
-    indices into the model's 68, ``points`` (K, 3) float64 in the user's frame and units."""
+    indices into the model's 68, ``points`` (K, 3) float64 in the user's frame and units,
+    ``from_index`` whether they were given as vertex indices (else as points)."""
 
     names: tuple[str, ...]
     model_index: np.ndarray
     points: np.ndarray
+    from_index: bool = False
 
 
 def landmark_pairs(landmarks, vertices) -> LandmarkPairs:
-    """Parse user landmarks (see the module docstring) against the user's ``vertices`` (V, 3).
+    """Parse user landmarks (see the module docstring) against ``vertices`` (V, 3): the
+    positions a vertex index refers to (a file's own index space).
 
     Accepted: an array of 68 integer vertex indices, a (68, 3) array of points (both in
     iBUG-68 order), or a mapping ``{iBUG name: vertex index or (x, y, z)}`` with at least
@@ -184,20 +272,214 @@ def landmark_pairs(landmarks, vertices) -> LandmarkPairs:
         names, values = IBUG68_NAMES, list(arr)
     if len(names) < MIN_LANDMARKS:
         raise InputError(f"landmarks: {len(names)} given; expected at least {MIN_LANDMARKS}")
-    points = []
+    points, by_index = [], []
     for name, value in zip(names, values):
         a = np.asarray(value)
         if a.ndim == 0 and (a.dtype.kind in "iu" or (a.dtype.kind == "f" and float(a).is_integer())):
             i = int(a)
             if not 0 <= i < len(v):
                 raise InputError(f"landmarks[{name!r}]: vertex index {i} outside the mesh's 0..{len(v) - 1}")
+            if not np.all(np.isfinite(v[i])):
+                raise InputError(f"landmarks[{name!r}]: vertex index {i} is a vertex no face of the mesh uses")
             points.append(v[i])
+            by_index.append(True)
         elif a.shape == (3,) and a.dtype.kind in "iuf" and np.all(np.isfinite(a)):
             points.append(a.astype(np.float64))
+            by_index.append(False)
         else:
             raise InputError(f"landmarks[{name!r}]: {value!r}; expected a vertex index or a finite (x, y, z) point")
     index = np.array([IBUG68_NAMES.index(n) for n in names], dtype=np.int64)
-    return LandmarkPairs(tuple(names), index, np.array(points))
+    return LandmarkPairs(tuple(names), index, np.array(points), all(by_index))
+
+
+def _units_hint(ratio: float) -> str:
+    """A likely unit mix-up for a size ratio (landmarks' spread / the mesh's)."""
+    for factor, what in (
+        (1000.0, "millimetres vs metres"),
+        (100.0, "centimetres vs metres"),
+        (10.0, "millimetres vs centimetres"),
+        (25.4, "millimetres vs inches"),
+        (2.54, "centimetres vs inches"),
+        (39.37, "inches vs metres"),
+    ):
+        for r, order in ((ratio, "larger"), (1.0 / ratio, "smaller")):
+            if abs(np.log(r / factor)) < np.log(1.6):
+                return f"; they are about {factor:g}x {order} than the mesh: {what}?"
+    return ""
+
+
+def check_landmarks_on_surface(points, query: SurfaceQuery, name: str = "landmarks") -> None:
+    """Refuse landmark points that do not lie on the surface of ``query`` (module
+    docstring, step 1): one line naming the distance in the mesh's units and the likely
+    mistake (units, mirrored, another mesh). Costs one closest-point query per point."""
+    p = np.asarray(points, np.float64)
+    used = np.unique(query.faces)
+    lo, hi = query.vertices[used].min(axis=0), query.vertices[used].max(axis=0)
+    diag = float(np.linalg.norm(hi - lo))
+    tol = ON_SURFACE * diag
+    d = query.closest(p).distance
+    far = d > tol
+    if np.mean(far) <= 0.25:
+        return
+    spread = float(np.linalg.norm(np.ptp(p, axis=0)))
+    hint = _units_hint(spread / max(diag, 1e-300)) if spread > 0 else ""
+    if not hint:
+        centre_x = 0.5 * (lo[0] + hi[0])
+        mirrored = p * [-1.0, 1.0, 1.0] + [2.0 * centre_x, 0.0, 0.0]
+        if np.mean(query.closest(mirrored).distance > tol) <= 0.25:
+            hint = "; mirrored in x they would lie on it: is the mesh or the landmark file mirrored?"
+        else:
+            hint = "; are they the landmarks of another mesh, or in another frame?"
+    raise InputError(
+        f"{name}: {int(far.sum())} of {len(p)} points lie off the mesh's surface (median distance {np.median(d):.4g} "
+        f"in the mesh's units, the mesh's size is {diag:.4g}; expected within {tol:.3g}){hint}"
+    )
+
+
+def diagnose_landmarks(model_points, user_points, names=None) -> str:
+    """Why landmarks fit no similarity: tries them mirrored left to right (iBUG-68's
+    image-left is the subject's right) and, for vertex indices, one off (1-based); returns
+    a hint to append to the error, or a general one."""
+    x = np.asarray(model_points, np.float64)
+    y = np.asarray(user_points, np.float64)
+    if names is not None and len(names) == len(x):
+        index = [IBUG68_NAMES.index(n) for n in names]
+        position = {i: k for k, i in enumerate(index)}
+        pairs = [(k, position[IBUG68_MIRROR[i]]) for k, i in enumerate(index) if IBUG68_MIRROR[i] in position]
+        if len(pairs) >= MIN_LANDMARKS:
+            k, m = np.array(pairs).T
+            _, _, r = robust_similarity(x[k], y[m])
+            if np.sqrt(np.mean(r**2)) <= MAX_LANDMARK_RMS_MM:
+                return (
+                    " They fit when mirrored left to right: in iBUG-68 order the first jaw point and "
+                    "right_brow_1 are on the subject's right (image-left)"
+                )
+    return " Check that they are in iBUG-68 order (image-left = the subject's right) and on the face"
+
+
+# --- the template -------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class Template:
+    """The model prepared for a fit (level 0, welded) and its level-``subdivisions`` surface.
+
+    ``base`` (W0, 3) the template identity's welded base vertices (model frame, m);
+    ``faces`` (F0, 3) welded base triangles; ``part`` (W0,) model part of each base vertex;
+    ``fitted_vertices`` (K,) the base vertices the ICP deforms (skin and mouth cavity),
+    ``fitted_faces`` their triangles (indices into ``fitted_vertices``), ``active`` (K,)
+    those that take a data term (skin); ``level`` the subdivision level, ``identity`` the
+    template's name.
+    """
+
+    base: np.ndarray
+    faces: np.ndarray
+    part: np.ndarray
+    fitted_vertices: np.ndarray
+    fitted_faces: np.ndarray
+    active: np.ndarray
+    level: int
+    identity: str
+
+
+FITTED_PARTS = ("skin", "mouth_cavity")
+"""Model parts the non-rigid fit deforms (and pairs with the user's skin); the others
+(eyes, teeth, tongue) are carried by :func:`carry_template_parts`."""
+
+
+def template_for_fit(model: FaceModel, identity: str = "default", subdivisions: int = 2) -> Template:
+    """The :class:`Template` of ``identity``: skin and mouth cavity fitted, skin and cavity
+    active (the cavity's normals face inwards, so it pairs only with a user's mouth socket,
+    if there is one); eyes, teeth and tongue carried (:func:`carry_template_parts`)."""
+    lv = model.level(0)
+    weld = lv.topology.weld
+    base = lv.topology.position_matrix @ model.identity_vertices(identity)
+    faces = weld[lv.topology.faces]
+    part = model.welded_part(0)
+    fitted_ids = [model.part_names.index(p) for p in FITTED_PARTS]
+    keep = np.isin(part, fitted_ids)
+    idx = np.flatnonzero(keep)
+    remap = np.full(len(base), -1, np.int64)
+    remap[idx] = np.arange(len(idx))
+    sub = remap[faces[keep[faces].all(axis=1)]]
+    return Template(base, faces, part, idx, sub, np.ones(len(idx), bool), int(subdivisions), identity)
+
+
+def fit_template(
+    template: Template,
+    target: Targets,
+    model_vertices: np.ndarray,
+    target_points: np.ndarray,
+    weights: np.ndarray,
+    *,
+    distance_threshold: float = 0.01,
+    steps=NICP_STEPS,
+    model_side=None,
+) -> np.ndarray:
+    """Step 3: the base vertices (W0, 3) after the non-rigid fit onto ``target`` (the
+    user's skin in the model frame), eyes, teeth and tongue carried along.
+
+    ``model_vertices`` (K,) the base vertices of the landmark pairs' model side,
+    ``target_points`` (K, 3) the user's landmarks in the model frame, ``weights`` (K,)
+    their weights. With ``model_side`` (K, 3) the model side is points on the template
+    instead: each enters as its nearest fitted base vertex, asked to move as the point
+    should (its target shifted by the same offset), so that a mesh equal to the template
+    needs no motion. (Not as a triangle and barycentrics: a barycentric landmark term
+    solves each corner as if the other two stayed, which overshoots up to 3x.)"""
+    from scipy.spatial import cKDTree
+
+    src = template.base[template.fitted_vertices]
+    if model_side is None:
+        positions = {int(v): k for k, v in enumerate(template.fitted_vertices)}
+        lmk = np.array([positions.get(int(v), -1) for v in model_vertices], np.int64)
+        offset = 0.0
+    else:
+        lmk = cKDTree(src).query(model_side)[1]
+        offset = src[lmk] - model_side
+    ok = lmk >= 0
+    result = nonrigid_icp(
+        src,
+        template.fitted_faces,
+        target,
+        active=template.active,
+        landmarks=lmk[ok],
+        landmark_targets=(target_points + offset)[ok],
+        landmark_weights=weights[ok],
+        steps=steps,
+        distance_threshold=distance_threshold,
+    )
+    moved = template.base.copy()
+    moved[template.fitted_vertices] = result.vertices
+    return carry_template_parts(template, moved)
+
+
+CARRY_NEIGHBOURS = 64
+"""Fitted vertices nearest to a carried part whose motion defines its similarity."""
+
+
+def carry_template_parts(template: Template, moved: np.ndarray) -> np.ndarray:
+    """Every model piece the fit did not deform (eyes, teeth, tongue) moved by the
+    similarity that best maps the :data:`CARRY_NEIGHBOURS` fitted vertices nearest to it
+    from the template to ``moved`` (W0, 3), so it keeps its shape and its place in the head."""
+    from scipy.spatial import cKDTree
+
+    out = moved.copy()
+    fitted = template.fitted_vertices
+    carried = np.setdiff1d(np.arange(len(template.base)), fitted)
+    if len(carried) == 0:
+        return out
+    piece = components(template.faces, len(template.base))
+    tree = cKDTree(template.base[fitted])
+    for p in np.unique(piece[carried]):
+        ids = carried[piece[carried] == p]
+        k = min(CARRY_NEIGHBOURS, len(fitted))
+        near = np.unique(tree.query(template.base[ids], k=k)[1].reshape(-1))[: 4 * k]
+        src, dst = template.base[fitted[near]], moved[fitted[near]]
+        if np.allclose(src, dst, atol=1e-12):
+            continue
+        s = similarity_from_points(src, dst)
+        out[ids] = s.apply(template.base[ids])
+    return out
 
 
 # --- dense map ----------------------------------------------------------------------------
@@ -209,7 +491,7 @@ class SurfaceMap:
 
     ``face`` (M,) int64: triangle of the level's faces (-1: unmapped); ``bary`` (M, 3)
     float64 barycentrics there; ``distance_mm`` (M,) float64 distance to the surface they
-    were mapped onto (model mm).
+    were mapped onto (model mm; inf where not mapped at all).
     """
 
     face: np.ndarray
@@ -241,37 +523,40 @@ def surface_map(
     point_part=None,
 ) -> SurfaceMap:
     """Closest points of ``points`` (M, 3) on a surface (``surface_vertices`` (W, 3), model
-    frame, metres; ``faces`` (F, 3)) by :func:`trimesh.proximity.closest_point`; points
-    farther than ``max_distance_mm`` are unmapped.
+    frame, metres; ``faces`` (F, 3)); points farther than ``max_distance_mm`` are unmapped.
 
     With ``face_part`` (F,) int (the model's pieces: :func:`face_parts`) and
     ``point_group`` (M,) int (e.g. the connected pieces of the user's mesh), every group
     is mapped only onto the one part most of its points are closest to (see
     :func:`group_parts`), so that skin next to an eyeball, or a lip next to the teeth,
     does not land on the wrong piece. ``point_part`` (M,) int instead names each point's
-    part directly (-1: any).
+    part directly (-1: any part; -2: not mapped at all).
     """
-    import trimesh
-
     v = np.asarray(surface_vertices, np.float64)
     f = np.asarray(faces, np.int64)
     pts = np.asarray(points, dtype=np.float64)
-    closest, distance, tid = trimesh.proximity.closest_point(trimesh.Trimesh(v, f, process=False), pts)
+    m = len(pts)
+    face = np.full(m, -1, np.int64)
+    bary = np.zeros((m, 3))
+    bary[:, 0] = 1.0
+    dist = np.full(m, np.inf)
+    want = np.full(m, -1, np.int64) if point_part is None else np.asarray(point_part, np.int64)
+    todo = np.flatnonzero(want != -2)
+    if len(todo):
+        hit = SurfaceQuery(v, f).closest(pts[todo])
+        face[todo], bary[todo], dist[todo] = hit.face, hit.bary, hit.distance
     if face_part is not None and (point_group is not None or point_part is not None):
         face_part = np.asarray(face_part)
-        wanted = group_parts(face_part[tid], point_group) if point_part is None else np.asarray(point_part)
-        for part in np.unique(wanted[wanted >= 0]):
-            wrong = np.flatnonzero((wanted == part) & (face_part[tid] != part))
+        if point_part is None:
+            want = group_parts(face_part[face], point_group)
+        for part in np.unique(want[want >= 0]):
+            wrong = np.flatnonzero((want == part) & (face_part[np.maximum(face, 0)] != part))
             if len(wrong):
                 keep = np.flatnonzero(face_part == part)
-                sub = trimesh.Trimesh(v, f[keep], process=False)
-                c, d, t = trimesh.proximity.closest_point(sub, pts[wrong])
-                closest[wrong], distance[wrong], tid[wrong] = c, d, keep[t]
-    bary = trimesh.triangles.points_to_barycentric(v[f[tid]], closest)
-    bary = np.clip(bary, 0.0, 1.0)
-    bary /= bary.sum(axis=1, keepdims=True)
-    d_mm = 1000.0 * distance
-    face = np.where(d_mm <= max_distance_mm, tid, -1).astype(np.int64)
+                hit = SurfaceQuery(v, f[keep]).closest(pts[wrong])
+                face[wrong], bary[wrong], dist[wrong] = keep[hit.face], hit.bary, hit.distance
+    d_mm = 1000.0 * dist
+    face = np.where(d_mm <= max_distance_mm, face, -1).astype(np.int64)
     return SurfaceMap(face, bary, d_mm)
 
 
@@ -297,30 +582,77 @@ def face_parts(model: FaceModel, subdivisions: int) -> np.ndarray:
 def mesh_pieces(faces, n_vertices: int, vertices=None) -> np.ndarray:
     """(V,) connected-piece label of each vertex (vertices at one position joined when
     ``vertices`` is given, so UV seams do not cut pieces)."""
-    import scipy.sparse as sp
-    from scipy.sparse.csgraph import connected_components
-
-    f = np.asarray(faces, np.int64)
-    ids = np.arange(n_vertices)
-    if vertices is not None:
-        _, ids = np.unique(np.asarray(vertices), axis=0, return_inverse=True)
-        ids = ids.reshape(-1)
-    n = int(ids.max()) + 1
-    g = ids[f]
-    rows, cols = np.r_[g[:, 0], g[:, 1]], np.r_[g[:, 1], g[:, 2]]
-    _, label = connected_components(sp.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n)), directed=False)
-    return label[ids]
+    join = None if vertices is None else np.unique(np.asarray(vertices), axis=0, return_inverse=True)[1].reshape(-1)
+    return components(faces, n_vertices, join=join)
 
 
-# --- registration -----------------------------------------------------------------------
+def dense_map(
+    model: FaceModel, fitted: np.ndarray, points, parts: HeadParts, *, normals=None, piece_of=None
+) -> SurfaceMap:
+    """Step 4: user vertices ``points`` (V, 3, model frame) on the fitted level surface
+    ``fitted`` (split vertices of a level). Skin onto the model's skin piece, each rigid
+    piece onto the model part most of its points are closest to, follow pieces not mapped
+    (``piece_of`` (V,) the vertices' pieces, default ``parts.piece``). With ``normals``
+    (V, 3, model frame), a skin vertex whose normal is more than :data:`MAP_NORMAL_DEG`
+    from the fitted surface's there is unmapped: a surface the model does not have
+    (inside the nostrils, an eye socket behind the eyeball) is not paired with one it has."""
+    level = _level_of(model, fitted)
+    lv = model.level(level)
+    fpart = face_parts(model, level)
+    skin_piece = int(np.bincount(fpart[lv.part[lv.topology.faces[:, 0]] == 0]).argmax())
+    piece = parts.piece if piece_of is None else np.asarray(piece_of)
+    role = np.asarray(parts.role)[piece]
+    want = np.where(role == "skin", skin_piece, np.where(role == "follow", -2, -1))
+    vmap = surface_map(fitted, lv.topology.faces, points, face_part=fpart, point_part=want)
+    if normals is not None:
+        from ..io.meshfiles import welded_normals
+
+        surface_n = vmap.interpolate(lv.topology.faces, welded_normals(fitted, lv.topology.faces))
+        user_n = np.asarray(normals, np.float64)
+        cos = np.einsum("ij,ij->i", surface_n, user_n) / np.maximum(
+            np.linalg.norm(surface_n, axis=1) * np.linalg.norm(user_n, axis=1), 1e-12
+        )
+        vmap.face[(role == "skin") & (cos < np.cos(np.radians(MAP_NORMAL_DEG)))] = -1
+    rigid = np.flatnonzero((role == "rigid") & (vmap.face >= 0))
+    if len(rigid):  # each rigid piece onto one model part
+        by_piece = surface_map(
+            fitted, lv.topology.faces, np.asarray(points)[rigid], face_part=fpart, point_group=piece[rigid]
+        )
+        vmap.face[rigid], vmap.bary[rigid], vmap.distance_mm[rigid] = by_piece.face, by_piece.bary, by_piece.distance_mm
+    return vmap
+
+
+def _level_of(model: FaceModel, fitted: np.ndarray) -> int:
+    for s in range(4):
+        if len(model.level(s).uv) == len(fitted):
+            return s
+    raise InputError(f"fitted: {len(fitted)} vertices match no subdivision level of the model")
+
+
+# --- residual ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class PartResidual:
+    """The fit on one part of the user's mesh (model mm): ``name``, ``role``, ``vertices``,
+    ``mapped`` fraction, ``rms_mm`` / ``p95_mm`` of the mapped ones (NaN: none mapped)."""
+
+    name: str
+    role: str
+    vertices: int
+    mapped: float
+    rms_mm: float
+    p95_mm: float
 
 
 @dataclass(frozen=True)
 class FitResidual:
-    """How well the model fits (model mm): ``rms_mm``, ``mean_mm``, ``p95_mm``, ``max_mm``
-    of the mapped user vertices' distances to the fitted surface; ``landmark_rms_mm`` after
-    the similarity alone; ``mapped`` fraction of user vertices mapped; ``flipped`` fraction
-    of template faces turned over."""
+    """How well the model fits the user's skin (model mm): ``rms_mm``, ``mean_mm``,
+    ``p95_mm``, ``max_mm`` of the mapped skin vertices' distances to the fitted surface;
+    ``landmark_rms_mm`` the weighted RMS of the landmarks after the similarity alone;
+    ``mapped`` fraction of skin vertices mapped; ``flipped`` fraction of fitted template
+    faces turned over; ``parts`` per part of the user's mesh (skin split by material and
+    face region) for the diagnostics; ``worst`` the skin part with the largest RMS."""
 
     rms_mm: float
     mean_mm: float
@@ -329,6 +661,169 @@ class FitResidual:
     landmark_rms_mm: float
     mapped: float
     flipped: float
+    parts: tuple[PartResidual, ...] = ()
+    worst: str = ""
+
+
+def _stats(d: np.ndarray) -> tuple[float, float]:
+    return (float(np.sqrt(np.mean(d**2))), float(np.percentile(d, 95))) if len(d) else (np.nan, np.nan)
+
+
+def _face_region(model: FaceModel, template: Template, surface_points: np.ndarray) -> np.ndarray:
+    """(M,) index into :data:`REGIONS` of model-frame points near the template's surface:
+    the iBUG group of the nearest model landmark, or 'the back of the head and neck'
+    beyond :data:`REGION_REACH_MM` of every landmark."""
+    from scipy.spatial import cKDTree
+
+    lmk = template.base[model.level(0).topology.weld[model.landmark_indices]]
+    group = np.empty(68, np.int64)
+    for g, (_, idx) in enumerate(IBUG68_GROUPS.items()):
+        group[list(idx)] = g
+    d, i = cKDTree(lmk).query(surface_points)
+    return np.where(1000.0 * d > REGION_REACH_MM, len(IBUG68_GROUPS), group[i])
+
+
+REGIONS = (*IBUG68_GROUPS, "back of the head and neck")
+REGION_REACH_MM = 40.0
+
+
+def fit_residual(
+    model: FaceModel,
+    template: Template,
+    vmap: SurfaceMap,
+    parts: HeadParts,
+    points: np.ndarray,
+    *,
+    landmark_rms_mm: float,
+    flipped: float,
+    piece_of=None,
+    face_material=None,
+    material_names=(),
+    faces=None,
+) -> FitResidual:
+    """Step 5: the residual over the mapped skin, overall and per part (the user's pieces
+    by name, and the skin split by material and face region)."""
+    piece = parts.piece if piece_of is None else np.asarray(piece_of)
+    role = np.asarray(parts.role)[piece]
+    skin = role == "skin"
+    d_all = vmap.distance_mm
+    ok = vmap.mapped
+    d = d_all[skin & ok]
+    if len(d) == 0:
+        d = np.array([np.inf])
+    records = []
+    names = np.asarray(parts.name)[piece]
+    for name in dict.fromkeys(names[~skin]):
+        sel = (names == name) & ~skin
+        r = np.asarray(parts.role)[piece[sel][0]]
+        if r == "follow":
+            continue
+        rms, p95 = _stats(d_all[sel & ok])
+        records.append(PartResidual(str(name), str(r), int(sel.sum()), float(ok[sel].mean()), rms, p95))
+    material = np.full(len(points), "", object)
+    if face_material is not None and faces is not None and len(material_names):
+        fm = np.asarray(face_material)
+        for k in range(3):
+            material[np.asarray(faces)[:, k]] = np.where(fm >= 0, np.asarray(material_names, object)[fm], "")
+    region = np.full(len(points), len(REGIONS) - 1)
+    region[skin] = _face_region(model, template, np.asarray(points)[skin])
+    worst, worst_rms = "", -1.0
+    for m in dict.fromkeys(material[skin]):
+        for g, gname in enumerate(REGIONS):
+            sel = skin & (material == m) & (region == g)
+            if sel.sum() < 20:
+                continue
+            rms, p95 = _stats(d_all[sel & ok])
+            name = f"{m}, {gname}" if m else gname
+            records.append(PartResidual(name, "skin", int(sel.sum()), float(ok[sel].mean()), rms, p95))
+            if np.isfinite(rms) and rms > worst_rms:
+                worst, worst_rms = name, rms
+    rms, p95 = _stats(d)
+    return FitResidual(
+        rms_mm=rms,
+        mean_mm=float(d.mean()),
+        p95_mm=p95,
+        max_mm=float(d.max()),
+        landmark_rms_mm=float(landmark_rms_mm),
+        mapped=float(ok[skin].mean()) if skin.any() else 0.0,
+        flipped=float(flipped),
+        parts=tuple(records),
+        worst=worst,
+    )
+
+
+# --- landmarks and similarity, checked before any heavy work ------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class LandmarkFit:
+    """Steps 1-2: the landmark pairs, the model side (``model_vertices`` (K,) base vertices,
+    or ``model_side`` (K, 3) points on the template), the robust similarity, the pairs'
+    final ``weights`` and their weighted RMS after it (model mm)."""
+
+    pairs: LandmarkPairs
+    model_vertices: np.ndarray
+    model_side: np.ndarray | None
+    similarity: Similarity
+    weights: np.ndarray
+    residual_mm: np.ndarray
+    landmark_rms_mm: float
+
+
+def fit_landmarks(
+    model: FaceModel,
+    vertices,
+    faces,
+    landmarks,
+    *,
+    landmark_vertices=None,
+    model_landmarks=None,
+    template: str = "default",
+    check: bool = True,
+) -> LandmarkFit:
+    """Steps 1-2 alone (milliseconds): parse the landmarks, check that points lie on the
+    mesh (``vertices`` (V, 3), ``faces`` (F, 3)), pair them with the model's and fit the
+    robust similarity; with ``check``, landmarks that fit no similarity are a
+    :class:`~eri3d.errors.FitError` naming the likely mistake. Arguments as
+    :func:`register_to_model`."""
+    pairs = landmark_pairs(landmarks, vertices if landmark_vertices is None else landmark_vertices)
+    if not pairs.from_index:
+        check_landmarks_on_surface(pairs.points, SurfaceQuery(vertices, faces))
+    model_side = None
+    if model_landmarks is not None:
+        model_side = np.asarray(model_landmarks, dtype=np.float64)
+        if model_side.shape != (68, 3):
+            raise InputError(f"model_landmarks: shape {model_side.shape}; expected (68, 3) points (NaN for none)")
+        both = np.isfinite(model_side[pairs.model_index]).all(axis=1)
+        pairs = LandmarkPairs(
+            tuple(n for n, ok in zip(pairs.names, both) if ok),
+            pairs.model_index[both],
+            pairs.points[both],
+            pairs.from_index,
+        )
+        if len(pairs.names) < MIN_LANDMARKS:
+            raise InputError(
+                f"landmarks: only {len(pairs.names)} of them have a point on the model side too; expected at "
+                f"least {MIN_LANDMARKS}"
+            )
+        model_side = model_side[pairs.model_index]
+    weld0 = model.level(0).topology.weld
+    lmk_base = weld0[model.landmark_indices[pairs.model_index]]
+    base = model.level(0).topology.position_matrix @ model.identity_vertices(template)
+    model_pts = base[lmk_base] if model_side is None else model_side
+    base_w = np.where(pairs.model_index < 17, CONTOUR_WEIGHT, 1.0)
+    sim, weights, lmk_res = robust_similarity(model_pts, pairs.points, base_w)
+    landmark_rms = float(np.sqrt(np.sum(weights * lmk_res**2) / max(weights.sum(), 1e-12)))
+    if check and landmark_rms > MAX_LANDMARK_RMS_MM:
+        raise FitError(
+            f"landmarks: after the best rotation, scale and translation they are {landmark_rms:.1f} mm (weighted "
+            f"RMS, at the model's scale) from the model's; expected at most {MAX_LANDMARK_RMS_MM:g} mm."
+            + diagnose_landmarks(model_pts, pairs.points, pairs.names)
+        )
+    return LandmarkFit(pairs, lmk_base, model_side, sim, weights, lmk_res, landmark_rms)
+
+
+# --- registration -----------------------------------------------------------------------
 
 
 @dataclass(frozen=True, eq=False)
@@ -344,6 +839,8 @@ class Registration:
     vertex_map : SurfaceMap           each user vertex on the fitted surface.
     residual : FitResidual
     template : str                    the identity fitted.
+    landmarks : LandmarkPairs         the pairs used; ``landmark_weights`` (K,) their final weights.
+    parts : HeadParts                 the user's mesh split into skin, rigid and follow parts.
     """
 
     similarity: Similarity
@@ -354,18 +851,14 @@ class Registration:
     residual: FitResidual
     template: str = "default"
     landmarks: LandmarkPairs | None = field(default=None, repr=False)
+    landmark_weights: np.ndarray | None = field(default=None, repr=False)
+    parts: HeadParts | None = field(default=None, repr=False)
 
     def to_model_frame(self, mesh: TexturedMesh) -> TexturedMesh:
         """A user-frame mesh moved into the model frame (positions by the inverse
         similarity, normals by its rotation), e.g. to render it under a :class:`Scene`."""
         s = self.similarity
         return TexturedMesh(s.invert(mesh.vertices), mesh.faces, mesh.uv, s.unrotate(mesh.normals), mesh.texture)
-
-
-def _welded_base(model: FaceModel, identity: str):
-    lv = model.level(0)
-    weld = lv.topology.weld
-    return lv.topology.position_matrix @ model.identity_vertices(identity), weld[lv.topology.faces], weld
 
 
 def _flipped_fraction(before: np.ndarray, after: np.ndarray, faces: np.ndarray) -> float:
@@ -377,6 +870,19 @@ def _flipped_fraction(before: np.ndarray, after: np.ndarray, faces: np.ndarray) 
     return float(np.mean(np.einsum("ij,ij->i", a[ok], b[ok]) < 0))
 
 
+def _skin_target(mesh: TexturedMesh, skin: np.ndarray, user: np.ndarray) -> Targets:
+    """The user's skin in the model frame, welded by position (so UV seams are no border),
+    zero-area triangles dropped (they have no normal)."""
+    f = mesh.faces[skin[mesh.faces].all(axis=1)]
+    positions, inverse = np.unique(user, axis=0, return_inverse=True)
+    welded = inverse.reshape(-1)[f]
+    tri = positions[welded]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    if not np.any(area > 1e-14):
+        raise FitError("mesh: its skin has no triangle of non-zero area to fit the face model to")
+    return Targets(positions, welded[area > 1e-14])
+
+
 def register_to_model(
     model: FaceModel,
     mesh: TexturedMesh,
@@ -385,9 +891,13 @@ def register_to_model(
     subdivisions: int = 2,
     template: str = "default",
     distance_threshold: float = 0.01,
-    steps=NRICP_STEPS,
+    steps=NICP_STEPS,
     check: bool = True,
     model_landmarks=None,
+    parts: HeadParts | None = None,
+    landmark_vertices=None,
+    face_material=None,
+    material_names=(),
 ) -> Registration:
     """Fit the face model to a user's mesh (see the module docstring for the steps).
 
@@ -405,127 +915,103 @@ def register_to_model(
     distance_threshold : float
         Metres (model frame): farther template points get no data term in the ICP.
     steps
-        :func:`~trimesh.registration.nricp_amberg`'s schedule.
+        The non-rigid ICP's schedule (:data:`NICP_STEPS`).
     check : bool
         Raise :class:`~eri3d.errors.FitError` on a failed fit (see the module docstring);
-        ``False`` returns it with its residual (for measuring).
+        ``False`` returns it with its residual (for measuring and diagnostics).
     model_landmarks : (68, 3) float, optional
         The model side of the pairs as points on ``template``'s neutral surface (model
         frame, metres, iBUG-68 order, NaN where there is none) instead of the model's
-        landmark vertices: for landmarks found by a detector, where that detector puts
-        them on the model (:func:`eri3d.meshes.autolandmarks.model_landmarks`), so that
-        the scheme's own definition of each point cancels. Only landmarks with a point on
-        both sides are paired. Each point enters the ICP as its nearest vertex of the base
-        mesh, asked to move as the point should (its target shifted by the same offset),
-        so that a mesh equal to the template needs no motion.
+        landmark vertices: for landmarks found by a detector
+        (:func:`eri3d.meshes.autolandmarks.model_landmarks`). Only landmarks with a point on
+        both sides are paired.
+    parts : HeadParts, optional
+        ``mesh``'s parts (:func:`eri3d.meshes.parts.find_parts`); default found from the
+        mesh alone (pieces, geometry).
+    landmark_vertices : (N, 3) float, optional
+        The positions vertex-index landmarks refer to (a file's own index space, e.g.
+        :meth:`eri3d.io.meshfiles.MeshData.file_positions`); default ``mesh.vertices``.
+    face_material, material_names
+        Per-triangle material of ``mesh`` and the names, to name parts in the residual.
 
     Returns
     -------
     Registration
     """
-    import trimesh
-
     if not isinstance(mesh, TexturedMesh):
         raise InputError(f"mesh: expected a TexturedMesh (eri3d.meshes.prepare_user_mesh), got {type(mesh).__name__}")
-    pairs = landmark_pairs(landmarks, mesh.vertices)
-    model_side = None
-    if model_landmarks is not None:
-        model_side = np.asarray(model_landmarks, dtype=np.float64)
-        if model_side.shape != (68, 3):
-            raise InputError(f"model_landmarks: shape {model_side.shape}; expected (68, 3) points (NaN for none)")
-        both = np.isfinite(model_side[pairs.model_index]).all(axis=1)
-        pairs = LandmarkPairs(
-            tuple(n for n, ok in zip(pairs.names, both) if ok), pairs.model_index[both], pairs.points[both]
-        )
-        if len(pairs.names) < MIN_LANDMARKS:
-            raise InputError(
-                f"landmarks: only {len(pairs.names)} of them have a point on the model side too; expected at "
-                f"least {MIN_LANDMARKS}"
-            )
-    base, base_faces, weld0 = _welded_base(model, template)
-    lv = model.level(subdivisions)
-    welded_s = lv.topology.position_matrix @ base
-    # The ICP moves the base mesh's vertices placed where the level's surface has them
-    # (base vertices keep their index at every level), so a perfect fit is no motion;
-    # the level's surface is then the template's plus the motion, subdivided.
-    on_surface = welded_s[: len(base)]
-    if model_side is None:
-        model_lmk = weld0[model.landmark_indices[pairs.model_index]]
-        model_pts, offset = on_surface[model_lmk], 0.0
-    else:
-        # A point on the surface enters the ICP as its nearest base vertex, asked to move as
-        # the point should (its target shifted by the same offset). Not as a triangle and
-        # barycentrics: trimesh's barycentric landmark term solves each corner as if the other
-        # two stayed, which overshoots (a point at the triangle's centre moves 3x as far).
-        from scipy.spatial import cKDTree
-
-        model_pts = model_side[pairs.model_index]
-        used = np.unique(base_faces)
-        model_lmk = used[cKDTree(on_surface[used]).query(model_pts)[1]]
-        offset = on_surface[model_lmk] - model_pts
-    sim = similarity_from_points(model_pts, pairs.points)
-    target_lmk = sim.invert(pairs.points)
-    landmark_rms = 1000.0 * float(np.sqrt(np.mean(np.sum((target_lmk - model_pts) ** 2, axis=1))))
-    if check and landmark_rms > MAX_LANDMARK_RMS_MM:
-        raise FitError(
-            f"landmarks: after the best rotation, scale and translation they are {landmark_rms:.1f} mm (RMS, at "
-            f"the model's scale) from the model's; expected at most {MAX_LANDMARK_RMS_MM:g} mm. Check that they "
-            "are in iBUG-68 order (image-left = the subject's right) and on the face"
-        )
+    fit = fit_landmarks(
+        model,
+        mesh.vertices,
+        mesh.faces,
+        landmarks,
+        landmark_vertices=landmark_vertices,
+        model_landmarks=model_landmarks,
+        template=template,
+        check=check,
+    )
+    pairs, sim, weights, landmark_rms = fit.pairs, fit.similarity, fit.weights, fit.landmark_rms_mm
+    model_side, lmk_base = fit.model_side, fit.model_vertices
+    if parts is None:
+        parts = find_parts(mesh.vertices, mesh.faces, landmarks=pairs.points)
+    tpl = template_for_fit(model, template, subdivisions)
     user = sim.invert(mesh.vertices)
-    positions, inverse = np.unique(user, axis=0, return_inverse=True)
-    welded = inverse.reshape(-1)[mesh.faces]
-    tri = positions[welded]
-    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
-    # zero-area faces give the ICP's closest points no barycentrics (NaN normals)
-    target = trimesh.Trimesh(positions, welded[area > 1e-14], process=False)
-    source = trimesh.Trimesh(on_surface.copy(), base_faces, process=False)
-    moved = trimesh.registration.nricp_amberg(
-        source,
+    skin = parts.skin
+    target = _skin_target(mesh, skin, user)
+    moved = fit_template(
+        tpl,
         target,
-        source_landmarks=model_lmk,
-        target_positions=target_lmk + offset,
-        steps=[list(s) for s in steps],
-        distance_threshold=distance_threshold / source.scale,
+        lmk_base,
+        sim.invert(pairs.points),
+        weights,
+        distance_threshold=distance_threshold,
+        steps=steps,
+        model_side=model_side,
     )
-    fitted = (welded_s + lv.topology.position_matrix @ (moved - on_surface))[lv.topology.weld]
-    vmap = surface_map(
-        fitted,
-        lv.topology.faces,
+    lv = model.level(subdivisions)
+    welded_s = lv.topology.position_matrix @ tpl.base
+    fitted = (welded_s + lv.topology.position_matrix @ (moved - tpl.base))[lv.topology.weld]
+    vmap = dense_map(model, fitted, user, parts, normals=sim.unrotate(mesh.normals))
+    fit_faces = tpl.fitted_faces
+    flipped = _flipped_fraction(tpl.base[tpl.fitted_vertices], moved[tpl.fitted_vertices], fit_faces)
+    residual = fit_residual(
+        model,
+        tpl,
+        vmap,
+        parts,
         user,
-        face_part=face_parts(model, subdivisions),
-        point_group=mesh_pieces(mesh.faces, len(user), user),
-    )
-    d = vmap.distance_mm[vmap.mapped]
-    if len(d) == 0:
-        d = np.array([np.inf])
-    residual = FitResidual(
-        rms_mm=float(np.sqrt(np.mean(d**2))),
-        mean_mm=float(d.mean()),
-        p95_mm=float(np.percentile(d, 95)),
-        max_mm=float(d.max()),
         landmark_rms_mm=landmark_rms,
-        mapped=float(vmap.mapped.mean()),
-        flipped=_flipped_fraction(on_surface, moved, base_faces),
+        flipped=flipped,
+        face_material=face_material,
+        material_names=material_names,
+        faces=mesh.faces,
     )
-    reg = Registration(sim, int(subdivisions), lv.topology.faces, fitted, vmap, residual, template, pairs)
+    reg = Registration(
+        sim, int(subdivisions), lv.topology.faces, fitted, vmap, residual, template, pairs, weights, parts
+    )
     if check:
         check_fit(reg)
     return reg
 
 
 def check_fit(reg: Registration) -> None:
-    """Raise :class:`~eri3d.errors.FitError` if ``reg`` fails a bound of the module docstring."""
+    """Raise :class:`~eri3d.errors.FitError` if ``reg`` fails a bound of the module
+    docstring; the message names the worst part of the skin."""
     r = reg.residual
     problems = []
+    if r.landmark_rms_mm > MAX_LANDMARK_RMS_MM:
+        problems.append(
+            f"the landmarks lie {r.landmark_rms_mm:.1f} mm (weighted RMS) from the model's after the best similarity "
+            f"(expected at most {MAX_LANDMARK_RMS_MM:g} mm)"
+        )
     if r.mapped < MIN_MAPPED:
         problems.append(
-            f"only {100 * r.mapped:.0f}% of the mesh's vertices lie within {MAP_DISTANCE_MM:g} mm of the fitted "
+            f"only {100 * r.mapped:.0f}% of the mesh's skin lies within {MAP_DISTANCE_MM:g} mm of the fitted "
             f"model (expected at least {100 * MIN_MAPPED:.0f}%)"
         )
     if r.rms_mm > MAX_RMS_MM or r.p95_mm > MAX_P95_MM:
         problems.append(
-            f"the mesh lies {r.rms_mm:.2f} mm (RMS) / {r.p95_mm:.2f} mm (95th percentile) from the fitted model; "
+            f"the skin lies {r.rms_mm:.2f} mm (RMS) / {r.p95_mm:.2f} mm (95th percentile) from the fitted model; "
             f"expected at most {MAX_RMS_MM:g} / {MAX_P95_MM:g} mm"
         )
     if r.flipped > MAX_FLIPPED:
@@ -533,8 +1019,12 @@ def check_fit(reg: Registration) -> None:
             f"the fit turned {100 * r.flipped:.1f}% of the model's faces over (at most {100 * MAX_FLIPPED:.1f}%)"
         )
     if problems:
+        worst = next((p for p in r.parts if p.name == r.worst), None)
+        where = f" Worst part: {worst.name} ({worst.rms_mm:.2f} mm RMS)." if worst is not None else ""
         raise FitError(
             "mesh: the face model does not fit it: "
             + "; ".join(problems)
-            + ". Is it a human head in one piece, with the landmarks in iBUG-68 order?"
+            + "."
+            + where
+            + " Is it a human head, with the landmarks in iBUG-68 order?"
         )

@@ -35,6 +35,8 @@ import numpy as np
 
 from ..errors import InputError
 from ..faces.model import FaceModel
+from ..geometry.closest import SurfaceQuery
+from ..geometry.graph import adjacency, smooth_vertex_values, weld_by_position
 from ..geometry.mesh import TexturedMesh
 from ..io.meshfiles import MeshData, welded_normals
 from ..render.scene import Scene
@@ -51,9 +53,12 @@ __all__ = [
     "texel_map",
     "local_frames",
     "transfer_expression",
+    "move_parts",
     "resample_ratio",
     "UserMappingResult",
     "map_to_user_mesh",
+    "register_user_mesh",
+    "file_positions",
 ]
 
 Frames = Literal["local", "global"]
@@ -104,7 +109,10 @@ def texel_map(model: FaceModel, reg: Registration, user: TexturedMesh, uvmap: UV
     allowed = UV_STRETCH_SLACK * stretch[np.maximum(vm.face, 0)][user.faces].max(axis=1)
     points = reg.similarity.invert(user.vertices)
     smooth &= _uv_stretch(points, user.faces, corner_uv) <= allowed
-    cov = uvmap.coverage
+    if reg.parts is not None:  # only the skin carries the ERI; eyes, teeth, lashes keep their texture
+        cov = uvmap.coverage & reg.parts.skin[user.faces].all(axis=1)[np.maximum(uvmap.face_id, 0)]
+    else:
+        cov = uvmap.coverage
     out = uvmap.interpolate(corner_uv)
     valid = cov.copy()
     exact = cov & ~smooth[np.maximum(uvmap.face_id, 0)]
@@ -183,26 +191,10 @@ averaged: the frames follow the face's shape at that scale, not a lip's edge."""
 def _smooth_normals(vertices, faces, subdivisions: int) -> np.ndarray:
     """(V, 3) welded unit normals averaged over neighbours (graph smoothing on the welded
     surface) for about :data:`FRAME_SMOOTHING_MM`."""
-    import scipy.sparse as sp
-
     v = np.asarray(vertices, np.float64)
-    _, ids = np.unique(v, axis=0, return_inverse=True)
-    ids = ids.reshape(-1)
-    n = int(ids.max()) + 1
-    g = ids[faces]
-    rows = np.r_[g[:, 0], g[:, 1], g[:, 2], g[:, 1], g[:, 2], g[:, 0]]
-    cols = np.r_[g[:, 1], g[:, 2], g[:, 0], g[:, 0], g[:, 1], g[:, 2]]
-    adj = sp.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n)).tocsr()
-    adj.data[:] = 1.0
-    adj = adj + sp.identity(n, format="csr")
-    adj = sp.diags(1.0 / np.asarray(adj.sum(axis=1)).ravel()) @ adj
-    welded = np.zeros((n, 3))
-    welded[ids] = welded_normals(v, faces)
     edge = float(np.median(np.linalg.norm(v[faces[:, 0]] - v[faces[:, 1]], axis=1)))
-    steps = int(np.ceil((FRAME_SMOOTHING_MM / 1000.0 / max(edge, 1e-6)) ** 2))
-    for _ in range(min(steps, 400)):
-        welded = adj @ welded
-    return _unit(welded)[ids]
+    steps = min(int(np.ceil((FRAME_SMOOTHING_MM / 1000.0 / max(edge, 1e-6)) ** 2)), 400)
+    return _unit(smooth_vertex_values(welded_normals(v, faces), faces, steps, join=weld_by_position(v)))
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -220,7 +212,8 @@ def transfer_expression(
     frames: Frames = "local",
 ) -> np.ndarray:
     """B' vertices: ``user``'s vertices (V, 3) (its frame and units) moved by ``source``'s
-    smooth ``expression`` transferred as in the module docstring. Unmapped vertices stay."""
+    smooth ``expression`` transferred as in the module docstring, part by part
+    (:attr:`Registration.parts`; see :func:`move_parts` for the rules)."""
     if frames not in ("local", "global"):
         raise InputError(f"frames: {frames!r}; expected 'local' or 'global'")
     s = reg.subdivisions
@@ -246,10 +239,160 @@ def transfer_expression(
         unreliable = np.einsum("ij,ij->i", n_a, n_b) < np.cos(np.radians(MAX_FRAME_ANGLE_DEG))
         d_b[unreliable] = d_at[unreliable]
     d_b[~ok] = 0.0
-    return user.vertices + reg.similarity.scale * reg.similarity.rotate(d_b)
+    points = reg.similarity.invert(user.vertices)
+    moved = move_parts(points, user.faces, d_b, d_at, ok, reg.parts)
+    return reg.similarity.apply(moved)
+
+
+RIGID_NEIGHBOURS = 200
+"""Skin vertices nearest to a rigid part that carries it when none of the part maps onto the model."""
+
+
+def move_parts(points, faces, skin_motion, model_motion, mapped, parts=None) -> np.ndarray:
+    """The user's vertices (model frame) after the expression, by the rules of each part
+    (:mod:`eri3d.meshes.parts`):
+
+    * **skin**, mapped: moved by ``skin_motion`` (V, 3), the transferred displacement;
+      unmapped skin (a mouth socket deeper than the model's, the neck below it) by the
+      harmonic extension of its mapped neighbours' motion over the mesh (zero where a
+      piece has no mapped vertex);
+    * **rigid** (eyeballs, teeth): the rotation and translation that best fit the model's
+      own motion ``model_motion`` at the points the part maps onto (Kabsch), so eyeballs
+      and upper teeth stay with the skull, lower teeth and tongue go with the jaw, and
+      nothing bends; a part that maps nowhere goes with the nearest skin;
+    * **follow** (lashes, tear and occlusion shells): each vertex keeps its offset from
+      the closest point of the neutral skin, in that skin triangle's frame, so it rides
+      on the lid or the cheek it sits on.
+
+    ``points`` (V, 3), ``faces`` (F, 3), ``mapped`` (V,) bool; ``parts`` None: all skin.
+    """
+    from scipy.spatial import cKDTree
+
+    p = np.asarray(points, np.float64)
+    f = np.asarray(faces, np.int64)
+    n = len(p)
+    role = np.full(n, "skin", object) if parts is None else np.asarray(parts.role, object)[parts.piece]
+    piece = np.zeros(n, np.int64) if parts is None else parts.piece
+    skin = role == "skin"
+    motion = np.zeros((n, 3))
+    motion[skin & mapped] = skin_motion[skin & mapped]
+    loose = skin & ~mapped
+    if loose.any() and (skin & mapped).any():
+        motion[loose] = _harmonic_fill(p, f, motion, skin & mapped, loose)
+    out = p + motion
+    skin_ids = np.flatnonzero(skin)
+    for q in np.unique(piece[role == "rigid"]):
+        ids = np.flatnonzero(piece == q)
+        src = ids[mapped[ids]]
+        if len(src) >= 3:
+            a, b = p[src], p[src] + model_motion[src]
+        else:
+            near = skin_ids[cKDTree(p[skin_ids]).query(p[ids].mean(axis=0), k=min(RIGID_NEIGHBOURS, len(skin_ids)))[1]]
+            a, b = p[near], out[near]
+        out[ids] = _rigid_fit(a, b, p[ids])
+    follow = np.flatnonzero(role == "follow")
+    if len(follow):
+        skin_faces = f[skin[f].all(axis=1)]
+        hit = SurfaceQuery(p, skin_faces).closest(p[follow])
+        tri0, tri1 = p[skin_faces[hit.face]], out[skin_faces[hit.face]]
+        r0, r1 = _triangle_frames(tri0), _triangle_frames(tri1)
+        anchor1 = np.einsum("mk,mkc->mc", hit.bary, tri1)
+        offset = np.einsum("mij,mj->mi", r0, p[follow] - hit.point)  # in the neutral triangle's frame
+        out[follow] = anchor1 + np.einsum("mij,mj->mi", np.transpose(r1, (0, 2, 1)), offset)
+    return out
+
+
+def _rigid_fit(a: np.ndarray, b: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``x`` moved by the rotation and translation that best map points ``a`` to ``b`` (Kabsch)."""
+    ma, mb = a.mean(axis=0), b.mean(axis=0)
+    u, _, vt = np.linalg.svd((b - mb).T @ (a - ma))
+    sign = np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vt)) or 1.0])
+    rot = u @ sign @ vt
+    return (x - ma) @ rot.T + mb
+
+
+def _triangle_frames(tri: np.ndarray) -> np.ndarray:
+    """(M, 3, 3) orthonormal frames of triangles (M, 3, 3): rows edge 0->1, normal x edge, normal."""
+    e = _unit(tri[:, 1] - tri[:, 0])
+    nrm = _unit(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]))
+    return np.stack([e, np.cross(nrm, e), nrm], axis=1)
+
+
+def _harmonic_fill(points, faces, values, known, unknown) -> np.ndarray:
+    """Values (U, 3) at the ``unknown`` vertices: the harmonic extension (graph Laplacian,
+    vertices at one position joined) of ``values`` at the ``known`` ones; zero in pieces
+    with no known vertex."""
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import spsolve
+
+    ids = weld_by_position(points)
+    m = int(ids.max()) + 1
+    adj = adjacency(ids[faces], m)
+    lap = (sp.diags(np.asarray(adj.sum(axis=1)).ravel()) - adj).tocsr()
+    node_val = np.zeros((m, 3))
+    node_val[ids[known]] = values[known]
+    k_node = np.zeros(m, bool)
+    k_node[ids[known]] = True
+    u_node = np.zeros(m, bool)
+    u_node[ids[unknown]] = True
+    u_node &= ~k_node
+    ui, ki = np.flatnonzero(u_node), np.flatnonzero(k_node)
+    out_node = node_val.copy()
+    if len(ui):
+        luu = lap[ui][:, ui]
+        rhs = -(lap[ui][:, ki] @ node_val[ki])
+        # nodes of pieces without a known vertex have a singular block: regularise them to zero
+        luu = luu + sp.identity(len(ui), format="csr") * 1e-9
+        out_node[ui] = np.asarray(spsolve(luu.tocsc(), rhs)).reshape(-1, 3)
+    return out_node[ids[unknown]]
 
 
 # --- end to end -------------------------------------------------------------------------
+
+
+def file_positions(data: MeshData) -> np.ndarray:
+    """(N, 3) the positions of a file's own vertices (NaN for one no face uses): what a
+    vertex index in a landmarks file means."""
+    fv = getattr(data, "file_vertex", None)
+    if fv is None:
+        return data.vertices
+    out = np.full((int(getattr(data, "n_file_vertices", fv.max() + 1)), 3), np.nan)
+    out[fv] = data.vertices
+    return out
+
+
+def register_user_mesh(model: FaceModel, user: UserMesh, landmarks, *, part_overrides=None, **register_options):
+    """:func:`~eri3d.meshes.register.register_to_model` on a prepared user mesh: its parts
+    found on the file's own topology and names (:func:`eri3d.meshes.parts.find_parts`,
+    ``part_overrides`` ``{name: role}``), vertex-index landmarks read in the file's index
+    space."""
+    from .parts import find_parts
+    from .register import landmark_pairs
+
+    data = user.source
+    positions = file_positions(data)
+    points = landmark_pairs(landmarks, positions).points
+    face_material = getattr(data, "face_material", None)
+    materials = tuple(getattr(data, "materials", ()) or ())
+    parts = find_parts(
+        data.vertices,
+        data.faces,
+        join=getattr(data, "file_vertex", None),
+        face_material=face_material,
+        material_names=materials,
+        landmarks=points,
+        overrides=part_overrides,
+    )
+    return register_to_model(
+        model,
+        user.mesh,
+        landmarks,
+        parts=parts.carried(user.source_vertex),
+        landmark_vertices=positions,
+        face_material=face_material,
+        material_names=materials,
+        **register_options,
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -330,7 +473,9 @@ def map_to_user_mesh(
         raise InputError(f"use: {use!r}; expected 'shaded' or 'appearance'")
     user = target if isinstance(target, UserMesh) else prepare_user_mesh(target, texture_size)
     b = user.mesh
-    reg = registration or register_to_model(model, b, landmarks, subdivisions=subdivisions, **register_options)
+    if registration is None:
+        registration = register_user_mesh(model, user, landmarks, subdivisions=subdivisions, **register_options)
+    reg = registration
     s = reg.subdivisions
     size = user.uvmap.size
     a = model.mesh(source, "neutral", subdivisions=s)
