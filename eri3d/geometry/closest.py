@@ -4,7 +4,7 @@ Every mesh step that asks "where on that surface is this point" (the non-rigid f
 correspondences, the dense map of a user's mesh onto the face model, the landmark
 checks, parts that follow the skin) goes through :class:`SurfaceQuery`. libigl's query
 is exact (the true closest point over all triangles) and an order of magnitude faster
-than trimesh's rtree path (scripts/benchmarks/bench_closest.py measures both).
+than trimesh's rtree path (scripts/bench_closest.py measures both).
 """
 
 from __future__ import annotations

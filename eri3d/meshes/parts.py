@@ -213,6 +213,9 @@ def find_parts(
         diag = float(np.linalg.norm(np.ptp(v[np.unique(seed_faces)], axis=0)))
         for p in undecided:
             pv = np.unique(f[face_piece == p])
+            if len(pv) == 0:
+                role[p], why[p] = "rigid", "no triangle uses it"
+                continue
             on_skin = float(np.mean(skin_query.closest(v[pv]).distance <= TOUCH * diag))
             if on_skin >= SHELL:
                 role[p], why[p] = (

@@ -39,7 +39,8 @@
    mapped to its closest point on that surface (libigl's AABB tree): a model triangle and
    barycentrics (:class:`SurfaceMap`), valid on every identity and expression of the model
    at that level. Skin maps onto the model's skin, each rigid piece onto the one model
-   part most of its points are closest to; pieces that follow the skin are not mapped
+   rigid part (eye, teeth, tongue) most of its points are closest to, when it is within
+   :data:`RIGID_REACH_MM` (else onto the nearest skin); pieces that follow the skin are not mapped
    (they ride on the user's own skin). Vertices farther than :data:`MAP_DISTANCE_MM` are
    unmapped (outside what the model covers: hair, shoulders, the back of a full scan).
 5. **Residual** (:func:`fit_residual`): over the mapped skin, overall and per part.
@@ -47,9 +48,11 @@
 A fit is refused (:class:`~eri3d.errors.FitError`, :func:`check_fit`) when the landmarks do
 not fit by a similarity (weighted RMS above :data:`MAX_LANDMARK_RMS_MM`), when the mapped
 skin lies too far from the fitted surface (RMS above :data:`MAX_RMS_MM` or 95th percentile
-above :data:`MAX_P95_MM`), when too little of the skin is mapped (:data:`MIN_MAPPED`), or
-when the fit turned faces over (more than :data:`MAX_FLIPPED` of the template's fitted
-faces). The error names the worst part of the skin.
+above :data:`MAX_P95_MM`), when the template had to bend more than a head needs
+(:data:`MAX_DEFORMATION_RMS_MM`: a ball wraps at 0.5 mm RMS), when too little of the skin
+is mapped (:data:`MIN_MAPPED`), or when the fit turned faces over (more than
+:data:`MAX_FLIPPED` of the template's fitted faces). The error names the worst part of
+the skin.
 """
 
 from __future__ import annotations
@@ -99,6 +102,7 @@ __all__ = [
     "MAX_RMS_MM",
     "MAX_P95_MM",
     "MAX_FLIPPED",
+    "MAX_DEFORMATION_RMS_MM",
     "MIN_MAPPED",
     "MAP_DISTANCE_MM",
     "MAP_NORMAL_DEG",
@@ -116,6 +120,10 @@ MAX_P95_MM = 3.0
 """Largest 95th-percentile distance of the mapped skin (model mm)."""
 MAX_FLIPPED = 0.005
 """Largest fraction of fitted template faces whose normal the fit may turn by more than 90 degrees."""
+MAX_DEFORMATION_RMS_MM = 12.0
+"""Largest RMS motion of the fitted template's vertices beyond the similarity (model mm):
+human heads need 3-8 mm (the built-in identities 2.8-3.8, ICT FaceKit people up to 7.2);
+a ball with a head's landmarks on it needs 17."""
 MIN_MAPPED = 0.3
 """Smallest fraction of the user's skin vertices that must map onto the model."""
 MAP_DISTANCE_MM = 6.0
@@ -145,7 +153,7 @@ NICP_STEPS = (
 weight, normal weight, iterations) on the template scaled to a unit bounding-box diagonal:
 stiffness falling as in Amberg et al.; the landmarks let go before the last step, so the
 final shape is the surface's (measured on ICT FaceKit heads and the built-in identities,
-scripts/benchmarks/bench_usermesh.py and bench_realheads.py)."""
+scripts/bench_usermesh.py and scripts/bench_realheads.py)."""
 
 
 # --- similarity -------------------------------------------------------------------------
@@ -613,13 +621,33 @@ def dense_map(
             np.linalg.norm(surface_n, axis=1) * np.linalg.norm(user_n, axis=1), 1e-12
         )
         vmap.face[(role == "skin") & (cos < np.cos(np.radians(MAP_NORMAL_DEG)))] = -1
-    rigid = np.flatnonzero((role == "rigid") & (vmap.face >= 0))
-    if len(rigid):  # each rigid piece onto one model part
-        by_piece = surface_map(
-            fitted, lv.topology.faces, np.asarray(points)[rigid], face_part=fpart, point_group=piece[rigid]
-        )
-        vmap.face[rigid], vmap.bary[rigid], vmap.distance_mm[rigid] = by_piece.face, by_piece.bary, by_piece.distance_mm
+    _map_rigid_pieces(vmap, fitted, lv.topology.faces, fpart, skin_piece, np.asarray(points), piece, role == "rigid")
     return vmap
+
+
+RIGID_REACH_MM = 30.0
+"""A rigid piece of the user's mesh whose median distance to the nearest of the model's
+own rigid parts is at most this is carried by that part (however far each vertex is)."""
+
+
+def _map_rigid_pieces(vmap: SurfaceMap, fitted, faces, fpart, skin_piece, points, piece, rigid) -> None:
+    """Map each rigid user piece onto the one model part (eye, teeth, tongue) most of its
+    vertices are nearest to, when it lies within :data:`RIGID_REACH_MM` of it: what carries
+    it (the skull, the jaw) is what carries that part. A piece beyond reach keeps its skin
+    map (the nearest skin within :data:`MAP_DISTANCE_MM`), in place in ``vmap``."""
+    ids = np.flatnonzero(rigid)
+    others = np.flatnonzero(fpart != skin_piece)
+    if len(ids) == 0 or len(others) == 0:
+        return
+    hit = SurfaceQuery(fitted, faces[others]).closest(points[ids])
+    chosen = group_parts(fpart[others[hit.face]], piece[ids])
+    for q in np.unique(piece[ids]):
+        sel = ids[piece[ids] == q]
+        part = int(chosen[piece[ids] == q][0])
+        keep = np.flatnonzero(fpart == part)
+        on = SurfaceQuery(fitted, faces[keep]).closest(points[sel])
+        if 1000.0 * np.median(on.distance) <= RIGID_REACH_MM:
+            vmap.face[sel], vmap.bary[sel], vmap.distance_mm[sel] = keep[on.face], on.bary, 1000.0 * on.distance
 
 
 def _level_of(model: FaceModel, fitted: np.ndarray) -> int:
@@ -651,8 +679,10 @@ class FitResidual:
     ``p95_mm``, ``max_mm`` of the mapped skin vertices' distances to the fitted surface;
     ``landmark_rms_mm`` the weighted RMS of the landmarks after the similarity alone;
     ``mapped`` fraction of skin vertices mapped; ``flipped`` fraction of fitted template
-    faces turned over; ``parts`` per part of the user's mesh (skin split by material and
-    face region) for the diagnostics; ``worst`` the skin part with the largest RMS."""
+    faces turned over; ``deformation_rms_mm`` the RMS motion of the template's fitted
+    vertices beyond the similarity (how far it had to bend); ``parts`` per part of the
+    user's mesh (skin split by material and face region) for the diagnostics; ``worst``
+    the skin part with the largest RMS."""
 
     rms_mm: float
     mean_mm: float
@@ -661,6 +691,7 @@ class FitResidual:
     landmark_rms_mm: float
     mapped: float
     flipped: float
+    deformation_rms_mm: float = 0.0
     parts: tuple[PartResidual, ...] = ()
     worst: str = ""
 
@@ -696,6 +727,7 @@ def fit_residual(
     *,
     landmark_rms_mm: float,
     flipped: float,
+    deformation_rms_mm: float = 0.0,
     piece_of=None,
     face_material=None,
     material_names=(),
@@ -747,6 +779,7 @@ def fit_residual(
         landmark_rms_mm=float(landmark_rms_mm),
         mapped=float(ok[skin].mean()) if skin.any() else 0.0,
         flipped=float(flipped),
+        deformation_rms_mm=float(deformation_rms_mm),
         parts=tuple(records),
         worst=worst,
     )
@@ -982,6 +1015,8 @@ def register_to_model(
         user,
         landmark_rms_mm=landmark_rms,
         flipped=flipped,
+        deformation_rms_mm=1000.0
+        * float(np.sqrt(np.mean(np.sum((moved - tpl.base)[tpl.fitted_vertices] ** 2, axis=1)))),
         face_material=face_material,
         material_names=material_names,
         faces=mesh.faces,
@@ -1013,6 +1048,11 @@ def check_fit(reg: Registration) -> None:
         problems.append(
             f"the skin lies {r.rms_mm:.2f} mm (RMS) / {r.p95_mm:.2f} mm (95th percentile) from the fitted model; "
             f"expected at most {MAX_RMS_MM:g} / {MAX_P95_MM:g} mm"
+        )
+    if r.deformation_rms_mm > MAX_DEFORMATION_RMS_MM:
+        problems.append(
+            f"the model had to bend by {r.deformation_rms_mm:.1f} mm (RMS) beyond a similarity to reach it "
+            f"(human heads need 3-8; at most {MAX_DEFORMATION_RMS_MM:g})"
         )
     if r.flipped > MAX_FLIPPED:
         problems.append(
