@@ -53,6 +53,7 @@ __all__ = [
     "texel_map",
     "local_frames",
     "transfer_expression",
+    "transfer_displacement",
     "move_parts",
     "resample_ratio",
     "UserMappingResult",
@@ -211,22 +212,43 @@ def transfer_expression(
     *,
     frames: Frames = "local",
 ) -> np.ndarray:
-    """B' vertices: ``user``'s vertices (V, 3) (its frame and units) moved by ``source``'s
-    smooth ``expression`` transferred as in the module docstring, part by part
-    (:attr:`Registration.parts`; see :func:`move_parts` for the rules)."""
+    """B' vertices: ``user``'s vertices (V, 3) (its frame and units) moved by built-in
+    ``source``'s smooth ``expression`` (:func:`transfer_displacement`)."""
     if frames not in ("local", "global"):
         raise InputError(f"frames: {frames!r}; expected 'local' or 'global'")
     s = reg.subdivisions
     a = model.mesh(source, "neutral", subdivisions=s, wrinkles=False)
     a_p = model.mesh(source, expression, subdivisions=s, wrinkles=False)
-    d = a_p.vertices - a.vertices
-    vm, faces = reg.vertex_map, a.faces
+    return transfer_displacement(reg, user, a.vertices, a_p.vertices - a.vertices, frames=frames)
+
+
+def transfer_displacement(
+    reg: Registration,
+    user: TexturedMesh,
+    neutral,
+    displacement,
+    *,
+    frames: Frames = "local",
+) -> np.ndarray:
+    """B' vertices: ``user``'s vertices (V, 3) (its frame and units) moved by A's
+    displacement as in the module docstring, part by part (:attr:`Registration.parts`;
+    see :func:`move_parts` for the rules).
+
+    ``neutral`` (V_s, 3) is A's neutral surface on the model's topology at the
+    registration's level (model frame, metres: a built-in identity's mesh, or the model
+    fitted to a user's A) and ``displacement`` (V_s, 3) A's motion there.
+    """
+    if frames not in ("local", "global"):
+        raise InputError(f"frames: {frames!r}; expected 'local' or 'global'")
+    a = np.asarray(neutral, np.float64)
+    d = np.asarray(displacement, np.float64)
+    vm, faces = reg.vertex_map, reg.faces
     ok = vm.mapped
     d_at = vm.interpolate(faces, d)
     if frames == "global":
         d_b = d_at
     else:
-        n_a = _unit(vm.interpolate(faces, _smooth_normals(a.vertices, faces, reg.subdivisions)))
+        n_a = _unit(vm.interpolate(faces, _smooth_normals(a, faces, reg.subdivisions)))
         t_a = local_frames(np.where(np.linalg.norm(n_a, axis=1, keepdims=True) > 0, n_a, [0.0, 0.0, 1.0]))
         c = np.stack([np.einsum("ij,ij->i", t_a, d_at), np.einsum("ij,ij->i", np.cross(n_a, t_a), d_at)], 1)
         c = np.c_[c, np.einsum("ij,ij->i", n_a, d_at)]
