@@ -17,3 +17,9 @@ class RenderingUnavailableError(RuntimeError):
 class FitError(InputError):
     """Registering the face model to a user's mesh failed a stated bound (landmarks that
     do not fit, a residual too large, faces turned over); the message gives the numbers."""
+
+
+class InputWarning(UserWarning):
+    """A user's file is usable but incomplete (a material library or texture it names is
+    missing); the message names the file and what was done instead. The CLI prints these
+    as ``eri3d: warning: ...``."""

@@ -20,7 +20,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from eri3d.core.color import linear_to_srgb, srgb_to_linear
-from eri3d.errors import InputError
+from eri3d.errors import InputError, InputWarning
 from eri3d.io import MeshData, read_mesh, write_glb, write_mesh, write_obj, write_ply
 from eri3d.io.images import read_image, write_png
 from eri3d.io.meshfiles import welded_normals
@@ -404,7 +404,7 @@ BAD_MESHES = {
     ),
     "empty": ("m.obj", "", r"m\.obj: empty file; expected OBJ mesh data"),
     "binary garbage": ("m.obj", b"\x00\x01\xfe" * 30, r"m\.obj: binary data; an OBJ file is text"),
-    "unparseable number": ("m.obj", TRI + "f 1 2 x\n", r"m\.obj: cannot read as OBJ \(ValueError"),
+    "unparseable number": ("m.obj", TRI + "f 1 2 x\n", r"m\.obj: line 4: a face corner is not made of integers"),
     "wrong ply header": ("m.ply", "plx" + PLY_HEAD[3:], r"m\.ply: not a PLY file \(it must start with 'ply'\)"),
     "wrong glb header": ("m.glb", b"gLTF" + b"\x00" * 40, r"m\.glb: not a readable binary glTF"),
     "unsupported format": (
@@ -442,32 +442,37 @@ def test_bad_glb_contents_get_their_clear_errors(tmp_path):
         read_mesh(patched("nan.glb", prim["attributes"]["POSITION"], np.float32(np.nan).tobytes()))
 
 
-def test_missing_files_and_textures_are_named(tmp_path):
+def test_missing_files_are_named_and_a_missing_texture_or_mtl_is_a_warning(tmp_path):
     with pytest.raises(InputError, match=r"nothere\.obj: mesh file not found"):
         read_mesh(tmp_path / "nothere.obj")
-    with pytest.raises(InputError, match=r"m\.obj: texture \(map_Kd in m\.mtl\) 'gone\.png' not found in"):
-        read_mesh(_obj_with_texture(tmp_path / "a", "gone.png"))
+    with pytest.warns(InputWarning, match=r"m\.obj: texture \(map_Kd in m\.mtl\) 'gone\.png' not found in .*untextured"):
+        mesh = read_mesh(_obj_with_texture(tmp_path / "a", "gone.png"))
+    assert mesh.texture is None and mesh.textures == () and mesh.materials == ("skin",)
     obj = _obj_with_texture(tmp_path / "b", "broken.png")
     (tmp_path / "b" / "broken.png").write_bytes(b"\x89PNG not really")
     with pytest.raises(InputError, match=r"m\.obj: texture \(map_Kd in m\.mtl\) 'broken\.png' is unreadable"):
         read_mesh(obj)
     (tmp_path / "c").mkdir()
-    (tmp_path / "c" / "m.obj").write_text("mtllib lost.mtl\n" + TRI + "f 1 2 3\n")
-    with pytest.raises(InputError, match=r"m\.obj: material library \(mtllib\) 'lost\.mtl' not found"):
-        read_mesh(tmp_path / "c" / "m.obj")
+    (tmp_path / "c" / "m.obj").write_text("mtllib lost.mtl\n" + TRI + "usemtl skin\nf 1 2 3\n")
+    with pytest.warns(InputWarning, match=r"m\.obj: material library \(mtllib\) 'lost\.mtl' not found in .*without"):
+        mesh = read_mesh(tmp_path / "c" / "m.obj")
+    assert mesh.materials == ("skin",) and len(mesh.faces) == 1
 
 
-def test_textures_without_uvs_and_several_textures_are_refused(tmp_path):
+def test_a_texture_without_uvs_is_refused_and_several_textures_are_read(tmp_path):
     obj = _obj_with_texture(tmp_path / "a", "t.png")
     write_png(tmp_path / "a" / "t.png", np.zeros((2, 2, 3), np.float32))
     obj.write_text("mtllib m.mtl\nusemtl skin\n" + TRI + "f 1 2 3\n")
     with pytest.raises(InputError, match=r"m\.obj: has a texture \(t\.png\) but no usable UVs"):
         read_mesh(obj)
-    write_png(tmp_path / "a" / "u.png", np.zeros((2, 2, 3), np.float32))
+    write_png(tmp_path / "a" / "u.png", np.ones((2, 2, 3), np.float32))
     (tmp_path / "a" / "m.mtl").write_text("newmtl skin\nmap_Kd t.png\nnewmtl eyes\nmap_Kd u.png\n")
     obj.write_text("mtllib m.mtl\n" + TRI + "vt 0 0\nusemtl skin\nf 1/1 2/1 3/1\nusemtl eyes\nf 1/1 3/1 2/1\n")
-    with pytest.raises(InputError, match=r"m\.obj: its materials use 2 textures \(t\.png, u\.png\); supported is one"):
-        read_mesh(obj)
+    mesh = read_mesh(obj)
+    assert mesh.texture is None and mesh.materials == ("skin", "eyes")
+    assert [(s.materials, s.name, sorted(s.images)) for s in mesh.textures] == [(("skin",), "t.png", [0]), (("eyes",), "u.png", [0])]
+    images, which, _ = mesh.face_images()
+    assert [float(images[i].mean()) for i in which] == [0.0, 1.0]
 
 
 # --- no crash on broken files --------------------------------------------------------------

@@ -55,8 +55,9 @@ import numpy as np
 
 from ..core.checks import check_triangles
 from ..core.color import linear_to_srgb, srgb_to_linear
-from ..errors import InputError
+from ..errors import InputError, InputWarning
 from .images import _atomic_write, encode_png, read_image, to_uint8_srgb
+from .obj import parse_obj
 
 __all__ = [
     "MeshData",
@@ -77,6 +78,69 @@ _DEGENERATE_AREA = 1e-14
 """A face is degenerate (zero area) if its area is at most this times the squared
 diagonal of the mesh's bounding box."""
 
+ANY_TILE = 0
+"""The key of :attr:`TextureSet.images` for one image that serves every UV tile (a plain
+``map_Kd`` file or glTF texture, which repeats outside [0, 1])."""
+
+UDIM_TOKEN = "<UDIM>"
+"""The tile placeholder in a texture file name (``skin.<UDIM>.png``: ``skin.1001.png``, ...)."""
+
+TILE_SLACK = 1e-6
+"""How far (in UV units) a corner may lie outside its face's unit tile (rounding in files)."""
+
+
+def udim_number(k, m):
+    """The UDIM number ``1001 + k + 10 m`` of the unit tile ``[k, k+1) x [m, m+1)`` (arrays
+    or ints); -1 where the tile has none (``k`` outside 0..9 or ``m`` outside 0..899)."""
+    k, m = np.asarray(k), np.asarray(m)
+    ok = (k >= 0) & (k <= 9) & (m >= 0) & (m < 900)
+    return np.where(ok, 1001 + k + 10 * m, -1)
+
+
+def face_tiles(uv, faces) -> tuple[np.ndarray, np.ndarray]:
+    """The unit UV tile of every triangle: ``(tile (F, 2) int64 (k, m), straddles (F,) bool)``.
+
+    A triangle's tile is the one holding the centroid of its UVs; it *straddles* when a
+    corner lies more than :data:`TILE_SLACK` outside that tile.
+    """
+    t = np.asarray(uv, dtype=np.float64)[np.asarray(faces, dtype=np.int64)]  # (F, 3, 2)
+    tile = np.floor(t.mean(axis=1)).astype(np.int64)
+    local = t - tile[:, None, :]
+    straddles = ((local < -TILE_SLACK) | (local > 1 + TILE_SLACK)).any(axis=(1, 2))
+    return tile, straddles
+
+
+@dataclass(frozen=True, eq=False)
+class TextureSet:
+    """The colour texture some materials of a mesh share: one image, or one per UV tile.
+
+    Attributes
+    ----------
+    materials : tuple of str
+        Names (in :attr:`MeshData.materials`) of the materials that use it.
+    images : dict int -> (H, W, 3) float32
+        Linear RGB in [0, 1], row 0 at the top of the tile (``v = m + 1``): per UDIM tile
+        number (1001, 1002, ...), or one image under :data:`ANY_TILE` that serves every tile.
+    name : str
+        The file reference as the mesh's file wrote it (e.g. ``skin.<UDIM>.png``), or "".
+    """
+
+    materials: tuple
+    images: dict
+    name: str = ""
+
+    def __post_init__(self):
+        object.__setattr__(self, "materials", tuple(str(m) for m in self.materials))
+        images = {}
+        for tile, img in dict(self.images).items():
+            arr = np.ascontiguousarray(img, dtype=np.float32)
+            if arr.ndim != 3 or arr.shape[2] != 3 or min(arr.shape[:2]) < 1:
+                raise InputError(f"TextureSet.images[{tile}] must be (H, W, 3), got {arr.shape}")
+            if not isinstance(tile, (int, np.integer)) or not (tile == ANY_TILE or 1001 <= tile <= 9999):
+                raise InputError(f"TextureSet.images: tile {tile!r}; expected a UDIM number (1001..) or ANY_TILE (0)")
+            images[int(tile)] = arr
+        object.__setattr__(self, "images", images)
+
 
 @dataclass(frozen=True, eq=False)
 class MeshData:
@@ -86,11 +150,24 @@ class MeshData:
     ----------
     vertices : (V, 3) float64       positions, in the file's units (metres for eri3d meshes).
     faces : (F, 3) int64            vertex indices, counter-clockwise seen from outside.
-    uv : (V, 2) float64 or None     texture coordinates, u right, v up.
+    uv : (V, 2) float64 or None     texture coordinates, u right, v up (any unit tile).
     normals : (V, 3) float64 or None  unit vertex normals from the file (None: the file had none).
     texture : (H, W, 3) float32 or None  linear albedo in [0, 1], row 0 at v = 1; needs ``uv``.
+        The mesh's one texture image when it has exactly one (else None: see ``textures``).
     vertex_colors : (V, 3) float32 or None  linear RGB in [0, 1].
     source : Path or None           the file read, if any.
+    file_vertex : (V,) int64        the file's own index of each vertex (OBJ: its ``v`` line,
+        0-based; glTF/GLB, PLY: the file's vertex order). Default ``arange(V)``.
+    n_file_vertices : int           how many vertices the file has (OBJ: ``v`` lines, also
+        those no face uses). Default ``max(file_vertex) + 1``.
+    face_polygon : (F,) int64       the file's polygon each triangle was cut from (OBJ: the
+        ``f`` lines in order, 0-based; PLY: its faces; glTF: the triangle itself), non-decreasing.
+    face_material : (F,) int64      index into ``materials``; -1 for none.
+    materials : tuple of str        material names (OBJ ``usemtl``, glTF materials).
+    face_group : (F,) int64         index into ``groups``; -1 for none.
+    groups : tuple of str           OBJ ``g``/``o`` names, glTF mesh names.
+    textures : tuple of TextureSet  the materials' colour textures (empty: ``texture``, if
+        any, serves every face).
     """
 
     vertices: np.ndarray
@@ -100,6 +177,14 @@ class MeshData:
     texture: np.ndarray | None = None
     vertex_colors: np.ndarray | None = None
     source: Path | None = None
+    file_vertex: np.ndarray | None = None
+    n_file_vertices: int | None = None
+    face_polygon: np.ndarray | None = None
+    face_material: np.ndarray | None = None
+    materials: tuple = ()
+    face_group: np.ndarray | None = None
+    groups: tuple = ()
+    textures: tuple = ()
 
     def __post_init__(self):
         v, f = check_triangles(self.vertices, self.faces, "MeshData")
@@ -121,8 +206,85 @@ class MeshData:
         fields["texture"] = tex
         if self.source is not None:
             fields["source"] = Path(self.source)
+        fv = np.arange(len(v), dtype=np.int64) if self.file_vertex is None else self._ints("file_vertex", len(v))
+        n_file = int(fv.max()) + 1 if len(fv) else 0
+        if self.n_file_vertices is not None:
+            if int(self.n_file_vertices) < n_file:
+                raise InputError(f"MeshData.n_file_vertices: {self.n_file_vertices}; file_vertex goes up to {n_file - 1}")
+            n_file = int(self.n_file_vertices)
+        if len(fv) and fv.min() < 0:
+            raise InputError("MeshData.file_vertex must be >= 0")
+        fields["file_vertex"], fields["n_file_vertices"] = fv, n_file
+        poly = np.arange(len(f), dtype=np.int64) if self.face_polygon is None else self._ints("face_polygon", len(f))
+        if len(poly) > 1 and np.any(np.diff(poly) < 0):
+            raise InputError("MeshData.face_polygon must be non-decreasing (triangles of one polygon together)")
+        fields["face_polygon"] = poly
+        for what, names in (("material", self.materials), ("group", self.groups)):
+            names = tuple(str(n) for n in names)
+            idx = getattr(self, f"face_{what}")
+            idx = np.full(len(f), -1, np.int64) if idx is None else self._ints(f"face_{what}", len(f))
+            if len(idx) and (idx.min() < -1 or idx.max() >= len(names)):
+                raise InputError(f"MeshData.face_{what} must index {what}s (0..{len(names) - 1}) or be -1")
+            fields[f"face_{what}"], fields[f"{what}s"] = idx, names
+        sets = tuple(self.textures)
+        for s in sets:
+            if not isinstance(s, TextureSet):
+                raise InputError(f"MeshData.textures: expected TextureSet items, got {type(s).__name__}")
+            if fields["uv"] is None:
+                raise InputError("MeshData.textures need uv: a texture without texture coordinates cannot be mapped")
+            unknown = [m for m in s.materials if m not in fields["materials"]]
+            if unknown:
+                raise InputError(f"MeshData.textures: material {unknown[0]!r} is not in MeshData.materials")
+        fields["textures"] = sets
         for name, arr in fields.items():
             object.__setattr__(self, name, arr)
+
+    def _ints(self, name: str, n: int) -> np.ndarray:
+        arr = np.asarray(getattr(self, name))
+        if arr.shape != (n,) or (arr.size and arr.dtype.kind not in "iu"):
+            raise InputError(f"MeshData.{name} must be ({n},) integers, got {arr.shape} {arr.dtype}")
+        return np.ascontiguousarray(arr, dtype=np.int64)
+
+    def file_positions(self) -> np.ndarray:
+        """(n_file_vertices, 3) float64 positions in the file's index space: row ``i`` is the
+        file's vertex ``i`` (a user index ``i`` means this point everywhere); NaN for a file
+        vertex no loaded vertex has (an OBJ ``v`` line no face uses)."""
+        out = np.full((self.n_file_vertices, 3), np.nan)
+        out[self.file_vertex[::-1]] = self.vertices[::-1]  # the first loaded copy wins
+        return out
+
+    def first_copy(self) -> np.ndarray:
+        """(n_file_vertices,) int64: the first loaded vertex of each file vertex, -1 for none."""
+        out = np.full(self.n_file_vertices, -1, np.int64)
+        out[self.file_vertex[::-1]] = np.arange(len(self.vertices))[::-1]
+        return out
+
+    def face_images(self) -> tuple[list, np.ndarray, np.ndarray]:
+        """Which image colours each triangle: ``(images, image (F,) int64 index into images or
+        -1, tile (F, 2) int64 (k, m) of the UV tile the image is laid in)``: look an image up
+        at ``uv - tile`` (with wrap). From ``textures``, or ``texture`` for every triangle."""
+        n = len(self.faces)
+        image = np.full(n, -1, np.int64)
+        if self.uv is None:
+            return [], image, np.zeros((n, 2), np.int64)
+        tile, _ = face_tiles(self.uv, self.faces)
+        if not self.textures:
+            if self.texture is None:
+                return [], image, tile
+            return [self.texture], np.zeros(n, np.int64), np.zeros((n, 2), np.int64)
+        images: list = []
+        number = udim_number(tile[:, 0], tile[:, 1])
+        where = np.zeros((n, 2), np.int64)
+        for s in self.textures:
+            mats = [self.materials.index(m) for m in s.materials]
+            mine = np.isin(self.face_material, mats)
+            for key, img in s.images.items():
+                sel = mine if key == ANY_TILE else mine & (number == key)
+                if sel.any():
+                    image[sel] = len(images)
+                    where[sel] = 0 if key == ANY_TILE else tile[sel]
+                    images.append(img)
+        return images, image, where
 
 
 # --- reading ---------------------------------------------------------------------------
@@ -226,24 +388,27 @@ def _map_file_name(rest: str) -> str:
     return " ".join(tokens[i:])
 
 
-def _obj_lines(text: str, keyword: str) -> list[str]:
-    if keyword not in text:
-        return []
-    return [m.strip() for m in re.findall(rf"^[ \t]*{keyword}[ \t]+(.*)$", text, flags=re.M)]
-
-
-def _mtl_textures(obj_path: Path, text: str) -> dict:
-    """Material name -> (texture file, name as written, what) or None (untextured), for every
-    material of every MTL library the OBJ names."""
+def _mtl_materials(obj_path: Path, mtllibs) -> dict:
+    """Material name -> (texture reference as written, what) or None (untextured), for every
+    material of every MTL library the OBJ names (``mtllibs``: the text after each
+    ``mtllib``). A library that is missing or unreadable is a warning (the mesh loads
+    without its textures); one outside the mesh's folder is refused."""
     materials: dict = {}
-    for line in _obj_lines(text, "mtllib"):
+    for line in mtllibs:
         whole = " " in line and _inside(obj_path, line, "material library (mtllib)", must_exist=False).is_file()
         for ref in [line] if whole else line.split():
-            mtl = _inside(obj_path, ref, "material library (mtllib)")
+            mtl = _inside(obj_path, ref, "material library (mtllib)", must_exist=False)
             try:
                 mtl_text = mtl.read_bytes().decode("utf-8", errors="replace")
             except OSError as exc:
-                raise InputError(f"{obj_path}: material library {ref!r} is unreadable ({exc.strerror})") from None
+                why = "not found" if isinstance(exc, FileNotFoundError) else f"unreadable ({exc.strerror or exc})"
+                warnings.warn(
+                    f"{obj_path}: material library (mtllib) {ref!r} {why} in {obj_path.parent.resolve()}; "
+                    "the mesh is read without its textures",
+                    InputWarning,
+                    stacklevel=4,
+                )
+                continue
             current = None
             for raw in mtl_text.splitlines():
                 key, _, rest = raw.strip().partition(" ")
@@ -251,55 +416,145 @@ def _mtl_textures(obj_path: Path, text: str) -> dict:
                     current = rest.strip()
                     materials[current] = None
                 elif key.lower() == "map_kd" and current is not None:
-                    ref_tex = _map_file_name(rest)  # refused at once if it leaves the folder
+                    ref_tex = _map_file_name(rest)
                     what = f"texture (map_Kd in {mtl.name})"
-                    materials[current] = (_inside(obj_path, ref_tex, what, must_exist=False), ref_tex, what)
+                    _inside(obj_path, ref_tex.replace(UDIM_TOKEN, "1001"), what, must_exist=False)  # leaves the folder?
+                    materials[current] = (ref_tex, what)
     return materials
 
 
-def _read_obj(path: Path, data: bytes, fmt: str) -> MeshData:
-    if b"\x00" in data:
-        raise InputError(f"{path}: binary data; an OBJ file is text (v/vt/vn/f lines)")
-    text = data.decode("utf-8", errors="replace")
-    short = re.search(r"^[ \t]*f(?:[ \t]++\S++){0,2}+[ \t]*+$", text, flags=re.M)  # possessive: no backtracking
-    if short:
-        line = text.count("\n", 0, short.start()) + 1
-        raise InputError(f"{path}: line {line} is a face with fewer than 3 corners ({short.group().strip()!r})")
-    materials = _mtl_textures(path, text)
-    used = set(_obj_lines(text, "usemtl")) & set(materials) or set(materials)
-    textures = {materials[m][0]: materials[m] for m in sorted(used) if materials[m] is not None}
-    if len(textures) > 1:
-        raise InputError(
-            f"{path}: its materials use {len(textures)} textures ({', '.join(sorted(t.name for t in textures))}); "
-            "supported is one texture per mesh (bake them into one atlas)"
+_TILE_IN_NAME = re.compile(r"(?<![0-9])(1[0-9]{3})(?=\.[^.]+$)")
+"""A UDIM number just before a texture file's suffix (``skin.1001.png``, ``skin_1001.png``)."""
+
+
+def _material_images(path: Path, ref: str, what: str, tiles) -> tuple[dict, str]:
+    """The images of one ``map_Kd``: ``({tile: image}, name)``. ``<UDIM>`` in the name, or a
+    file named for one tile of a material that spans several tiles whose sibling files exist,
+    is a UDIM set (one image per tile in ``tiles``, the UDIM numbers the material's
+    triangles use); a plain file serves every tile. Missing files are warnings."""
+    udim = UDIM_TOKEN in ref.upper()
+    if not udim:
+        match = _TILE_IN_NAME.search(ref)
+        if match and len(tiles) > 1:
+            siblings = [ref[: match.start()] + str(t) + ref[match.end() :] for t in tiles]
+            if all(_inside(path, s, what, must_exist=False).is_file() for s in siblings):
+                ref, udim = ref[: match.start()] + UDIM_TOKEN + ref[match.end() :], True
+    if not udim:
+        file = _inside(path, ref, what, must_exist=False)
+        if not file.is_file():
+            warnings.warn(
+                f"{path}: {what} {ref!r} not found in {path.parent.resolve()}; its material is read untextured",
+                InputWarning,
+                stacklevel=5,
+            )
+            return {}, ref
+        return {ANY_TILE: _read_texture(path, file, what)}, ref
+    token = re.compile(re.escape(UDIM_TOKEN), re.I)
+    images, missing = {}, []
+    for t in tiles:
+        name = token.sub(str(t), ref)
+        file = _inside(path, name, what, must_exist=False)
+        if file.is_file():
+            images[int(t)] = _read_texture(path, file, what)
+        else:
+            missing.append(name)
+    if missing:
+        warnings.warn(
+            f"{path}: {what} {ref!r}: no file for tile(s) {', '.join(missing[:6])}"
+            f"{' ...' if len(missing) > 6 else ''} in {path.parent.resolve()}; those tiles are read untextured",
+            InputWarning,
+            stacklevel=5,
         )
-    texture = next(iter(textures.values()), None)
-    # The texture is read here, so trimesh gets no materials; without usemtl lines it
-    # keeps all faces in one group, in file order.
-    stripped = re.sub(r"^[ \t]*(usemtl|mtllib)\b.*$", "", text, flags=re.M) if materials or "usemtl" in text else text
-    try:
-        mesh = _combine(path, _load_parts(path, stripped, fmt, skip_materials=True), srgb_colors=True)
-        if mesh["uv"] is None and re.search(r"^[ \t]*f[ \t]+\S*\d/\d", stripped, flags=re.M):
-            raise InputError(
-                f"{path}: faces have vt indices but trimesh could not use them "
-                "(every face corner needs a vt index, f v/vt or f v/vt/vn)"
-            )
-        _check_mesh(str(path), mesh["vertices"], mesh["faces"], mesh["uv"], mesh["normals"])
-    except InputError:
-        detail = _obj_diagnosis(stripped)  # trimesh's view hides bad indices (IndexError, index 0)
-        if detail:
-            raise InputError(f"{path}: {detail}") from None
-        raise
-    if texture is not None:
-        file, ref, what = texture
-        _inside(path, ref, what)  # exists
-        if mesh["uv"] is None:
-            raise InputError(
-                f"{path}: has a texture ({ref}) but no usable UVs; "
-                "every face corner needs a vt index (f v/vt or f v/vt/vn)"
-            )
-        mesh["texture"] = _read_texture(path, file, what)
-    return _finish(path, mesh, checked=True)
+    return images, ref
+
+
+def _read_obj(path: Path, data: bytes, fmt: str) -> MeshData:
+    obj = parse_obj(data, str(path))
+    if obj.n_polygons == 0:
+        raise InputError(f"{path}: no faces; expected a triangle mesh")
+    corners, polygon = obj.fan()
+    cv, cvt, cvn = obj.corner_v, obj.corner_vt, obj.corner_vn
+    if cvn is not None and (cvn < 0).any():
+        cvn = None  # some corners have no normal: the file's normals are not used
+    key, (nv, nvt, nvn) = cv, (len(obj.v), len(obj.vt) + 1, len(obj.vn) + 1)
+    if cvt is not None or cvn is not None:
+        if nv * nvt * nvn < 2**62:
+            key = (cv * nvt + (0 if cvt is None else cvt + 1)) * nvn + (0 if cvn is None else cvn + 1)
+        else:
+            key = np.stack([cv, cv if cvt is None else cvt, cv if cvn is None else cvn], 1)
+    unique, first, inverse = np.unique(key, return_index=True, return_inverse=True, axis=0 if key.ndim > 1 else None)
+    inverse = inverse.reshape(-1)
+    file_vertex = cv[first]
+    faces = inverse[corners]
+    vertices = obj.v[file_vertex]
+    uv = None if cvt is None else obj.vt[cvt[first]]
+    normals = None if cvn is None else obj.vn[cvn[first]]
+    colors = None
+    if obj.v_color is not None:
+        c = obj.v_color[file_vertex]
+        c = c / 255.0 if np.nanmax(c) > 1.0 else c  # 0-255 colours
+        colors = srgb_to_linear(np.clip(np.nan_to_num(c), 0.0, 1.0).astype(np.float32))
+    _check_mesh(str(path), vertices, faces, uv, normals)
+    materials = obj.materials
+    face_material = obj.poly_material[polygon]
+    library = _mtl_materials(path, obj.mtllibs)
+    if not materials and library:
+        # no usemtl: every face takes the library's one textured material, if there is one
+        textured = [m for m, t in library.items() if t is not None]
+        if len(textured) == 1 or len(library) == 1:
+            materials, face_material = (textured or list(library))[:1], np.zeros(len(faces), np.int64)
+            materials = tuple(materials)
+    sets, texture = _obj_texture_sets(path, library, materials, face_material, uv, faces)
+    length = np.linalg.norm(normals, axis=1, keepdims=True) if normals is not None else None
+    if normals is not None:
+        normals = np.where(length > 0, normals / np.where(length > 0, length, 1.0), normals)
+    return MeshData(
+        vertices,
+        faces,
+        uv,
+        normals,
+        texture,
+        colors,
+        path,
+        file_vertex=file_vertex,
+        n_file_vertices=len(obj.v),
+        face_polygon=polygon,
+        face_material=face_material,
+        materials=materials,
+        face_group=obj.poly_group[polygon],
+        groups=obj.groups,
+        textures=sets,
+    )
+
+
+def _obj_texture_sets(path, library, materials, face_material, uv, faces):
+    """(texture sets, the one texture image or None) of the used materials' ``map_Kd``."""
+    refs: dict = {}  # texture reference -> materials using it
+    for i, m in enumerate(materials):
+        entry = library.get(m)
+        if entry is not None and np.any(face_material == i):
+            refs.setdefault(entry, []).append(m)
+    if not refs:
+        return (), None
+    if uv is None:
+        ref = next(iter(refs))[0]
+        raise InputError(
+            f"{path}: has a texture ({ref}) but no usable UVs; every face corner needs a vt index (f v/vt or f v/vt/vn)"
+        )
+    tile, _ = face_tiles(uv, faces)
+    number = udim_number(tile[:, 0], tile[:, 1])
+    sets = []
+    for (ref, what), mats in refs.items():
+        mine = np.isin(face_material, [materials.index(m) for m in mats])
+        tiles = sorted(int(t) for t in np.unique(number[mine]) if t > 0)
+        images, name = _material_images(path, ref, what, tiles)
+        if images:
+            sets.append(TextureSet(tuple(mats), images, name))
+    distinct = {id(img) for s in sets for img in s.images.values()}
+    texture = None
+    if len(distinct) == 1 and len(sets) == 1:
+        texture = next(iter(sets[0].images.values()))
+    return tuple(sets), texture
 
 
 # PLY ---------------------------------------------------------------------------------------
@@ -312,13 +567,141 @@ def _read_ply(path: Path, data: bytes, fmt: str) -> MeshData:
         raise InputError(f"{path}: not a PLY file (it must start with 'ply'); expected a PLY mesh")
     refs = [m.strip() for m in re.findall(r"^comment\s+TextureFile\s+(.*)$", header, flags=re.M)]
     texture_files = [_inside(path, ref, "texture (comment TextureFile)") for ref in refs]
-    parts = _load_parts(path, data, fmt, skip_materials=True)
-    mesh = _combine(path, parts, srgb_colors=True)
+    raw = _ply_elements(path, data)
+    mesh = _ply_polygons(path, raw) if raw is not None else None
+    if mesh is None:  # trimesh's own view (it triangulates, and may reorder, polygons)
+        mesh = _combine(path, _load_parts(path, data, fmt, skip_materials=True), srgb_colors=True)
+        mesh["materials"], mesh["face_material"], mesh["groups"], mesh["face_group"] = (), None, (), None
+    mesh["textures"] = ()
     if texture_files:
         if mesh["uv"] is None:
             raise InputError(f"{path}: names a texture ({texture_files[0].name}) but has no texture coordinates")
         mesh["texture"] = _read_texture(path, texture_files[0], "texture")
     return _finish(path, mesh)
+
+
+def _ply_elements(path: Path, data: bytes) -> dict | None:
+    """The raw elements of a PLY file as trimesh's PLY parser reads them (before it
+    triangulates and reorders polygons), or None if that parser is not available."""
+    try:
+        from trimesh.exchange.ply import _parse_header, _ply_ascii, _ply_binary
+    except ImportError:
+        return None
+    stream = io.BytesIO(data)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            elements, is_ascii, _ = _parse_header(stream)
+            (_ply_ascii if is_ascii else _ply_binary)(elements, stream)
+    except Exception as exc:  # trimesh/numpy raise many types for broken files
+        raise InputError(f"{path}: cannot read as PLY ({exc.__class__.__name__}: {exc})") from None
+    return elements
+
+
+_PLY_UV = (("texture_u", "texture_v"), ("u", "v"), ("s", "t"), ("texture_s", "texture_t"))
+_PLY_RGB = (("red", "green", "blue"), ("r", "g", "b"), ("diffuse_red", "diffuse_green", "diffuse_blue"))
+
+
+def _ply_field(element: dict, name: str):
+    data = element.get("data")
+    try:
+        arr = np.asarray(data[name])
+    except (KeyError, ValueError, IndexError, TypeError):
+        return None
+    return arr.reshape(-1) if arr.ndim == 2 and arr.shape[1] == 1 else arr  # ASCII columns are (N, 1)
+
+
+def _ply_lists(face: dict, names) -> tuple[np.ndarray, np.ndarray] | None:
+    """(sizes (P,), flat values) of a PLY face list property, whichever way trimesh stored it."""
+    data = face.get("data")
+    for name in names:
+        try:
+            col = data[name]
+        except (KeyError, ValueError, IndexError, TypeError):
+            continue
+        col = np.asarray(col)
+        if col.dtype.names and "f1" in col.dtype.names:
+            col = col["f1"]
+        if col.dtype == object:
+            items = [np.asarray(c).reshape(-1) for c in col]
+            sizes = np.array([len(c) for c in items], np.int64)
+            flat = np.concatenate(items) if items else np.zeros(0)
+            return sizes, flat
+        if col.ndim == 2:
+            return np.full(len(col), col.shape[1], np.int64), col.reshape(-1)
+    return None
+
+
+def _ply_polygons(path: Path, raw: dict) -> dict | None:
+    """The mesh of a PLY file's raw elements with its polygons fan-triangulated in file
+    order and its vertices in file order (split per (vertex, texcoord) pair when the file
+    gives texture coordinates per face corner); None when the elements are not understood."""
+    vertex, face = raw.get("vertex"), raw.get("face")
+    if not isinstance(vertex, dict) or not isinstance(face, dict) or not face.get("length"):
+        return None
+    xyz = [_ply_field(vertex, c) for c in "xyz"]
+    polys = _ply_lists(face, ("vertex_indices", "vertex_index"))
+    if any(c is None for c in xyz) or polys is None:
+        return None
+    positions = np.stack(xyz, axis=1).astype(np.float64)
+    sizes, corner_v = polys
+    corner_v = corner_v.astype(np.int64)
+    n_file = len(positions)
+    if len(corner_v) and (corner_v.min() < 0 or corner_v.max() >= n_file):
+        bad = corner_v.max() if corner_v.max() >= n_file else corner_v.min()
+        raise InputError(f"{path}: a face uses vertex index {bad}, outside the {n_file} vertices (0..{n_file - 1})")
+    if (sizes < 3).any():
+        raise InputError(f"{path}: face {int(np.flatnonzero(sizes < 3)[0])} has fewer than 3 corners")
+    start = np.r_[0, np.cumsum(sizes)]
+    n_tri = sizes - 2
+    polygon = np.repeat(np.arange(len(sizes)), n_tri)
+    first = np.repeat(start[:-1], n_tri)
+    i = np.arange(len(polygon)) - np.repeat(np.cumsum(n_tri) - n_tri, n_tri) + 1
+    tri_corners = np.stack([first, first + i, first + i + 1], axis=1)
+    per_face = _ply_lists(face, ("texcoord", "texture_coordinates"))
+    uv_file = None
+    for u, v in _PLY_UV:
+        cu, cv = _ply_field(vertex, u), _ply_field(vertex, v)
+        if cu is not None and cv is not None:
+            uv_file = np.stack([cu, cv], axis=1).astype(np.float64)
+            break
+    if per_face is not None and np.array_equal(per_face[0], 2 * sizes):
+        corner_uv = per_face[1].astype(np.float64).reshape(-1, 2)
+        _, uv_id = np.unique(corner_uv, axis=0, return_inverse=True)
+        _, first_c, inverse = np.unique(
+            corner_v * (int(uv_id.max()) + 1) + uv_id.reshape(-1), return_index=True, return_inverse=True
+        )
+        file_vertex, uv = corner_v[first_c], corner_uv[first_c]
+        faces = inverse.reshape(-1)[tri_corners]
+    else:
+        file_vertex, uv = np.arange(n_file, dtype=np.int64), uv_file
+        faces = corner_v[tri_corners]
+    normals = None
+    nxyz = [_ply_field(vertex, c) for c in ("nx", "ny", "nz")]
+    if all(c is not None for c in nxyz):
+        normals = np.stack(nxyz, axis=1).astype(np.float64)[file_vertex]
+    colors = None
+    for names in _PLY_RGB:
+        rgb = [_ply_field(vertex, c) for c in names]
+        if all(c is not None for c in rgb):
+            c = np.stack(rgb, axis=1)
+            scale = float(np.iinfo(c.dtype).max) if c.dtype.kind in "ui" else 1.0
+            colors = srgb_to_linear(np.clip(c.astype(np.float32) / scale, 0, 1))[file_vertex]
+            break
+    return {
+        "vertices": positions[file_vertex],
+        "faces": faces,
+        "uv": uv,
+        "normals": normals,
+        "vertex_colors": colors,
+        "file_vertex": file_vertex,
+        "n_file_vertices": n_file,
+        "face_polygon": polygon,
+        "materials": (),
+        "face_material": None,
+        "groups": (),
+        "face_group": None,
+    }
 
 
 # glTF / GLB --------------------------------------------------------------------------------
@@ -354,7 +737,7 @@ def _read_gltf(path: Path, data: bytes, fmt: str) -> MeshData:
                 _inside(path, unquote(uri), f"glTF {kind[:-1]} uri")
     parts = _load_parts(path, data, fmt, resolver=_FolderResolver(path))
     mesh = _combine(path, parts, srgb_colors=False)
-    if mesh["texture"] is None and _gltf_has_texture(tree):
+    if not mesh["textures"] and _gltf_has_texture(tree):
         raise InputError(f"{path}: its material has a baseColorTexture that could not be decoded or has no TEXCOORD_0")
     return _finish(path, mesh)
 
@@ -409,34 +792,20 @@ def _load_parts(path: Path, data, fmt: str, **kwargs) -> list:
         pairs = []
         for node in sorted(loaded.graph.nodes_geometry, key=lambda n: order[loaded.graph[n][1]]):
             transform, name = loaded.graph[node]
-            pairs.append((loaded.geometry[name], np.asarray(transform, dtype=np.float64)))
+            pairs.append((loaded.geometry[name], np.asarray(transform, dtype=np.float64), str(name)))
     else:
-        pairs = [(loaded, np.eye(4))]
-    return [(g, t) for g, t in pairs if isinstance(g, trimesh.Trimesh) and len(g.faces)]
-
-
-def _obj_diagnosis(text: str) -> str | None:
-    """A face index of an OBJ that points at no v/vt/vn line (trimesh says IndexError, or
-    silently reads index 0 as the first vertex), or None."""
-    counts = {k: len(re.findall(rf"^[ \t]*{k}[ \t]", text, flags=re.M)) for k in ("v", "vt", "vn")}
-    for corners in re.findall(r"^[ \t]*f[ \t]+(.*)$", text, flags=re.M):
-        for corner in corners.split():
-            for kind, idx in zip(("v", "vt", "vn"), corner.split("/")):
-                if re.fullmatch(r"-?\d+", idx) and not (1 <= abs(int(idx)) <= counts[kind]):
-                    return (
-                        f"a face uses {kind} index {idx} but the file has {counts[kind]} {kind} lines "
-                        f"(OBJ indices are 1..{counts[kind]}, or -1..-{counts[kind]} counted from the end)"
-                    )
-    return None
+        pairs = [(loaded, np.eye(4), path.stem)]
+    return [(g, t, n) for g, t, n in pairs if isinstance(g, trimesh.Trimesh) and len(g.faces)]
 
 
 def _combine(path: Path, parts: list, *, srgb_colors: bool) -> dict:
-    """Concatenate trimesh parts into plain arrays, checking faces index their own part."""
+    """Concatenate trimesh parts into plain arrays, checking faces index their own part;
+    one material per distinct trimesh material, one group per part."""
     if not parts:
         raise InputError(f"{path}: no faces (a point cloud or an empty scene); expected a triangle mesh")
-    vs, fs, uvs, ns, cols, images = [], [], [], [], [], []
+    vs, fs, uvs, ns, cols, images, mats, part_names = [], [], [], [], [], [], [], []
     offset = 0
-    for g, transform in parts:
+    for g, transform, part in parts:
         v = np.array(g.vertices, dtype=np.float64).reshape(-1, 3)
         f = np.array(g.faces, dtype=np.int64).reshape(-1, 3)
         if f.min() < 0 or f.max() >= len(v):
@@ -456,6 +825,8 @@ def _combine(path: Path, parts: list, *, srgb_colors: bool) -> dict:
         uvs.append(uv)
         images.append(image)
         cols.append(color)
+        mats.append(getattr(g.visual, "material", None))
+        part_names.append(part)
     mesh = {"vertices": np.concatenate(vs), "faces": np.concatenate(fs)}
     mesh["normals"] = np.concatenate(ns) if all(n is not None for n in ns) else None
     mesh["uv"] = np.concatenate(uvs) if all(u is not None for u in uvs) else None
@@ -465,8 +836,57 @@ def _combine(path: Path, parts: list, *, srgb_colors: bool) -> dict:
         )
     else:
         mesh["vertex_colors"] = None
-    mesh["texture"] = _one_texture(path, images, mesh["uv"])
+    counts = [len(f) for f in fs]
+    names = _unique_names([getattr(m, "name", None) or f"material_{i}" for i, m in enumerate(mats)], mats)
+    materials = tuple(dict.fromkeys(names))
+    mesh["face_material"] = np.repeat([materials.index(n) for n in names], counts).astype(np.int64)
+    mesh["materials"] = materials
+    groups = tuple(dict.fromkeys(part_names))
+    mesh["face_group"] = np.repeat([groups.index(n) for n in part_names], counts).astype(np.int64)
+    mesh["groups"] = groups
+    mesh["textures"], mesh["texture"] = _part_textures(path, images, names, mesh["uv"])
     return mesh
+
+
+def _unique_names(names: list, materials: list) -> list:
+    """One name per distinct material object (several parts may share one); a name that two
+    different materials carry gets ``_1``, ``_2`` ... on the later ones."""
+    by_id: dict = {}
+    taken: set = set()
+    out = []
+    for name, m in zip(names, materials):
+        key = id(m) if m is not None else ("none", name)
+        if key not in by_id:
+            base, k = name, 0
+            while name in taken:
+                k += 1
+                name = f"{base}_{k}"
+            taken.add(name)
+            by_id[key] = name
+        out.append(by_id[key])
+    return out
+
+
+def _part_textures(path: Path, images: list, names: list, uv) -> tuple[tuple, np.ndarray | None]:
+    """(one TextureSet per textured material, the texture when every part has the same one)."""
+    decoded: dict = {}
+    sets: dict = {}
+    for im, name in zip(images, names):
+        if im is None or name in sets:
+            continue
+        pil, factor = im
+        key = (id(pil), tuple(factor))
+        if key not in decoded:
+            decoded[key] = _pil_to_linear(path, pil) * factor
+        sets[name] = decoded[key]
+    if not sets:
+        return (), None
+    if uv is None:
+        raise InputError(f"{path}: has a texture but no texture coordinates (TEXCOORD_0)")
+    textures = tuple(TextureSet((name,), {ANY_TILE: img}) for name, img in sets.items())
+    distinct = list({id(t): t for t in sets.values()}.values())
+    one = distinct[0] if len(distinct) == 1 and all(im is not None for im in images) else None
+    return textures, one
 
 
 def _visuals(g, n_vertices: int, srgb_colors: bool):
@@ -496,28 +916,6 @@ def _visuals(g, n_vertices: int, srgb_colors: bool):
     return uv, image, color
 
 
-def _one_texture(path: Path, images: list, uv) -> np.ndarray | None:
-    """The one texture (times its linear factor) shared by every part, or None."""
-    found = [im for im in images if im is not None]
-    if not found:
-        return None
-    decoded = {}
-    for pil, factor in found:
-        key = (id(pil), tuple(factor))
-        if key not in decoded:
-            decoded[key] = _pil_to_linear(path, pil) * factor
-    first = next(iter(decoded.values()))
-    n_distinct = 1 + sum(not (t.shape == first.shape and np.array_equal(t, first)) for t in decoded.values())
-    if n_distinct > 1 or len(found) < len(images):
-        raise InputError(
-            f"{path}: its parts use {n_distinct} textures and {len(images) - len(found)} parts have none; "
-            "supported is one texture shared by every part (bake them into one atlas)"
-        )
-    if uv is None:
-        raise InputError(f"{path}: has a texture but no texture coordinates (TEXCOORD_0)")
-    return first
-
-
 def _pil_to_linear(path: Path, pil) -> np.ndarray:
     try:
         if pil.mode in ("I;16", "I;16B", "I;16L", "I"):
@@ -536,8 +934,17 @@ def _finish(path: Path, mesh: dict, *, checked: bool = False) -> MeshData:
     if normals is not None:
         length = np.linalg.norm(normals, axis=1, keepdims=True)
         normals = np.where(length > 0, normals / np.where(length > 0, length, 1.0), normals)
+    extra = ("file_vertex", "n_file_vertices", "face_polygon", "face_material", "materials", "face_group", "groups")
     return MeshData(
-        mesh["vertices"], mesh["faces"], mesh["uv"], normals, mesh.get("texture"), mesh["vertex_colors"], path
+        mesh["vertices"],
+        mesh["faces"],
+        mesh["uv"],
+        normals,
+        mesh.get("texture"),
+        mesh["vertex_colors"],
+        path,
+        textures=mesh.get("textures", ()),
+        **{k: mesh[k] for k in extra if mesh.get(k) is not None},
     )
 
 
