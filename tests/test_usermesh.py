@@ -77,7 +77,9 @@ def test_layout_problems_are_named(model, head):
     folded = head.uv.copy()
     folded[:, 0] = 0.5 + np.abs(folded[:, 0] - 0.5)
     assert layout_problem(folded, head.faces, TEX).startswith("overlapping UVs")
-    assert layout_problem(head.uv + [1.0, 0.0], head.faces, TEX).startswith("UVs outside [0, 1]")
+    assert layout_problem(head.uv + [1.0, 0.0], head.faces, TEX) is None  # UDIM tile 1002: usable
+    assert layout_problem(head.uv + [-1.0, 0.0], head.faces, TEX).startswith("UVs outside the UDIM tiles")
+    assert layout_problem(head.uv + [0.5, 0.0], head.faces, TEX).startswith("UVs straddle tile borders")
     with pytest.raises(InputError, match="overlapping UVs"):
         prepare_user_mesh(MeshData(head.vertices, head.faces, uv=folded), TEX, unwrap="never")
 

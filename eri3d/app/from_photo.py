@@ -46,7 +46,7 @@ from ..faces.presets import IDENTITIES
 from ..faces.regions import pixel_region, region_vertices
 from ..geometry.mesh import TexturedMesh
 from ..io.images import read_image, to_uint8_srgb
-from ..io.meshfiles import MESH_FORMATS, read_mesh
+from ..io.meshfiles import MESH_FORMATS
 from ..io.outputs import OutputFolder
 from ..io.pointfiles import load_mesh_landmarks, load_model_side
 from ..render.renderer import shared_renderer
@@ -54,7 +54,7 @@ from ..render.scene import Scene, front_camera
 from ..texture.bake import TextureRatio
 from ..texture.wrinklemaps import CANONICAL_AMBIENT, CANONICAL_RIG, bake_wrinkle_maps, compose, creasing_blendshapes
 from .cli import detail
-from .map3d import AUTO, VIEWS, _write_common, auto_landmarks
+from .map3d import AUTO, VIEWS, _write_common, auto_landmarks, read_target, write_user_outputs
 
 MAX_PHOTO_PIXELS = 40_000_000
 """Photos larger than this are refused from their header (the detector works at 256 px)."""
@@ -248,8 +248,8 @@ def animate_photo(
     inputs += [Path(calibration)] if calibration else []
     model = load_face_model()
     expr = read_photo_expression(photo, neutral, model, floor=floor, driver=driver, calibration=calibration)
-    data = read_mesh(target) if user_mesh else None
-    marks = AUTO if auto else load_mesh_landmarks(landmarks) if user_mesh else None
+    data = read_target(Path(target)) if user_mesh else None
+    marks = AUTO if auto else load_mesh_landmarks(landmarks, mesh=data) if user_mesh else None
     side = load_model_side(landmarks) if user_mesh and not auto else None
     folder = OutputFolder(out, last="scores.json", protect=inputs)
     try:
@@ -356,7 +356,7 @@ def _onto_user_mesh(
     result = map_to_user_mesh(
         model, source, w, user, marks, _scene(size, 0.0), subdivisions=subdivisions, ratio=ratio, model_landmarks=side
     )
-    _write_common(folder, result)
+    write_user_outputs(folder, result)
     renderer = shared_renderer(size, size)
     to_model = result.registration.to_model_frame
     tiles = []

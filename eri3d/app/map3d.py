@@ -24,16 +24,35 @@ Registered on the command line by :mod:`eri3d.app.cli`. Writes into the output f
   ``read_image`` decodes it to linear), and ``texture_linear.npz`` (float32 linear,
   ``numpy.load(...)["texture"]``);
 * ``eri.png`` (the ERI as :func:`~eri3d.core.ratio.ratio_to_display` shows it) and
-  ``eri.npz`` (float32 ratio and bool validity);
+  ``eri.npz`` (float32 ``ratio`` and bool ``valid``);
 * ``B_prime.obj`` + ``.mtl`` + texture PNG, and ``B_prime.glb``: the textured mesh;
 * ``renders.png``: front and 3/4 views, geometry only | with ERI | ground truth;
 * ``scores.json``: PSNR/SSIM of geometry only and with the ERI against the ground truth.
+
+For a mesh ``--target`` the outputs follow the file (:func:`eri3d.io.meshwrite.write_like_source`):
+``B_prime.obj`` is the user's own OBJ text with its ``v`` lines moved (same count and order,
+the same faces -- quads stay quads -- groups and materials; ``vn`` lines turned with the
+surface) and its MTL rewritten next to it with ``map_Kd`` pointing to the new textures;
+``B_prime.glb`` has one primitive per material and UV tile; a PLY target also gets
+``B_prime.ply`` (same vertex order, polygons kept) when its texture is one image. Where the
+file's UVs lie in several UDIM tiles, or its materials have textures of their own, every
+texture output is written per tile of each texture set, with the suffix ``<label>.<tile>``:
+``texture.1001.png``, ``texture.1002.png``, ... for the main set, e.g.
+``texture_M_ScleraLeft.1001.png`` for another material's texture, ``texture_unwrapped.png``-
+style names for materials xatlas re-unwrapped (their own tile 1001); the same for
+``eri<suffix>.png``, for the mesh's textures (``B_prime.1001.png``, ...; a set of several
+tiles is ``B_prime.<UDIM>.png`` in the MTL), and for the arrays: ``texture_linear.npz``
+holds ``texture<suffix>`` per tile and ``eri.npz`` ``ratio<suffix>`` and ``valid<suffix>``.
+A layout in tile 1001 only, with one texture, keeps the plain names above.
+``scores.json`` says under ``uv_layout`` whether the file's layout was kept (and its tiles)
+or where xatlas made a fresh one, and why.
 """
 
 from __future__ import annotations
 
 import io
 import json
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -44,14 +63,16 @@ from ..faces.model import load_face_model
 from ..faces.presets import EXPRESSIONS, IDENTITIES
 from ..faces.regions import pixel_region, region_vertices
 from ..io.images import to_uint8_srgb
+from ..errors import InputWarning
 from ..io.meshfiles import MESH_FORMATS, read_mesh, write_glb, write_obj
+from ..io.meshwrite import write_like_source
 from ..io.outputs import OutputFolder
 from ..io.pointfiles import load_mesh_landmarks, load_model_side
 from ..render.renderer import shared_renderer
 from ..render.scene import Scene, default_scene, front_camera
 from ..texture.builtin import map_builtin
 from ..validate.scoring import compare_to_truth
-from .cli import app, detail, guarded, say
+from .cli import app, detail, guarded, say, warn
 
 VIEWS = {"front": 0.0, "three_quarter": 35.0}
 FRAMES = ("local", "global")
@@ -203,6 +224,50 @@ def _write_common(folder: OutputFolder, result) -> None:
     folder.adopt_staged()
 
 
+def tile_suffixes(user) -> list[str]:
+    """Per block of ``user``'s atlas, the suffix of its output files (module docstring):
+    ``<label>.<tile>`` for a UDIM layout, ``<label>`` otherwise ("" for one plain texture)."""
+    layout = user.layout
+    return [layout.groups[b.set].label + (f".{b.tile}" if layout.udim else "") for b in layout.blocks]
+
+
+def write_user_outputs(folder: OutputFolder, result) -> None:
+    """The texture, ERI and B' files of a user's mesh, in the file's own layout and tiles."""
+    user = result.user
+    layout = user.layout
+    names = tile_suffixes(user)
+    textures = layout.split(result.texture)
+    ratios, valids = layout.split(result.eri.ratio), layout.split(result.eri.valid)
+    for suffix, tex, ratio in zip(names, textures, ratios):
+        folder.write_png(f"texture{suffix}.png", tex, bits=16)
+        folder.write_png(f"eri{suffix}.png", ratio_to_display(ratio), linear=False)
+    folder.write_bytes("texture_linear.npz", _npz(**{f"texture{n}": t for n, t in zip(names, textures)}))
+    arrays = {f"ratio{n}": r for n, r in zip(names, ratios)} | {f"valid{n}": v for n, v in zip(names, valids)}
+    folder.write_bytes("eri.npz", _npz(**arrays))
+    stage = folder.stage_dir()
+    positions = user.file_positions(result.mesh.vertices)
+    kwargs = {"corner_uv": user.corner_uv(), "textures": user.tile_textures(result.texture)}
+    write_like_source(stage / "B_prime.obj", user.source, positions, texture_bits=8, **kwargs)
+    write_like_source(stage / "B_prime.glb", user.source, positions, **kwargs)
+    source = user.source.source
+    if source is not None and source.suffix.lower() == ".ply" and len(layout.blocks) == 1:
+        write_like_source(stage / "B_prime.ply", user.source, positions, texture_bits=8, **kwargs)
+    folder.adopt_staged()
+
+
+def read_target(target: Path):
+    """``read_mesh(target)``, its warnings (a missing MTL or texture) shown on the command line."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", InputWarning)
+        data = read_mesh(target)
+    for w in caught:
+        if issubclass(w.category, InputWarning):
+            warn(str(w.message))
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return data
+
+
 def auto_landmarks(folder: OutputFolder, model, mesh, target: Path):
     """Find ``mesh``'s landmarks on a front render, with the model side detected the same
     way (offsets cancelled); stage ``landmarks_auto.json`` and ``.png``. Returns (the
@@ -227,8 +292,8 @@ def _map_user_mesh(
     from ..meshes.unwrap import prepare_user_mesh
 
     auto = landmarks == AUTO
-    data = read_mesh(target)
-    marks = None if auto else load_mesh_landmarks(Path(landmarks))
+    data = read_target(target)
+    marks = None if auto else load_mesh_landmarks(Path(landmarks), mesh=data)
     side = None if auto else load_model_side(Path(landmarks))
     folder = OutputFolder(out, last="scores.json", protect=(target,) if auto else (target, Path(landmarks)))
     try:
@@ -250,7 +315,7 @@ def _map_user_mesh(
             frames=frames,
             model_landmarks=side,
         )
-        _write_common(folder, result)
+        write_user_outputs(folder, result)
         renderer = shared_renderer(size, size)
         tiles = []
         for yaw in VIEWS.values():
@@ -279,7 +344,8 @@ def _map_user_mesh(
                 else {"file": str(landmarks), "count": len(reg.landmarks.names)}
             )
             | {"model_side": MODEL_SIDE_DETECTED if side is not None else MODEL_SIDE_VERTICES},
-            "uv_layout": result.user.unwrapped or "the file's",
+            "uv_layout": result.user.layout_summary(),
+            "texture_tiles": tile_suffixes(result.user),
             "registration": {**asdict(reg.residual), "scale": reg.similarity.scale, "template": reg.template},
         }
         folder.write_text("scores.json", json.dumps(doc, indent=2) + "\n")

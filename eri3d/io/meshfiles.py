@@ -168,6 +168,9 @@ class MeshData:
     groups : tuple of str           OBJ ``g``/``o`` names, glTF mesh names.
     textures : tuple of TextureSet  the materials' colour textures (empty: ``texture``, if
         any, serves every face).
+    material_colors : (M, 3) float32 or None  each material's own colour, linear RGB (OBJ
+        ``Kd`` as the MTL gives it, 1 where it gives none): the albedo of its triangles that
+        no texture or vertex colour covers.
     """
 
     vertices: np.ndarray
@@ -185,6 +188,7 @@ class MeshData:
     face_group: np.ndarray | None = None
     groups: tuple = ()
     textures: tuple = ()
+    material_colors: np.ndarray | None = None
 
     def __post_init__(self):
         v, f = check_triangles(self.vertices, self.faces, "MeshData")
@@ -236,6 +240,12 @@ class MeshData:
             if unknown:
                 raise InputError(f"MeshData.textures: material {unknown[0]!r} is not in MeshData.materials")
         fields["textures"] = sets
+        mc = self.material_colors
+        if mc is not None:
+            mc = np.ascontiguousarray(mc, dtype=np.float32)
+            if mc.shape != (len(fields["materials"]), 3) or not np.all(np.isfinite(mc)):
+                raise InputError(f"MeshData.material_colors must be finite ({len(fields['materials'])}, 3), got {mc.shape}")
+        fields["material_colors"] = mc
         for name, arr in fields.items():
             object.__setattr__(self, name, arr)
 
@@ -388,12 +398,14 @@ def _map_file_name(rest: str) -> str:
     return " ".join(tokens[i:])
 
 
-def _mtl_materials(obj_path: Path, mtllibs) -> dict:
-    """Material name -> (texture reference as written, what) or None (untextured), for every
-    material of every MTL library the OBJ names (``mtllibs``: the text after each
-    ``mtllib``). A library that is missing or unreadable is a warning (the mesh loads
-    without its textures); one outside the mesh's folder is refused."""
+def _mtl_materials(obj_path: Path, mtllibs) -> tuple[dict, dict]:
+    """(material name -> (texture reference as written, what) or None (untextured); material
+    name -> Kd (3,) float) for every material of every MTL library the OBJ names
+    (``mtllibs``: the text after each ``mtllib``). A library that is missing or unreadable
+    is a warning (the mesh loads without its textures); one outside the mesh's folder is
+    refused."""
     materials: dict = {}
+    colors: dict = {}
     for line in mtllibs:
         whole = " " in line and _inside(obj_path, line, "material library (mtllib)", must_exist=False).is_file()
         for ref in [line] if whole else line.split():
@@ -415,12 +427,25 @@ def _mtl_materials(obj_path: Path, mtllibs) -> dict:
                 if key.lower() == "newmtl":
                     current = rest.strip()
                     materials[current] = None
+                elif key.lower() == "kd" and current is not None:
+                    kd = _floats(rest, 3)
+                    if kd is not None:
+                        colors[current] = kd
                 elif key.lower() == "map_kd" and current is not None:
                     ref_tex = _map_file_name(rest)
                     what = f"texture (map_Kd in {mtl.name})"
                     _inside(obj_path, ref_tex.replace(UDIM_TOKEN, "1001"), what, must_exist=False)  # leaves the folder?
                     materials[current] = (ref_tex, what)
-    return materials
+    return materials, colors
+
+
+def _floats(text: str, n: int):
+    """The first ``n`` numbers of ``text`` as a float64 array (finite), or None."""
+    try:
+        values = np.array([float(t) for t in text.split()[:n]], dtype=np.float64)
+    except ValueError:
+        return None
+    return values if len(values) == n and np.all(np.isfinite(values)) else None
 
 
 _TILE_IN_NAME = re.compile(r"(?<![0-9])(1[0-9]{3})(?=\.[^.]+$)")
@@ -497,7 +522,7 @@ def _read_obj(path: Path, data: bytes, fmt: str) -> MeshData:
     _check_mesh(str(path), vertices, faces, uv, normals)
     materials = obj.materials
     face_material = obj.poly_material[polygon]
-    library = _mtl_materials(path, obj.mtllibs)
+    library, kd = _mtl_materials(path, obj.mtllibs)
     if not materials and library:
         # no usemtl: every face takes the library's one textured material, if there is one
         textured = [m for m, t in library.items() if t is not None]
@@ -524,6 +549,7 @@ def _read_obj(path: Path, data: bytes, fmt: str) -> MeshData:
         face_group=obj.poly_group[polygon],
         groups=obj.groups,
         textures=sets,
+        material_colors=np.array([kd.get(m, (1.0, 1.0, 1.0)) for m in materials], np.float32).reshape(-1, 3),
     )
 
 

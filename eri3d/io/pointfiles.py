@@ -46,7 +46,15 @@ from ..errors import InputError
 from .images import write_text
 from .jsonfiles import parse_json
 
-__all__ = ["load_points", "save_points", "encode_points", "load_mesh_landmarks", "load_model_side", "MODEL_SIDE_KEY"]
+__all__ = [
+    "load_points",
+    "save_points",
+    "encode_points",
+    "load_mesh_landmarks",
+    "resolve_landmarks",
+    "load_model_side",
+    "MODEL_SIDE_KEY",
+]
 
 MODEL_SIDE_KEY = "model_side"
 """Key of a mesh landmarks JSON file (as ``map3d --landmarks auto`` writes it) holding the
@@ -179,17 +187,61 @@ def save_points(path, points: FeaturePoints, *, image_size=None, protect=()) -> 
     return write_text(path, encode_points(points, image_size=image_size), protect=protect)
 
 
-def load_mesh_landmarks(path):
+def load_mesh_landmarks(path, mesh=None):
     """Read 3D landmarks of a mesh (for :func:`eri3d.meshes.register_to_model`).
 
     ``.json``: a list of 68 vertex indices or 68 ``[x, y, z]`` points (iBUG-68 order), or
     an object ``{iBUG name: index or [x, y, z]}`` (a subset; optionally inside
     ``{"landmarks": ...}``). ``.txt``: 68 lines, each a vertex index or ``x y z``
-    (``#`` comments and blank lines ignored). Returns a list or a dict, as
-    :func:`eri3d.meshes.register.landmark_pairs` takes them; names and counts are
-    checked there.
+    (``#`` comments and blank lines ignored). Vertex indices are 0-based, in the mesh
+    file's own index space (an OBJ's ``v`` lines in file order; glTF and PLY vertex order).
+    Returns a list or a dict, as :func:`eri3d.meshes.register.landmark_pairs` takes them;
+    names and counts are checked there. With ``mesh`` (the
+    :class:`~eri3d.io.meshfiles.MeshData` read from that file), vertex indices are
+    resolved to points at once (:func:`resolve_landmarks`; errors name ``path``).
     """
     path = Path(path)
+    marks = _read_mesh_landmarks(path)
+    return marks if mesh is None else resolve_landmarks(marks, mesh, name=str(path))
+
+
+def resolve_landmarks(landmarks, mesh, *, name: str = "landmarks"):
+    """``landmarks`` (a list, or a dict name -> value) with every vertex index replaced by
+    that vertex's position in ``mesh``'s file index space
+    (:meth:`~eri3d.io.meshfiles.MeshData.file_positions`: index ``i`` is the file's vertex
+    ``i``, e.g. an OBJ's ``i``-th ``v`` line, whatever seams split it into); points and
+    other values are passed on as they are (checked by ``landmark_pairs``).
+
+    Raises
+    ------
+    InputError
+        Naming ``name``: an index outside the file's vertices, or on a vertex no face uses.
+    """
+    positions = mesh.file_positions()
+    what = f"the file's {len(positions)} vertices" + (
+        f" ({Path(mesh.source).name}'s v lines)" if getattr(mesh, "source", None) is not None else ""
+    )
+
+    def one(key, value):
+        a = np.asarray(value) if isinstance(value, (int, float, np.integer, np.floating)) else None
+        if a is None or isinstance(value, bool) or not (a.dtype.kind in "iu" or float(a).is_integer()):
+            return value
+        i = int(a)
+        label = f"landmark {key!r}" if isinstance(key, str) else f"landmark {key}"
+        if not 0 <= i < len(positions):
+            raise InputError(f"{name}: {label} is vertex index {i}, outside {what} (0..{len(positions) - 1})")
+        if not np.all(np.isfinite(positions[i])):
+            raise InputError(f"{name}: {label} is vertex index {i}, a vertex no face of the mesh uses")
+        return positions[i].tolist()
+
+    if isinstance(landmarks, dict):
+        return {k: one(k, v) for k, v in landmarks.items()}
+    if isinstance(landmarks, np.ndarray) and landmarks.ndim == 2:
+        return landmarks
+    return [one(i, v) for i, v in enumerate(list(landmarks))]
+
+
+def _read_mesh_landmarks(path: Path):
     text, suffix = _read_text(path, "landmarks", (".json", ".txt"))
     if suffix == ".json":
         doc = parse_json(text, path, "landmarks")

@@ -158,13 +158,15 @@ class LandmarkPairs:
 
 
 def landmark_pairs(landmarks, vertices) -> LandmarkPairs:
-    """Parse user landmarks (see the module docstring) against the user's ``vertices`` (V, 3).
+    """Parse user landmarks (see the module docstring) against the user's ``vertices`` (V, 3),
+    or a :class:`~eri3d.io.meshfiles.MeshData`: then vertex indices are the file's own
+    (:meth:`~eri3d.io.meshfiles.MeshData.file_positions`, e.g. an OBJ's ``v`` lines).
 
     Accepted: an array of 68 integer vertex indices, a (68, 3) array of points (both in
     iBUG-68 order), or a mapping ``{iBUG name: vertex index or (x, y, z)}`` with at least
     :data:`MIN_LANDMARKS` entries.
     """
-    v = np.asarray(vertices, dtype=np.float64)
+    v = vertices.file_positions() if hasattr(vertices, "file_positions") else np.asarray(vertices, dtype=np.float64)
     if isinstance(landmarks, Mapping):
         names = tuple(landmarks)
         unknown = [n for n in names if n not in IBUG68_NAMES]
@@ -191,6 +193,8 @@ def landmark_pairs(landmarks, vertices) -> LandmarkPairs:
             i = int(a)
             if not 0 <= i < len(v):
                 raise InputError(f"landmarks[{name!r}]: vertex index {i} outside the mesh's 0..{len(v) - 1}")
+            if not np.all(np.isfinite(v[i])):
+                raise InputError(f"landmarks[{name!r}]: vertex index {i} is a vertex no face of the mesh uses")
             points.append(v[i])
         elif a.shape == (3,) and a.dtype.kind in "iuf" and np.all(np.isfinite(a)):
             points.append(a.astype(np.float64))

@@ -37,6 +37,7 @@ from ..errors import InputError
 from ..faces.model import FaceModel
 from ..geometry.mesh import TexturedMesh
 from ..io.meshfiles import MeshData, welded_normals
+from ..io.pointfiles import resolve_landmarks
 from ..render.scene import Scene
 from ..texture.bake import TextureRatio, bake_ratio
 from ..texture.gutters import fill_gutters, island_of_faces
@@ -330,9 +331,11 @@ def map_to_user_mesh(
         raise InputError(f"use: {use!r}; expected 'shaded' or 'appearance'")
     user = target if isinstance(target, UserMesh) else prepare_user_mesh(target, texture_size)
     b = user.mesh
+    if registration is None:  # vertex indices are the file's own (an OBJ's v lines)
+        landmarks = resolve_landmarks(landmarks, user.source)
     reg = registration or register_to_model(model, b, landmarks, subdivisions=subdivisions, **register_options)
     s = reg.subdivisions
-    size = user.uvmap.size
+    size = user.texture_size  # the model's ERI at one tile's size; resampled into every tile
     a = model.mesh(source, "neutral", subdivisions=s)
     a_p = model.mesh(source, expression, subdivisions=s)
     model_uv = uv_rasterize(a, size)
@@ -348,5 +351,5 @@ def map_to_user_mesh(
     eri = resample_ratio(eri_model, texel_map(model, reg, b, user.uvmap))
     moved = transfer_expression(model, reg, b, source, expression, frames=frames)
     b_prime = TexturedMesh(moved, b.faces, b.uv, welded_normals(moved, b.faces))
-    new = fill_gutters(apply_texture_ratio(b.texture, eri), user.uvmap.coverage)
+    new = user.fill_gutters(apply_texture_ratio(b.texture, eri))
     return UserMappingResult(eri, new, b_prime.with_texture(new), b_prime.with_texture(b.texture), user, reg, use)

@@ -41,7 +41,7 @@ def island_map(uvmap: UVMap) -> np.ndarray:
     return np.where(uvmap.coverage, isl[np.maximum(uvmap.face_id, 0)], -1)
 
 
-def fill_gutters(texture, covered) -> np.ndarray:
+def fill_gutters(texture, covered, *, regions=None) -> np.ndarray:
     """Every texel where ``covered`` is False takes the value of the nearest covered texel.
 
     Parameters
@@ -49,6 +49,11 @@ def fill_gutters(texture, covered) -> np.ndarray:
     texture : (N, M) or (N, M, C) array of real numbers or bool, finite
     covered : (N, M) bool
         Texels with real values (e.g. ``UVMap.coverage``, or the texels a camera saw).
+    regions : (N, M) int, optional
+        Separate regions (e.g. the UDIM tiles of an atlas, :meth:`eri3d.texture.udim.TileLayout.regions`):
+        a texel of region ``r >= 0`` takes the nearest covered texel *of region r*, so
+        nothing crosses from one region into another; texels of region -1, and of a region
+        with no covered texel, are left as they are.
 
     Returns
     -------
@@ -68,10 +73,30 @@ def fill_gutters(texture, covered) -> np.ndarray:
         raise InputError(f"covered: shape {cov.shape}; expected the texture's (H, W) = {tex.shape[:2]}")
     if not cov.any():
         raise InputError("covered: no texel is covered; nothing to fill the gutters from")
+    if regions is not None:
+        return _fill_regions(tex, cov, np.asarray(regions))
     if cov.all():
         return tex.copy()
     idx = ndimage.distance_transform_edt(~cov, return_distances=False, return_indices=True)
     return tex[idx[0], idx[1]]
+
+
+def _fill_regions(tex: np.ndarray, cov: np.ndarray, regions: np.ndarray) -> np.ndarray:
+    if regions.shape != cov.shape or regions.dtype.kind not in "iu":
+        raise InputError(f"regions: {regions.dtype} {regions.shape}; expected integer labels of shape {cov.shape}")
+    out = tex.copy()
+    labels = regions.astype(np.int64) + 1  # find_objects: label 0 is background
+    for r, box in enumerate(ndimage.find_objects(labels)):
+        if box is None:
+            continue
+        inside = labels[box] == r + 1
+        src = cov[box] & inside
+        if not src.any() or src.sum() == inside.sum():
+            continue
+        idx = ndimage.distance_transform_edt(~src, return_distances=False, return_indices=True)
+        part = tex[box][idx[0], idx[1]]
+        out[box][inside] = part[inside]
+    return out
 
 
 def mip_level(texture, level: int) -> np.ndarray:

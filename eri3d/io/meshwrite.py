@@ -1,0 +1,734 @@
+"""A deformed user mesh written back in the user's own file layout, so it drops back into
+their rig: :func:`write_like_source`.
+
+What is kept, per format of the file the mesh was read from (:class:`MeshData.source`):
+
+* **OBJ -> OBJ**: the user's own text, line for line. Only the ``v`` lines whose position
+  changed are rewritten (file order, shortest round-trip decimals, any ``w`` or colour
+  numbers kept as written); ``vn`` lines are turned by the rotation their vertices' normals
+  underwent (the welded normal of the file's own vertices, before and after), and rewritten
+  only where that rotation is not the identity; ``vt``, ``f``, ``g``, ``o``, ``s``,
+  ``usemtl`` and comment lines, quads and n-gons stay exactly. Where triangles have new UVs
+  (re-unwrapped by xatlas), new ``vt`` lines are added after the file's last ``vt`` line and
+  those polygons' ``f`` lines rewritten (one line per triangle where a seam cuts a polygon;
+  ``v`` and ``vn`` indices unchanged). The ``mtllib`` line names the new MTL (further
+  ``mtllib`` lines are commented out: their materials are merged into it).
+* **any -> OBJ** (the source is not an OBJ, or cannot be read again): an OBJ rebuilt from the
+  kept records: one ``v`` per file vertex in file order, polygons from ``face_polygon``
+  (fans rejoined), ``g`` and ``usemtl`` where they change.
+* **-> GLB**: one glTF mesh per group, one primitive per (material, UV tile), UVs as in the
+  written OBJ (glTF's default REPEAT wrap makes a tile's UVs sample its own image; v
+  flipped to glTF's convention), each primitive's own texture image embedded.
+* **PLY -> PLY**: the same vertex count and order, polygons as in the file (binary
+  little-endian), vertex colours and UVs kept, the texture named by ``comment TextureFile``.
+
+MTL: based on the user's MTL (every block kept; ``map_Kd`` of each material pointing to its
+new texture; the other maps' file names rewritten relative to the new folder), or a fresh
+one when the file had none. A material that had no texture gets ``Kd 1 1 1``: its colour
+(``MeshData.material_colors``) is in the new texture.
+
+Texture file names (:func:`texture_file_names`): ``<stem><label>.png`` for a texture set in
+one plain image, ``<stem><label>.<tile>.png`` per UDIM tile (``B_prime.1001.png``, ...), the
+MTL naming a set of several tiles as ``<stem><label>.<UDIM>.png`` (Blender's UDIM token).
+Every file is written atomically (textures, then the MTL, then the mesh), never over a
+path in ``protect``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import struct
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from .images import _atomic_write, encode_png, to_uint8_srgb
+from .meshfiles import (
+    ANY_TILE,
+    UDIM_TOKEN,
+    MeshData,
+    TextureSet,
+    _check_protect,
+    _map_file_name,
+    _plain_name,
+    face_tiles,
+    udim_number,
+)
+from .obj import format_floats, parse_obj
+
+__all__ = ["write_like_source", "texture_file_names", "file_normals"]
+
+_MAP_KEYS = {"map_ka", "map_kd", "map_ks", "map_ns", "map_d", "map_bump", "bump", "disp", "decal", "refl", "norm"}
+_MAP_KEYS |= {"map_pr", "map_pm", "map_ps", "map_ke", "map_tr"}
+
+
+def texture_file_names(stem: str, textures) -> list[tuple[dict, str]]:
+    """Per texture set: ``({tile: file name}, the name an MTL map_Kd gives it)`` (see the
+    module docstring)."""
+    out = []
+    for s in textures:
+        label = s.name
+        if label and not re.fullmatch(r"[A-Za-z0-9_.-]+", label):
+            raise InputError(f"textures: label {label!r}; expected letters, digits, _ . -")
+        names = {t: f"{stem}{label}.png" if t == ANY_TILE else f"{stem}{label}.{t}.png" for t in s.images}
+        if len(names) == 1:
+            ref = next(iter(names.values()))
+        else:
+            ref = f"{stem}{label}.{UDIM_TOKEN}.png"
+        out.append((names, ref))
+    return out
+
+
+def write_like_source(
+    dest, source: MeshData, positions, *, corner_uv=None, textures=(), texture_bits: int = 8, protect=()
+) -> list[Path]:
+    """Write ``source`` with new vertex positions (and textures, UVs) in its file's own layout.
+
+    Parameters
+    ----------
+    dest : path-like
+        The mesh to write: ``.obj`` (with its MTL and textures), ``.glb`` or ``.ply``.
+    source : MeshData
+        The mesh as read (:func:`eri3d.io.meshfiles.read_mesh`); its ``source`` file is read
+        again for an OBJ or PLY written like it.
+    positions : (n_file_vertices, 3) float
+        New positions in the file's index space (:meth:`MeshData.file_positions`); a NaN row
+        keeps the file's.
+    corner_uv : (F, 3, 2) float, optional
+        The UV of every corner of ``source.faces`` in the written file (u right, v up, in
+        UDIM tiles); default the file's. Triangles whose corners differ get new ``vt`` lines.
+    textures : tuple of TextureSet
+        The new textures: ``materials`` (names in ``source.materials``; empty for the
+        triangles without a material), images per UDIM tile or one under ``ANY_TILE``,
+        ``name`` the file-name label ("" for the main set).
+    texture_bits : 8 or 16
+    protect : iterable of path-like
+        Paths that must not be written (the inputs).
+
+    Returns
+    -------
+    list of Path
+        Every file written, the mesh last.
+    """
+    dest = Path(dest)
+    suffix = dest.suffix.lower()
+    if suffix not in (".obj", ".glb", ".ply"):
+        raise InputError(f"{dest}: cannot write {dest.suffix or '(no suffix)'!r}; supported: .obj, .glb, .ply")
+    if not isinstance(source, MeshData):
+        raise InputError(f"source: expected a MeshData (read_mesh), got {type(source).__name__}")
+    if texture_bits not in (8, 16):
+        raise InputError(f"texture_bits: {texture_bits!r}; expected 8 or 16")
+    stem = _plain_name(dest.stem)
+    pos = np.asarray(positions, dtype=np.float64)
+    if pos.shape != (source.n_file_vertices, 3):
+        raise InputError(f"positions: shape {pos.shape}; expected the file's ({source.n_file_vertices}, 3)")
+    old = source.file_positions()
+    keep = ~np.all(np.isfinite(pos), axis=1)
+    pos = np.where(keep[:, None], old, pos)
+    if not np.all(np.isfinite(pos[np.isfinite(old).all(axis=1)])):
+        raise InputError("positions: NaN or Inf")
+    if corner_uv is None:
+        corner_uv = None if source.uv is None else source.uv[source.faces]
+    else:
+        corner_uv = np.asarray(corner_uv, dtype=np.float64)
+        if corner_uv.shape != (len(source.faces), 3, 2) or not np.all(np.isfinite(corner_uv)):
+            raise InputError(f"corner_uv: shape {corner_uv.shape}; expected finite ({len(source.faces)}, 3, 2)")
+    textures = tuple(textures)
+    for s in textures:
+        if not isinstance(s, TextureSet):
+            raise InputError(f"textures: expected TextureSet items, got {type(s).__name__}")
+        unknown = [m for m in s.materials if m not in source.materials]
+        if unknown:
+            raise InputError(f"textures: material {unknown[0]!r} is not one of the mesh's")
+    if textures and corner_uv is None:
+        raise InputError("textures: the mesh has no UVs; give corner_uv")
+    src = source.source
+    src_fmt = src.suffix.lower() if src is not None else None
+    if suffix == ".obj":
+        if src_fmt == ".obj" and src.is_file():
+            return _obj_like_source(dest, stem, source, pos, corner_uv, textures, texture_bits, protect)
+        return _obj_rebuilt(dest, stem, source, pos, corner_uv, textures, texture_bits, protect)
+    if suffix == ".glb":
+        return _glb(dest, stem, source, pos, corner_uv, textures, protect)
+    return _ply(dest, stem, source, pos, corner_uv, textures, texture_bits, protect)
+
+
+# --- normals -------------------------------------------------------------------------------
+
+
+def file_normals(source: MeshData, positions) -> np.ndarray:
+    """(n_file_vertices, 3) area-weighted unit normals of the file's own vertices at
+    ``positions`` (the triangles in file index space; (0, 0, 1) where no face is)."""
+    v = np.nan_to_num(np.asarray(positions, dtype=np.float64))
+    f = source.file_vertex[source.faces]
+    face_n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    acc = np.zeros((len(v), 3))
+    for k in range(3):
+        np.add.at(acc, f[:, k], face_n)
+    length = np.linalg.norm(acc, axis=1, keepdims=True)
+    return np.where(length > 0, acc / np.where(length > 0, length, 1.0), [0.0, 0.0, 1.0])
+
+
+def _rotate(vectors, a, b) -> np.ndarray:
+    """``vectors`` (N, 3) each turned by the smallest rotation taking unit ``a`` (N, 3) to
+    unit ``b`` (N, 3) (Rodrigues); exactly unchanged where ``a == b``."""
+    v = np.asarray(vectors, dtype=np.float64)
+    k = np.cross(a, b)
+    s = np.linalg.norm(k, axis=1)
+    c = np.einsum("ij,ij->i", a, b)
+    out = v.copy()
+    turn = (s > 1e-15) | (c < 0)
+    if turn.any():
+        kk = k[turn] / np.maximum(s[turn], 1e-300)[:, None]
+        flip = s[turn] <= 1e-15  # opposite: any axis perpendicular to a
+        if flip.any():
+            aa = a[turn][flip]
+            axis = np.where(np.abs(aa[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+            perp = np.cross(aa, axis)
+            kk[flip] = perp / np.linalg.norm(perp, axis=1, keepdims=True)
+        vv, ct, st = v[turn], c[turn][:, None], s[turn][:, None]
+        out[turn] = vv * ct + np.cross(kk, vv) * st + kk * np.einsum("ij,ij->i", kk, vv)[:, None] * (1 - ct)
+    return out
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    n = np.linalg.norm(v, axis=1, keepdims=True)
+    return np.where(n > 0, v / np.where(n > 0, n, 1.0), v)
+
+
+# --- textures and MTL ------------------------------------------------------------------------
+
+
+def _write_textures(folder: Path, stem: str, textures, bits: int, protect) -> tuple[list[Path], dict]:
+    """Write every texture image; returns (paths, material name -> map_Kd reference); the
+    key ``None`` holds the reference for triangles without a material."""
+    written, refs = [], {}
+    names = texture_file_names(stem, textures)
+    paths = [folder / n for files, _ in names for n in files.values()]
+    _check_protect(paths, protect)
+    done = set()
+    for s, (files, ref) in zip(textures, names):
+        for tile, img in s.images.items():
+            if files[tile] not in done:  # sets may share images (a set's material-less faces)
+                done.add(files[tile])
+                written.append(_atomic_write(folder / files[tile], encode_png(img, bits=bits), protect))
+        for m in s.materials or (None,):
+            refs[m] = ref
+    return written, refs
+
+
+def _mtl_blocks(source: MeshData) -> tuple[list, list]:
+    """(the MTL files the OBJ names that exist, [(material name, [lines])] in file order)."""
+    if source.source is None or source.source.suffix.lower() != ".obj" or not source.source.is_file():
+        return [], []
+    from .meshfiles import _inside
+
+    obj_text = source.source.read_bytes()
+    libs = re.findall(rb"^[ \t]*mtllib[ \t]+(.*?)[ \t]*\r?$", obj_text, flags=re.M)
+    files, blocks = [], []
+    for raw in libs:
+        line = raw.decode("utf-8", errors="replace").strip()
+        try:
+            whole = " " in line and _inside(source.source, line, "mtllib", must_exist=False).is_file()
+            refs = [line] if whole else line.split()
+            paths = [_inside(source.source, r, "mtllib", must_exist=False) for r in refs]
+        except InputError:
+            continue
+        for p in paths:
+            if not p.is_file():
+                continue
+            files.append(p)
+            current = None
+            for text in p.read_bytes().decode("utf-8", errors="replace").splitlines():
+                key = text.strip().split(None, 1)[0].lower() if text.strip() else ""
+                if key == "newmtl":
+                    current = (text.strip().split(None, 1) + [""])[1].strip()
+                    blocks.append((current, [text.rstrip("\r")]))
+                elif current is not None:
+                    blocks[-1][1].append(text.rstrip("\r"))
+    return files, blocks
+
+
+def _repath(line: str, src_folder: Path, dest_folder: Path) -> str:
+    """A map statement with its (relative) file name rewritten for a file in ``dest_folder``."""
+    body = line.strip()
+    key, _, rest = body.partition(" ")
+    name = _map_file_name(rest)
+    if not name or os.path.isabs(name) or src_folder.resolve() == dest_folder.resolve():
+        return line
+    new = os.path.relpath(src_folder / name, dest_folder).replace(os.sep, "/")
+    return f"{key} {rest[: len(rest) - len(name)]}{new}" if rest.endswith(name) else line
+
+
+def _mtl_text(source: MeshData, dest_folder: Path, refs: dict, fresh_name: str | None) -> str:
+    """The new MTL: the user's blocks with map_Kd pointing to the new textures, or fresh ones."""
+    files, blocks = _mtl_blocks(source)
+    src_folder = source.source.parent if source.source is not None else dest_folder
+    textured_before = {m for s in source.textures for m in s.materials}
+    lines = ["# eri3d: " + (f"based on {', '.join(f.name for f in files)}; " if files else "") + "map_Kd = new textures"]
+    seen = set()
+    for name, body in blocks:
+        if name in seen:
+            continue
+        seen.add(name)
+        out, has_kd = [], False
+        for text in body:
+            key = text.strip().split(None, 1)[0].lower() if text.strip() else ""
+            if key == "map_kd" and name in refs:
+                continue
+            if key == "kd" and name in refs and name not in textured_before:
+                out.append("Kd 1 1 1  # eri3d: the material's colour is in the texture")
+                has_kd = True
+                continue
+            out.append(_repath(text, src_folder, dest_folder) if key in _MAP_KEYS else text)
+        if name in refs:
+            while out and not out[-1].strip():
+                out.pop()
+            if not has_kd and name not in textured_before:
+                out.append("Kd 1 1 1")
+            out.append(f"map_Kd {refs[name]}")
+        lines += out
+    for name in list(source.materials) + ([fresh_name] if fresh_name else []):
+        if name in seen or (name not in refs and name != fresh_name):
+            continue
+        seen.add(name)
+        ref = refs.get(name if name != fresh_name else None)
+        lines += [f"newmtl {name}", "Ka 0 0 0", "Kd 1 1 1", "Ks 0 0 0", "illum 1"]
+        lines += [f"map_Kd {ref}"] if ref else []
+    return "\n".join(lines) + "\n"
+
+
+# --- OBJ like its source -----------------------------------------------------------------------
+
+
+def _obj_like_source(dest, stem, source, pos, corner_uv, textures, bits, protect) -> list[Path]:
+    name = str(source.source)
+    obj = parse_obj(source.source.read_bytes(), name)
+    corners, polygon = obj.fan()
+    fv = source.file_vertex[source.faces]
+    if (
+        len(obj.v) != source.n_file_vertices
+        or corners.shape != source.faces.shape
+        or not np.array_equal(obj.corner_v[corners], fv)
+        or not np.array_equal(polygon, source.face_polygon)
+    ):
+        raise InputError(f"{name}: the file changed since it was read; read it again before writing a mesh like it")
+    folder = dest.parent
+    mtl_path = folder / f"{stem}.mtl"
+    _check_protect([dest, mtl_path], protect)
+    repl: dict[int, bytes] = {}
+    inserts: dict[int, bytes] = {}
+    # v lines whose position changed
+    changed = np.flatnonzero(np.any(pos != obj.v, axis=1) & np.all(np.isfinite(pos), axis=1))
+    if len(changed):
+        text = obj.text
+        v_lines = obj.lines["v"][changed]
+        xyz = format_floats(pos[changed])
+        for line, coords in zip(v_lines.tolist(), xyz):
+            tokens = text[obj.line_start[line] : obj.line_end[line]].split(b"#", 1)[0].split()
+            tail = b" ".join(tokens[4:])
+            repl[line] = b"v " + coords.encode() + (b" " + tail if tail else b"")
+    # vn lines: turned with their vertices' normals
+    if obj.corner_vn is not None and len(obj.vn) and (obj.corner_vn >= 0).all() and len(changed):
+        n0 = file_normals(source, obj.v)
+        n1 = file_normals(source, pos)
+        cv, cvn = obj.corner_v, obj.corner_vn
+        moved = np.any(n0[cv] != n1[cv], axis=1)
+        if moved.any():
+            turned = _rotate(obj.vn[cvn[moved]], n0[cv[moved]], n1[cv[moved]])
+            acc = np.zeros_like(obj.vn)
+            np.add.at(acc, cvn[moved], turned)
+            np.add.at(acc, cvn[~moved], obj.vn[cvn[~moved]])  # a vn shared with unturned corners: the mean
+            touched = np.unique(cvn[moved])
+            new_vn = _unit(acc[touched])
+            for line, coords in zip(obj.lines["vn"][touched].tolist(), format_floats(new_vn)):
+                repl[line] = b"vn " + coords.encode()
+    # new UVs (re-unwrapped triangles)
+    if corner_uv is not None:
+        old_uv = source.uv[source.faces] if source.uv is not None else None
+        redo_tri = np.ones(len(source.faces), bool) if old_uv is None else np.any(corner_uv != old_uv, axis=(1, 2))
+        if redo_tri.any():
+            _obj_new_uvs(obj, corners, polygon, corner_uv, redo_tri, repl, inserts)
+    # material library
+    refs: dict = {}
+    written: list[Path] = []
+    if textures:
+        written, refs = _write_textures(folder, stem, textures, bits, protect)
+    lib_lines = obj.lines["mtllib"].tolist()
+    needs_lib = bool(textures) or bool(lib_lines)
+    fresh = None
+    if None in refs and (source.face_material < 0).any():
+        fresh = stem
+        first_f = int(obj.lines["f"][0])
+        inserts[first_f] = inserts.get(first_f, b"") + f"usemtl {stem}\n".encode()
+    if needs_lib:
+        if lib_lines:
+            repl[lib_lines[0]] = f"mtllib {mtl_path.name}".encode()
+            for line in lib_lines[1:]:
+                repl[line] = b"# eri3d: merged into " + mtl_path.name.encode() + b": " + obj.line_text(line).encode()
+        else:
+            data_lines = np.concatenate([obj.lines[k] for k in ("v", "vt", "vn", "f")])
+            at = int(data_lines.min()) if len(data_lines) else 0
+            inserts[at] = f"mtllib {mtl_path.name}\n".encode() + inserts.get(at, b"")
+        mtl = _mtl_text(source, folder, refs, fresh)
+        written.append(_atomic_write(mtl_path, mtl.encode("utf-8"), protect))
+    written.append(_atomic_write(dest, obj.rewrite(repl, inserts), protect))
+    return written
+
+
+def _obj_new_uvs(obj, corners, polygon, corner_uv, redo_tri, repl, inserts) -> None:
+    """New vt lines and f lines for the polygons of the ``redo_tri`` triangles (in place)."""
+    flat = corners.reshape(-1)
+    vals = corner_uv.reshape(-1, 2)
+    redo_poly = np.unique(polygon[redo_tri])
+    in_redo = np.zeros(obj.n_polygons, bool)
+    in_redo[redo_poly] = True
+    tri_sel = in_redo[polygon]
+    sel_flat = np.repeat(tri_sel, 3)
+    c_sel, v_sel = flat[sel_flat], vals[sel_flat]
+    uniq_c, first = np.unique(c_sel, return_index=True)
+    uv_of_corner = np.full((len(obj.corner_v), 2), np.nan)
+    uv_of_corner[uniq_c] = v_sel[first]
+    agree = np.all(uv_of_corner[c_sel] == v_sel, axis=1).reshape(-1, 3).all(axis=1)
+    tris = np.flatnonzero(tri_sel)
+    poly_ok = np.ones(obj.n_polygons, bool)
+    np.logical_and.at(poly_ok, polygon[tris], agree)
+    # vt values: per corner for whole polygons, per triangle corner where a seam cuts one
+    whole = redo_poly[poly_ok[redo_poly]]
+    cut = redo_poly[~poly_ok[redo_poly]]
+    rows_whole = np.concatenate([np.arange(obj.poly_start[p], obj.poly_start[p + 1]) for p in whole]) if len(
+        whole
+    ) else np.zeros(0, np.int64)
+    cut_tris = tris[np.isin(polygon[tris], cut)]
+    table = np.concatenate([uv_of_corner[rows_whole], corner_uv[cut_tris].reshape(-1, 2)])
+    uniq, inv = np.unique(table, axis=0, return_inverse=True)
+    inv = inv.reshape(-1)
+    base = len(obj.vt)
+    vt_of_corner = np.full(len(obj.corner_v), -1, np.int64)
+    vt_of_corner[rows_whole] = base + inv[: len(rows_whole)]
+    vt_of_cut = (base + inv[len(rows_whole) :]).reshape(-1, 3)
+    cvn = obj.corner_vn
+
+    def corner_text(c, vt):
+        v = int(obj.corner_v[c]) + 1
+        if cvn is not None and cvn[c] >= 0:
+            return f"{v}/{vt + 1}/{int(cvn[c]) + 1}"
+        return f"{v}/{vt + 1}"
+
+    f_lines = obj.lines["f"]
+    for p in whole.tolist():
+        cs = range(int(obj.poly_start[p]), int(obj.poly_start[p + 1]))
+        repl[int(f_lines[p])] = ("f " + " ".join(corner_text(c, int(vt_of_corner[c])) for c in cs)).encode()
+    by_poly: dict = {}
+    for t, vts in zip(cut_tris.tolist(), vt_of_cut.tolist()):
+        by_poly.setdefault(int(polygon[t]), []).append(
+            "f " + " ".join(corner_text(int(c), vt) for c, vt in zip(corners[t].tolist(), vts))
+        )
+    for p, lines in by_poly.items():
+        repl[int(f_lines[p])] = "\n".join(lines).encode()
+    # the new vt lines go after the last vt line (or before the first face)
+    at = int(obj.lines["vt"][-1]) + 1 if len(obj.lines["vt"]) else int(f_lines.min())
+    inserts[at] = "".join(f"vt {t}\n" for t in format_floats(uniq)).encode() + inserts.get(at, b"")
+    # faces after it that count vt indices back from themselves now count the new lines too
+    later = np.flatnonzero((f_lines >= at) & ~in_redo)
+    text = obj.text
+    for p in later.tolist():
+        line = int(f_lines[p])
+        if b"/-" in text[obj.line_start[line] : obj.line_end[line]]:
+            cs = range(int(obj.poly_start[p]), int(obj.poly_start[p + 1]))
+            repl[line] = ("f " + " ".join(corner_text(c, int(obj.corner_vt[c])) for c in cs)).encode()
+
+
+# --- OBJ rebuilt from the records ---------------------------------------------------------------
+
+
+def _polygons(source: MeshData, corner_uv=None):
+    """Per polygon of the file: its corners as (triangle, slot) lists rejoined from its fan
+    of triangles (``None`` where they are no fan of one polygon, or disagree on a shared
+    corner's UV: then the polygon is written as its triangles)."""
+    poly = source.face_polygon
+    starts = np.r_[0, np.flatnonzero(np.diff(poly)) + 1, len(poly)]
+    f = source.faces
+    # triangle t continues the fan of t - 1: same first corner, its second is t-1's third
+    cont = np.zeros(len(f), bool)
+    if len(f) > 1:
+        same = (f[1:, 0] == f[:-1, 0]) & (f[1:, 1] == f[:-1, 2]) & (poly[1:] == poly[:-1])
+        if corner_uv is not None:
+            same &= np.all(corner_uv[1:, 0] == corner_uv[:-1, 0], axis=1)
+            same &= np.all(corner_uv[1:, 1] == corner_uv[:-1, 2], axis=1)
+        cont[1:] = same
+    out = []
+    for a, b in zip(starts[:-1].tolist(), starts[1:].tolist()):
+        if b - a == 1 or cont[a + 1 : b].all():
+            out.append([(a, 0), (a, 1), (a, 2)] + [(t, 2) for t in range(a + 1, b)])
+        else:
+            out.append(None)
+    return starts, out
+
+
+def _obj_rebuilt(dest, stem, source, pos, corner_uv, textures, bits, protect) -> list[Path]:
+    folder = dest.parent
+    mtl_path = folder / f"{stem}.mtl"
+    _check_protect([dest, mtl_path], protect)
+    written, refs = _write_textures(folder, stem, textures, bits, protect) if textures else ([], {})
+    lines = [f"# eri3d: written like {source.source.name if source.source else 'the mesh'}"]
+    if textures:
+        lines.append(f"mtllib {mtl_path.name}")
+    lines += [f"v {t}" for t in format_floats(np.nan_to_num(pos))]
+    uv_index = None
+    if corner_uv is not None:
+        uniq, inv = np.unique(corner_uv.reshape(-1, 2), axis=0, return_inverse=True)
+        uv_index = inv.reshape(-1, 3)
+        lines += [f"vt {t}" for t in format_floats(uniq)]
+    normals = None
+    if source.normals is not None:
+        n1 = file_normals(source, pos)
+        n0 = file_normals(source, source.file_positions())
+        fv = source.file_vertex
+        normals = _unit(_rotate(source.normals, n0[fv], n1[fv]))
+        lines += [f"vn {t}" for t in format_floats(normals)]
+    fv = source.file_vertex
+    starts, polys = _polygons(source, corner_uv)
+    mat, grp = source.face_material, source.face_group
+    cur_m, cur_g = None, None
+    fresh = None if None not in refs else stem
+    for p, corners in enumerate(polys):
+        t0 = int(starts[p])
+        if source.groups and grp[t0] != cur_g:
+            cur_g = grp[t0]
+            lines.append(f"g {source.groups[cur_g]}" if cur_g >= 0 else "g default")
+        m = mat[t0]
+        if m != cur_m:
+            cur_m = m
+            name = source.materials[m] if m >= 0 else fresh
+            if name is not None:
+                lines.append(f"usemtl {name}")
+        groups = [corners] if corners is not None else [[(t, k) for k in range(3)] for t in range(t0, int(starts[p + 1]))]
+        for cs in groups:
+            parts = []
+            for t, k in cs:
+                vtx = int(source.faces[t, k])
+                s = str(int(fv[vtx]) + 1)
+                if uv_index is not None:
+                    s += f"/{int(uv_index[t, k]) + 1}"
+                if normals is not None:
+                    s += ("/" if uv_index is not None else "//") + str(vtx + 1)
+                parts.append(s)
+            lines.append("f " + " ".join(parts))
+    if textures:
+        written.append(_atomic_write(mtl_path, _mtl_text(source, folder, refs, fresh).encode("utf-8"), protect))
+    written.append(_atomic_write(dest, ("\n".join(lines) + "\n").encode("utf-8"), protect))
+    return written
+
+
+# --- GLB ---------------------------------------------------------------------------------------
+
+
+def _loaded_normals(source: MeshData, pos) -> np.ndarray:
+    """(V, 3) unit normals of the loaded vertices at the new positions: the file's normals
+    turned with their vertices, or the file vertices' welded normals."""
+    fv = source.file_vertex
+    n1 = file_normals(source, pos)
+    if source.normals is None:
+        return n1[fv]
+    n0 = file_normals(source, source.file_positions())
+    return _unit(_rotate(source.normals, n0[fv], n1[fv]))
+
+
+def _glb(dest, stem, source, pos, corner_uv, textures, protect) -> list[Path]:
+    """A GLB: one mesh per group, one primitive per (material, UV tile), textures embedded."""
+    _check_protect([dest], protect)
+    f = source.faces
+    vertex_pos = pos[source.file_vertex]
+    normals = _loaded_normals(source, pos)
+    if corner_uv is not None:
+        tile, _ = face_tiles(corner_uv.reshape(-1, 2), np.arange(3 * len(f)).reshape(-1, 3))
+        number = udim_number(tile[:, 0], tile[:, 1])
+    else:
+        number = np.full(len(f), 1001)
+    image_of = {}  # (material index, tile) -> image
+    for s in textures:
+        mats = [source.materials.index(m) for m in s.materials] or [-1]
+        for m in mats:
+            for t, img in s.images.items():
+                image_of[(m, t)] = img
+    group = source.face_group
+    key = np.stack([np.maximum(group, -1), source.face_material, number], axis=1)
+    combos, which = np.unique(key, axis=0, return_inverse=True)
+    which = which.reshape(-1)
+    builder = _GlbBuilder()
+    meshes: dict = {}
+    for ci, (g, m, t) in enumerate(combos.tolist()):
+        tris = np.flatnonzero(which == ci)
+        corner_keys = f[tris].reshape(-1)
+        if corner_uv is not None:
+            cu = corner_uv[tris].reshape(-1, 2)
+            _, idx, inv = np.unique(np.c_[corner_keys, cu], axis=0, return_index=True, return_inverse=True)
+        else:
+            cu = None
+            _, idx, inv = np.unique(corner_keys, return_index=True, return_inverse=True)
+        verts = corner_keys[idx]
+        img = image_of.get((m, t), image_of.get((m, ANY_TILE)))
+        mname = source.materials[m] if m >= 0 else stem
+        several = len({tuple(c)[2] for c in combos.tolist() if c[1] == m}) > 1 and (m, ANY_TILE) not in image_of
+        material = builder.material(f"{mname}.{t}" if several else mname, img)
+        uv = None if cu is None else cu[idx] * [1.0, -1.0] + [0.0, 1.0]  # glTF: v down
+        prim = builder.primitive(vertex_pos[verts], normals[verts], uv, inv.reshape(-1, 3), material)
+        gname = source.groups[g] if g >= 0 and source.groups else stem
+        meshes.setdefault(gname, []).append(prim)
+    data = builder.finish(meshes)
+    return [_atomic_write(dest, data, protect)]
+
+
+class _GlbBuilder:
+    """A minimal binary glTF 2.0 writer: float32 positions/normals/UVs, uint32 indices,
+    metallic-roughness materials (metallic 0, roughness 0.85, base colour 1), PNG images."""
+
+    def __init__(self):
+        self.bin = bytearray()
+        self.views, self.accessors, self.materials, self.images, self.textures = [], [], [], [], []
+        self._material_index: dict = {}
+
+    def _view(self, data: bytes, target=None) -> int:
+        while len(self.bin) % 4:
+            self.bin += b"\x00"
+        view = {"buffer": 0, "byteOffset": len(self.bin), "byteLength": len(data)}
+        if target:
+            view["target"] = target
+        self.bin += data
+        self.views.append(view)
+        return len(self.views) - 1
+
+    def _accessor(self, arr: np.ndarray, kind: str, component: int, target, minmax=False) -> int:
+        view = self._view(arr.tobytes(), target)
+        acc = {"bufferView": view, "componentType": component, "count": len(arr), "type": kind}
+        if minmax:
+            acc["min"] = arr.min(axis=0).tolist()
+            acc["max"] = arr.max(axis=0).tolist()
+        self.accessors.append(acc)
+        return len(self.accessors) - 1
+
+    def material(self, name: str, image) -> int:
+        key = (name, id(image))
+        if key in self._material_index:
+            return self._material_index[key]
+        pbr = {"baseColorFactor": [1.0, 1.0, 1.0, 1.0], "metallicFactor": 0.0, "roughnessFactor": 0.85}
+        if image is not None:
+            view = self._view(encode_png(to_uint8_srgb(image)))
+            self.images.append({"bufferView": view, "mimeType": "image/png", "name": name})
+            self.textures.append({"source": len(self.images) - 1})
+            pbr["baseColorTexture"] = {"index": len(self.textures) - 1}
+        self.materials.append({"name": name, "pbrMetallicRoughness": pbr, "doubleSided": False})
+        self._material_index[key] = len(self.materials) - 1
+        return len(self.materials) - 1
+
+    def primitive(self, positions, normals, uv, triangles, material: int) -> dict:
+        attrs = {
+            "POSITION": self._accessor(np.asarray(positions, np.float32), "VEC3", 5126, 34962, minmax=True),
+            "NORMAL": self._accessor(np.asarray(normals, np.float32), "VEC3", 5126, 34962),
+        }
+        if uv is not None:
+            attrs["TEXCOORD_0"] = self._accessor(np.asarray(uv, np.float32), "VEC2", 5126, 34962)
+        idx = self._accessor(np.asarray(triangles, np.uint32).reshape(-1), "SCALAR", 5125, 34963)
+        return {"attributes": attrs, "indices": idx, "material": material, "mode": 4}
+
+    def finish(self, meshes: dict) -> bytes:
+        names = list(meshes)
+        tree = {
+            "asset": {"version": "2.0", "generator": "eri3d"},
+            "scene": 0,
+            "scenes": [{"nodes": list(range(len(names)))}],
+            "nodes": [{"name": n, "mesh": i} for i, n in enumerate(names)],
+            "meshes": [{"name": n, "primitives": meshes[n]} for n in names],
+            "materials": self.materials,
+            "accessors": self.accessors,
+            "bufferViews": self.views,
+            "buffers": [{"byteLength": len(self.bin)}],
+        }
+        if self.images:
+            tree["images"], tree["textures"] = self.images, self.textures
+        js = json.dumps(tree, separators=(",", ":")).encode()
+        js += b" " * (-len(js) % 4)
+        binary = bytes(self.bin) + b"\x00" * (-len(self.bin) % 4)
+        total = 12 + 8 + len(js) + 8 + len(binary)
+        return (
+            struct.pack("<4sII", b"glTF", 2, total)
+            + struct.pack("<I4s", len(js), b"JSON")
+            + js
+            + struct.pack("<I4s", len(binary), b"BIN\x00")
+            + binary
+        )
+
+
+# --- PLY ---------------------------------------------------------------------------------------
+
+
+def _ply(dest, stem, source, pos, corner_uv, textures, bits, protect) -> list[Path]:
+    """Binary PLY: the file's vertices in order, its polygons, UVs per vertex (or per face
+    corner when the file's vertices carry several), colours, the texture by TextureFile."""
+    _check_protect([dest], protect)
+    n = source.n_file_vertices
+    written = []
+    images = [img for s in textures for img in s.images.values()]
+    texture_name = None
+    if images:
+        if len(images) > 1:
+            raise InputError(f"{dest}: PLY names one texture file; this mesh has {len(images)} (write .obj or .glb)")
+        texture_name = f"{stem}.png"
+        _check_protect([dest.parent / texture_name], protect)
+        written.append(_atomic_write(dest.parent / texture_name, encode_png(images[0], bits=bits), protect))
+    fv = source.file_vertex
+    first = source.first_copy()
+    normals = file_normals(source, pos)
+    if source.normals is not None:
+        normals = np.where((first >= 0)[:, None], _loaded_normals(source, pos)[np.maximum(first, 0)], normals)
+    fields = [("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("nx", "<f4"), ("ny", "<f4"), ("nz", "<f4")]
+    per_vertex_uv = None
+    if corner_uv is not None:
+        cu = corner_uv.reshape(-1, 2)
+        fvc = fv[source.faces].reshape(-1)
+        uv_v = np.full((n, 2), np.nan)
+        uv_v[fvc] = cu
+        if np.all(uv_v[fvc] == cu):
+            per_vertex_uv = np.nan_to_num(uv_v)
+            fields += [("s", "<f4"), ("t", "<f4")]
+    if source.vertex_colors is not None:
+        fields += [("red", "u1"), ("green", "u1"), ("blue", "u1")]
+    vert = np.zeros(n, dtype=fields)
+    for i, c in enumerate("xyz"):
+        vert[c] = pos[:, i]
+        vert["n" + c] = normals[:, i]
+    if per_vertex_uv is not None:
+        vert["s"], vert["t"] = per_vertex_uv[:, 0], per_vertex_uv[:, 1]
+    if source.vertex_colors is not None:
+        rgb = to_uint8_srgb(np.where((first >= 0)[:, None], source.vertex_colors[np.maximum(first, 0)], 1.0))
+        vert["red"], vert["green"], vert["blue"] = rgb[:, 0], rgb[:, 1], rgb[:, 2]
+    starts, polys = _polygons(source, corner_uv)
+    face_rows, face_uv = [], []
+    for p, corners in enumerate(polys):
+        groups = [corners] if corners is not None else [[(t, k) for k in range(3)] for t in range(int(starts[p]), int(starts[p + 1]))]
+        for cs in groups:
+            face_rows.append([int(fv[source.faces[t, k]]) for t, k in cs])
+            if corner_uv is not None and per_vertex_uv is None:
+                face_uv.append([float(x) for t, k in cs for x in corner_uv[t, k]])
+    header = ["ply", "format binary_little_endian 1.0", f"comment eri3d: written like {source.source.name if source.source else 'the mesh'}"]
+    if texture_name:
+        header.append(f"comment TextureFile {texture_name}")
+    header.append(f"element vertex {n}")
+    names = {"<f4": "float", "u1": "uchar"}
+    header += [f"property {names[t]} {c}" for c, t in fields]
+    header += [f"element face {len(face_rows)}", "property list uchar int vertex_indices"]
+    if face_uv:
+        header.append("property list uchar float texcoord")
+    header.append("end_header")
+    body = bytearray(("\n".join(header) + "\n").encode("ascii"))
+    body += vert.tobytes()
+    for i, row in enumerate(face_rows):
+        body += struct.pack(f"<B{len(row)}i", len(row), *row)
+        if face_uv:
+            body += struct.pack(f"<B{len(face_uv[i])}f", len(face_uv[i]), *face_uv[i])
+    written.append(_atomic_write(dest, bytes(body), protect))
+    return written
