@@ -28,8 +28,12 @@ one when the file had none. A material that had no texture gets ``Kd 1 1 1``: it
 (``MeshData.material_colors``) is in the new texture.
 
 Texture file names (:func:`texture_file_names`): ``<stem><label>.png`` for a texture set in
-one plain image, ``<stem><label>.<tile>.png`` per UDIM tile (``B_prime.1001.png``, ...), the
-MTL naming a set of several tiles as ``<stem><label>.<UDIM>.png`` (Blender's UDIM token).
+one plain image, ``<stem><label>.<tile>.png`` per UDIM tile (``B_prime.1001.png``, ...). In
+the MTL a material whose triangles lie in one tile names that tile's file (glTF's, Blender's
+and most renderers' default REPEAT wrap then sample it right); one spanning several tiles
+names the set ``<stem><label>.<UDIM>.png`` (Mari's and Blender's token). Blender 5.0's OBJ
+importer does not expand ``<UDIM>`` in an MTL (it loads a missing file; checked with
+``bpy`` 5.0.1), so such materials need their image set to tiled there by hand.
 Every file is written atomically (textures, then the MTL, then the mesh), never over a
 path in ``protect``.
 """
@@ -202,9 +206,24 @@ def _unit(v: np.ndarray) -> np.ndarray:
 # --- textures and MTL ------------------------------------------------------------------------
 
 
-def _write_textures(folder: Path, stem: str, textures, bits: int, protect) -> tuple[list[Path], dict]:
-    """Write every texture image; returns (paths, material name -> map_Kd reference); the
-    key ``None`` holds the reference for triangles without a material."""
+def _material_tiles(source: MeshData, corner_uv) -> dict:
+    """Material name (None for triangles without one) -> the UDIM tiles its triangles use."""
+    out: dict = {}
+    if corner_uv is None:
+        return out
+    tile, _ = face_tiles(corner_uv.reshape(-1, 2), np.arange(3 * len(corner_uv)).reshape(-1, 3))
+    number = udim_number(tile[:, 0], tile[:, 1])
+    for m in np.unique(source.face_material).tolist():
+        name = source.materials[m] if m >= 0 else None
+        out[name] = sorted(set(np.unique(number[source.face_material == m]).tolist()))
+    return out
+
+
+def _write_textures(folder: Path, stem: str, textures, bits: int, protect, material_tiles: dict):
+    """Write every texture image; returns (paths, material name -> map_Kd reference; the key
+    ``None`` for triangles without a material). A material whose triangles lie in one tile
+    names that tile's file (any reader's REPEAT wrap samples it right); one that spans
+    several tiles names the set with the ``<UDIM>`` token."""
     written, refs = [], {}
     names = texture_file_names(stem, textures)
     paths = [folder / n for files, _ in names for n in files.values()]
@@ -216,7 +235,8 @@ def _write_textures(folder: Path, stem: str, textures, bits: int, protect) -> tu
                 done.add(files[tile])
                 written.append(_atomic_write(folder / files[tile], encode_png(img, bits=bits), protect))
         for m in s.materials or (None,):
-            refs[m] = ref
+            tiles = [t for t in material_tiles.get(m, []) if t in files]
+            refs[m] = files[tiles[0]] if len(tiles) == 1 else ref
     return written, refs
 
 
@@ -356,7 +376,7 @@ def _obj_like_source(dest, stem, source, pos, corner_uv, textures, bits, protect
     refs: dict = {}
     written: list[Path] = []
     if textures:
-        written, refs = _write_textures(folder, stem, textures, bits, protect)
+        written, refs = _write_textures(folder, stem, textures, bits, protect, _material_tiles(source, corner_uv))
     lib_lines = obj.lines["mtllib"].tolist()
     needs_lib = bool(textures) or bool(lib_lines)
     fresh = None
@@ -473,7 +493,8 @@ def _obj_rebuilt(dest, stem, source, pos, corner_uv, textures, bits, protect) ->
     folder = dest.parent
     mtl_path = folder / f"{stem}.mtl"
     _check_protect([dest, mtl_path], protect)
-    written, refs = _write_textures(folder, stem, textures, bits, protect) if textures else ([], {})
+    tiles = _material_tiles(source, corner_uv)
+    written, refs = _write_textures(folder, stem, textures, bits, protect, tiles) if textures else ([], {})
     lines = [f"# eri3d: written like {source.source.name if source.source else 'the mesh'}"]
     if textures:
         lines.append(f"mtllib {mtl_path.name}")

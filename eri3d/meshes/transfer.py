@@ -108,7 +108,10 @@ def texel_map(model: FaceModel, reg: Registration, user: TexturedMesh, uvmap: UV
     cov = uvmap.coverage
     out = uvmap.interpolate(corner_uv)
     valid = cov.copy()
-    exact = cov & ~smooth[np.maximum(uvmap.face_id, 0)]
+    # one by one: texels of the other triangles with a mapped corner (a triangle none of
+    # whose corners maps lies off the model: a scalp, teeth or lash tile of a UDIM layout)
+    reachable = vm.mapped[user.faces].any(axis=1)
+    exact = cov & (~smooth & reachable)[np.maximum(uvmap.face_id, 0)]
     if exact.any():
         # each texel keeps to the model part its piece of the user's mesh was mapped onto
         part = face_parts(model, reg.subdivisions)
