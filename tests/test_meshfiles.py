@@ -9,9 +9,11 @@ textures and vertex colours are 8-bit sRGB (within half an sRGB code of the floa
 and a file that was read is written back to the same codes).
 """
 
+import gzip
 import json
 import os
 import struct
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,6 +24,7 @@ from hypothesis import strategies as st
 from eri3d.core.color import linear_to_srgb, srgb_to_linear
 from eri3d.errors import InputError, InputWarning
 from eri3d.io import MeshData, read_mesh, write_glb, write_mesh, write_obj, write_ply
+from eri3d.io.meshfiles import TextureSet
 from eri3d.io.images import read_image, write_png
 from eri3d.io.meshfiles import welded_normals
 
@@ -586,3 +589,258 @@ def test_random_obj_text_never_crashes_the_reader(valid_files, lines):
     path = folder / "text.obj"
     path.write_text("\n".join(lines) + "\n")
     check_read_or_refuse(path)
+
+
+# --- the file's index space (issue 18, item 1) ----------------------------------------------
+
+ICT = Path(__file__).resolve().parent / "data" / "ict"
+
+
+@pytest.fixture(scope="module")
+def ict(tmp_path_factory):
+    """tests/data/ict's piece of ICT FaceKit (MIT), unpacked with its MTL."""
+    folder = tmp_path_factory.mktemp("ict")
+    (folder / "head.obj").write_bytes(gzip.decompress((ICT / "ict_piece.obj.gz").read_bytes()))
+    (folder / "ICTFaceModelMaterial.mtl").write_bytes((ICT / "ICTFaceModelMaterial.mtl").read_bytes())
+    return folder / "head.obj"
+
+
+def _v_lines(path) -> np.ndarray:
+    """The file's v lines parsed by Python's float, in file order (an independent reader)."""
+    return np.array([[float(x) for x in ln.split()[1:4]] for ln in open(path) if ln.startswith("v ")])
+
+
+def test_obj_reader_parses_every_corner_form_negative_indices_ngons_groups_and_colours(tmp_path):
+    text = (
+        "# a comment\nmtllib none.mtl\n"
+        "v 0 0 0 1 0.5 0\nv 1 0 0 1 0.5 0\n  v 1 1 0 0 0 1 # trailing comment\nv 0 1 0 0 0 1\nv 2 0.5 0 1 1 1\n"
+        "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nvt 0.5\n"
+        "vn 0 0 1\n"
+        "o thing\ng left\nusemtl a\nf 1/1/1 2/2/1 3/3/1 4/4/1\n"  # a quad, v/vt/vn
+        "g right\nusemtl\tb\nf -4/-1/-1 5/5/1 \\\n -3/3/1\n"  # negative indices (v 2 with vt 5: a seam), a joined line
+        "f 2/2/1 5/5/1 3/3/1\n"
+    )
+    (tmp_path / "m.obj").write_text(text)
+    with pytest.warns(InputWarning, match=r"'none\.mtl' not found"):
+        mesh = read_mesh(tmp_path / "m.obj")
+    # one vertex per distinct (v, vt, vn) corner, in v order
+    np.testing.assert_array_equal(mesh.file_vertex, [0, 1, 1, 2, 3, 4])
+    assert mesh.n_file_vertices == 5 and mesh.materials == ("a", "b") and mesh.groups == ("left", "right")
+    np.testing.assert_array_equal(mesh.face_polygon, [0, 0, 1, 2])  # the quad is two triangles
+    np.testing.assert_array_equal(mesh.face_material, [0, 0, 1, 1])
+    np.testing.assert_array_equal(mesh.face_group, [0, 0, 1, 1])
+    np.testing.assert_array_equal(mesh.file_vertex[mesh.faces], [[0, 1, 2], [0, 2, 3], [1, 4, 2], [1, 4, 2]])
+    np.testing.assert_array_equal(mesh.faces[2:], [[2, 5, 3], [1, 5, 3]])  # v 2's two copies
+    np.testing.assert_array_equal(mesh.uv[mesh.faces[2]], [[0.5, 0], [0.5, 0], [1, 1]])  # "vt 0.5": v = 0
+    np.testing.assert_array_equal(mesh.normals, np.tile([0.0, 0.0, 1.0], (6, 1)))
+    np.testing.assert_allclose(mesh.vertex_colors[0], srgb_to_linear(np.float32([1, 0.5, 0])), rtol=1e-6)
+    np.testing.assert_array_equal(mesh.file_positions(), _v_lines_text(text))
+
+
+def _v_lines_text(text: str) -> np.ndarray:
+    return np.array([[float(x) for x in ln.split()[1:4]] for ln in text.splitlines() if ln.strip().startswith("v ")])
+
+
+def test_obj_numbers_are_read_exactly(tmp_path):
+    """Shortest decimals, 17-digit ones, exponents and a 25-digit mantissa: the numba fast
+    path or Python's float, always equal to float(text)."""
+    rng = np.random.default_rng(3)
+    values = np.r_[rng.normal(size=60) * 10.0 ** rng.integers(-12, 12, 60), 0.1, -0.0, 5e-324, 1.7976931348623157e308]
+    texts = [repr(float(x)) for x in values] + ["1234567890.12345678901234567", "-1e-5", "+3.5E+2", "7."]
+    rows = [texts[i : i + 3] for i in range(0, len(texts) - 2, 3)]
+    obj = "".join(f"v {' '.join(r)}\n" for r in rows) + "f 1 2 3\n"
+    (tmp_path / "n.obj").write_text(obj)
+    parsed = read_mesh(tmp_path / "n.obj").file_positions()
+    expected = np.array([[float(t) for t in r] for r in rows])
+    used = np.isfinite(parsed).all(axis=1)
+    np.testing.assert_array_equal(parsed[used], expected[used])  # bit for bit
+    assert used.sum() == 3
+
+
+def test_ict_landmark_indices_land_on_their_own_v_lines(ict):
+    """ICT's 68 landmark indices point into the OBJ's v lines: every one resolves to its own
+    line's point, through load_mesh_landmarks and landmark_pairs alike (trimesh's renumbered
+    vertices put 0 of 68 there: the issue's failure)."""
+    from eri3d.io.pointfiles import load_mesh_landmarks
+    from eri3d.meshes.register import landmark_pairs
+
+    mesh = read_mesh(ict)
+    assert len(mesh.vertices) > mesh.n_file_vertices - 2000  # seams split vertices, unused v lines dropped
+    v = _v_lines(ict)
+    assert mesh.n_file_vertices == len(v)
+    indices = json.loads((ICT / "landmarks68.json").read_text())
+    marks = load_mesh_landmarks(ICT / "landmarks68.json", mesh=mesh)
+    np.testing.assert_array_equal(np.array(marks), v[indices])
+    np.testing.assert_array_equal(landmark_pairs(indices, mesh).points, v[indices])
+    tm = trimesh.load(ict, process=False, force="mesh")
+    assert np.sum(np.all(np.asarray(tm.vertices)[indices] == v[indices], axis=1)) < 10
+
+
+def test_landmark_indices_outside_the_file_or_on_unused_vertices_are_named(ict, tmp_path):
+    from eri3d.io.pointfiles import load_mesh_landmarks
+
+    mesh = read_mesh(ict)
+    path = tmp_path / "marks.json"
+    path.write_text(json.dumps({"nose_tip": 99999}))
+    with pytest.raises(InputError, match=r"marks\.json: landmark 'nose_tip' is vertex index 99999, outside the file's"):
+        load_mesh_landmarks(path, mesh=mesh)
+    path.write_text(json.dumps({"nose_tip": 10000}))  # a head-and-neck v line no face of the piece uses
+    with pytest.raises(InputError, match=r"landmark 'nose_tip' is vertex index 10000, a vertex no face .* uses"):
+        load_mesh_landmarks(path, mesh=mesh)
+
+
+def test_rewriting_an_obj_keeps_its_text_and_moves_only_the_v_lines(ict, tmp_path):
+    from eri3d.io.meshwrite import write_like_source
+
+    mesh = read_mesh(ict)
+    source = ict.read_text().splitlines()
+    same = write_like_source(tmp_path / "same" / "B.obj", mesh, mesh.file_positions())
+    assert [p.name for p in same] == ["B.mtl", "B.obj"]
+    out = (tmp_path / "same" / "B.obj").read_text().splitlines()
+    changed = [i for i, (a, b) in enumerate(zip(source, out)) if a != b]
+    assert len(out) == len(source) and [out[i] for i in changed] == ["mtllib B.mtl"]
+    mtl = (tmp_path / "same" / "B.mtl").read_text()
+    assert mtl.split("\n", 1)[1] == (ICT / "ICTFaceModelMaterial.mtl").read_text()  # the user's MTL, whole
+    # move every used vertex: only those v lines change, and they read back exactly
+    moved = mesh.file_positions() * 1.01 + [0.5, -0.25, 1.0]
+    write_like_source(tmp_path / "moved" / "B.obj", mesh, moved)
+    text = (tmp_path / "moved" / "B.obj").read_text().splitlines()
+    assert len(text) == len(source)
+    differ = {i for i, (a, b) in enumerate(zip(source, text)) if a != b}
+    v_lines = [i for i, line in enumerate(source) if line.startswith("v ")]
+    used = np.isfinite(moved).all(axis=1)
+    assert differ == {v_lines[i] for i in np.flatnonzero(used)} | {source.index("mtllib ICTFaceModelMaterial.mtl")}
+    back = read_mesh(tmp_path / "moved" / "B.obj")
+    np.testing.assert_array_equal(back.file_positions()[used], moved[used])
+    np.testing.assert_array_equal(back.faces, mesh.faces)
+    sizes = [len(line.split()) - 1 for line in text if line.startswith("f ")]
+    assert sizes == [len(line.split()) - 1 for line in source if line.startswith("f ")] and sizes.count(4) > 10000
+
+
+def test_vn_lines_turn_with_the_surface(tmp_path):
+    """A quad sphere with normals, turned by a rotation: its vn lines are turned by it."""
+    from scipy.spatial.transform import Rotation
+
+    from eri3d.io.meshwrite import write_like_source
+
+    ico = trimesh.creation.uv_sphere(radius=1.0, count=[8, 12])
+    v, f = np.asarray(ico.vertices), np.asarray(ico.faces)
+    n = v / np.linalg.norm(v, axis=1, keepdims=True)
+    lines = [f"v {a} {b} {c}" for a, b, c in v] + [f"vn {a} {b} {c}" for a, b, c in n]
+    lines += [f"f {a + 1}//{a + 1} {b + 1}//{b + 1} {c + 1}//{c + 1}" for a, b, c in f]
+    (tmp_path / "s.obj").write_text("\n".join(lines) + "\n")
+    mesh = read_mesh(tmp_path / "s.obj")
+    rot = Rotation.from_euler("xyz", [20, -35, 50], degrees=True).as_matrix()
+    write_like_source(tmp_path / "out" / "s.obj", mesh, mesh.file_positions() @ rot.T)
+    back = read_mesh(tmp_path / "out" / "s.obj")
+    turned = mesh.normals @ rot.T
+    np.testing.assert_allclose(back.normals, turned, atol=1e-12)
+    assert not (tmp_path / "out" / "s.mtl").exists()  # no textures, no library: none written
+
+
+def test_new_uvs_rewrite_vt_and_f_lines_of_those_polygons_only(ict, tmp_path):
+    """Re-unwrapped triangles: new vt lines after the file's, their polygons' f lines rewritten
+    (a quad cut by a seam becomes two triangles), everything else as in the file."""
+    from eri3d.io.meshwrite import write_like_source
+
+    mesh = read_mesh(ict)
+    corner_uv = mesh.uv[mesh.faces].copy()
+    sclera = mesh.face_material == mesh.materials.index("M_ScleraLeft")
+    tris = np.flatnonzero(sclera)
+    corner_uv[tris] = np.random.default_rng(0).random((len(tris), 3, 2))  # every triangle its own chart
+    quad_tri = tris[np.bincount(mesh.face_polygon[tris])[mesh.face_polygon[tris]] == 2]
+    whole = quad_tri[::2][:5]  # some quads keep consistent UVs: they stay quads
+    for t in whole:
+        corner_uv[t + 1, 0], corner_uv[t + 1, 1] = corner_uv[t, 0], corner_uv[t, 2]
+    write_like_source(tmp_path / "B.obj", mesh, mesh.file_positions(), corner_uv=corner_uv)
+    back = read_mesh(tmp_path / "B.obj")
+    np.testing.assert_array_equal(back.uv[back.faces], corner_uv)
+    np.testing.assert_array_equal(back.file_vertex[back.faces], mesh.file_vertex[mesh.faces])
+    np.testing.assert_array_equal(back.face_material, mesh.face_material)
+    src, out = ict.read_text().splitlines(), (tmp_path / "B.obj").read_text().splitlines()
+    # quads cut by the random charts became two f lines each; the 5 consistent ones stay quads
+    assert sum(ln.startswith("f ") for ln in out) == sum(ln.startswith("f ") for ln in src) + len(quad_tri) // 2 - 5
+    # the new vt lines are one block right after the file's last vt line
+    last_vt = max(i for i, ln in enumerate(src) if ln.startswith("vt "))
+    n_new = sum(ln.startswith("vt ") for ln in out) - sum(ln.startswith("vt ") for ln in src)
+    lib = src.index("mtllib ICTFaceModelMaterial.mtl")
+    assert n_new > 0 and out[lib] == "mtllib B.mtl" and out[: last_vt + 1] == src[:lib] + ["mtllib B.mtl"] + src[lib + 1 : last_vt + 1]
+    assert all(ln.startswith("vt ") for ln in out[last_vt + 1 : last_vt + 1 + n_new])
+    # every f line of another material is unchanged and in place
+    polys = [ln for ln in src if ln.startswith("f ")]
+    redone = set(np.unique(mesh.face_polygon[tris]).tolist())
+    kept_src = [ln for i, ln in enumerate(polys) if i not in redone]
+    out_f = [ln for ln in out if ln.startswith("f ")]
+    assert [ln for ln in out_f if ln in set(kept_src)] == kept_src
+    assert [ln for ln in out if not ln.startswith(("f ", "vt ", "mtllib"))] == [
+        ln for ln in src if not ln.startswith(("f ", "vt ", "mtllib"))
+    ]
+
+
+def test_glb_and_ply_keep_their_vertex_order_and_ply_its_polygons(tmp_path):
+    rng = np.random.default_rng(5)
+    v = rng.random((7, 3))
+    f = np.array([[3, 0, 6], [5, 1, 2], [6, 4, 3]])
+    tm = trimesh.Trimesh(v, f, process=False)
+    (tmp_path / "m.glb").write_bytes(tm.export(file_type="glb"))
+    g = read_mesh(tmp_path / "m.glb")
+    np.testing.assert_allclose(g.vertices, v, rtol=1e-7)
+    np.testing.assert_array_equal(g.faces, f)
+    np.testing.assert_array_equal(g.file_vertex, np.arange(7))
+    head = (
+        "ply\nformat ascii 1.0\nelement vertex 6\nproperty float x\nproperty float y\nproperty float z\n"
+        "element face 3\nproperty list uchar int vertex_indices\nend_header\n"
+    )
+    body = "".join(f"{a} {b} {c}\n" for a, b, c in rng.random((6, 3)).astype(np.float32)) + "4 0 1 2 3\n3 1 4 2\n5 5 0 3 2 4\n"
+    (tmp_path / "m.ply").write_text(head + body)
+    p = read_mesh(tmp_path / "m.ply")
+    np.testing.assert_array_equal(p.face_polygon, [0, 0, 1, 2, 2, 2])  # file order (trimesh puts triangles first)
+    np.testing.assert_array_equal(p.faces, [[0, 1, 2], [0, 2, 3], [1, 4, 2], [5, 0, 3], [5, 3, 2], [5, 2, 4]])
+
+
+def test_ply_with_uvs_per_face_corner_keeps_file_indices(tmp_path):
+    head = (
+        "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
+        "element face 2\nproperty list uchar int vertex_indices\nproperty list uchar float texcoord\nend_header\n"
+    )
+    body = "0 0 0\n1 0 0\n1 1 0\n0 1 0\n3 0 1 2 6 0 0 1 0 1 1\n3 0 2 3 6 0.5 0.5 1 1 0 1\n"
+    (tmp_path / "t.ply").write_text(head + body)
+    m = read_mesh(tmp_path / "t.ply")
+    np.testing.assert_array_equal(m.file_vertex, [0, 0, 1, 2, 3])  # vertex 0 has two UVs
+    np.testing.assert_array_equal(m.file_vertex[m.faces], [[0, 1, 2], [0, 2, 3]])
+    np.testing.assert_array_equal(m.uv[m.faces[1]], [[0.5, 0.5], [1, 1], [0, 1]])
+
+
+def test_glb_and_ply_written_like_their_source_keep_order_polygons_and_tiles(tmp_path):
+    from eri3d.io.meshwrite import write_like_source
+
+    head = (
+        "ply\nformat ascii 1.0\nelement vertex 6\nproperty float x\nproperty float y\nproperty float z\n"
+        "property uchar red\nproperty uchar green\nproperty uchar blue\n"
+        "element face 2\nproperty list uchar int vertex_indices\nend_header\n"
+    )
+    body = "0 0 0 255 0 0\n1 0 0 0 255 0\n1 1 0 0 0 255\n0 1 0 9 9 9\n2 0 0 1 2 3\n2 1 0 4 5 6\n4 0 1 2 3\n4 1 4 5 2\n"
+    (tmp_path / "q.ply").write_text(head + body)
+    src = read_mesh(tmp_path / "q.ply")
+    moved = src.file_positions() + [0.0, 0.0, 0.5]
+    write_like_source(tmp_path / "out" / "q.ply", src, moved)
+    back = read_mesh(tmp_path / "out" / "q.ply")
+    np.testing.assert_allclose(back.vertices, moved, rtol=1e-7)
+    np.testing.assert_array_equal(back.faces, src.faces)
+    np.testing.assert_array_equal(back.face_polygon, src.face_polygon)  # two quads, as in the file
+    assert _srgb_codes_apart(back.vertex_colors, src.vertex_colors) <= HALF_CODE
+    # an OBJ over two UDIM tiles, as GLB: a primitive per (material, tile) with its own image
+    (tmp_path / "two.obj").write_text(
+        "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 2 0 0\nv 2 1 0\nvt 0.1 0.1\nvt 0.9 0.1\nvt 0.9 0.9\nvt 1.1 0.1\nvt 1.9 0.1\n"
+        "vt 1.9 0.9\nusemtl a\nf 1/1 2/2 3/3\nf 2/4 4/5 5/6\n"
+    )
+    two = read_mesh(tmp_path / "two.obj")
+    red, blue = np.zeros((4, 4, 3), np.float32), np.zeros((4, 4, 3), np.float32)
+    red[..., 0], blue[..., 2] = 1.0, 1.0
+    sets = (TextureSet(("a",), {1001: red, 1002: blue}),)
+    write_like_source(tmp_path / "out" / "two.glb", two, two.file_positions(), textures=sets)
+    glb = read_mesh(tmp_path / "out" / "two.glb")
+    assert glb.materials == ("a.1001", "a.1002") and len(glb.textures) == 2
+    images, which, _ = glb.face_images()
+    assert images[which[0]][0, 0, 0] == 1.0 and images[which[1]][0, 0, 2] == 1.0
+    np.testing.assert_allclose(glb.uv[glb.faces], two.uv[two.faces], atol=1e-7)  # UVs as in the file

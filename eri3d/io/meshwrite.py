@@ -5,9 +5,9 @@ What is kept, per format of the file the mesh was read from (:class:`MeshData.so
 
 * **OBJ -> OBJ**: the user's own text, line for line. Only the ``v`` lines whose position
   changed are rewritten (file order, shortest round-trip decimals, any ``w`` or colour
-  numbers kept as written); ``vn`` lines are turned by the rotation their vertices' normals
-  underwent (the welded normal of the file's own vertices, before and after), and rewritten
-  only where that rotation is not the identity; ``vt``, ``f``, ``g``, ``o``, ``s``,
+  numbers kept as written); ``vn`` lines are turned by the rotation the surface underwent
+  at their vertices (:func:`local_rotations`: exact for a rigid motion), and rewritten only
+  where a vertex or a neighbour moved; ``vt``, ``f``, ``g``, ``o``, ``s``,
   ``usemtl`` and comment lines, quads and n-gons stay exactly. Where triangles have new UVs
   (re-unwrapped by xatlas), new ``vt`` lines are added after the file's last ``vt`` line and
   those polygons' ``f`` lines rewritten (one line per triangle where a seam cuts a polygon;
@@ -63,7 +63,7 @@ from .meshfiles import (
 )
 from .obj import format_floats, parse_obj
 
-__all__ = ["write_like_source", "texture_file_names", "file_normals"]
+__all__ = ["write_like_source", "texture_file_names", "file_normals", "local_rotations"]
 
 _MAP_KEYS = {"map_ka", "map_kd", "map_ks", "map_ns", "map_d", "map_bump", "bump", "disp", "decal", "refl", "norm"}
 _MAP_KEYS |= {"map_pr", "map_pm", "map_ps", "map_ke", "map_tr"}
@@ -176,26 +176,38 @@ def file_normals(source: MeshData, positions) -> np.ndarray:
     return np.where(length > 0, acc / np.where(length > 0, length, 1.0), [0.0, 0.0, 1.0])
 
 
-def _rotate(vectors, a, b) -> np.ndarray:
-    """``vectors`` (N, 3) each turned by the smallest rotation taking unit ``a`` (N, 3) to
-    unit ``b`` (N, 3) (Rodrigues); exactly unchanged where ``a == b``."""
-    v = np.asarray(vectors, dtype=np.float64)
-    k = np.cross(a, b)
-    s = np.linalg.norm(k, axis=1)
-    c = np.einsum("ij,ij->i", a, b)
-    out = v.copy()
-    turn = (s > 1e-15) | (c < 0)
-    if turn.any():
-        kk = k[turn] / np.maximum(s[turn], 1e-300)[:, None]
-        flip = s[turn] <= 1e-15  # opposite: any axis perpendicular to a
-        if flip.any():
-            aa = a[turn][flip]
-            axis = np.where(np.abs(aa[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
-            perp = np.cross(aa, axis)
-            kk[flip] = perp / np.linalg.norm(perp, axis=1, keepdims=True)
-        vv, ct, st = v[turn], c[turn][:, None], s[turn][:, None]
-        out[turn] = vv * ct + np.cross(kk, vv) * st + kk * np.einsum("ij,ij->i", kk, vv)[:, None] * (1 - ct)
-    return out
+def local_rotations(source: MeshData, before, after) -> tuple[np.ndarray, np.ndarray]:
+    """The rotation the surface underwent at every file vertex: ``(R (n_file, 3, 3),
+    moved (n_file,) bool)``. ``R`` is the least-squares rotation (Kabsch) taking the edges
+    from the vertex to its neighbours (and its welded normal, weighted by the squared mean
+    edge length) before to after, so a rigid motion gives its rotation exactly; ``moved``
+    is False (and ``R`` the identity) where neither the vertex nor a neighbour moved."""
+    p0 = np.nan_to_num(np.asarray(before, dtype=np.float64))
+    p1 = np.nan_to_num(np.asarray(after, dtype=np.float64))
+    n = len(p0)
+    f = source.file_vertex[source.faces]
+    a = np.r_[f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]]
+    b = np.r_[f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]]
+    changed = np.any(p0 != p1, axis=1)
+    moved = changed.copy()
+    np.logical_or.at(moved, a, changed[b])
+    e0, e1 = p0[b] - p0[a], p1[b] - p1[a]
+    h = np.zeros((n, 3, 3))
+    np.add.at(h, a, e0[:, :, None] * e1[:, None, :])
+    count = np.maximum(np.bincount(a, minlength=n), 1)
+    scale = np.bincount(a, weights=np.einsum("ij,ij->i", e0, e0), minlength=n) / count
+    n0, n1 = file_normals(source, p0), file_normals(source, p1)
+    h += scale[:, None, None] * n0[:, :, None] * n1[:, None, :]
+    rot = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
+    idx = np.flatnonzero(moved)
+    if len(idx):
+        u, _, vt = np.linalg.svd(h[idx])
+        d = np.sign(np.linalg.det(np.transpose(vt, (0, 2, 1)) @ np.transpose(u, (0, 2, 1))))
+        d[d == 0] = 1.0
+        fix = np.broadcast_to(np.eye(3), (len(idx), 3, 3)).copy()
+        fix[:, 2, 2] = d
+        rot[idx] = np.transpose(vt, (0, 2, 1)) @ fix @ np.transpose(u, (0, 2, 1))
+    return rot, moved
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -351,14 +363,13 @@ def _obj_like_source(dest, stem, source, pos, corner_uv, textures, bits, protect
             tokens = text[obj.line_start[line] : obj.line_end[line]].split(b"#", 1)[0].split()
             tail = b" ".join(tokens[4:])
             repl[line] = b"v " + coords.encode() + (b" " + tail if tail else b"")
-    # vn lines: turned with their vertices' normals
+    # vn lines: turned with the surface at their vertices
     if obj.corner_vn is not None and len(obj.vn) and (obj.corner_vn >= 0).all() and len(changed):
-        n0 = file_normals(source, obj.v)
-        n1 = file_normals(source, pos)
+        rot, moved_v = local_rotations(source, obj.v, pos)
         cv, cvn = obj.corner_v, obj.corner_vn
-        moved = np.any(n0[cv] != n1[cv], axis=1)
+        moved = moved_v[cv]
         if moved.any():
-            turned = _rotate(obj.vn[cvn[moved]], n0[cv[moved]], n1[cv[moved]])
+            turned = np.einsum("nij,nj->ni", rot[cv[moved]], obj.vn[cvn[moved]])
             acc = np.zeros_like(obj.vn)
             np.add.at(acc, cvn[moved], turned)
             np.add.at(acc, cvn[~moved], obj.vn[cvn[~moved]])  # a vn shared with unturned corners: the mean
@@ -506,10 +517,7 @@ def _obj_rebuilt(dest, stem, source, pos, corner_uv, textures, bits, protect) ->
         lines += [f"vt {t}" for t in format_floats(uniq)]
     normals = None
     if source.normals is not None:
-        n1 = file_normals(source, pos)
-        n0 = file_normals(source, source.file_positions())
-        fv = source.file_vertex
-        normals = _unit(_rotate(source.normals, n0[fv], n1[fv]))
+        normals = _loaded_normals(source, pos)
         lines += [f"vn {t}" for t in format_floats(normals)]
     fv = source.file_vertex
     starts, polys = _polygons(source, corner_uv)
@@ -552,11 +560,10 @@ def _loaded_normals(source: MeshData, pos) -> np.ndarray:
     """(V, 3) unit normals of the loaded vertices at the new positions: the file's normals
     turned with their vertices, or the file vertices' welded normals."""
     fv = source.file_vertex
-    n1 = file_normals(source, pos)
     if source.normals is None:
-        return n1[fv]
-    n0 = file_normals(source, source.file_positions())
-    return _unit(_rotate(source.normals, n0[fv], n1[fv]))
+        return file_normals(source, pos)[fv]
+    rot, _ = local_rotations(source, source.file_positions(), pos)
+    return _unit(np.einsum("nij,nj->ni", rot[fv], source.normals))
 
 
 def _glb(dest, stem, source, pos, corner_uv, textures, protect) -> list[Path]:
