@@ -844,3 +844,54 @@ def test_glb_and_ply_written_like_their_source_keep_order_polygons_and_tiles(tmp
     images, which, _ = glb.face_images()
     assert images[which[0]][0, 0, 0] == 1.0 and images[which[1]][0, 0, 2] == 1.0
     np.testing.assert_allclose(glb.uv[glb.faces], two.uv[two.faces], atol=1e-7)  # UVs as in the file
+
+
+def test_a_glb_is_patched_in_place_keeping_morph_targets_skins_and_node_transforms(tmp_path):
+    """A GLB with a node matrix, a morph target and a skin: B' moves its POSITION and NORMAL
+    accessors and replaces its base colour image; everything else stays as in the file."""
+    from eri3d.io.meshwrite import write_like_source
+
+    sphere = _sphere(1)
+    src = write_glb(tmp_path / "rig.glb", sphere)
+    tree, binary = _glb_chunks(src)
+    binary = bytearray(binary)
+    n = len(sphere.vertices)
+    delta = np.random.default_rng(1).normal(size=(n, 3)).astype(np.float32) * 0.01
+    tree["bufferViews"].append({"buffer": 0, "byteOffset": len(binary), "byteLength": delta.nbytes})
+    binary += delta.tobytes()
+    tree["accessors"].append(
+        {"bufferView": len(tree["bufferViews"]) - 1, "componentType": 5126, "count": n, "type": "VEC3",
+         "min": delta.min(0).tolist(), "max": delta.max(0).tolist()}
+    )
+    prim = tree["meshes"][0]["primitives"][0]
+    prim["targets"] = [{"POSITION": len(tree["accessors"]) - 1}]
+    tree["meshes"][0]["weights"] = [0.25]
+    node = next(i for i, nd in enumerate(tree["nodes"]) if "mesh" in nd)
+    tree["nodes"][node]["matrix"] = [2, 0, 0, 0, 0, 2, 0, 0, 0, 0, 2, 0, 0.5, 0, 0, 1]
+    tree["nodes"].append({"name": "joint"})
+    tree["skins"] = [{"joints": [len(tree["nodes"]) - 1]}]
+    tree["nodes"][node]["skin"] = 0
+    tree["scenes"][0]["nodes"].append(len(tree["nodes"]) - 1)
+    js = json.dumps(tree).encode()
+    js += b" " * (-len(js) % 4)
+    binary += b"\x00" * (-len(binary) % 4)
+    (tmp_path / "rig.glb").write_bytes(
+        struct.pack("<4sII", b"glTF", 2, 28 + len(js) + len(binary)) + struct.pack("<I4s", len(js), b"JSON") + js
+        + struct.pack("<I4s", len(binary), b"BIN\x00") + bytes(binary)
+    )
+    mesh = read_mesh(tmp_path / "rig.glb")
+    np.testing.assert_allclose(mesh.vertices, 2 * sphere.vertices + [0.5, 0, 0], atol=1e-7)
+    moved = mesh.file_positions() + [0.0, 0.1, 0.0]
+    new = np.full((4, 4, 3), 0.25, np.float32)
+    out = tmp_path / "out" / "B.glb"
+    write_like_source(out, mesh, moved, textures=(TextureSet(mesh.materials, {0: new}),))
+    after, after_bin = _glb_chunks(out)
+    for key in ("skins", "scenes"):
+        assert after[key] == tree[key]
+    assert after["nodes"] == tree["nodes"] and after["meshes"] == tree["meshes"]
+    target = _glb_accessor(after, after_bin, after["meshes"][0]["primitives"][0]["targets"][0]["POSITION"])
+    np.testing.assert_array_equal(target, delta)  # the morph target, byte for byte
+    back = read_mesh(out)
+    np.testing.assert_allclose(back.vertices, moved, atol=2e-7)  # float32
+    np.testing.assert_allclose(back.normals, mesh.normals, atol=1e-6)  # a translation turns nothing
+    assert len(after["images"]) == 1 and _srgb_codes_apart(back.texture, new) <= HALF_CODE

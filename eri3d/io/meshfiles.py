@@ -512,7 +512,9 @@ def _read_obj(path: Path, data: bytes, fmt: str) -> MeshData:
     file_vertex = cv[first]
     faces = inverse[corners]
     vertices = obj.v[file_vertex]
-    uv = None if cvt is None else obj.vt[cvt[first]]
+    uv = None
+    if cvt is not None:  # a corner without a vt (another face has them): UV (0, 0), "no UVs" for unwrapping
+        uv = np.where((cvt[first] >= 0)[:, None], obj.vt[np.maximum(cvt[first], 0)], 0.0)
     normals = None if cvn is None else obj.vn[cvn[first]]
     colors = None
     if obj.v_color is not None:
@@ -855,7 +857,10 @@ def _combine(path: Path, parts: list, *, srgb_colors: bool) -> dict:
         part_names.append(part)
     mesh = {"vertices": np.concatenate(vs), "faces": np.concatenate(fs)}
     mesh["normals"] = np.concatenate(ns) if all(n is not None for n in ns) else None
-    mesh["uv"] = np.concatenate(uvs) if all(u is not None for u in uvs) else None
+    if any(u is not None for u in uvs):  # a part without TEXCOORD_0: UV (0, 0), "no UVs" for unwrapping
+        mesh["uv"] = np.concatenate([u if u is not None else np.zeros((len(v), 2)) for u, v in zip(uvs, vs)])
+    else:
+        mesh["uv"] = None
     if any(c is not None for c in cols):
         mesh["vertex_colors"] = np.concatenate(
             [c if c is not None else np.ones((len(v), 3), np.float32) for c, v in zip(cols, vs)]

@@ -6,8 +6,8 @@ What is kept, per format of the file the mesh was read from (:class:`MeshData.so
 * **OBJ -> OBJ**: the user's own text, line for line. Only the ``v`` lines whose position
   changed are rewritten (file order, shortest round-trip decimals, any ``w`` or colour
   numbers kept as written); ``vn`` lines are turned by the rotation the surface underwent
-  at their vertices (:func:`local_rotations`: exact for a rigid motion), and rewritten only
-  where a vertex or a neighbour moved; ``vt``, ``f``, ``g``, ``o``, ``s``,
+  at their vertices (:func:`local_rotations`: the old welded normal onto the new one, and
+  exact for a rigid motion), and rewritten only where a vertex or a neighbour moved; ``vt``, ``f``, ``g``, ``o``, ``s``,
   ``usemtl`` and comment lines, quads and n-gons stay exactly. Where triangles have new UVs
   (re-unwrapped by xatlas), new ``vt`` lines are added after the file's last ``vt`` line and
   those polygons' ``f`` lines rewritten (one line per triangle where a seam cuts a polygon;
@@ -16,9 +16,16 @@ What is kept, per format of the file the mesh was read from (:class:`MeshData.so
 * **any -> OBJ** (the source is not an OBJ, or cannot be read again): an OBJ rebuilt from the
   kept records: one ``v`` per file vertex in file order, polygons from ``face_polygon``
   (fans rejoined), ``g`` and ``usemtl`` where they change.
-* **-> GLB**: one glTF mesh per group, one primitive per (material, UV tile), UVs as in the
-  written OBJ (glTF's default REPEAT wrap makes a tile's UVs sample its own image; v
-  flipped to glTF's convention), each primitive's own texture image embedded.
+* **glTF/GLB -> GLB**: the user's file patched in place: its POSITION (and NORMAL,
+  TANGENT) accessors moved, each node's transform undone, and each textured material's
+  base colour image replaced (its factor baked into the new image); node transforms,
+  skins, morph targets, other attributes and materials stay as in the file, in one
+  embedded buffer (checked first against the vertices read; a file that cannot be patched
+  so -- compressed or quantized positions, a mesh instanced by two nodes, new UVs, a
+  material over several tiles -- is written as below).
+* **-> GLB** otherwise: one glTF mesh per group, one primitive per (material, UV tile), UVs
+  as in the written OBJ (glTF's default REPEAT wrap makes a tile's UVs sample its own
+  image; v flipped to glTF's convention), each primitive's own texture image embedded.
 * **PLY -> PLY**: the same vertex count and order, polygons as in the file (binary
   little-endian), vertex colours and UVs kept, the texture named by ``comment TextureFile``.
 
@@ -169,45 +176,50 @@ def file_normals(source: MeshData, positions) -> np.ndarray:
     v = np.nan_to_num(np.asarray(positions, dtype=np.float64))
     f = source.file_vertex[source.faces]
     face_n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
-    acc = np.zeros((len(v), 3))
-    for k in range(3):
-        np.add.at(acc, f[:, k], face_n)
+    acc = _scatter_add(f.T.reshape(-1), np.tile(face_n, (3, 1)), len(v))
     length = np.linalg.norm(acc, axis=1, keepdims=True)
     return np.where(length > 0, acc / np.where(length > 0, length, 1.0), [0.0, 0.0, 1.0])
 
 
 def local_rotations(source: MeshData, before, after) -> tuple[np.ndarray, np.ndarray]:
     """The rotation the surface underwent at every file vertex: ``(R (n_file, 3, 3),
-    moved (n_file,) bool)``. ``R`` is the least-squares rotation (Kabsch) taking the edges
-    from the vertex to its neighbours (and its welded normal, weighted by the squared mean
-    edge length) before to after, so a rigid motion gives its rotation exactly; ``moved``
-    is False (and ``R`` the identity) where neither the vertex nor a neighbour moved."""
+    moved (n_file,) bool)``. ``R = F_after F_before^T`` with ``F`` the vertex's orthonormal
+    frame: its welded normal (:func:`file_normals`) and the edge to its first neighbour
+    (in the file's face order) projected onto the tangent plane. So ``R`` takes the old
+    normal exactly onto the new one, and a rigid motion gives its rotation exactly;
+    ``moved`` is False (and ``R`` the identity) where neither the vertex nor a neighbour moved."""
     p0 = np.nan_to_num(np.asarray(before, dtype=np.float64))
     p1 = np.nan_to_num(np.asarray(after, dtype=np.float64))
     n = len(p0)
     f = source.file_vertex[source.faces]
-    a = np.r_[f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]]
-    b = np.r_[f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]]
+    a = np.r_[f[:, 0], f[:, 1], f[:, 2]]
+    b = np.r_[f[:, 1], f[:, 2], f[:, 0]]
     changed = np.any(p0 != p1, axis=1)
-    moved = changed.copy()
-    np.logical_or.at(moved, a, changed[b])
-    e0, e1 = p0[b] - p0[a], p1[b] - p1[a]
-    h = np.zeros((n, 3, 3))
-    np.add.at(h, a, e0[:, :, None] * e1[:, None, :])
-    count = np.maximum(np.bincount(a, minlength=n), 1)
-    scale = np.bincount(a, weights=np.einsum("ij,ij->i", e0, e0), minlength=n) / count
-    n0, n1 = file_normals(source, p0), file_normals(source, p1)
-    h += scale[:, None, None] * n0[:, :, None] * n1[:, None, :]
+    moved = changed | (np.bincount(a, weights=changed[b], minlength=n) > 0)
+    moved |= np.bincount(b, weights=changed[a], minlength=n) > 0
+    first = np.full(n, -1, np.int64)
+    first[a[::-1]] = b[::-1]  # each vertex's first neighbour
     rot = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
-    idx = np.flatnonzero(moved)
+    idx = np.flatnonzero(moved & (first >= 0))
     if len(idx):
-        u, _, vt = np.linalg.svd(h[idx])
-        d = np.sign(np.linalg.det(np.transpose(vt, (0, 2, 1)) @ np.transpose(u, (0, 2, 1))))
-        d[d == 0] = 1.0
-        fix = np.broadcast_to(np.eye(3), (len(idx), 3, 3)).copy()
-        fix[:, 2, 2] = d
-        rot[idx] = np.transpose(vt, (0, 2, 1)) @ fix @ np.transpose(u, (0, 2, 1))
+        frames = []
+        for p in (p0, p1):
+            nrm = file_normals(source, p)[idx]
+            e = p[first[idx]] - p[idx]
+            t = e - np.einsum("ij,ij->i", e, nrm)[:, None] * nrm
+            length = np.linalg.norm(t, axis=1, keepdims=True)
+            # an edge along the normal: any tangent (the same rule before and after)
+            alt = np.cross(nrm, np.where(np.abs(nrm[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]]))
+            t = np.where(length > 1e-12 * np.linalg.norm(e, axis=1, keepdims=True), t, alt)
+            t /= np.linalg.norm(t, axis=1, keepdims=True)
+            frames.append(np.stack([t, np.cross(nrm, t), nrm], axis=2))  # columns t, n x t, n
+        rot[idx] = frames[1] @ np.transpose(frames[0], (0, 2, 1))
     return rot, moved
+
+
+def _scatter_add(index: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
+    """(n, C) sums of the rows of ``values`` (M, C) by ``index`` (M,) (``np.add.at``, by bincount)."""
+    return np.stack([np.bincount(index, weights=values[:, c], minlength=n) for c in range(values.shape[1])], axis=1)
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -358,11 +370,11 @@ def _obj_like_source(dest, stem, source, pos, corner_uv, textures, bits, protect
     if len(changed):
         text = obj.text
         v_lines = obj.lines["v"][changed]
-        xyz = format_floats(pos[changed])
-        for line, coords in zip(v_lines.tolist(), xyz):
+        repl.update(zip(v_lines.tolist(), format_floats(pos[changed], "v ")))
+        extra = np.flatnonzero(obj.v_count[changed] > 3)  # keep "w" or colour numbers as written
+        for line in v_lines[extra].tolist():
             tokens = text[obj.line_start[line] : obj.line_end[line]].split(b"#", 1)[0].split()
-            tail = b" ".join(tokens[4:])
-            repl[line] = b"v " + coords.encode() + (b" " + tail if tail else b"")
+            repl[line] += b" " + b" ".join(tokens[4:])
     # vn lines: turned with the surface at their vertices
     if obj.corner_vn is not None and len(obj.vn) and (obj.corner_vn >= 0).all() and len(changed):
         rot, moved_v = local_rotations(source, obj.v, pos)
@@ -370,13 +382,11 @@ def _obj_like_source(dest, stem, source, pos, corner_uv, textures, bits, protect
         moved = moved_v[cv]
         if moved.any():
             turned = np.einsum("nij,nj->ni", rot[cv[moved]], obj.vn[cvn[moved]])
-            acc = np.zeros_like(obj.vn)
-            np.add.at(acc, cvn[moved], turned)
-            np.add.at(acc, cvn[~moved], obj.vn[cvn[~moved]])  # a vn shared with unturned corners: the mean
+            # a vn shared with unturned corners: the mean
+            acc = _scatter_add(np.r_[cvn[moved], cvn[~moved]], np.r_[turned, obj.vn[cvn[~moved]]], len(obj.vn))
             touched = np.unique(cvn[moved])
             new_vn = _unit(acc[touched])
-            for line, coords in zip(obj.lines["vn"][touched].tolist(), format_floats(new_vn)):
-                repl[line] = b"vn " + coords.encode()
+            repl.update(zip(obj.lines["vn"][touched].tolist(), format_floats(new_vn, "vn ")))
     # new UVs (re-unwrapped triangles)
     if corner_uv is not None:
         old_uv = source.uv[source.faces] if source.uv is not None else None
@@ -462,7 +472,7 @@ def _obj_new_uvs(obj, corners, polygon, corner_uv, redo_tri, repl, inserts) -> N
         repl[int(f_lines[p])] = "\n".join(lines).encode()
     # the new vt lines go after the last vt line (or before the first face)
     at = int(obj.lines["vt"][-1]) + 1 if len(obj.lines["vt"]) else int(f_lines.min())
-    inserts[at] = "".join(f"vt {t}\n" for t in format_floats(uniq)).encode() + inserts.get(at, b"")
+    inserts[at] = b"".join(t + b"\n" for t in format_floats(uniq, "vt ")) + inserts.get(at, b"")
     # faces after it that count vt indices back from themselves now count the new lines too
     later = np.flatnonzero((f_lines >= at) & ~in_redo)
     text = obj.text
@@ -509,16 +519,16 @@ def _obj_rebuilt(dest, stem, source, pos, corner_uv, textures, bits, protect) ->
     lines = [f"# eri3d: written like {source.source.name if source.source else 'the mesh'}"]
     if textures:
         lines.append(f"mtllib {mtl_path.name}")
-    lines += [f"v {t}" for t in format_floats(np.nan_to_num(pos))]
+    lines += [t.decode() for t in format_floats(np.nan_to_num(pos), "v ")]
     uv_index = None
     if corner_uv is not None:
         uniq, inv = np.unique(corner_uv.reshape(-1, 2), axis=0, return_inverse=True)
         uv_index = inv.reshape(-1, 3)
-        lines += [f"vt {t}" for t in format_floats(uniq)]
+        lines += [t.decode() for t in format_floats(uniq, "vt ")]
     normals = None
     if source.normals is not None:
         normals = _loaded_normals(source, pos)
-        lines += [f"vn {t}" for t in format_floats(normals)]
+        lines += [t.decode() for t in format_floats(normals, "vn ")]
     fv = source.file_vertex
     starts, polys = _polygons(source, corner_uv)
     mat, grp = source.face_material, source.face_group
@@ -567,8 +577,15 @@ def _loaded_normals(source: MeshData, pos) -> np.ndarray:
 
 
 def _glb(dest, stem, source, pos, corner_uv, textures, protect) -> list[Path]:
-    """A GLB: one mesh per group, one primitive per (material, UV tile), textures embedded."""
+    """A GLB: a glTF/GLB source patched in place (:func:`_glb_patched`), else one mesh per
+    group, one primitive per (material, UV tile), textures embedded."""
     _check_protect([dest], protect)
+    src = source.source
+    if src is not None and src.suffix.lower() in (".glb", ".gltf") and src.is_file():
+        unchanged_uv = corner_uv is None or (source.uv is not None and np.array_equal(corner_uv, source.uv[source.faces]))
+        patched = _glb_patched(dest, stem, source, pos, corner_uv, textures, protect) if unchanged_uv else None
+        if patched is not None:
+            return [_atomic_write(dest, patched, protect)]
     f = source.faces
     vertex_pos = pos[source.file_vertex]
     normals = _loaded_normals(source, pos)
@@ -760,3 +777,272 @@ def _ply(dest, stem, source, pos, corner_uv, textures, bits, protect) -> list[Pa
             body += struct.pack(f"<B{len(face_uv[i])}f", len(face_uv[i]), *face_uv[i])
     written.append(_atomic_write(dest, bytes(body), protect))
     return written
+
+
+# --- GLB patched in place (a glTF/GLB source) ------------------------------------------------
+
+_COMPONENT = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
+_WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT4": 16}
+
+
+def _gltf_source(source: MeshData):
+    """(tree, [bytes of every buffer]) of a glTF/GLB source file, or None."""
+    from .meshfiles import _gltf_json, _inside
+
+    path = source.source
+    data = path.read_bytes()
+    fmt = "glb" if path.suffix.lower() == ".glb" else "gltf"
+    tree = _gltf_json(data, fmt)
+    if tree is None:
+        return None
+    buffers = []
+    for i, buf in enumerate(tree.get("buffers", [])):
+        uri = buf.get("uri")
+        if uri is None and fmt == "glb" and i == 0:
+            length = struct.unpack("<I", data[12:16])[0]
+            at = 20 + length
+            size = struct.unpack("<I", data[at : at + 4])[0]
+            buffers.append(data[at + 8 : at + 8 + size])
+        elif isinstance(uri, str) and uri.startswith("data:"):
+            import base64
+
+            buffers.append(base64.b64decode(uri.split(",", 1)[1]))
+        elif isinstance(uri, str):
+            from urllib.parse import unquote
+
+            buffers.append(_inside(path, unquote(uri), "glTF buffer uri").read_bytes())
+        else:
+            return None
+    return tree, buffers
+
+
+def _node_matrices(tree) -> dict:
+    """World matrix (4, 4) of every node of the default scene, by node index."""
+    nodes = tree.get("nodes", [])
+    scene = tree.get("scenes", [{}])[tree.get("scene", 0)] if tree.get("scenes") else {"nodes": range(len(nodes))}
+    out: dict = {}
+
+    def local(n):
+        if "matrix" in n:
+            return np.asarray(n["matrix"], dtype=np.float64).reshape(4, 4).T
+        t = np.eye(4)
+        t[:3, 3] = n.get("translation", [0, 0, 0])
+        x, y, z, w = n.get("rotation", [0, 0, 0, 1])
+        r = np.array(
+            [
+                [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+            ]
+        )
+        s = np.diag(list(n.get("scale", [1, 1, 1])) + [1.0])
+        m = np.eye(4)
+        m[:3, :3] = r
+        return t @ m @ s
+
+    def walk(i, parent, depth=0):
+        if i in out or depth > 64:
+            return
+        out[i] = parent @ local(nodes[i])
+        for c in nodes[i].get("children", []):
+            walk(c, out[i], depth + 1)
+
+    for i in scene.get("nodes", []):
+        walk(i, np.eye(4))
+    return out
+
+
+def _accessor_view(tree, buffers, index):
+    """(buffer index, byte offset, stride, dtype, width, count) of a plain accessor, or None."""
+    acc = tree["accessors"][index]
+    if "sparse" in acc or "bufferView" not in acc or acc.get("componentType") not in _COMPONENT:
+        return None
+    view = tree["bufferViews"][acc["bufferView"]]
+    dtype = np.dtype(_COMPONENT[acc["componentType"]])
+    width = _WIDTH.get(acc.get("type"), 0)
+    stride = view.get("byteStride") or dtype.itemsize * width
+    offset = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
+    return view["buffer"], offset, stride, dtype, width, acc["count"]
+
+
+def _read_accessor(buffers, spec) -> np.ndarray:
+    b, offset, stride, dtype, width, count = spec
+    raw = np.frombuffer(buffers[b], dtype=np.uint8)
+    rows = np.lib.stride_tricks.as_strided(raw[offset:], (count, width * dtype.itemsize), (stride, 1))
+    return rows.copy().view(dtype).reshape(count, width)
+
+
+def _write_accessor(buffers, spec, values) -> None:
+    b, offset, stride, dtype, width, count = spec
+    raw = np.frombuffer(buffers[b], dtype=np.uint8)
+    rows = np.lib.stride_tricks.as_strided(raw[offset:], (count, width * dtype.itemsize), (stride, 1))
+    rows[:] = np.ascontiguousarray(values, dtype=dtype).view(np.uint8).reshape(count, -1)
+
+
+def _glb_patched(dest, stem, source, pos, corner_uv, textures, protect) -> bytes | None:
+    """The source GLB/glTF with its POSITION and NORMAL (and TANGENT) accessors moved and its
+    base colour images replaced, everything else (node transforms, skins, morph targets,
+    other attributes, extensions) as in the file; None when the file cannot be patched so
+    (compressed or quantized positions, a mesh instanced twice, UVs over several tiles for
+    one material, or a layout that does not match what was read)."""
+    got = _gltf_source(source)
+    if got is None:
+        return None
+    tree, buffers = got
+    buffers = [bytearray(b) for b in buffers]
+    world = _node_matrices(tree)
+    users: dict = {}
+    for node, m in sorted(world.items()):
+        mesh = tree["nodes"][node].get("mesh")
+        if mesh is not None:
+            users.setdefault(mesh, []).append(node)
+    parts = []
+    for mi, mesh in enumerate(tree.get("meshes", [])):
+        for pi, prim in enumerate(mesh.get("primitives", [])):
+            if prim.get("mode", 4) != 4 or mi not in users:
+                continue
+            if len(users[mi]) != 1 or "extensions" in prim:
+                return None
+            spec = _accessor_view(tree, buffers, prim["attributes"]["POSITION"])
+            if spec is None or spec[3] != np.float32 or spec[4] != 3:
+                return None
+            parts.append((mi, pi, users[mi][0], spec))
+    # the vertices as read_mesh concatenated them: check before writing anything
+    starts, offset = [], 0
+    for _, _, node, spec in parts:
+        starts.append(offset)
+        offset += spec[5]
+    if offset != len(source.vertices):
+        return None
+    scale = float(np.ptp(source.vertices, axis=0).max()) or 1.0
+    rot, _ = local_rotations(source, source.file_positions(), pos)
+    new_normals = _loaded_normals(source, pos) if source.normals is not None else None
+    for (mi, pi, node, spec), a in zip(parts, starts):
+        m = world[node]
+        local = _read_accessor(buffers, spec).astype(np.float64)
+        if not np.allclose(local @ m[:3, :3].T + m[:3, 3], source.vertices[a : a + spec[5]], rtol=0, atol=1e-5 * scale):
+            return None
+    images = {}  # material name -> the one new image
+    for s in textures:
+        if len(s.images) != 1:
+            return None
+        for name in s.materials:
+            images[name] = next(iter(s.images.values()))
+    material_of = {}
+    for (mi, pi, node, spec), a in zip(parts, starts):
+        m = world[node]
+        inv = np.linalg.inv(m)
+        prim = tree["meshes"][mi]["primitives"][pi]
+        verts = slice(a, a + spec[5])
+        local = np.c_[pos[verts], np.ones(spec[5])] @ inv.T
+        _write_accessor(buffers, spec, local[:, :3])
+        acc = tree["accessors"][prim["attributes"]["POSITION"]]
+        acc["min"], acc["max"] = local[:, :3].min(axis=0).tolist(), local[:, :3].max(axis=0).tolist()
+        for attr in ("NORMAL", "TANGENT"):
+            if attr not in prim["attributes"]:
+                continue
+            nspec = _accessor_view(tree, buffers, prim["attributes"][attr])
+            if nspec is None or nspec[3] != np.float32:
+                continue
+            old = _read_accessor(buffers, nspec).astype(np.float64)
+            m3 = m[:3, :3]
+            if attr == "NORMAL":
+                if new_normals is None:
+                    continue
+                turned = new_normals[verts] @ m3  # world -> local: the transpose of the inverse transpose
+            else:
+                w = old[:, :3] @ m3.T
+                turned = np.einsum("nij,nj->ni", rot[a : a + spec[5]], w) @ np.linalg.inv(m3).T
+            old[:, :3] = _unit(turned)
+            _write_accessor(buffers, nspec, old)
+        mats = source.face_material[np.flatnonzero((source.faces[:, 0] >= a) & (source.faces[:, 0] < a + spec[5]))]
+        if len(mats) and "material" in prim and mats[0] >= 0:
+            material_of[prim["material"]] = source.materials[int(mats[0])]
+    # the new images: each textured material its own embedded PNG, its factor baked in; an
+    # image only that material used is replaced where it was
+    uses: dict = {}
+    for mat in tree.get("materials", []):
+        t = mat.get("pbrMetallicRoughness", {}).get("baseColorTexture", {}).get("index")
+        for key in ("normalTexture", "occlusionTexture", "emissiveTexture"):
+            if key in mat:
+                uses.setdefault(("tex", mat[key].get("index")), []).append(None)
+        if t is not None:
+            uses.setdefault(("tex", t), []).append(mat)
+    new_views: list[bytes] = []
+    replaced: dict = {}  # bufferView -> new bytes
+    for gi, name in material_of.items():
+        if name not in images:
+            continue
+        mat = tree["materials"][gi]
+        pbr = mat.setdefault("pbrMetallicRoughness", {})
+        alpha = (pbr.get("baseColorFactor") or [1, 1, 1, 1])[3]
+        pbr["baseColorFactor"] = [1.0, 1.0, 1.0, alpha]
+        png = encode_png(to_uint8_srgb(images[name]))
+        tex = pbr.get("baseColorTexture")
+        t = tex.get("index") if tex else None
+        src = tree["textures"][t].get("source") if t is not None and t < len(tree.get("textures", [])) else None
+        sharers = [u for (kind, i), us in uses.items() for u in us if kind == "tex" and i == t]
+        alone = src is not None and len(sharers) == 1 and all(
+            tree["textures"][k].get("source") != src for k in range(len(tree["textures"])) if k != t
+        )
+        if alone and "bufferView" in tree["images"][src]:
+            replaced[tree["images"][src]["bufferView"]] = png
+            tree["images"][src]["mimeType"] = "image/png"
+            continue
+        tree.setdefault("images", []).append(
+            {"bufferView": len(tree["bufferViews"]) + len(new_views), "mimeType": "image/png", "name": f"{stem}_{name}"}
+        )
+        new_views.append(png)
+        tree.setdefault("textures", []).append({"source": len(tree["images"]) - 1})
+        pbr["baseColorTexture"] = {**(tex or {}), "index": len(tree["textures"]) - 1}
+    # one embedded buffer: every view copied (aligned), external images embedded
+    out = bytearray()
+    views = tree.get("bufferViews", [])
+    for k, v in enumerate(views):
+        while len(out) % 8:
+            out += b"\x00"
+        data = replaced.get(k)
+        if data is None:
+            data = bytes(buffers[v["buffer"]][v.get("byteOffset", 0) : v.get("byteOffset", 0) + v["byteLength"]])
+        else:
+            v.pop("byteStride", None)
+        v["buffer"], v["byteOffset"], v["byteLength"] = 0, len(out), len(data)
+        out += data
+    for data in new_views:
+        while len(out) % 8:
+            out += b"\x00"
+        views.append({"buffer": 0, "byteOffset": len(out), "byteLength": len(data)})
+        out += data
+    from .meshfiles import _inside
+
+    for img in tree.get("images", []):
+        uri = img.get("uri")
+        if isinstance(uri, str):
+            from urllib.parse import unquote
+
+            if uri.startswith("data:"):
+                import base64
+
+                data = base64.b64decode(uri.split(",", 1)[1])
+            else:
+                data = _inside(source.source, unquote(uri), "glTF image uri").read_bytes()
+            while len(out) % 8:
+                out += b"\x00"
+            views.append({"buffer": 0, "byteOffset": len(out), "byteLength": len(data)})
+            out += data
+            img.pop("uri")
+            img["bufferView"] = len(views) - 1
+            img.setdefault("mimeType", "image/png" if data[:4] == b"\x89PNG" else "image/jpeg")
+    tree["bufferViews"] = views
+    tree["buffers"] = [{"byteLength": len(out)}]
+    js = json.dumps(tree, separators=(",", ":")).encode()
+    js += b" " * (-len(js) % 4)
+    binary = bytes(out) + b"\x00" * (-len(out) % 4)
+    total = 12 + 8 + len(js) + 8 + len(binary)
+    return (
+        struct.pack("<4sII", b"glTF", 2, total)
+        + struct.pack("<I4s", len(js), b"JSON")
+        + js
+        + struct.pack("<I4s", len(binary), b"BIN\x00")
+        + binary
+    )

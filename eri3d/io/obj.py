@@ -38,6 +38,7 @@ class ObjFile:
     v : (Nv, 3) float64                positions, one row per ``v`` line, file order.
     v_color : (Nv, 3) float64 or None  the ``r g b`` of ``v`` lines with 6 or 7 numbers, as
                                        written (only when every ``v`` line has them).
+    v_count : (Nv,) int64              how many numbers each ``v`` line has (3, 4, 6 or 7).
     vt : (Nt, 2) float64               one row per ``vt`` line (``u`` alone: ``v`` = 0).
     vn : (Nn, 3) float64               one row per ``vn`` line.
     corner_v : (C,) int64              the ``v`` index of every polygon corner, in file order.
@@ -56,6 +57,7 @@ class ObjFile:
     text: bytes
     v: np.ndarray
     v_color: np.ndarray | None
+    v_count: np.ndarray
     vt: np.ndarray
     vn: np.ndarray
     corner_v: np.ndarray
@@ -99,22 +101,27 @@ class ObjFile:
         newlines) placed before line ``i`` (``i = L`` for the end); every other byte as read."""
         inserts = inserts or {}
         keys = sorted(set(replacements) | set(inserts))
+        text, n_lines = self.text, len(self.line_start)
+        inside = [k for k in keys if k < n_lines]
+        starts = dict(zip(inside, self.line_start[inside].tolist()))
+        ends = dict(zip(inside, self.line_end[inside].tolist()))
         out, pos = [], 0
-        text = self.text
         for i in keys:
-            if i < len(self.line_start):
-                start, end = int(self.line_start[i]), int(self.line_end[i])
+            if i < n_lines:
+                start, end = starts[i], ends[i]
             else:
                 start = end = len(text)
                 if start and text[-1:] != b"\n" and i in inserts:
                     out.append(text[pos:start] + b"\n")
                     pos = start
-            out.append(text[pos:start])
+            if start > pos:
+                out.append(text[pos:start])
             if i in inserts:
                 out.append(inserts[i])
             if i in replacements:
-                cr = b"\r" if end > start and text[end - 1 : end] == b"\r" else b""
-                out.append(replacements[i] + cr)
+                out.append(replacements[i])
+                if end > start and text[end - 1] == 13:  # keep a \\r\\n line ending
+                    out.append(b"\r")
                 pos = end
             else:
                 pos = start
@@ -122,15 +129,14 @@ class ObjFile:
         return b"".join(out)
 
 
-def format_floats(rows) -> list[str]:
-    """Each row of a float array as space-separated shortest round-trip decimals
-    (``repr``; ``1.0`` written ``1``), so reading the text back gives the same float64."""
-    return [" ".join(_short(x) for x in row) for row in np.asarray(rows, dtype=np.float64).tolist()]
-
-
-def _short(x: float) -> str:
-    s = repr(x)
-    return s[:-2] if s.endswith(".0") else s
+def format_floats(rows, prefix: str = "") -> list[bytes]:
+    """Each row of a float array as ``prefix`` and space-separated shortest round-trip
+    decimals (``repr``), so reading the text back gives the same float64."""
+    arr = np.asarray(rows, dtype=np.float64)
+    if arr.size == 0:
+        return []
+    line = prefix + " ".join(["%r"] * arr.shape[1]) + "\n"
+    return (line * len(arr) % tuple(arr.ravel().tolist())).encode().split(b"\n")[:-1]
 
 
 # --- parsing ------------------------------------------------------------------------------
@@ -168,6 +174,7 @@ def parse_obj(data: bytes, name: str) -> ObjFile:
         data,
         v,
         v_color,
+        v_counts,
         vt,
         np.ascontiguousarray(vn_rows),
         *faces,
@@ -246,16 +253,10 @@ def _faces(name, data, buf, line_start, line_end, count, lines, nv, nvt, nvn):
         )
     has_vt = (form == 1) | (form == 2)
     has_vn = form >= 2
-    if has_vt.any() and not has_vt.all():
-        i = int(corner_line[np.flatnonzero(~has_vt)[0]])
-        raise InputError(
-            f"{name}: line {i + 1} has a face corner without a vt index ({_line(data, line_start, line_end, i)!r}) "
-            "but other faces have them; every face corner needs a vt index (f v/vt or f v/vt/vn), or none does"
-        )
     out = []
     for kind, idx, n_all, present in (
         ("v", cv, nv, None),
-        ("vt", cvt if has_vt.any() else None, nvt, None),
+        ("vt", cvt if has_vt.any() else None, nvt, has_vt),
         ("vn", cvn if has_vn.any() else None, nvn, has_vn),
     ):
         if idx is None:

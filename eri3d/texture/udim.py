@@ -19,7 +19,8 @@ tile each) form one set while the eyes, whose UVs lie over the face's in tile 10
 their own. :func:`plan_tiles` decides, per material, whether its UVs are usable: every
 triangle inside one tile of a valid UDIM number, and no texels covered twice (more than
 :data:`OVERLAP_TOLERANCE` of the covered texels) within the material or its set. Materials
-whose UVs are not usable (none, straddling tiles, overlapping) are re-unwrapped together
+whose UVs are not usable (none or zero area for more than :data:`NO_UV_FRACTION` of their
+triangles, straddling tiles, overlapping) are re-unwrapped together
 into one more set (``unwrapped``), one tile.
 
 Blocks are separate regions of the atlas: :meth:`TileLayout.regions` labels them, so
@@ -46,6 +47,10 @@ OVERLAP_TOLERANCE = 1e-3
 
 CHECK_SIZE = 1024
 """Largest raster (texels per tile side) the overlap checks use."""
+
+NO_UV_FRACTION = 0.01
+"""A material more of whose triangles than this have zero UV area (no ``vt``, all at one
+point) has no usable UVs."""
 
 
 def tile_of_number(tile: int) -> tuple[int, int]:
@@ -215,8 +220,13 @@ def plan_tiles(
         tile_num = udim_number(tile[:, 0], tile[:, 1])
         local = uv[f] - tile[:, None, :]  # (F, 3, 2) in the triangle's own tile
         coverage: dict = {}  # (material, tile) -> counts
+        cross = local[:, 1] - local[:, 0], local[:, 2] - local[:, 0]
+        flat = np.abs(cross[0][:, 0] * cross[1][:, 1] - cross[0][:, 1] * cross[1][:, 0]) <= 1e-14
         for m in mats:
             mine = fm == m
+            if flat[mine].mean() > NO_UV_FRACTION:
+                problems[m] = f"no UVs ({int(flat[mine].sum())} of its {int(mine.sum())} triangles have none or zero UV area)"
+                continue
             if straddles[mine].any():
                 problems[m] = f"UVs straddle tile borders ({int(straddles[mine].sum())} triangles)"
                 continue
