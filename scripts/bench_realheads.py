@@ -181,7 +181,7 @@ def table(rows: list[dict], cols: list[tuple[str, str, str]]) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--kit", type=Path, default=ROOT.parent.parent / "shared" / "data" / "ict-facekit")
+    ap.add_argument("--kit", type=Path, default=ROOT.parent / "shared" / "data" / "ict-facekit")
     ap.add_argument("--sampled", type=int, default=3)
     ap.add_argument("--auto", type=int, default=2, help="heads also run with --landmarks auto")
     ap.add_argument("--presets", default=",".join(PRESETS))

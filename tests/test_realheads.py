@@ -26,7 +26,7 @@ from eri3d.io.meshfiles import MeshData, read_mesh, welded_normals
 from eri3d.meshes.nicp import Step, Targets, nonrigid_icp
 from eri3d.meshes.parts import find_parts, parse_part_overrides
 from eri3d.meshes.register import MAX_FLIPPED, check_landmarks_on_surface, fit_landmarks
-from eri3d.meshes.transfer import file_positions, register_user_mesh, transfer_expression
+from eri3d.meshes.transfer import register_user_mesh, transfer_expression
 from eri3d.meshes.unwrap import prepare_user_mesh
 
 ICT = Path(__file__).parent / "data" / "ict"
@@ -56,7 +56,7 @@ def ict_dir(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def landmarks():
-    return np.array(json.loads((ICT / "landmarks.json").read_text()))
+    return np.array(json.loads((ICT / "landmarks68.json").read_text()))
 
 
 @pytest.fixture(scope="module")
@@ -192,7 +192,7 @@ def test_ict_landmark_indices_are_the_objs_own_vertices(ict_dir, landmarks):
     text = (ict_dir / "generic_neutral_mesh.obj").read_text().splitlines()
     v_lines = np.array([line.split()[1:4] for line in text if line.startswith("v ")], float)
     assert len(v_lines) == 26719 and data.n_file_vertices == 26719
-    np.testing.assert_array_equal(file_positions(data)[landmarks], v_lines[landmarks])
+    np.testing.assert_array_equal(data.file_positions()[landmarks], v_lines[landmarks])
 
 
 def test_ict_head_registers_within_a_millimetre_with_its_parts_told_apart(person):
@@ -283,7 +283,7 @@ def test_transferred_presets_point_where_the_kits_own_expressions_do(model, pers
 
 def test_landmarks_in_other_units_or_mirrored_are_refused_before_the_fit(model, ict_dir, landmarks):
     data = read_mesh(ict_dir / "generic_neutral_mesh.obj")
-    points = file_positions(data)[landmarks]
+    points = data.file_positions()[landmarks]
     query = SurfaceQuery(data.vertices, data.faces)
     check_landmarks_on_surface(points, query)  # on the surface: fine
     with pytest.raises(
@@ -294,7 +294,7 @@ def test_landmarks_in_other_units_or_mirrored_are_refused_before_the_fit(model, 
         check_landmarks_on_surface(points * 10.0, query)
     with pytest.raises(FitError, match="mirrored left to right"):
         fit_landmarks(
-            model, data.vertices, data.faces, landmarks[list(IBUG68_MIRROR)], landmark_vertices=file_positions(data)
+            model, data.vertices, data.faces, landmarks[list(IBUG68_MIRROR)], landmark_vertices=data.file_positions()
         )
     with pytest.raises(FitError, match="iBUG-68 order"):
         fit_landmarks(
@@ -302,7 +302,7 @@ def test_landmarks_in_other_units_or_mirrored_are_refused_before_the_fit(model, 
             data.vertices,
             data.faces,
             np.random.default_rng(1).permutation(landmarks),
-            landmark_vertices=file_positions(data),
+            landmark_vertices=data.file_positions(),
         )
 
 

@@ -33,7 +33,7 @@ import numpy as np
 from ..errors import InputError
 from .meshfiles import MESH_FORMATS, MeshData, read_mesh
 
-__all__ = ["ARKIT_NAMES", "Rig", "arkit_name", "read_rig", "parse_weights"]
+__all__ = ["ARKIT_NAMES", "Rig", "arkit_name", "read_rig", "parse_weights", "same_topology"]
 
 ARKIT_NAMES = (
     "browDownLeft", "browDownRight", "browInnerUp", "browOuterUpLeft", "browOuterUpRight", "cheekPuff",
@@ -100,7 +100,9 @@ class Rig:
 def parse_weights(text, name: str = "--weights") -> dict[str, float]:
     """``"mouthSmileLeft=0.8,browInnerUp=0.5"`` (ARKit or ``_L``/``_R`` names) or a dict, as
     ``{ARKit name: weight}``; weights finite, in [0, 1]."""
-    items = text.items() if isinstance(text, dict) else [p.partition("=")[::2] for p in str(text).split(",") if p.strip()]
+    items = (
+        text.items() if isinstance(text, dict) else [p.partition("=")[::2] for p in str(text).split(",") if p.strip()]
+    )
     out: dict[str, float] = {}
     for key, value in items:
         key = str(key).strip()
@@ -122,18 +124,14 @@ def parse_weights(text, name: str = "--weights") -> dict[str, float]:
 # --- folders ------------------------------------------------------------------------------
 
 
-def _same_topology(a: MeshData, b: MeshData) -> bool:
+def same_topology(a: MeshData, b: MeshData) -> bool:
+    """Whether two read meshes have one topology in their files' own index space: as many
+    file vertices, the same triangles on them (vertex ``i`` of one is vertex ``i`` of the other)."""
     return (
         a.n_file_vertices == b.n_file_vertices
         and a.faces.shape == b.faces.shape
         and np.array_equal(a.file_vertex[a.faces], b.file_vertex[b.faces])
     )
-
-
-def _file_space(data: MeshData) -> np.ndarray:
-    out = np.full((data.n_file_vertices, 3), np.nan)
-    out[data.file_vertex] = data.vertices
-    return out
 
 
 def _read_folder(folder: Path) -> Rig:
@@ -146,7 +144,7 @@ def _read_folder(folder: Path) -> Rig:
     if len(neutral) > 1:
         raise InputError(f"{folder}: several neutral meshes ({', '.join(p.name for p in neutral)}); keep one")
     base = read_mesh(neutral[0])
-    base_file = _file_space(base)
+    base_file = base.file_positions()
     deltas, keys, paths = {}, {}, {}
     for p in files:
         if p == neutral[0]:
@@ -161,12 +159,13 @@ def _read_folder(folder: Path) -> Rig:
             other = next(s for s, k in keys.items() if k == key)
             raise InputError(f"{p}: names the same blendshape as {paths[other].name}; keep one")
         shape = read_mesh(p)
-        if not _same_topology(base, shape):
+        if not same_topology(base, shape):
             raise InputError(
-                f"{p}: its topology differs from {neutral[0].name} ({shape.n_file_vertices} vertices, {len(shape.faces)} "
-                f"triangles against {base.n_file_vertices}, {len(base.faces)}); a rig's shapes share the neutral's"
+                f"{p}: its topology differs from {neutral[0].name} ({shape.n_file_vertices} vertices, "
+                f"{len(shape.faces)} triangles against {base.n_file_vertices}, {len(base.faces)}); a rig's shapes "
+                "share the neutral's"
             )
-        deltas[p.stem] = (_file_space(shape) - base_file)[base.file_vertex]
+        deltas[p.stem] = (shape.file_positions() - base_file)[base.file_vertex]
         keys[p.stem] = key
         paths[p.stem] = p
     if not deltas:
@@ -219,8 +218,12 @@ def _accessor(tree: dict, binary: bytes, index: int, path: Path) -> np.ndarray:
         if sparse:
             n = int(sparse["count"])
             idx_t = _COMPONENT[sparse["indices"]["componentType"]]
-            rows = _view(tree, binary, sparse["indices"]["bufferView"], sparse["indices"].get("byteOffset", 0), n, 1, idx_t)
-            vals = _view(tree, binary, sparse["values"]["bufferView"], sparse["values"].get("byteOffset", 0), n, width, dtype)
+            rows = _view(
+                tree, binary, sparse["indices"]["bufferView"], sparse["indices"].get("byteOffset", 0), n, 1, idx_t
+            )
+            vals = _view(
+                tree, binary, sparse["values"]["bufferView"], sparse["values"].get("byteOffset", 0), n, width, dtype
+            )
             out[rows.reshape(-1).astype(np.int64)] = vals
         return out
     except (KeyError, IndexError, ValueError, TypeError) as exc:
@@ -246,7 +249,9 @@ def _node_matrix(node: dict) -> np.ndarray:
     from scipy.spatial.transform import Rotation
 
     m = np.eye(4)
-    m[:3, :3] = Rotation.from_quat(node.get("rotation", [0, 0, 0, 1])).as_matrix() * np.asarray(node.get("scale", [1, 1, 1]))
+    m[:3, :3] = Rotation.from_quat(node.get("rotation", [0, 0, 0, 1])).as_matrix() * np.asarray(
+        node.get("scale", [1, 1, 1])
+    )
     m[:3, 3] = node.get("translation", [0, 0, 0])
     return m
 
@@ -282,7 +287,9 @@ def _read_gltf_rig(path: Path) -> Rig:
         key = arkit_name(str(name))
         if key is None:
             raise InputError(f"{path}: morph target {name!r} is no ARKit blendshape name (mouthSmileLeft, ...)")
-        parts = [_accessor(tree, binary, p["targets"][t]["POSITION"], path) for p in prims if "POSITION" in p["targets"][t]]
+        parts = [
+            _accessor(tree, binary, p["targets"][t]["POSITION"], path) for p in prims if "POSITION" in p["targets"][t]
+        ]
         d = np.concatenate(parts) @ linear.T
         if d.shape != base.vertices.shape:
             raise InputError(f"{path}: morph target {name!r} has {len(d)} deltas for {len(base.vertices)} vertices")
@@ -301,4 +308,6 @@ def read_rig(path) -> Rig:
         if not path.is_file():
             raise InputError(f"{path}: rig file not found")
         return _read_gltf_rig(path)
-    raise InputError(f"{path}: expected a folder of ARKit-named meshes with a neutral, or a .glb/.gltf with morph targets")
+    raise InputError(
+        f"{path}: expected a folder of ARKit-named meshes with a neutral, or a .glb/.gltf with morph targets"
+    )

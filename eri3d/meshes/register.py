@@ -253,14 +253,16 @@ class LandmarkPairs:
 
 
 def landmark_pairs(landmarks, vertices) -> LandmarkPairs:
-    """Parse user landmarks (see the module docstring) against ``vertices`` (V, 3): the
-    positions a vertex index refers to (a file's own index space).
+    """Parse user landmarks (see the module docstring) against ``vertices`` (V, 3), the
+    positions a vertex index refers to, or a :class:`~eri3d.io.meshfiles.MeshData`: then
+    vertex indices are the file's own (:meth:`~eri3d.io.meshfiles.MeshData.file_positions`,
+    e.g. an OBJ's ``v`` lines).
 
     Accepted: an array of 68 integer vertex indices, a (68, 3) array of points (both in
     iBUG-68 order), or a mapping ``{iBUG name: vertex index or (x, y, z)}`` with at least
     :data:`MIN_LANDMARKS` entries.
     """
-    v = np.asarray(vertices, dtype=np.float64)
+    v = vertices.file_positions() if hasattr(vertices, "file_positions") else np.asarray(vertices, dtype=np.float64)
     if isinstance(landmarks, Mapping):
         names = tuple(landmarks)
         unknown = [n for n in names if n not in IBUG68_NAMES]

@@ -50,7 +50,7 @@ from ..faces.model import FaceModel
 from ..geometry.closest import SurfaceQuery
 from ..geometry.mesh import TexturedMesh
 from ..io.meshfiles import MeshData, welded_normals
-from ..io.rigs import Rig
+from ..io.rigs import Rig, same_topology
 from ..render.scene import Scene
 from ..texture.bake import TextureRatio, bake_ratio, ratio_of
 from ..texture.mapping import apply_texture_ratio
@@ -90,16 +90,6 @@ class ExpressionSource:
     @property
     def displacement(self) -> np.ndarray:
         return self.expression - self.neutral.vertices
-
-
-def same_topology(a: MeshData, b: MeshData) -> bool:
-    """Whether two read meshes have one topology in their files' own index space: as many
-    file vertices, the same triangles on them."""
-    return (
-        a.n_file_vertices == b.n_file_vertices
-        and a.faces.shape == b.faces.shape
-        and np.array_equal(a.file_vertex[a.faces], b.file_vertex[b.faces])
-    )
 
 
 def _check_motion(a: MeshData, d: np.ndarray, what: str) -> None:
@@ -298,24 +288,38 @@ def map_source_expression(
     through_model = geometry == "model" or not shared  # the ERI needs the model to reach B
     if through_model:
         reg_a = register_user_mesh(
-            model, a_user, source_landmarks, subdivisions=subdivisions, model_landmarks=source_model_landmarks,
+            model,
+            a_user,
+            source_landmarks,
+            subdivisions=subdivisions,
+            model_landmarks=source_model_landmarks,
             part_overrides=part_overrides,
         )
         reg_b = register_user_mesh(
-            model, b_user, landmarks, subdivisions=subdivisions, model_landmarks=model_landmarks,
+            model,
+            b_user,
+            landmarks,
+            subdivisions=subdivisions,
+            model_landmarks=model_landmarks,
             part_overrides=part_overrides,
         )
         sim_a, sim_b = reg_a.similarity, reg_b.similarity
     else:
-        from .transfer import file_positions
-
         sim_b = fit_landmarks(
-            model, b_user.source.vertices, b_user.source.faces, landmarks,
-            landmark_vertices=file_positions(b_user.source), model_landmarks=model_landmarks,
+            model,
+            b_user.source.vertices,
+            b_user.source.faces,
+            landmarks,
+            landmark_vertices=b_user.source.file_positions(),
+            model_landmarks=model_landmarks,
         ).similarity
         sim_a = fit_landmarks(
-            model, a_data.vertices, a_data.faces, source_landmarks,
-            landmark_vertices=file_positions(a_data), model_landmarks=source_model_landmarks,
+            model,
+            a_data.vertices,
+            a_data.faces,
+            source_landmarks,
+            landmark_vertices=a_data.file_positions(),
+            model_landmarks=source_model_landmarks,
         ).similarity
     a_model = _in_model_frame(a_user.mesh, sim_a)
     a_prime_model = _in_model_frame(a_user.mesh, sim_a, a_expr)
@@ -345,6 +349,17 @@ def map_source_expression(
     new = b_user.fill_gutters(apply_texture_ratio(b.texture, eri))
     b_prime = TexturedMesh(b_moved, b.faces, b.uv, welded_normals(b_moved, b.faces))
     return SourceMappingResult(
-        eri, new, b_prime.with_texture(new), b_prime.with_texture(b.texture), b_user, a_user, ratio_a,
-        reg_b, reg_a, sim_b, sim_a, geometry, use,
+        eri,
+        new,
+        b_prime.with_texture(new),
+        b_prime.with_texture(b.texture),
+        b_user,
+        a_user,
+        ratio_a,
+        reg_b,
+        reg_a,
+        sim_b,
+        sim_a,
+        geometry,
+        use,
     )

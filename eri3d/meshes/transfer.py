@@ -59,7 +59,6 @@ __all__ = [
     "UserMappingResult",
     "map_to_user_mesh",
     "register_user_mesh",
-    "file_positions",
 ]
 
 Frames = Literal["local", "global"]
@@ -116,7 +115,10 @@ def texel_map(model: FaceModel, reg: Registration, user: TexturedMesh, uvmap: UV
         cov = uvmap.coverage
     out = uvmap.interpolate(corner_uv)
     valid = cov.copy()
-    exact = cov & ~smooth[np.maximum(uvmap.face_id, 0)]
+    # one by one: texels of the other triangles with a mapped corner (a triangle none of
+    # whose corners maps lies off the model: a scalp, teeth or lash tile of a UDIM layout)
+    reachable = vm.mapped[user.faces].any(axis=1)
+    exact = cov & (~smooth & reachable)[np.maximum(uvmap.face_id, 0)]
     if exact.any():
         # each texel keeps to the model part its piece of the user's mesh was mapped onto
         part = face_parts(model, reg.subdivisions)
@@ -372,17 +374,6 @@ def _harmonic_fill(points, faces, values, known, unknown) -> np.ndarray:
 # --- end to end -------------------------------------------------------------------------
 
 
-def file_positions(data: MeshData) -> np.ndarray:
-    """(N, 3) the positions of a file's own vertices (NaN for one no face uses): what a
-    vertex index in a landmarks file means."""
-    fv = getattr(data, "file_vertex", None)
-    if fv is None:
-        return data.vertices
-    out = np.full((int(getattr(data, "n_file_vertices", fv.max() + 1)), 3), np.nan)
-    out[fv] = data.vertices
-    return out
-
-
 def register_user_mesh(model: FaceModel, user: UserMesh, landmarks, *, part_overrides=None, **register_options):
     """:func:`~eri3d.meshes.register.register_to_model` on a prepared user mesh: its parts
     found on the file's own topology and names (:func:`eri3d.meshes.parts.find_parts`,
@@ -392,7 +383,7 @@ def register_user_mesh(model: FaceModel, user: UserMesh, landmarks, *, part_over
     from .register import landmark_pairs
 
     data = user.source
-    positions = file_positions(data)
+    positions = data.file_positions()
     points = landmark_pairs(landmarks, positions).points
     face_material = getattr(data, "face_material", None)
     materials = tuple(getattr(data, "materials", ()) or ())
@@ -499,7 +490,7 @@ def map_to_user_mesh(
         registration = register_user_mesh(model, user, landmarks, subdivisions=subdivisions, **register_options)
     reg = registration
     s = reg.subdivisions
-    size = user.uvmap.size
+    size = user.texture_size  # the model's ERI at one tile's size; resampled into every tile
     a = model.mesh(source, "neutral", subdivisions=s)
     a_p = model.mesh(source, expression, subdivisions=s)
     model_uv = uv_rasterize(a, size)
@@ -515,5 +506,5 @@ def map_to_user_mesh(
     eri = resample_ratio(eri_model, texel_map(model, reg, b, user.uvmap))
     moved = transfer_expression(model, reg, b, source, expression, frames=frames)
     b_prime = TexturedMesh(moved, b.faces, b.uv, welded_normals(moved, b.faces))
-    new = fill_gutters(apply_texture_ratio(b.texture, eri), user.uvmap.coverage)
+    new = user.fill_gutters(apply_texture_ratio(b.texture, eri))
     return UserMappingResult(eri, new, b_prime.with_texture(new), b_prime.with_texture(b.texture), user, reg, use)
