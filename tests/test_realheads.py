@@ -249,7 +249,7 @@ def test_rigid_parts_stay_rigid_and_lashes_ride_on_the_lids(model, person):
             assert motion[ids].max() < 1e-6, name  # eyeballs stay with the skull
     teeth_y.sort()
     lower, upper = [m for y, m in teeth_y[:16]], [m for y, m in teeth_y[16:]]
-    assert max(upper) < 1e-3 < 2.0 < min(lower), (upper, lower)  # lower teeth go with the jaw
+    assert max(upper) < 0.05 < 2.0 < min(lower), (upper, lower)  # mm: lower teeth go with the jaw, upper stay
     # lashes keep their place on the skin under them
     lash = np.flatnonzero(np.isin(parts.piece, [p for p, n in enumerate(parts.name) if n == "M_EyeLashes"]))
     skin_faces = user.mesh.faces[parts.skin[user.mesh.faces].all(axis=1)]

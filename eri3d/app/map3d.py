@@ -112,7 +112,38 @@ def _render_views(result, model, expression, size: int, subdivisions: int, super
 @guarded
 def map3d(
     source: str = typer.Option(
-        "erik", "--source", help=f"Person A, whose expression is mapped: {', '.join(IDENTITIES)}"
+        "erik",
+        "--source",
+        help=f"Person A, whose expression is mapped: {', '.join(IDENTITIES)}, or a mesh file of A's neutral "
+        "face (with --source-expression).",
+    ),
+    source_expression: str = typer.Option(
+        None, "--source-expression", help="A' for a mesh --source: the same person with the expression, same topology."
+    ),
+    source_rig: str = typer.Option(
+        None,
+        "--source-rig",
+        help="A blendshape rig as the source: a folder (neutral.obj + ARKit-named shapes, e.g. mouthSmile_L.obj) or "
+        "a .glb with named morph targets; A' = neutral + shapes at --weights.",
+    ),
+    weights: str = typer.Option(
+        None,
+        "--weights",
+        help="For --source-rig: a preset name or NAME=VALUE,... (ARKit names, or _L/_R); default: "
+        "--expression's preset.",
+    ),
+    source_landmarks: str = typer.Option(
+        None,
+        "--source-landmarks",
+        help="For a mesh or rig source of another topology than the target: A's iBUG-68 landmarks (a file, as "
+        "--landmarks); default the target's when they share a topology.",
+    ),
+    geometry: str = typer.Option(
+        "auto",
+        "--geometry",
+        help="For a mesh or rig source: how B gets A's motion: 'direct' (vertex by vertex, A and B of one "
+        "topology), 'model' (through the face model), 'none' (B stays neutral, the ERI carries the shading "
+        "change), 'auto' (direct when the topologies match, else model).",
     ),
     expression: str = typer.Option("smile", "--expression", help=f"A's expression: {', '.join(EXPRESSIONS)}."),
     target: str = typer.Option(
@@ -162,6 +193,41 @@ def map3d(
     from ..errors import InputError
 
     user_mesh = Path(target).suffix.lower() in MESH_FORMATS
+    user_source = source_rig is not None or Path(source).suffix.lower() in MESH_FORMATS
+    if user_source:
+        from ..meshes.parts import parse_part_overrides
+        from .map3d_source import map_user_source
+
+        if use not in ("shaded", "appearance"):
+            raise InputError(f"--use: {use!r}; expected 'shaded' or 'appearance'")
+        map_user_source(
+            source=source,
+            source_expression=source_expression,
+            source_rig=source_rig,
+            weights=weights,
+            expression=expression,
+            source_landmarks=source_landmarks,
+            target=target,
+            landmarks=landmarks,
+            out=out,
+            use=use,
+            geometry=geometry,
+            frames=frames or "local",
+            texture_size=texture_size,
+            size=size,
+            subdivisions=subdivisions,
+            part_overrides=parse_part_overrides(parts),
+        )
+        return
+    for option, value in (
+        ("--source-expression", source_expression),
+        ("--weights", weights),
+        ("--source-landmarks", source_landmarks),
+    ):
+        if value is not None:
+            raise InputError(f"{option}: only with a mesh --source or a --source-rig")
+    if geometry != "auto":
+        raise InputError("--geometry: only with a mesh --source or a --source-rig")
     for name, value in (("--source", source),) + (() if user_mesh else (("--target", target),)):
         if value not in IDENTITIES:
             raise InputError(

@@ -9,9 +9,8 @@ vertex ``i`` of A in the files' own index space); :func:`rig_source` takes a rig
 **Geometry** (``geometry``): how B gets A's motion.
 
 * ``"direct"``: A and B share a topology (any two ICT FaceKit people do): B' = B + A's
-  displacement, vertex by vertex (turned and scaled by the two heads' similarities to the
-  model, so units and poses may differ). Exact when B's true expression is additive, as
-  ICT's are: report it as the ceiling, it needs no ERI.
+  displacement, vertex by vertex (files of one rig share its frame and units). Exact when
+  B's true expression is additive, as ICT's are: report it as the ceiling, it needs no ERI.
 * ``"model"``: through the face model, the hub of ``map3d --target``: both A and B are
   registered (:func:`eri3d.meshes.transfer.register_user_mesh`), A's displacement is
   sampled onto the model fitted to A (each model vertex's closest point on A), and carried
@@ -26,7 +25,9 @@ vertex ``i`` of A in the files' own index space); :func:`rig_source` takes a rig
 * ``"shaded"`` (use b): R = E(A') / E(A_carried'), the Lambert irradiance of A' over that of
   A moved as B is moved (A' itself for direct geometry, so R = 1: the geometry carries all
   of it; A + the model's round trip of A's displacement for model geometry: the detail
-  the model loses; A itself for none: the paper's full ERI). B's texture is its albedo.
+  the model loses, left out where the round trip misses A' by more than
+  :data:`CARRY_TOLERANCE_MM`; A itself for none: the paper's full ERI). B's texture is its
+  albedo.
 * ``"appearance"`` (use a): R = A''s texture / A's texture, the paper's appearance ratio in
   UV, when both files have textures (luma ratio, Section 3.2); else E(A') / E(A). B's
   texture is its lit appearance, shown unlit.
@@ -166,13 +167,53 @@ def _in_model_frame(mesh: TexturedMesh, sim: Similarity, vertices=None) -> Textu
     return TexturedMesh(v, mesh.faces, mesh.uv, welded_normals(v, mesh.faces))
 
 
-def _model_displacement(reg_a: Registration, a_points: np.ndarray, a_faces: np.ndarray, d_model_frame) -> np.ndarray:
-    """A's displacement (model frame, per vertex of A) on the model fitted to A: each fitted
-    model vertex takes it at its closest point of A (zero beyond :data:`MAP_DISTANCE_MM`)."""
-    hit = SurfaceQuery(a_points, a_faces).closest(reg_a.fitted)
-    d = np.einsum("mk,mkc->mc", hit.bary, np.asarray(d_model_frame)[a_faces[hit.face]])
-    d[1000.0 * hit.distance > MAP_DISTANCE_MM] = 0.0
-    return d
+MOTION_SMOOTHNESS = 1e-3
+"""Weight of the Laplacian term that extends A's motion over the model where A has no
+vertex (relative to the data term's unit weights)."""
+
+
+def _model_displacement(model: FaceModel, reg_a: Registration, d_model_frame) -> np.ndarray:
+    """A's displacement as the model's surface holds it: per split vertex of the fitted
+    level (V_s, 3), the least-squares field whose interpolation at A's mapped skin
+    vertices (A's dense map) best reproduces their displacement ``d_model_frame`` (V_a, 3,
+    model frame), with a small graph-Laplacian term (:data:`MOTION_SMOOTHNESS`) that
+    carries it smoothly where A maps nothing (and gives zero on parts A never touches)."""
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import spsolve
+
+    from ..geometry.graph import adjacency
+
+    lv = model.level(reg_a.subdivisions)
+    weld = lv.topology.weld
+    n = int(weld.max()) + 1
+    vm = reg_a.vertex_map
+    ok = vm.mapped & (reg_a.parts.skin if reg_a.parts is not None else True)
+    rows = np.repeat(np.arange(int(ok.sum())), 3)
+    cols = weld[reg_a.faces[vm.face[ok]]].reshape(-1)
+    w = sp.csr_matrix((vm.bary[ok].reshape(-1), (rows, cols)), shape=(int(ok.sum()), n))
+    adj = adjacency(weld[reg_a.faces], n)
+    lap = sp.diags(np.asarray(adj.sum(axis=1)).ravel()) - adj
+    lhs = (w.T @ w + MOTION_SMOOTHNESS * (lap.T @ lap) + 1e-9 * sp.identity(n)).tocsc()
+    rhs = w.T @ np.asarray(d_model_frame)[ok]
+    welded = np.asarray(spsolve(lhs, rhs)).reshape(n, 3)
+    return welded[weld]
+
+
+CARRY_TOLERANCE_MM = 1.0
+"""A detail ERI texel whose point of A' lies farther than this (model mm) from where the
+geometry transfer puts it is not detail but a place the transfer cannot follow (a lip's
+rim rolling over): it holds 1.0 (invalid)."""
+
+
+def _trusted(ratio: TextureRatio, a_user: UserMesh, carried, expression) -> TextureRatio:
+    """``ratio`` invalid (1.0) where the carried geometry misses A' by more than
+    :data:`CARRY_TOLERANCE_MM` (interpolated per texel from the vertices' gaps)."""
+    gap = 1000.0 * np.linalg.norm(np.asarray(carried) - np.asarray(expression), axis=1)
+    far = a_user.uvmap.interpolate(gap[:, None])[..., 0] > CARRY_TOLERANCE_MM
+    valid = ratio.valid & ~far
+    out = ratio.ratio.copy()
+    out[~valid] = 1.0
+    return TextureRatio(out, valid, ratio.mode)
 
 
 def _sample_ratio(ratio: TextureRatio, uv, ok) -> tuple[np.ndarray, np.ndarray]:
@@ -325,14 +366,13 @@ def map_source_expression(
     a_prime_model = _in_model_frame(a_user.mesh, sim_a, a_expr)
     d_model = a_prime_model.vertices - a_model.vertices  # A's motion, model frame
     b = b_user.mesh
-    if geometry == "direct":
-        moved_file = sim_b.apply(sim_a.invert(source.expression)) - sim_b.apply(sim_a.invert(a_data.vertices))
+    if geometry == "direct":  # one rig's files: one frame and units
         offset = np.zeros((b_user.source.n_file_vertices, 3))
-        offset[a_data.file_vertex] = moved_file
+        offset[a_data.file_vertex] = source.displacement
         b_moved = b.vertices + offset[b_user.source.file_vertex[b_user.source_vertex]]
         carried = a_prime_model
     elif geometry == "model":
-        d_fitted = _model_displacement(reg_a, a_model.vertices, a_model.faces, d_model)
+        d_fitted = _model_displacement(model, reg_a, d_model)
         b_moved = transfer_displacement(reg_b, b, reg_a.fitted, d_fitted, frames=frames)
         back = reg_a.vertex_map.interpolate(reg_a.faces, d_fitted)  # the model's round trip of A's motion
         carried = _in_model_frame(a_user.mesh, Similarity(1.0, np.eye(3), np.zeros(3)), a_model.vertices + back)
@@ -345,6 +385,7 @@ def map_source_expression(
             ratio_a = bake_ratio(a_model, a_prime_model, scene.lights, a_user.uvmap, ambient=scene.ambient)
     else:
         ratio_a = bake_ratio(carried, a_prime_model, scene.lights, a_user.uvmap, ambient=scene.ambient)
+        ratio_a = _trusted(ratio_a, a_user, carried.vertices, a_prime_model.vertices)
     eri = _carry_ratio(ratio_a, a_user, b_user, direct=not through_model, regs=(reg_a, reg_b))
     new = b_user.fill_gutters(apply_texture_ratio(b.texture, eri))
     b_prime = TexturedMesh(b_moved, b.faces, b.uv, welded_normals(b_moved, b.faces))
