@@ -6,7 +6,9 @@ The main functions and types are importable from here; the sub-packages hold the
 * :mod:`eri3d.image` -- Steps 2-5 on images
 * :mod:`eri3d.geometry`, :mod:`eri3d.faces` -- meshes, cameras; the built-in MakeHuman faces
 * :mod:`eri3d.render` -- exact Lambert and PBR rendering (the only OpenGL user)
-* :mod:`eri3d.io` -- image, point and asset files; the one atomic writer of results
+* :mod:`eri3d.io` -- image, point, mesh and rig files; the one atomic writer of results
+* :mod:`eri3d.meshes` -- users' meshes: registration to the face model, parts, carrying
+  expressions and ERIs onto them, the user's own expression sources
 * :mod:`eri3d.validate` -- ground-truth renders and scoring
 * :mod:`eri3d.app` -- the command line, the demo and its report
 
@@ -34,6 +36,7 @@ from .faces import EXPRESSIONS, IDENTITIES, FaceModel, load_face_model, skin_alb
 from .geometry import Camera, TexturedMesh, look_at
 from .image import MappingResult, map_expression, map_with_ratio, precompute_ratio
 from .io import detect_landmarks, load_points, read_image, save_points, write_png
+from .meshes.source import map_mesh_expression
 from .render import DirectionalLight, PointLight, Renderer, RenderResult, Scene, default_scene, shared_renderer
 
 __all__ = [
@@ -52,6 +55,7 @@ __all__ = [
     "map_with_ratio",
     "precompute_ratio",
     "MappingResult",
+    "map_mesh_expression",
     "FaceModel",
     "load_face_model",
     "EXPRESSIONS",

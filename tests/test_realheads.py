@@ -254,8 +254,12 @@ def test_rigid_parts_stay_rigid_and_lashes_ride_on_the_lids(model, person):
     lash = np.flatnonzero(np.isin(parts.piece, [p for p, n in enumerate(parts.name) if n == "M_EyeLashes"]))
     skin_faces = user.mesh.faces[parts.skin[user.mesh.faces].all(axis=1)]
     before = SurfaceQuery(user.mesh.vertices, skin_faces).closest(user.mesh.vertices[lash])
-    after = SurfaceQuery(moved, skin_faces).closest(moved[lash])
-    np.testing.assert_allclose(after.distance, before.distance, atol=2e-3)  # cm: within 0.02 mm of the lid
+    anchor = np.einsum("mk,mkc->mc", before.bary, moved[skin_faces[before.face]])  # the same skin point, moved
+    np.testing.assert_allclose(np.linalg.norm(moved[lash] - anchor, axis=1), before.distance, atol=1e-9)
+    assert np.linalg.norm(moved[lash] - user.mesh.vertices[lash], axis=1).max() > 0.2  # cm: the lids moved them
+    roots = before.distance < 0.02  # cm: lash roots stay on the lid
+    after = SurfaceQuery(moved, skin_faces).closest(moved[lash][roots])
+    assert roots.sum() > 50 and after.distance.max() < 0.05
 
 
 def test_transferred_presets_point_where_the_kits_own_expressions_do(model, person):
@@ -287,10 +291,10 @@ def test_landmarks_in_other_units_or_mirrored_are_refused_before_the_fit(model, 
     query = SurfaceQuery(data.vertices, data.faces)
     check_landmarks_on_surface(points, query)  # on the surface: fine
     with pytest.raises(
-        InputError, match=r"off the mesh's surface .* 100x smaller than the mesh: centimetres vs metres"
+        InputError, match=r"off the mesh's surface .* 100x smaller than the mesh \(centimetres vs metres\?\)"
     ):
         check_landmarks_on_surface(points / 100.0, query)  # metres for a centimetre mesh
-    with pytest.raises(InputError, match="10x larger"):
+    with pytest.raises(InputError, match=r"10x larger than the mesh \(millimetres vs centimetres\?\)"):
         check_landmarks_on_surface(points * 10.0, query)
     with pytest.raises(FitError, match="mirrored left to right"):
         fit_landmarks(

@@ -302,19 +302,24 @@ def landmark_pairs(landmarks, vertices) -> LandmarkPairs:
     return LandmarkPairs(tuple(names), index, np.array(points), all(by_index))
 
 
-def _units_hint(ratio: float) -> str:
-    """A likely unit mix-up for a size ratio (landmarks' spread / the mesh's)."""
-    for factor, what in (
-        (1000.0, "millimetres vs metres"),
-        (100.0, "centimetres vs metres"),
-        (10.0, "millimetres vs centimetres"),
-        (25.4, "millimetres vs inches"),
-        (2.54, "centimetres vs inches"),
-        (39.37, "inches vs metres"),
-    ):
-        for r, order in ((ratio, "larger"), (1.0 / ratio, "smaller")):
-            if abs(np.log(r / factor)) < np.log(1.6):
-                return f"; they are about {factor:g}x {order} than the mesh: {what}?"
+UNIT_FACTORS = (
+    (1000.0, "millimetres vs metres"),
+    (100.0, "centimetres vs metres"),
+    (10.0, "millimetres vs centimetres"),
+    (25.4, "millimetres vs inches"),
+    (2.54, "centimetres vs inches"),
+    (39.37, "inches vs metres"),
+)
+"""Scale factors between landmark files and meshes that a unit mix-up gives."""
+
+
+def _units_hint(points: np.ndarray, query: SurfaceQuery, tol: float) -> str:
+    """The unit mix-up that puts ``points`` on the surface when they are scaled by it
+    (about the frame's origin, which both files share), or ''."""
+    for factor, what in UNIT_FACTORS:
+        for f, order in ((factor, "smaller"), (1.0 / factor, "larger")):
+            if np.mean(query.closest(points * f).distance > tol) <= 0.25:
+                return f"; scaled by {f:g} they lie on it: they are {factor:g}x {order} than the mesh ({what}?)"
     return ""
 
 
@@ -331,8 +336,7 @@ def check_landmarks_on_surface(points, query: SurfaceQuery, name: str = "landmar
     far = d > tol
     if np.mean(far) <= 0.25:
         return
-    spread = float(np.linalg.norm(np.ptp(p, axis=0)))
-    hint = _units_hint(spread / max(diag, 1e-300)) if spread > 0 else ""
+    hint = _units_hint(p, query, tol)
     if not hint:
         centre_x = 0.5 * (lo[0] + hi[0])
         mirrored = p * [-1.0, 1.0, 1.0] + [2.0 * centre_x, 0.0, 0.0]

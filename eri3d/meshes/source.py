@@ -67,6 +67,7 @@ __all__ = [
     "same_topology",
     "SourceMappingResult",
     "map_source_expression",
+    "map_mesh_expression",
 ]
 
 Geometry = Literal["auto", "direct", "model", "none"]
@@ -403,4 +404,60 @@ def map_source_expression(
         sim_a,
         geometry,
         use,
+    )
+
+
+def map_mesh_expression(
+    target,
+    landmarks,
+    *,
+    source=None,
+    source_expression=None,
+    rig=None,
+    weights=None,
+    source_landmarks=None,
+    scene: Scene | None = None,
+    model: FaceModel | None = None,
+    **options,
+) -> SourceMappingResult:
+    """The user's own expression onto a mesh in one call (the Python side of ``eri3d map3d
+    --source A --source-expression A' --target B``).
+
+    ``target`` B and ``source`` / ``source_expression`` A, A' are paths or
+    :class:`~eri3d.io.meshfiles.MeshData`; or ``rig`` (a folder, a GLB, or a
+    :class:`~eri3d.io.rigs.Rig`) with ``weights`` (ARKit ``{name: weight}``, a preset name
+    or ``"name=value,..."``). ``landmarks`` / ``source_landmarks``: B's and A's (vertex
+    indices in the file's own index space, or points). ``scene`` defaults to
+    :func:`eri3d.render.default_scene`; ``options`` go to :func:`map_source_expression`.
+    """
+    from ..faces.model import load_face_model
+    from ..faces.presets import EXPRESSIONS
+    from ..io.meshfiles import read_mesh
+    from ..io.rigs import parse_weights, read_rig
+    from ..render.scene import default_scene
+
+    def as_mesh(x):
+        return x if isinstance(x, MeshData) else read_mesh(x)
+
+    if rig is not None:
+        if source is not None or source_expression is not None:
+            raise InputError("rig: give a rig, or a source and source_expression, not both")
+        w = (
+            dict(EXPRESSIONS[weights])
+            if isinstance(weights, str) and weights in EXPRESSIONS
+            else parse_weights(weights)
+        )
+        src = rig_source(rig if isinstance(rig, Rig) else read_rig(rig), w)
+    elif source is not None and source_expression is not None:
+        src = pair_source(as_mesh(source), as_mesh(source_expression))
+    else:
+        raise InputError("source: expected source and source_expression (A, A'), or a rig with weights")
+    return map_source_expression(
+        model or load_face_model(),
+        src,
+        target if isinstance(target, UserMesh) else as_mesh(target),
+        landmarks,
+        scene or default_scene(),
+        source_landmarks=source_landmarks,
+        **options,
     )
