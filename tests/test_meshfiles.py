@@ -895,3 +895,41 @@ def test_a_glb_is_patched_in_place_keeping_morph_targets_skins_and_node_transfor
     np.testing.assert_allclose(back.vertices, moved, atol=2e-7)  # float32
     np.testing.assert_allclose(back.normals, mesh.normals, atol=1e-6)  # a translation turns nothing
     assert len(after["images"]) == 1 and _srgb_codes_apart(back.texture, new) <= HALF_CODE
+
+
+def test_a_binary_ply_mixing_quads_and_triangles_is_read_in_file_order(tmp_path):
+    """Blender writes binary PLYs whose faces mix quads and triangles; trimesh's binary
+    reader wants every list the same length. Read in file order; a cut file is named."""
+    head = (
+        "ply\nformat binary_little_endian 1.0\nelement vertex 5\nproperty float x\nproperty float y\n"
+        "property float z\nelement face 2\nproperty list uchar uint vertex_indices\nproperty uchar flag\nend_header\n"
+    )
+    v = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [2, 0, 0]], "<f4")
+    faces = bytes([4]) + np.array([0, 1, 2, 3], "<u4").tobytes() + b"\x07"
+    faces += bytes([3]) + np.array([1, 4, 2], "<u4").tobytes() + b"\x09"
+    (tmp_path / "b.ply").write_bytes(head.encode() + v.tobytes() + faces)
+    m = read_mesh(tmp_path / "b.ply")
+    np.testing.assert_array_equal(m.faces, [[0, 1, 2], [0, 2, 3], [1, 4, 2]])
+    np.testing.assert_array_equal(m.face_polygon, [0, 0, 1])
+    np.testing.assert_array_equal(m.vertices, v)
+    (tmp_path / "cut.ply").write_bytes(head.encode() + v.tobytes() + faces[:-4])
+    with pytest.raises(InputError, match=r"cut\.ply: the data of element 'face' ends early"):
+        read_mesh(tmp_path / "cut.ply")
+
+
+def test_faces_without_uvs_next_to_faces_with_them_load_and_count_as_no_uvs(tmp_path):
+    """An OBJ whose lashes have no vt (one material) beside UV'd skin: read, the lashes'
+    corners at UV (0, 0) and their material re-unwrapped; a face mixing forms is refused."""
+    from eri3d.meshes.unwrap import prepare_user_mesh
+
+    (tmp_path / "m.obj").write_text(
+        "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 0 1 1\nvt 0.1 0.1\nvt 0.9 0.1\nvt 0.9 0.9\nvt 0.1 0.9\n"
+        "usemtl skin\nf 1/1 2/2 3/3 4/4\nusemtl lashes\nf 5 6 7\n"
+    )
+    m = read_mesh(tmp_path / "m.obj")
+    np.testing.assert_array_equal(m.uv[m.faces[2]], np.zeros((3, 2)))
+    user = prepare_user_mesh(m, 16)
+    assert user.unwrapped.startswith("lashes: no UVs") and [g.unwrapped for g in user.layout.groups] == [False, True]
+    (tmp_path / "bad.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/1 2/1 3\n")
+    with pytest.raises(InputError, match=r"bad\.obj: line 5 is a face whose corners mix forms"):
+        read_mesh(tmp_path / "bad.obj")

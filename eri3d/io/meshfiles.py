@@ -1,9 +1,43 @@
-"""Mesh files at the package edge: OBJ (with MTL and texture), glTF/GLB and PLY, through trimesh.
+"""Mesh files at the package edge: OBJ (with MTL and textures), glTF/GLB and PLY.
 
 :func:`read_mesh` returns a :class:`MeshData` of plain arrays (this layer does not know
-:class:`eri3d.geometry.TexturedMesh`; converting is one call elsewhere). :func:`write_obj`,
-:func:`write_glb` and :func:`write_ply` write one back, atomically, never over a path in
-``protect``.
+:class:`eri3d.geometry.TexturedMesh`; converting is one call elsewhere). OBJ is read by
+eri3d's own parser (:mod:`eri3d.io.obj`), glTF/GLB and PLY through trimesh's parsers.
+:func:`write_obj`, :func:`write_glb` and :func:`write_ply` write a mesh afresh;
+:func:`eri3d.io.meshwrite.write_like_source` writes a deformed one in its source file's own
+layout. Every writer is atomic and never writes over a path in ``protect``.
+
+The file's index space
+----------------------
+:attr:`MeshData.file_vertex` gives the file's own index of every loaded vertex and
+:meth:`MeshData.file_positions` the positions in that index space, so a user's vertex
+index (landmarks, vertex groups) means the file's vertex wherever it is used:
+
+* OBJ: one loaded vertex per distinct ``v/vt/vn`` corner combination (a position with two
+  UVs, a seam, becomes two vertices; with ``vn`` on only some corners the normals are not
+  used), in the order of their ``v`` index (copies of one ``v`` by ``vt``, then ``vn``);
+  ``v`` lines no face uses are not loaded but counted (:attr:`MeshData.n_file_vertices`).
+  Polygons are fan-triangulated in file order (:attr:`MeshData.face_polygon`), ``usemtl``
+  gives :attr:`MeshData.face_material`, ``g``/``o`` :attr:`MeshData.face_group`. An OBJ in
+  which every ``v`` has one ``vt`` and one ``vn`` (what :func:`write_obj` writes) loads in
+  file order. Faces without ``vt`` among faces with them get UV (0, 0).
+* glTF/GLB: the file's vertex order; several primitives concatenated in the file's mesh
+  and primitive order, each moved by its node's transform (normals by its inverse
+  transpose; a mesh instanced by several nodes appears once per node); one material per
+  glTF material, one group per primitive; a primitive without TEXCOORD_0 among ones with
+  it gets UV (0, 0).
+* PLY: the file's vertex order and faces (polygons fan-triangulated in file order), split
+  per (vertex, UV) pair only where the file gives UVs per face corner.
+
+Materials and textures
+----------------------
+Each material's colour texture is a :class:`TextureSet` in :attr:`MeshData.textures`: one
+image (a plain ``map_Kd`` file, a glTF texture: it repeats over any tile) or one image per
+UDIM tile (``map_Kd skin.<UDIM>.png``, or ``skin.1001.png`` for a material over several
+tiles whose sibling files exist). Materials sharing one file share one set. A missing
+material library or texture file is an :class:`~eri3d.errors.InputWarning` (the mesh is
+read without it); an unreadable one, or one outside the mesh's folder, is an error.
+:attr:`MeshData.texture` is the mesh's texture when it has exactly one image.
 
 Colour spaces
 -------------
@@ -12,32 +46,20 @@ In memory, textures and vertex colours are linear float32 in [0, 1]. Texture ima
 sRGB in the file and decoded with the exact curve; glTF ``COLOR_0`` and ``baseColorFactor``
 are linear by the glTF 2.0 specification and kept as they are (the factor multiplies the
 texture or, on an untextured glTF mesh, becomes its vertex colour). OBJ ``Kd`` colours are
-ignored: exporters write arbitrary ones (trimesh writes 0.4) next to a texture.
+kept per material (:attr:`MeshData.material_colors`) and colour only the triangles that
+no texture or vertex colour covers: exporters write arbitrary ones (trimesh writes 0.4)
+next to a texture.
 
-Texture row 0 is ``v = 1`` (the top of the image), as in the whole package.
-
-Vertex order (what the reader guarantees)
------------------------------------------
-* glTF/GLB and PLY: the file's vertex order. Several meshes (glTF primitives) are
-  concatenated in the file's mesh order (trimesh's scene graph lists them reversed), each
-  moved by its node's transform (normals by its inverse transpose); a mesh instanced by
-  several nodes appears once per node.
-* OBJ: trimesh makes one vertex per distinct ``v/vt/vn`` corner combination, so a
-  position with two UVs (a seam) becomes two vertices. Vertices come in the order of their
-  ``v`` index (seam copies of one ``v`` next to each other, in no promised order);
-  vertices no face uses are dropped. An OBJ in which every ``v`` has one ``vt`` and one
-  ``vn`` (what :func:`write_obj` writes) therefore loads in file order. Faces keep file
-  order; ``usemtl`` groups do not reorder them (the reader drops those lines before
-  trimesh sees them, since it handles the one texture itself). Polygons are triangulated
-  by trimesh.
+Texture row 0 is the top of the image (``v = 1``, or ``v = m + 1`` in tile row ``m``), as
+in the whole package.
 
 Texture paths
 -------------
 Files a mesh refers to (MTL libraries, textures, glTF buffers and images) are looked up
 inside the mesh's folder only: a reference that resolves outside it (``../x.png``, an
 absolute path elsewhere, a symlink that points out) is refused with an
-:class:`~eri3d.errors.InputError`, as is a missing or unreadable one. trimesh's own
-resolver would instead fall back to a file with the same base name in the folder.
+:class:`~eri3d.errors.InputError`. trimesh's own resolver would instead fall back to a file
+with the same base name in the folder.
 """
 
 from __future__ import annotations
@@ -301,8 +323,8 @@ class MeshData:
 
 
 def read_mesh(path) -> MeshData:
-    """Read a triangle mesh: OBJ (+MTL + one texture), glTF/GLB (embedded or in-folder
-    texture) or PLY (vertex colours).
+    """Read a mesh: OBJ (+ MTL + textures, UDIM tiles), glTF/GLB (embedded or in-folder
+    textures) or PLY (vertex colours, a texture).
 
     Parameters
     ----------
@@ -317,10 +339,15 @@ def read_mesh(path) -> MeshData:
     ------
     InputError
         Naming the file and the problem: unsupported suffix, missing/empty/unparseable
-        file, no faces, non-finite vertices, UVs or normals, faces indexing outside the
-        vertices, only zero-area faces, several textures, a texture without UVs, or a
-        referenced file (MTL, texture, buffer) that is missing, unreadable or outside
-        the mesh's folder.
+        file (with the line, for OBJ), no faces, non-finite vertices, UVs or normals,
+        faces indexing outside the vertices, only zero-area faces, a texture without UVs,
+        a referenced file (texture, buffer) that is unreadable or outside the mesh's
+        folder, or a glTF buffer that is missing.
+
+    Warns
+    -----
+    InputWarning
+        A material library or texture file the mesh names is missing (read without it).
     """
     path = Path(path)
     fmt = MESH_FORMATS.get(path.suffix.lower())
@@ -620,10 +647,69 @@ def _ply_elements(path: Path, data: bytes) -> dict | None:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             elements, is_ascii, _ = _parse_header(stream)
-            (_ply_ascii if is_ascii else _ply_binary)(elements, stream)
+            body = stream.tell()
+            lists = any("$LIST" in t for el in elements.values() for t in el["properties"].values())
+            if is_ascii:
+                _ply_ascii(elements, stream)
+            elif lists:  # lists of any length (trimesh's binary reader wants them all alike)
+                _ply_binary_lists(path, elements, data, body)
+            else:
+                _ply_binary(elements, stream)
+    except InputError:
+        raise
     except Exception as exc:  # trimesh/numpy raise many types for broken files
         raise InputError(f"{path}: cannot read as PLY ({exc.__class__.__name__}: {exc})") from None
     return elements
+
+
+def _ply_binary_lists(path: Path, elements: dict, data: bytes, start: int) -> None:
+    """Fill ``elements`` (trimesh's header parse) from binary PLY ``data`` after offset
+    ``start``: scalars as arrays, list properties as ``(sizes, flat items)``."""
+    from ._ply_kernels import scan_records
+
+    buf = np.frombuffer(data, dtype=np.uint8)
+    pos = start
+    for name, el in elements.items():
+        props = list(el["properties"].items())
+        n = int(el["length"])
+        if n < 0 or n > len(data):
+            raise InputError(f"{path}: element {name!r} claims {n} records; the file has {len(data)} bytes")
+        if not any("$LIST" in t for _, t in props):  # fixed-size records: one structured read
+            dtype = np.dtype(props)
+            if pos + n * dtype.itemsize > len(data):
+                raise InputError(f"{path}: the data of element {name!r} ends early (truncated binary PLY)")
+            el["data"] = np.frombuffer(data, dtype=dtype, count=n, offset=pos)
+            pos += n * dtype.itemsize
+            continue
+        is_list = np.array(["$LIST" in t for _, t in props], np.int8)
+        count_t = [np.dtype(t.split(",")[0]) if "$LIST" in t else np.dtype("u1") for _, t in props]
+        item_t = [np.dtype(t.split(")")[-1]) if "$LIST" in t else np.dtype(t) for _, t in props]
+        big = any(t.byteorder == ">" for t in item_t)
+        offset, count, pos, ok = scan_records(
+            buf,
+            pos,
+            n,
+            is_list,
+            np.array([t.itemsize for t in count_t], np.int64),
+            np.array([t.itemsize for t in item_t], np.int64),
+            big,
+        )
+        if not ok:
+            raise InputError(f"{path}: the data of element {name!r} ends early (truncated binary PLY)")
+        out = {}
+        for p, (prop, _) in enumerate(props):
+            t = item_t[p]
+            if is_list[p]:
+                sizes = count[:, p]
+                first = np.repeat(offset[:, p], sizes) + t.itemsize * (
+                    np.arange(int(sizes.sum())) - np.repeat(np.cumsum(sizes) - sizes, sizes)
+                )
+            else:
+                sizes, first = None, offset[:, p]
+            raw = buf[first[:, None] + np.arange(t.itemsize)]
+            values = raw.reshape(-1).view(t)
+            out[prop] = (sizes, values) if sizes is not None else values
+        el["data"] = out
 
 
 _PLY_UV = (("texture_u", "texture_v"), ("u", "v"), ("s", "t"), ("texture_s", "texture_t"))
@@ -647,6 +733,8 @@ def _ply_lists(face: dict, names) -> tuple[np.ndarray, np.ndarray] | None:
             col = data[name]
         except (KeyError, ValueError, IndexError, TypeError):
             continue
+        if isinstance(col, tuple):  # (sizes, flat) from _ply_binary_lists
+            return col
         col = np.asarray(col)
         if col.dtype.names and "f1" in col.dtype.names:
             col = col["f1"]

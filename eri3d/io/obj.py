@@ -253,6 +253,14 @@ def _faces(name, data, buf, line_start, line_end, count, lines, nv, nvt, nvn):
         )
     has_vt = (form == 1) | (form == 2)
     has_vn = form >= 2
+    n_vt = np.add.reduceat(has_vt.astype(np.int64), poly_start[:-1])
+    mixed = (n_vt > 0) & (n_vt < per_line)  # one face: some corners with vt, some without
+    if mixed.any():
+        i = int(f_lines[np.flatnonzero(mixed)[0]])
+        raise InputError(
+            f"{name}: line {i + 1} is a face whose corners mix forms ({_line(data, line_start, line_end, i)!r}); "
+            f"every corner of a face needs the same form ({_FORM_TEXT})"
+        )
     out = []
     for kind, idx, n_all, present in (
         ("v", cv, nv, None),
