@@ -80,9 +80,18 @@ def peak_mb(reader: str, path=None) -> float:
     """Peak resident memory (MB) of a fresh Python process that imports ``reader``'s loader
     and, with ``path``, reads that file."""
     load = "from eri3d.io.meshfiles import read_mesh as load\n" if reader == "eri3d" else "import trimesh\n"
-    call = "" if path is None else ("load(sys.argv[1])\n" if reader == "eri3d" else "trimesh.load(sys.argv[1], process=False)\n")
+    call = (
+        ""
+        if path is None
+        else ("load(sys.argv[1])\n" if reader == "eri3d" else "trimesh.load(sys.argv[1], process=False)\n")
+    )
     # VmHWM, not ru_maxrss: that one survives fork + exec and reports the parent's peak
-    code = "import sys\n" + load + call + "print([ln.split()[1] for ln in open('/proc/self/status') if ln.startswith('VmHWM')][0])"
+    code = (
+        "import sys\n"
+        + load
+        + call
+        + "print([ln.split()[1] for ln in open('/proc/self/status') if ln.startswith('VmHWM')][0])"
+    )
     argv = [sys.executable, "-c", code] + ([] if path is None else [str(path)])
     return int(subprocess.run(argv, capture_output=True, text=True, check=True).stdout.split()[-1]) / 1024.0
 
@@ -108,7 +117,10 @@ def main() -> None:
         ict = ict_head(tmp)
         idle = {r: peak_mb(r) for r in ("eri3d", "trimesh")}
         print(f"peak RSS after the imports alone: eri3d {idle['eri3d']:.0f} MB, trimesh {idle['trimesh']:.0f} MB")
-        print("| file | eri3d read_mesh (s) | trimesh.load (s) | eri3d / trimesh | peak RSS eri3d (MB) | peak RSS trimesh (MB) |")
+        print(
+            "| file | eri3d read_mesh (s) | trimesh.load (s) | eri3d / trimesh | peak RSS eri3d (MB) "
+            "| peak RSS trimesh (MB) |"
+        )
         print("|---|---|---|---|---|---|")
         for label, path in (("ICT head", ict), (f"grid, {triangles / 1e6:g}M triangles", big)):
             times = median_times(
@@ -133,7 +145,10 @@ def main() -> None:
             moved = mesh.file_positions() * 1.001 + 0.01
             out = tmp / "out" / f"{path.stem}_B.obj"
             times = median_times(
-                {"write": lambda m=mesh, p=moved, o=out: write_like_source(o, m, p), "read": lambda p=path: read_mesh(p)},
+                {
+                    "write": lambda m=mesh, p=moved, o=out: write_like_source(o, m, p),
+                    "read": lambda p=path: read_mesh(p),
+                },
                 repeats,
             )
             print(f"| {label} | {times['write']:.2f} | {times['read']:.2f} | {times['write'] / times['read']:.2f} |")

@@ -24,9 +24,8 @@ from hypothesis import strategies as st
 from eri3d.core.color import linear_to_srgb, srgb_to_linear
 from eri3d.errors import InputError, InputWarning
 from eri3d.io import MeshData, read_mesh, write_glb, write_mesh, write_obj, write_ply
-from eri3d.io.meshfiles import TextureSet
 from eri3d.io.images import read_image, write_png
-from eri3d.io.meshfiles import welded_normals
+from eri3d.io.meshfiles import TextureSet, welded_normals
 
 OBJ_DECIMALS = 5e-9 + 1e-15  # half the last of 8 written decimals (+ float64 rounding)
 HALF_CODE = 0.5 / 255 + 1e-6  # half an 8-bit sRGB code (+ float32 curve rounding)
@@ -448,7 +447,9 @@ def test_bad_glb_contents_get_their_clear_errors(tmp_path):
 def test_missing_files_are_named_and_a_missing_texture_or_mtl_is_a_warning(tmp_path):
     with pytest.raises(InputError, match=r"nothere\.obj: mesh file not found"):
         read_mesh(tmp_path / "nothere.obj")
-    with pytest.warns(InputWarning, match=r"m\.obj: texture \(map_Kd in m\.mtl\) 'gone\.png' not found in .*untextured"):
+    with pytest.warns(
+        InputWarning, match=r"m\.obj: texture \(map_Kd in m\.mtl\) 'gone\.png' not found in .*untextured"
+    ):
         mesh = read_mesh(_obj_with_texture(tmp_path / "a", "gone.png"))
     assert mesh.texture is None and mesh.textures == () and mesh.materials == ("skin",)
     obj = _obj_with_texture(tmp_path / "b", "broken.png")
@@ -473,7 +474,10 @@ def test_a_texture_without_uvs_is_refused_and_several_textures_are_read(tmp_path
     obj.write_text("mtllib m.mtl\n" + TRI + "vt 0 0\nusemtl skin\nf 1/1 2/1 3/1\nusemtl eyes\nf 1/1 3/1 2/1\n")
     mesh = read_mesh(obj)
     assert mesh.texture is None and mesh.materials == ("skin", "eyes")
-    assert [(s.materials, s.name, sorted(s.images)) for s in mesh.textures] == [(("skin",), "t.png", [0]), (("eyes",), "u.png", [0])]
+    assert [(s.materials, s.name, sorted(s.images)) for s in mesh.textures] == [
+        (("skin",), "t.png", [0]),
+        (("eyes",), "u.png", [0]),
+    ]
     images, which, _ = mesh.face_images()
     assert [float(images[i].mean()) for i in which] == [0.0, 1.0]
 
@@ -764,7 +768,11 @@ def test_new_uvs_rewrite_vt_and_f_lines_of_those_polygons_only(ict, tmp_path):
     last_vt = max(i for i, ln in enumerate(src) if ln.startswith("vt "))
     n_new = sum(ln.startswith("vt ") for ln in out) - sum(ln.startswith("vt ") for ln in src)
     lib = src.index("mtllib ICTFaceModelMaterial.mtl")
-    assert n_new > 0 and out[lib] == "mtllib B.mtl" and out[: last_vt + 1] == src[:lib] + ["mtllib B.mtl"] + src[lib + 1 : last_vt + 1]
+    assert (
+        n_new > 0
+        and out[lib] == "mtllib B.mtl"
+        and out[: last_vt + 1] == src[:lib] + ["mtllib B.mtl"] + src[lib + 1 : last_vt + 1]
+    )
     assert all(ln.startswith("vt ") for ln in out[last_vt + 1 : last_vt + 1 + n_new])
     # every f line of another material is unchanged and in place
     polys = [ln for ln in src if ln.startswith("f ")]
@@ -791,7 +799,10 @@ def test_glb_and_ply_keep_their_vertex_order_and_ply_its_polygons(tmp_path):
         "ply\nformat ascii 1.0\nelement vertex 6\nproperty float x\nproperty float y\nproperty float z\n"
         "element face 3\nproperty list uchar int vertex_indices\nend_header\n"
     )
-    body = "".join(f"{a} {b} {c}\n" for a, b, c in rng.random((6, 3)).astype(np.float32)) + "4 0 1 2 3\n3 1 4 2\n5 5 0 3 2 4\n"
+    body = (
+        "".join(f"{a} {b} {c}\n" for a, b, c in rng.random((6, 3)).astype(np.float32))
+        + "4 0 1 2 3\n3 1 4 2\n5 5 0 3 2 4\n"
+    )
     (tmp_path / "m.ply").write_text(head + body)
     p = read_mesh(tmp_path / "m.ply")
     np.testing.assert_array_equal(p.face_polygon, [0, 0, 1, 2, 2, 2])  # file order (trimesh puts triangles first)
@@ -860,8 +871,14 @@ def test_a_glb_is_patched_in_place_keeping_morph_targets_skins_and_node_transfor
     tree["bufferViews"].append({"buffer": 0, "byteOffset": len(binary), "byteLength": delta.nbytes})
     binary += delta.tobytes()
     tree["accessors"].append(
-        {"bufferView": len(tree["bufferViews"]) - 1, "componentType": 5126, "count": n, "type": "VEC3",
-         "min": delta.min(0).tolist(), "max": delta.max(0).tolist()}
+        {
+            "bufferView": len(tree["bufferViews"]) - 1,
+            "componentType": 5126,
+            "count": n,
+            "type": "VEC3",
+            "min": delta.min(0).tolist(),
+            "max": delta.max(0).tolist(),
+        }
     )
     prim = tree["meshes"][0]["primitives"][0]
     prim["targets"] = [{"POSITION": len(tree["accessors"]) - 1}]
@@ -876,8 +893,11 @@ def test_a_glb_is_patched_in_place_keeping_morph_targets_skins_and_node_transfor
     js += b" " * (-len(js) % 4)
     binary += b"\x00" * (-len(binary) % 4)
     (tmp_path / "rig.glb").write_bytes(
-        struct.pack("<4sII", b"glTF", 2, 28 + len(js) + len(binary)) + struct.pack("<I4s", len(js), b"JSON") + js
-        + struct.pack("<I4s", len(binary), b"BIN\x00") + bytes(binary)
+        struct.pack("<4sII", b"glTF", 2, 28 + len(js) + len(binary))
+        + struct.pack("<I4s", len(js), b"JSON")
+        + js
+        + struct.pack("<I4s", len(binary), b"BIN\x00")
+        + bytes(binary)
     )
     mesh = read_mesh(tmp_path / "rig.glb")
     np.testing.assert_allclose(mesh.vertices, 2 * sphere.vertices + [0.5, 0, 0], atol=1e-7)
@@ -923,8 +943,8 @@ def test_faces_without_uvs_next_to_faces_with_them_load_and_count_as_no_uvs(tmp_
     from eri3d.meshes.unwrap import prepare_user_mesh
 
     (tmp_path / "m.obj").write_text(
-        "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 0 1 1\nvt 0.1 0.1\nvt 0.9 0.1\nvt 0.9 0.9\nvt 0.1 0.9\n"
-        "usemtl skin\nf 1/1 2/2 3/3 4/4\nusemtl lashes\nf 5 6 7\n"
+        "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 0 1 1\n"
+        "vt 0.1 0.1\nvt 0.9 0.1\nvt 0.9 0.9\nvt 0.1 0.9\nusemtl skin\nf 1/1 2/2 3/3 4/4\nusemtl lashes\nf 5 6 7\n"
     )
     m = read_mesh(tmp_path / "m.obj")
     np.testing.assert_array_equal(m.uv[m.faces[2]], np.zeros((3, 2)))

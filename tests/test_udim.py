@@ -134,7 +134,9 @@ def _two_tile_obj(folder, size=S):
                 q = [a, a + 1, a + n + 2, a + n + 1]
                 lines.append("f " + " ".join(f"{i}/{i}" for i in q))
     (folder / "m.obj").write_text("\n".join(lines) + "\n")
-    (folder / "m.mtl").write_text("newmtl skin\nKd 0.5 0.5 0.5\nmap_Kd paint.<UDIM>.png\nnewmtl scalp\nmap_Kd paint.<UDIM>.png\n")
+    (folder / "m.mtl").write_text(
+        "newmtl skin\nKd 0.5 0.5 0.5\nmap_Kd paint.<UDIM>.png\nnewmtl scalp\nmap_Kd paint.<UDIM>.png\n"
+    )
     tiles = {}
     for t, seed in ((1001, 1), (1002, 2)):
         write_png(folder / f"paint.{t}.png", np.random.default_rng(seed).random((size, size, 3), dtype=np.float32))
@@ -156,13 +158,21 @@ def test_a_texture_painted_per_tile_comes_back_per_tile(tmp_path):
         np.testing.assert_array_equal(atlas_tile[cov[block.tile - 1001]], tiles[block.tile][cov[block.tile - 1001]])
     out = tmp_path / "out" / "B.obj"
     written = write_like_source(
-        out, data, user.file_positions(user.mesh.vertices), corner_uv=user.corner_uv(),
+        out,
+        data,
+        user.file_positions(user.mesh.vertices),
+        corner_uv=user.corner_uv(),
         textures=user.tile_textures(user.mesh.texture),
     )
     assert sorted(p.name for p in written) == ["B.1001.png", "B.1002.png", "B.mtl", "B.obj"]
     mtl = (tmp_path / "out" / "B.mtl").read_text()
     # each material lies in one tile: its map_Kd names that tile's file (Blender reads it)
-    assert re.findall(r"^newmtl (\w+)|^map_Kd (\S+)", mtl, flags=re.M) == [("skin", ""), ("", "B.1001.png"), ("scalp", ""), ("", "B.1002.png")]
+    assert re.findall(r"^newmtl (\w+)|^map_Kd (\S+)", mtl, flags=re.M) == [
+        ("skin", ""),
+        ("", "B.1001.png"),
+        ("scalp", ""),
+        ("", "B.1002.png"),
+    ]
     back = read_mesh(out)
     for t in (1001, 1002):
         img = read_image(tmp_path / "out" / f"B.{t}.png")

@@ -59,11 +59,11 @@ import numpy as np
 import typer
 
 from ..core.ratio import ratio_to_display
+from ..errors import InputWarning
 from ..faces.model import load_face_model
 from ..faces.presets import EXPRESSIONS, IDENTITIES
 from ..faces.regions import pixel_region, region_vertices
 from ..io.images import to_uint8_srgb
-from ..errors import InputWarning
 from ..io.meshfiles import MESH_FORMATS, read_mesh, write_glb, write_obj
 from ..io.meshwrite import write_like_source
 from ..io.outputs import OutputFolder

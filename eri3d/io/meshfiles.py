@@ -236,7 +236,9 @@ class MeshData:
         n_file = int(fv.max()) + 1 if len(fv) else 0
         if self.n_file_vertices is not None:
             if int(self.n_file_vertices) < n_file:
-                raise InputError(f"MeshData.n_file_vertices: {self.n_file_vertices}; file_vertex goes up to {n_file - 1}")
+                raise InputError(
+                    f"MeshData.n_file_vertices: {self.n_file_vertices}; file_vertex goes up to {n_file - 1}"
+                )
             n_file = int(self.n_file_vertices)
         if len(fv) and fv.min() < 0:
             raise InputError("MeshData.file_vertex must be >= 0")
@@ -266,7 +268,9 @@ class MeshData:
         if mc is not None:
             mc = np.ascontiguousarray(mc, dtype=np.float32)
             if mc.shape != (len(fields["materials"]), 3) or not np.all(np.isfinite(mc)):
-                raise InputError(f"MeshData.material_colors must be finite ({len(fields['materials'])}, 3), got {mc.shape}")
+                raise InputError(
+                    f"MeshData.material_colors must be finite ({len(fields['materials'])}, 3), got {mc.shape}"
+                )
         fields["material_colors"] = mc
         for name, arr in fields.items():
             object.__setattr__(self, name, arr)

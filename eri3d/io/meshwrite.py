@@ -312,7 +312,9 @@ def _mtl_text(source: MeshData, dest_folder: Path, refs: dict, fresh_name: str |
     files, blocks = _mtl_blocks(source)
     src_folder = source.source.parent if source.source is not None else dest_folder
     textured_before = {m for s in source.textures for m in s.materials}
-    lines = ["# eri3d: " + (f"based on {', '.join(f.name for f in files)}; " if files else "") + "map_Kd = new textures"]
+    lines = [
+        "# eri3d: " + (f"based on {', '.join(f.name for f in files)}; " if files else "") + "map_Kd = new textures"
+    ]
     seen = set()
     for name, body in blocks:
         if name in seen:
@@ -440,9 +442,11 @@ def _obj_new_uvs(obj, corners, polygon, corner_uv, redo_tri, repl, inserts) -> N
     # vt values: per corner for whole polygons, per triangle corner where a seam cuts one
     whole = redo_poly[poly_ok[redo_poly]]
     cut = redo_poly[~poly_ok[redo_poly]]
-    rows_whole = np.concatenate([np.arange(obj.poly_start[p], obj.poly_start[p + 1]) for p in whole]) if len(
-        whole
-    ) else np.zeros(0, np.int64)
+    rows_whole = (
+        np.concatenate([np.arange(obj.poly_start[p], obj.poly_start[p + 1]) for p in whole])
+        if len(whole)
+        else np.zeros(0, np.int64)
+    )
     cut_tris = tris[np.isin(polygon[tris], cut)]
     table = np.concatenate([uv_of_corner[rows_whole], corner_uv[cut_tris].reshape(-1, 2)])
     uniq, inv = np.unique(table, axis=0, return_inverse=True)
@@ -545,7 +549,9 @@ def _obj_rebuilt(dest, stem, source, pos, corner_uv, textures, bits, protect) ->
             name = source.materials[m] if m >= 0 else fresh
             if name is not None:
                 lines.append(f"usemtl {name}")
-        groups = [corners] if corners is not None else [[(t, k) for k in range(3)] for t in range(t0, int(starts[p + 1]))]
+        groups = (
+            [corners] if corners is not None else [[(t, k) for k in range(3)] for t in range(t0, int(starts[p + 1]))]
+        )
         for cs in groups:
             parts = []
             for t, k in cs:
@@ -582,7 +588,9 @@ def _glb(dest, stem, source, pos, corner_uv, textures, protect) -> list[Path]:
     _check_protect([dest], protect)
     src = source.source
     if src is not None and src.suffix.lower() in (".glb", ".gltf") and src.is_file():
-        unchanged_uv = corner_uv is None or (source.uv is not None and np.array_equal(corner_uv, source.uv[source.faces]))
+        unchanged_uv = corner_uv is None or (
+            source.uv is not None and np.array_equal(corner_uv, source.uv[source.faces])
+        )
         patched = _glb_patched(dest, stem, source, pos, corner_uv, textures, protect) if unchanged_uv else None
         if patched is not None:
             return [_atomic_write(dest, patched, protect)]
@@ -754,12 +762,20 @@ def _ply(dest, stem, source, pos, corner_uv, textures, bits, protect) -> list[Pa
     starts, polys = _polygons(source, corner_uv)
     face_rows, face_uv = [], []
     for p, corners in enumerate(polys):
-        groups = [corners] if corners is not None else [[(t, k) for k in range(3)] for t in range(int(starts[p]), int(starts[p + 1]))]
+        groups = (
+            [corners]
+            if corners is not None
+            else [[(t, k) for k in range(3)] for t in range(int(starts[p]), int(starts[p + 1]))]
+        )
         for cs in groups:
             face_rows.append([int(fv[source.faces[t, k]]) for t, k in cs])
             if corner_uv is not None and per_vertex_uv is None:
                 face_uv.append([float(x) for t, k in cs for x in corner_uv[t, k]])
-    header = ["ply", "format binary_little_endian 1.0", f"comment eri3d: written like {source.source.name if source.source else 'the mesh'}"]
+    header = [
+        "ply",
+        "format binary_little_endian 1.0",
+        f"comment eri3d: written like {source.source.name if source.source else 'the mesh'}",
+    ]
     if texture_name:
         header.append(f"comment TextureFile {texture_name}")
     header.append(f"element vertex {n}")
@@ -892,7 +908,7 @@ def _glb_patched(dest, stem, source, pos, corner_uv, textures, protect) -> bytes
     buffers = [bytearray(b) for b in buffers]
     world = _node_matrices(tree)
     users: dict = {}
-    for node, m in sorted(world.items()):
+    for node in sorted(world):
         mesh = tree["nodes"][node].get("mesh")
         if mesh is not None:
             users.setdefault(mesh, []).append(node)
@@ -909,7 +925,7 @@ def _glb_patched(dest, stem, source, pos, corner_uv, textures, protect) -> bytes
             parts.append((mi, pi, users[mi][0], spec))
     # the vertices as read_mesh concatenated them: check before writing anything
     starts, offset = [], 0
-    for _, _, node, spec in parts:
+    for *_, spec in parts:
         starts.append(offset)
         offset += spec[5]
     if offset != len(source.vertices):
@@ -917,7 +933,7 @@ def _glb_patched(dest, stem, source, pos, corner_uv, textures, protect) -> bytes
     scale = float(np.ptp(source.vertices, axis=0).max()) or 1.0
     rot, _ = local_rotations(source, source.file_positions(), pos)
     new_normals = _loaded_normals(source, pos) if source.normals is not None else None
-    for (mi, pi, node, spec), a in zip(parts, starts):
+    for (_, _, node, spec), a in zip(parts, starts):
         m = world[node]
         local = _read_accessor(buffers, spec).astype(np.float64)
         if not np.allclose(local @ m[:3, :3].T + m[:3, 3], source.vertices[a : a + spec[5]], rtol=0, atol=1e-5 * scale):
@@ -982,8 +998,10 @@ def _glb_patched(dest, stem, source, pos, corner_uv, textures, protect) -> bytes
         t = tex.get("index") if tex else None
         src = tree["textures"][t].get("source") if t is not None and t < len(tree.get("textures", [])) else None
         sharers = [u for (kind, i), us in uses.items() for u in us if kind == "tex" and i == t]
-        alone = src is not None and len(sharers) == 1 and all(
-            tree["textures"][k].get("source") != src for k in range(len(tree["textures"])) if k != t
+        alone = (
+            src is not None
+            and len(sharers) == 1
+            and all(tree["textures"][k].get("source") != src for k in range(len(tree["textures"])) if k != t)
         )
         if alone and "bufferView" in tree["images"][src]:
             replaced[tree["images"][src]["bufferView"]] = png

@@ -27,7 +27,6 @@ from . import _obj_kernels as K
 __all__ = ["ObjFile", "parse_obj", "format_floats"]
 
 
-
 @dataclass(frozen=True, eq=False)
 class ObjFile:
     """An OBJ file as arrays (0-based indices into the file's own ``v``/``vt``/``vn`` lines).

@@ -326,7 +326,9 @@ def prepare_user_mesh(data: MeshData, texture_size: int = 1024, *, unwrap: Unwra
     tri = data.vertices[data.faces]
     areas = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
     uv = None if unwrap == "always" else data.uv
-    layout = plan_tiles(uv, data.faces, data.face_material, _texture_keys(data), size, names=data.materials, areas=areas)
+    layout = plan_tiles(
+        uv, data.faces, data.face_material, _texture_keys(data), size, names=data.materials, areas=areas
+    )
     if unwrap == "always":
         layout = replace(layout, problems={m: "asked" for m in layout.problems})
     reason = _unwrap_reason(data, layout)

@@ -225,7 +225,9 @@ def plan_tiles(
         for m in mats:
             mine = fm == m
             if flat[mine].mean() > NO_UV_FRACTION:
-                problems[m] = f"no UVs ({int(flat[mine].sum())} of its {int(mine.sum())} triangles have none or zero UV area)"
+                problems[m] = (
+                    f"no UVs ({int(flat[mine].sum())} of its {int(mine.sum())} triangles have none or zero UV area)"
+                )
                 continue
             if straddles[mine].any():
                 problems[m] = f"UVs straddle tile borders ({int(straddles[mine].sum())} triangles)"
@@ -330,9 +332,7 @@ def plan_tiles(
             f"texture_size: {len(block_keys)} tiles of {tile_size} texels need a {grid * tile_size}-texel working "
             f"atlas, more than {MAX_SIZE}; use a texture size of at most {MAX_SIZE // grid}"
         )
-    blocks = tuple(
-        Block(s, t, (j // grid) * tile_size, (j % grid) * tile_size) for j, (s, t) in enumerate(block_keys)
-    )
+    blocks = tuple(Block(s, t, (j // grid) * tile_size, (j % grid) * tile_size) for j, (s, t) in enumerate(block_keys))
     face_tile = np.where(np.array([g.unwrapped for g in groups])[face_set], 1001, tile_num)
     block_code = np.array([b.set * 10000 + b.tile for b in blocks], dtype=np.int64)  # ascending
     face_block = np.searchsorted(block_code, face_set * 10000 + face_tile).astype(np.int64)
