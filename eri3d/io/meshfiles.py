@@ -532,21 +532,13 @@ def _read_obj(path: Path, data: bytes, fmt: str) -> MeshData:
     cv, cvt, cvn = obj.corner_v, obj.corner_vt, obj.corner_vn
     if cvn is not None and (cvn < 0).any():
         cvn = None  # some corners have no normal: the file's normals are not used
-    key, (nv, nvt, nvn) = cv, (len(obj.v), len(obj.vt) + 1, len(obj.vn) + 1)
-    if cvt is not None or cvn is not None:
-        if nv * nvt * nvn < 2**62:
-            key = (cv * nvt + (0 if cvt is None else cvt + 1)) * nvn + (0 if cvn is None else cvn + 1)
-        else:
-            key = np.stack([cv, cv if cvt is None else cvt, cv if cvn is None else cvn], 1)
-    unique, first, inverse = np.unique(key, return_index=True, return_inverse=True, axis=0 if key.ndim > 1 else None)
-    inverse = inverse.reshape(-1)
-    file_vertex = cv[first]
+    file_vertex, vt_of, vn_of, inverse = _corner_vertices(cv, cvt, cvn, len(obj.v), len(obj.vt), len(obj.vn))
     faces = inverse[corners]
     vertices = obj.v[file_vertex]
     uv = None
     if cvt is not None:  # a corner without a vt (another face has them): UV (0, 0), "no UVs" for unwrapping
-        uv = np.where((cvt[first] >= 0)[:, None], obj.vt[np.maximum(cvt[first], 0)], 0.0)
-    normals = None if cvn is None else obj.vn[cvn[first]]
+        uv = np.where((vt_of >= 0)[:, None], obj.vt[np.maximum(vt_of, 0)], 0.0)
+    normals = None if cvn is None else obj.vn[vn_of]
     colors = None
     if obj.v_color is not None:
         c = obj.v_color[file_vertex]
@@ -584,6 +576,35 @@ def _read_obj(path: Path, data: bytes, fmt: str) -> MeshData:
         textures=sets,
         material_colors=np.array([kd.get(m, (1.0, 1.0, 1.0)) for m in materials], np.float32).reshape(-1, 3),
     )
+
+
+def _corner_vertices(cv, cvt, cvn, nv: int, nvt: int, nvn: int):
+    """One vertex per distinct (v, vt, vn) corner combination, sorted by (v, vt, vn):
+    ``(file v (V,), vt (V,) or None, vn (V,) or None, vertex of each corner (C,))``; -1
+    for a missing vt. Most corners repeat their v's first combination, so only the
+    others (seams) are sorted: O(C) plus a sort of the seam corners."""
+    if cvt is None and cvn is None:
+        used = np.zeros(nv, bool)
+        used[cv] = True
+        index = np.cumsum(used) - 1
+        return np.flatnonzero(used), None, None, index[cv]
+    a, b = nvt + 2, nvn + 1  # vt + 1 in 0..nvt (0: none), vn + 1 in 0..nvn
+    if nv * a * b >= 2**62:  # keys would overflow: sort the rows
+        rows = np.stack([cv, -1 if cvt is None else cvt, -1 if cvn is None else cvn], axis=1)
+        uniq, inverse = np.unique(rows, axis=0, return_inverse=True)
+        return uniq[:, 0], (None if cvt is None else uniq[:, 1]), (None if cvn is None else uniq[:, 2]), inverse
+    key = (cv * a + (0 if cvt is None else cvt + 1)) * b + (0 if cvn is None else cvn + 1)
+    first = np.full(nv, -1, np.int64)
+    first[cv[::-1]] = key[::-1]
+    other = key != first[cv]
+    keys = np.sort(np.concatenate([first[first >= 0], key[other]]), kind="stable")  # nearly sorted: timsort
+    keys = keys[np.r_[True, keys[1:] != keys[:-1]]]
+    at_first = np.searchsorted(keys, first)
+    inverse = at_first[cv]
+    inverse[other] = np.searchsorted(keys, key[other])
+    v, rest = np.divmod(keys, a * b)
+    t, n = np.divmod(rest, b)
+    return v, (None if cvt is None else t - 1), (None if cvn is None else n - 1), inverse
 
 
 def _obj_texture_sets(path, library, materials, face_material, uv, faces):
@@ -1086,11 +1107,15 @@ def _check_mesh(name: str, vertices, faces, uv=None, normals=None) -> None:
             raise InputError(
                 f"{name}: {len(rows)} of {len(arr)} {what} are NaN or Inf (first: index {rows[0]}); expected finite"
             )
-    tri = vertices[faces]
-    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
-    diag2 = float(np.sum(np.ptp(vertices[np.unique(faces)], axis=0) ** 2))
-    if np.all(area <= _DEGENERATE_AREA * diag2):
-        raise InputError(f"{name}: all {len(faces)} faces have zero area (degenerate); expected a surface")
+    used = np.zeros(len(vertices), bool)
+    used[faces.reshape(-1)] = True
+    diag2 = float(np.sum(np.ptp(vertices[used], axis=0) ** 2))
+    for start in range(0, len(faces), 1 << 16):  # stop at the first chunk with a face of some area
+        tri = vertices[faces[start : start + (1 << 16)]]
+        area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+        if np.any(area > _DEGENERATE_AREA * diag2):
+            return
+    raise InputError(f"{name}: all {len(faces)} faces have zero area (degenerate); expected a surface")
 
 
 # --- writing ---------------------------------------------------------------------------
