@@ -953,3 +953,12 @@ def test_faces_without_uvs_next_to_faces_with_them_load_and_count_as_no_uvs(tmp_
     (tmp_path / "bad.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/1 2/1 3\n")
     with pytest.raises(InputError, match=r"bad\.obj: line 5 is a face whose corners mix forms"):
         read_mesh(tmp_path / "bad.obj")
+
+
+def test_an_obj_larger_than_the_memory_allows_is_refused_by_name_before_parsing(tmp_path, monkeypatch):
+    import eri3d.io.meshfiles as mf
+
+    (tmp_path / "big.obj").write_text(TRI + "f 1 2 3\n")
+    monkeypatch.setattr(mf, "available_memory", lambda: 100)
+    with pytest.raises(InputError, match=r"big\.obj: 0 MB of OBJ text; reading it needs about 0\.0 GB but 0\.0 GB"):
+        read_mesh(tmp_path / "big.obj")

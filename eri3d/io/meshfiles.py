@@ -75,7 +75,7 @@ from urllib.parse import unquote
 
 import numpy as np
 
-from ..core.checks import check_triangles
+from ..core.checks import available_memory, check_triangles
 from ..core.color import linear_to_srgb, srgb_to_linear
 from ..errors import InputError, InputWarning
 from .images import _atomic_write, encode_png, read_image, to_uint8_srgb
@@ -524,7 +524,19 @@ def _material_images(path: Path, ref: str, what: str, tiles) -> tuple[dict, str]
     return images, ref
 
 
+OBJ_BYTES_PER_BYTE = 8
+"""Peak memory of reading an OBJ per byte of its text (measured by scripts/bench_meshio.py:
+3.1 GB for 394 MB of v/vt/vn text and 5M triangles, 7.4 bytes per byte above the imports)."""
+
+
 def _read_obj(path: Path, data: bytes, fmt: str) -> MeshData:
+    available = available_memory()
+    need = OBJ_BYTES_PER_BYTE * len(data)
+    if available is not None and need > available:
+        raise InputError(
+            f"{path}: {len(data) / 1e6:.0f} MB of OBJ text; reading it needs about {need / 1e9:.1f} GB but "
+            f"{available / 1e9:.1f} GB of memory is available"
+        )
     obj = parse_obj(data, str(path))
     if obj.n_polygons == 0:
         raise InputError(f"{path}: no faces; expected a triangle mesh")
