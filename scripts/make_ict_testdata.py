@@ -11,6 +11,12 @@ polygons (the head and neck's ``v`` lines stay, used by no face), then appends, 
 the eyelashes (tile 1007), the left eye's sclera (whose UVs lie over the face's in tile
 1001) and the lacrimal fluid (one material over tiles 1005 and 1006): quads and
 triangles, four materials, UVs in four tiles.
+
+For the real-head tests (tests/test_realheads.py) it also writes the kit's mean head as
+shipped (``generic_neutral_mesh.obj.gz``), one sampled person's positions
+(``person_0003.npz``) and the kit's own expression shapes for eri3d's smile and
+raised-eyebrows presets and jawOpen (``expressions.npz``, int16 in 10 micrometre steps);
+``README.md`` there says what each holds.
 """
 
 from __future__ import annotations
@@ -21,14 +27,38 @@ import json
 import shutil
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 KEEP_FIRST = 11248  # v lines 0..11247: face and head/neck (the kit's README)
 PARTS = ("M_Face", "M_EyeLashes", "M_ScleraLeft", "M_LacrimalFluid")
+PERSON = "person_0003"
+SHAPES = (  # the kit's shapes for eri3d's smile and raised_eyebrows presets, and the jaw
+    "mouthSmile_L", "mouthSmile_R", "cheekSquint_L", "cheekSquint_R", "eyeSquint_L", "eyeSquint_R",
+    "mouthDimple_L", "mouthDimple_R", "browInnerUp_L", "browInnerUp_R", "browOuterUp_L", "browOuterUp_R",
+    "eyeWide_L", "eyeWide_R", "jawOpen",
+)  # fmt: skip
+
+
+def write_real_head_data(kit: Path, out: Path) -> None:
+    """The mean head as shipped, one person's v lines, the kit's expression shapes."""
+    head = (kit / "generic_neutral_mesh.obj").read_bytes()
+    (out / "generic_neutral_mesh.obj.gz").write_bytes(gzip.compress(head, compresslevel=9, mtime=0))
+    rows = [
+        ln.split()[1:4] for ln in (kit / "people" / f"{PERSON}.obj").read_text().splitlines() if ln.startswith("v ")
+    ]
+    np.savez_compressed(out / f"{PERSON}.npz", vertices=np.array(rows, np.float32))
+    e = np.load(kit / "expression_deltas.npz")
+    names = [str(n) for n in e["names"]]
+    deltas = e["deltas"][[names.index(n) for n in SHAPES]]
+    np.savez_compressed(
+        out / "expressions.npz", names=np.array(SHAPES), deltas_10um=np.round(deltas * 1000).astype(np.int16)
+    )
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--kit", type=Path, default=ROOT.parent.parent / "shared" / "data" / "ict-facekit")
+    ap.add_argument("--kit", type=Path, default=ROOT.parent / "shared" / "data" / "ict-facekit")
     ap.add_argument("--out", type=Path, default=ROOT / "tests" / "data" / "ict")
     args = ap.parse_args()
     lines = (args.kit / "generic_neutral_mesh.obj").read_text().splitlines()
@@ -63,6 +93,7 @@ def main() -> None:
     shutil.copy(args.kit / "LICENSE", args.out / "LICENSE")
     marks = json.loads((args.kit / "vertex_indices.json").read_text())["idx_to_landmark_verts"]
     (args.out / "landmarks68.json").write_text(json.dumps(marks) + "\n")
+    write_real_head_data(args.kit, args.out)
     n_f = len(faces)
     size = (args.out / "ict_piece.obj.gz").stat().st_size
     print(f"wrote {args.out}: {len(used_v)} v, {len(used_vt)} vt, {n_f} polygons, {size / 1e3:.0f} kB gzipped")

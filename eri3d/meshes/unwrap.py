@@ -42,7 +42,15 @@ from ..texture.rasterize import MAX_SIZE, UVMap, uv_rasterize, uv_to_texel
 from ..texture.udim import OVERLAP_TOLERANCE, TileLayout, plan_tiles
 from ._sampling import sample_bilinear
 
-__all__ = ["UserMesh", "prepare_user_mesh", "uv_overlap", "layout_problem", "xatlas_atlas", "OVERLAP_TOLERANCE"]
+__all__ = [
+    "UserMesh",
+    "prepare_user_mesh",
+    "rebake_colour",
+    "uv_overlap",
+    "layout_problem",
+    "xatlas_atlas",
+    "OVERLAP_TOLERANCE",
+]
 
 
 Unwrap = Literal["auto", "always", "never"]
@@ -227,7 +235,7 @@ def _normals_per_position(data: MeshData, position_id: np.ndarray, n_positions: 
     return np.where(length > 1e-12, acc / np.maximum(length, 1e-300), fallback)
 
 
-def _rebake(data: MeshData, uvmap: UVMap, layout: TileLayout) -> tuple[np.ndarray, bool]:
+def rebake_colour(data: MeshData, uvmap: UVMap, layout: TileLayout) -> tuple[np.ndarray, bool]:
     """The file's colour in the atlas of ``uvmap`` (same triangles, same order as the
     file's): (N, N, 3) float32 linear, gutters filled per tile, and whether the file had
     colour. A texel of a tile image as large as the atlas's tiles is copied exactly."""
@@ -355,5 +363,5 @@ def prepare_user_mesh(data: MeshData, texture_size: int = 1024, *, unwrap: Unwra
     atlas_uv = layout.to_atlas(file_uv, corner_block.reshape(-1)[first])
     mesh = TexturedMesh(data.vertices[source_vertex], faces, atlas_uv, normals[position_id[source_vertex]])
     uvmap = uv_rasterize(mesh, layout.size)
-    texture, has_colour = _rebake(data, uvmap, layout)
+    texture, has_colour = rebake_colour(data, uvmap, layout)
     return UserMesh(mesh.with_texture(texture), uvmap, source_vertex, reason, has_colour, data, layout, file_uv)
