@@ -525,8 +525,9 @@ def _material_images(path: Path, ref: str, what: str, tiles) -> tuple[dict, str]
 
 
 OBJ_BYTES_PER_BYTE = 8
-"""Peak memory of reading an OBJ per byte of its text (measured by scripts/bench_meshio.py:
-3.1 GB for 394 MB of v/vt/vn text and 5M triangles, 7.4 bytes per byte above the imports)."""
+"""Peak memory of reading an OBJ per byte of its text, with a margin (scripts/bench_meshio.py
+measured a 2.2 GB peak for 394 MB of v/vt/vn text and 5M triangles: 5.2 bytes per byte
+above the imports)."""
 
 
 def _read_obj(path: Path, data: bytes, fmt: str) -> MeshData:
