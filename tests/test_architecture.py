@@ -65,3 +65,29 @@ def test_importing_eri3d_does_not_start_opengl():
     code = "import sys, eri3d; print('pyrender' in sys.modules, 'OpenGL' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert out.stdout.split() == ["False", "False"], out.stdout + out.stderr
+
+
+def test_every_module_imports_first():
+    """Each module of the package can be the first one imported (no import cycle that only
+    an import order hides: ``scripts/photo_example.py`` importing ``eri3d.app.from_photo``
+    first died with a circular ImportError). One fresh interpreter, the eri3d modules
+    dropped from ``sys.modules`` before each import."""
+    code = """
+import importlib, pkgutil, sys
+import eri3d
+names = sorted(m.name for m in pkgutil.walk_packages(eri3d.__path__, "eri3d.") if not m.name.endswith("__main__"))
+failed = []
+for name in names:
+    for key in [k for k in sys.modules if k == "eri3d" or k.startswith("eri3d.")]:
+        del sys.modules[key]
+    try:
+        importlib.import_module(name)
+    except ImportError as exc:
+        failed.append(f"{name}: {exc}")
+print(len(names), "modules")
+print("\\n".join(failed))
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert out.returncode == 0, out.stderr
+    first, *failed = out.stdout.strip().splitlines()
+    assert int(first.split()[0]) > 50 and not failed, "\n".join(failed)

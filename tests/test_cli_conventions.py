@@ -1,7 +1,6 @@
 """What every ``eri3d`` command shares: help on every option, --quiet / --verbose, and the
 exit codes 0 (success), 2 (bad input or usage), 130 (interrupted)."""
 
-import click
 import pytest
 import typer
 from typer.testing import CliRunner
@@ -28,7 +27,9 @@ def test_every_option_and_argument_has_help(name):
 
 
 def test_global_options_have_help():
-    assert all((p.help or "").strip() for p in GROUP.params if isinstance(p, click.Option))
+    options = [p for p in GROUP.params if p.param_type_name == "option"]
+    assert {"--version", "--quiet", "--verbose"} <= {o for p in options for o in p.opts}
+    assert all((p.help or "").strip() for p in options)
 
 
 def test_quiet_silences_and_verbose_details(tmp_path):
@@ -49,9 +50,25 @@ def test_quiet_keeps_errors(tmp_path):
     assert result.exit_code == 2 and "eri3d: error: --size: 1" in result.stderr
 
 
-def test_usage_errors_exit_2():
-    assert CliRunner().invoke(app, ["no-such-command"]).exit_code == 2
-    assert CliRunner().invoke(app, ["render", "--size", "many"]).exit_code == 2
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["no-such-command"],
+        ["render", "--size", "many"],
+        ["render", "--no-such-option"],
+        ["demo", "--mode", "sum"],
+        ["map2d"],
+        ["map2d", "a.png", "b.png", "c.png", "--out", "o", "--max-pixels", "0"],
+        ["--quiet", "--verbose", "render"],
+    ],
+)
+def test_usage_errors_are_one_line_and_exit_2(args):
+    """A usage error is eri3d's one line naming the option, not click's usage block."""
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("eri3d: error: "), result.stderr
+    assert "Usage:" not in result.output and "Traceback" not in result.output
 
 
 def test_interrupt_exits_130_and_writes_nothing(tmp_path, monkeypatch):
@@ -63,7 +80,7 @@ def test_interrupt_exits_130_and_writes_nothing(tmp_path, monkeypatch):
     result = CliRunner().invoke(app, ["render", "--size", "16", "--subdivisions", "0", "-o", str(out)])
     assert result.exit_code == cli.EXIT_INTERRUPTED == 130
     assert "eri3d: interrupted" in result.stderr
-    assert list(out.iterdir()) == [] and not list(tmp_path.glob(".eri3d-partial-*"))
+    assert not out.exists() and not list(tmp_path.glob(".eri3d-partial-*"))  # the folder it made is gone
 
 
 def test_no_opengl_exits_1_with_what_to_install(tmp_path, monkeypatch):

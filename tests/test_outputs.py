@@ -86,3 +86,53 @@ def test_protected_inputs_are_never_written(tmp_path):
         folder.write_png("B.png", np.zeros((4, 4, 3), np.float32))
     folder.abort()
     assert src.read_bytes() == b"input"
+
+
+def test_a_failed_run_removes_the_folders_it_created(tmp_path):
+    out = tmp_path / "new" / "deeper" / "out"
+    folder = OutputFolder(out)
+    folder.write_text("a.txt", "a")
+    folder.abort()
+    assert list(tmp_path.iterdir()) == []  # out, deeper and new were made by the run: all gone
+
+
+def test_a_failed_run_leaves_an_existing_folder_and_its_files(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "old.txt").write_text("old")
+    folder = OutputFolder(out / "sub")
+    folder.abort()
+    assert sorted(p.name for p in out.iterdir()) == ["old.txt"]  # sub (made) gone, out (there) kept
+    folder = OutputFolder(out)
+    folder.write_text("new.txt", "new")
+    folder.abort()
+    assert sorted(p.name for p in out.iterdir()) == ["old.txt"]
+
+
+def test_abort_keeps_a_folder_that_others_wrote_into(tmp_path):
+    out = tmp_path / "out"
+    folder = OutputFolder(out)
+    (out / "theirs.txt").write_text("x")  # written meanwhile by someone else
+    folder.abort()
+    assert (out / "theirs.txt").read_text() == "x"
+
+
+def test_abort_can_keep_named_diagnostics(tmp_path):
+    out = tmp_path / "out"
+    folder = OutputFolder(out, last="scores.json")
+    folder.write_text("fit_report.json", "{}")
+    folder.write_text("fit.png", "png")
+    folder.write_text("texture.png", "half done")
+    kept = folder.abort(keep=("fit_report.json", "fit.png", "not_written.txt"))
+    assert kept == [out / "fit_report.json", out / "fit.png"]
+    assert sorted(p.name for p in out.iterdir()) == ["fit.png", "fit_report.json"]
+    assert [p.name for p in tmp_path.iterdir()] == ["out"]  # no staging folder left
+
+
+def test_commands_that_fail_leave_no_output_folder(tmp_path):
+    bad = tmp_path / "bad.png"
+    bad.write_text("not an image")
+    out = tmp_path / "out"
+    result = CliRunner().invoke(cli.app, ["map2d", str(bad), str(bad), str(bad), "--out", str(out)])
+    assert result.exit_code == 2 and "not a readable image" in result.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.png"]

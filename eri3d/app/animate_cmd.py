@@ -40,7 +40,7 @@ from ..io.outputs import OutputFolder
 from ..render.renderer import shared_renderer
 from ..render.scene import Scene, front_camera
 from ..texture.wrinklemaps import CANONICAL_AMBIENT, CANONICAL_RIG, bake_wrinkle_maps, compose
-from .cli import app, guarded, say
+from .commands import app, guarded, say
 from .from_photo import psnr_or_none
 
 

@@ -1,6 +1,6 @@
 """The ``eri3d`` command line: a thin layer over the API.
 
-Each command is a function registered on :data:`app` with ``@app.command(...)`` and
+Each command is a function registered on :data:`~eri3d.app.commands.app` with ``@app.command(...)`` and
 wrapped by :func:`guarded`, which turns an :class:`~eri3d.errors.InputError` (or an OS
 error on a file) into a one-line message on stderr and exit status 2, and Ctrl-C into
 exit status 130, never a traceback. Output folders are checked before any work starts
@@ -16,105 +16,32 @@ Verbosity is global: ``eri3d --quiet CMD`` prints only warnings and errors (on s
 
 from __future__ import annotations
 
-import functools
 from enum import Enum
 from pathlib import Path
 
 import typer
 
-from .. import __version__
 from ..core.filtering import FilterSettings
 from ..core.points import check_matching, check_points
-from ..errors import InputError, RenderingUnavailableError
+from ..errors import InputError
 from ..image.mapping import MAPPING_BYTES_PER_PIXEL, hull_mask, map_expression, mapping_memory
 from ..io.images import available_memory, check_pixel_count, image_shape, read_image
 from ..io.outputs import OutputFolder
 from ..io.pointfiles import load_points
-from .results import stage_mapping
-
-EXIT_BAD_INPUT = 2
-EXIT_INTERRUPTED = 130
-EXIT_UNAVAILABLE = 1
-
-QUIET, NORMAL, VERBOSE = 0, 1, 2
-verbosity = NORMAL
-"""Set by the global ``--quiet`` / ``--verbose`` options on every invocation."""
-
-
-def say(message: str) -> None:
-    """Normal output (stdout), silenced by ``--quiet``."""
-    if verbosity >= NORMAL:
-        typer.echo(message)
-
-
-def detail(message: str) -> None:
-    """Progress details (stderr), shown with ``--verbose`` only."""
-    if verbosity >= VERBOSE:
-        typer.echo(f"eri3d: {message}", err=True)
-
-
-def warn(message: str) -> None:
-    """A warning (stderr), shown even with ``--quiet``."""
-    typer.echo(f"eri3d: warning: {message}", err=True)
-
-
-app = typer.Typer(
-    name="eri3d",
-    help="Expression ratio images (Liu, Shan, Zhang, SIGGRAPH 2001) in 2D and 3D.",
-    no_args_is_help=True,
-    add_completion=False,
-    pretty_exceptions_enable=False,
-    rich_markup_mode=None,
+from . import commands
+from .commands import (  # noqa: F401  (re-exported: the names commands and tests use)
+    EXIT_BAD_INPUT,
+    EXIT_INTERRUPTED,
+    EXIT_UNAVAILABLE,
+    app,
+    check_choice,
+    check_range,
+    detail,
+    guarded,
+    say,
+    warn,
 )
-
-
-def _version(value: bool) -> None:
-    if value:
-        typer.echo(f"eri3d {__version__}")
-        raise typer.Exit()
-
-
-@app.callback()
-def _main(
-    version: bool = typer.Option(
-        False, "--version", callback=_version, is_eager=True, help="Print the version and exit."
-    ),
-    quiet: bool = typer.Option(
-        False, "--quiet", "-q", help="Print only warnings and errors (a command's result files are still written)."
-    ),
-    verbose: bool = typer.Option(False, "--verbose", "-v", help="Also print what each step does (on stderr)."),
-) -> None:
-    """eri3d: map facial expressions, with their creases, through expression ratio images.
-
-    Exit status: 0 success, 2 bad input or usage, 130 interrupted (Ctrl-C), 1 no OpenGL to render with.
-    """
-    global verbosity
-    if quiet and verbose:
-        raise typer.BadParameter("--quiet and --verbose exclude each other", param_hint="--quiet/--verbose")
-    verbosity = QUIET if quiet else VERBOSE if verbose else NORMAL
-
-
-def guarded(command):
-    """Run ``command``; bad input ends it with ``eri3d: error: <message>`` and exit status 2,
-    Ctrl-C with ``eri3d: interrupted`` and 130."""
-
-    @functools.wraps(command)
-    def run(*args, **kwargs):
-        try:
-            return command(*args, **kwargs)
-        except InputError as exc:
-            typer.echo(f"eri3d: error: {exc}", err=True)
-        except OSError as exc:
-            typer.echo(f"eri3d: error: {exc.filename or ''}: {exc.strerror or exc}", err=True)
-        except RenderingUnavailableError as exc:
-            typer.echo(f"eri3d: error: {exc}", err=True)
-            raise typer.Exit(EXIT_UNAVAILABLE) from None
-        except KeyboardInterrupt:
-            typer.echo("eri3d: interrupted", err=True)
-            raise typer.Exit(EXIT_INTERRUPTED) from None
-        raise typer.Exit(EXIT_BAD_INPUT)
-
-    return run
+from .results import stage_mapping
 
 
 class RatioMode(str, Enum):
@@ -213,7 +140,6 @@ def map2d(
     max_pixels: int | None = typer.Option(
         None,
         "--max-pixels",
-        min=1,
         metavar="N",
         show_default=False,
         help="Refuse images with more pixels than this (default: automatic, whatever fits in the available memory).",
@@ -226,6 +152,8 @@ def map2d(
     Without --points-a/--points-a-prime/--points-b the 68 iBUG points are detected on
     that image (the eri3d[landmarks] extra), and --motion auto scales the expression's
     motion to B's face (see eri3d.image.mapping.motion_transform)."""
+    if max_pixels is not None and max_pixels < 1:
+        raise InputError(f"--max-pixels: {max_pixels}; expected a positive number of pixels")
     inputs = tuple(p for p in (a, a_prime, b, points_a, points_a_prime, points_b) if p is not None)
     folder = OutputFolder(out, protect=inputs)
     try:
@@ -334,7 +262,7 @@ def demo(
     from .demo import DemoSettings, run_demo
     from .report import headline, write_report
 
-    shown = not quiet and verbosity >= NORMAL
+    shown = not quiet and commands.verbosity >= commands.NORMAL
     settings = replace(DemoSettings.quick() if quick else DemoSettings(), mode=mode.value)
     if size is not None:
         if size < 64:

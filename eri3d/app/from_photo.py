@@ -53,7 +53,7 @@ from ..render.renderer import shared_renderer
 from ..render.scene import Scene, front_camera
 from ..texture.bake import TextureRatio
 from ..texture.wrinklemaps import CANONICAL_AMBIENT, CANONICAL_RIG, bake_wrinkle_maps, compose, creasing_blendshapes
-from .cli import detail
+from .commands import detail
 from .map3d import AUTO, VIEWS, _write_common, auto_landmarks
 
 MAX_PHOTO_PIXELS = 40_000_000

@@ -51,7 +51,7 @@ from ..render.renderer import shared_renderer
 from ..render.scene import Scene, default_scene, front_camera
 from ..texture.builtin import map_builtin
 from ..validate.scoring import compare_to_truth
-from .cli import app, detail, guarded, say
+from .commands import app, detail, guarded, say
 
 VIEWS = {"front": 0.0, "three_quarter": 35.0}
 FRAMES = ("local", "global")

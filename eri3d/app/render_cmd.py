@@ -41,7 +41,7 @@ from ..io.meshfiles import MeshData, read_mesh, welded_normals
 from ..io.outputs import OutputFolder
 from ..render.renderer import shared_renderer
 from ..render.scene import DEFAULT_AMBIENT, DEFAULT_LIGHTS, Scene, framing_camera, front_camera, lights_from_dict
-from .cli import app, detail, guarded, say, warn
+from .commands import app, detail, guarded, say, warn
 
 __all__ = ["textured_mesh", "read_lights", "RENDER_FILES", "MAX_RENDER_SIDE", "MAX_LIGHTS_FILE_BYTES"]
 

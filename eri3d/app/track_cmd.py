@@ -51,7 +51,7 @@ from ..errors import InputError
 from ..faces.driver import DEFAULT_DRIVER, load_driver_calibration, weights_from_scores
 from ..faces.model import load_face_model
 from ..io.images import read_image, write_text
-from .cli import app, guarded, say, warn
+from .commands import app, guarded, say, warn
 from .from_photo import MAX_PHOTO_PIXELS
 
 TRACK_DRIVERS = ("raw", "calibrated")

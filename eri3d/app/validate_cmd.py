@@ -18,7 +18,7 @@ from pathlib import Path
 import typer
 
 from ..io.outputs import OutputFolder
-from .cli import app, guarded
+from .commands import app, guarded
 
 EXIT_FAILED = 1
 

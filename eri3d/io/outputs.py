@@ -13,6 +13,10 @@ Every command that writes files (``map2d``, ``map3d``, ``demo``, ...) goes throu
   file; the next run completes it. Stale staging folders of earlier interrupted runs are
   removed by the next run on the same folder.
 * A path listed in ``protect`` (the inputs of the run) is never written.
+* A run that fails or is interrupted calls :meth:`abort`: the staged files are dropped,
+  and a folder the run created itself is removed again (a failed run leaves no empty
+  output folder behind). ``abort(keep=(...))`` commits the named files instead, for
+  diagnostics worth keeping when the work failed (e.g. a fit's report).
 """
 
 from __future__ import annotations
@@ -57,14 +61,27 @@ class OutputFolder:
         self._protect = {Path(p).resolve() for p in protect}
         if self.path.exists() and not self.path.is_dir():
             raise InputError(f"{self.path}: exists and is not a folder; expected an output folder")
+        self._created: list[Path] = []  # the folders this run made, deepest first (removed by abort)
+        missing = self.path.absolute()
+        while not missing.exists() and missing != missing.parent:
+            self._created.append(missing)
+            missing = missing.parent
         try:
             self.path.mkdir(parents=True, exist_ok=True)
             for stale in self.path.parent.glob(_STAGE_PREFIX + self.path.name + "-*"):
                 shutil.rmtree(stale, ignore_errors=True)
             self._stage = Path(tempfile.mkdtemp(prefix=f"{_STAGE_PREFIX}{self.path.name}-", dir=self.path.parent))
         except OSError as exc:
+            self._remove_created()
             raise InputError(f"{self.path}: cannot create or write the output folder ({exc.strerror or exc})") from None
         self._names: list[str] = []
+
+    def _remove_created(self) -> None:
+        for folder in self._created:  # deepest first; stops at the first one not empty
+            try:
+                folder.rmdir()
+            except OSError:
+                break
 
     def _target(self, name: str) -> Path:
         if Path(name).name != name:
@@ -125,9 +142,22 @@ class OutputFolder:
         shutil.rmtree(self._stage, ignore_errors=True)
         return done
 
-    def abort(self) -> None:
-        """Drop everything staged; the folder is left as it was."""
-        shutil.rmtree(self._stage, ignore_errors=True)
+    def abort(self, keep=()) -> list[Path]:
+        """Drop everything staged, except the files named in ``keep`` (diagnostics of a
+        failed run), which are committed; returns their paths. With nothing kept, the
+        folder is left as it was: removed again if this run created it (and it is still
+        empty: another process may have written into it meanwhile)."""
+        keep = [n for n in self._names if n in set(keep) and (self._stage / n).is_file()]
+        done = []
+        try:
+            for name in keep:
+                os.replace(self._stage / name, self.path / name)
+                done.append(self.path / name)
+        finally:
+            shutil.rmtree(self._stage, ignore_errors=True)
+            if not done:
+                self._remove_created()
+        return done
 
     def __enter__(self) -> OutputFolder:
         return self
