@@ -384,3 +384,229 @@ def test_score_gives_per_expression_means_with_intervals_and_plots(reference, tm
     assert verify(out).ok  # scoring adds nothing the verification objects to
     result = CliRunner().invoke(app, ["dataset", "--score", str(out)])
     assert result.exit_code == 0 and "summary.md" in result.output
+
+
+# --- faults: temporaries, extra files, tampering, disk full, a run in progress ---------------------
+
+
+def _verify_cli(out: Path):
+    return CliRunner().invoke(app, ["dataset", "--verify", str(out)])
+
+
+def test_a_kill_during_the_final_writes_leaves_temporaries_only_inside_tmp(reference, cfg, tmp_path, monkeypatch):
+    out = tmp_path / "set"
+    shutil.copytree(reference, out)
+    real = os.replace
+
+    def killed(src, dst):  # the run dies just before the card's rename
+        if Path(dst).name == layout.CARD:
+            raise KeyboardInterrupt
+        real(src, dst)
+
+    monkeypatch.setattr(os, "replace", killed)
+    with pytest.raises(KeyboardInterrupt):
+        generate(out, N, SEED, cfg)
+    monkeypatch.setattr(os, "replace", real)
+    assert [p.name for p in out.iterdir() if p.name.endswith(".tmp")] == []  # nothing at the top
+    assert any(p.name.startswith(layout.CARD) for p in (out / layout.TMP).iterdir())
+    assert any(p.startswith(layout.TMP) for p in verify(out).problems)
+    # an older version's temporary at the top: flagged, and removed by the next run
+    (out / f".{layout.CONTACT_SHEET}.4242.tmp").write_bytes(b"half a png")
+    assert any(p.startswith(f".{layout.CONTACT_SHEET}.4242.tmp: not part") for p in verify(out).problems)
+    report = generate(out, N, SEED, cfg)
+    assert report.kept == N and report.removed == [f".{layout.CONTACT_SHEET}.4242.tmp"]
+    assert verify(out).ok
+    assert_same_set(out, reference)
+
+
+def test_write_atomically_keeps_the_old_bytes_when_killed_mid_write(tmp_path, monkeypatch):
+    target = tmp_path / layout.CARD
+    target.write_bytes(b"old card")
+    real = layout._write_durably
+
+    def torn(path, data):  # half the bytes reach the disk, then the process dies
+        real(path, data[: len(data) // 2])
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(layout, "_write_durably", torn)
+    with pytest.raises(KeyboardInterrupt):
+        layout.write_atomically(target, b"the new card, longer")
+    assert target.read_bytes() == b"old card"
+    assert sorted(p.name for p in tmp_path.iterdir()) == [layout.TMP, layout.CARD]
+
+
+def test_sample_files_and_folders_are_fsynced_before_they_count(cfg, tmp_path, monkeypatch):
+    """Power-loss safety: every sample file, its folder and ``samples/`` are fsync'ed before
+    the record is appended, and the manifest after it."""
+    synced: list[str] = []
+    real = os.fsync
+
+    def recording(fd):
+        synced.append(os.readlink(f"/proc/self/fd/{fd}"))
+        real(fd)
+
+    if not Path("/proc/self/fd").is_dir():  # pragma: no cover - Linux only
+        pytest.skip("needs /proc/self/fd to name the synced files")
+    monkeypatch.setattr(os, "fsync", recording)
+    out = tmp_path / "set"
+    generate(out, 1, SEED, cfg)
+    record = layout.read_manifest(out).records[0]
+    names = [Path(e["path"]).name for e in record["files"]]
+    stage = [Path(p) for p in synced if f"/{layout.TMP}/000000-" in p]
+    assert {p.name for p in stage if p.parent.name.startswith("000000-")} == set(names)  # every file
+    assert any(p.name.startswith("000000-") and p.parent.name == layout.TMP for p in stage)  # its folder
+    assert str(out / layout.SAMPLES) in synced
+    last_file = max(i for i, p in enumerate(synced) if f"/{layout.TMP}/000000-" in p)
+    assert str(out / layout.MANIFEST) in synced[last_file:]
+
+
+def test_extra_files_in_samples_are_named_by_verify_and_removed_on_resume(reference, cfg, tmp_path):
+    out = tmp_path / "set"
+    shutil.copytree(reference, out)
+    extra = ["samples/000002/notes.txt", "samples/000002/sub/deep.txt", "samples/stray.txt", "samples/000099/x.png"]
+    for rel in extra:
+        (out / rel).parent.mkdir(parents=True, exist_ok=True)
+        (out / rel).write_text("not part of the set")
+    problems = verify(out).problems
+    for named in ("samples/000002/notes.txt", "samples/000002/sub/", "samples/stray.txt", "samples/000099"):
+        assert any(p.startswith(named) and "not listed" in p for p in problems), (named, problems)
+    result = CliRunner().invoke(
+        app, ["dataset", "--out", str(out), "--n", str(N), "--seed", str(SEED), "--config", str(out / layout.CONFIG)]
+    )
+    assert result.exit_code == 0, result.output
+    assert "0 made, 5 kept" in result.output and "removed 4 entries" in result.stderr
+    assert verify(out).ok and _verify_cli(out).exit_code == 0
+    assert_same_set(out, reference)
+
+
+def _edit_record(out: Path, index: int, edit) -> None:
+    found = layout.read_manifest(out).records
+    edit(found[index])
+    (out / layout.MANIFEST).write_text("".join(layout.record_line(found[i]) for i in sorted(found)))
+
+
+@pytest.mark.parametrize(
+    "damage, named",
+    [
+        (lambda out: _edit_record(out, 1, lambda r: r.update(label="smile" if r["label"] != "smile" else "sad")),
+         "record 000001: label"),
+        (lambda out: _edit_record(out, 2, lambda r: r["parameters"]["camera"].update(yaw_deg=1.25)),
+         "record 000002: parameters"),
+        (lambda out: _edit_record(out, 3, lambda r: r.update(id="000004")), "record 000003: id"),
+        (lambda out: (out / layout.MANIFEST).write_text(
+            "".join(reversed((out / layout.MANIFEST).read_text().splitlines(keepends=True)))),
+         f"{layout.MANIFEST}: not in the form"),
+        (lambda out: (out / layout.MANIFEST).write_text((out / layout.MANIFEST).read_text().replace(":", ": ", 1)),
+         f"{layout.MANIFEST}: not in the form"),
+        (lambda out: _flip(out / layout.CONTACT_SHEET), f"{layout.CONTACT_SHEET}: differs"),
+        (lambda out: _flip(out / layout.CARD), f"{layout.CARD}: differs"),
+        (lambda out: (out / layout.CONTACT_SHEET).unlink(), f"{layout.CONTACT_SHEET}: missing"),
+        (lambda out: _flip(out / layout.CONFIG), f"{layout.CONFIG}: differs"),
+        (lambda out: _flip(out / layout.SCHEMA), f"{layout.SCHEMA}: differs"),
+        (lambda out: _edit_record(out, 0, lambda r: r.update(generator={**r["generator"], "version": "0.0.1"})),
+         "record 000000: generator"),
+    ],
+)  # fmt: skip
+def test_tampering_is_named_by_verify_and_repaired_on_resume(reference, cfg, tmp_path, damage, named):
+    out = tmp_path / "set"
+    shutil.copytree(reference, out)
+    damage(out)
+    report = verify(out)
+    assert any(named in p for p in report.problems), report.problems
+    assert _verify_cli(out).exit_code == 2
+    generate(out, N, SEED, cfg)
+    assert verify(out).ok
+    assert_same_set(out, reference)
+
+
+def _flip(path: Path) -> None:
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= 0x01
+    path.write_bytes(bytes(data))
+
+
+def test_resume_takes_the_last_record_of_an_index_and_checks_its_generator(reference, cfg, tmp_path):
+    out = tmp_path / "set"
+    shutil.copytree(reference, out)
+    lines = (out / layout.MANIFEST).read_text().splitlines(keepends=True)
+    stale = json.loads(lines[0])
+    stale["files"][0]["sha256"] = "0" * 64  # an older record of sample 0, appended before the good one
+    (out / layout.MANIFEST).write_text(layout.record_line(stale) + "".join(lines))
+    report = generate(out, N, SEED, cfg)
+    assert (report.made, report.kept) == (0, N)  # the later, valid record counts
+    _edit_record(out, 4, lambda r: r.update(generator={**r["generator"], "version": "0.0.1"}))
+    report = generate(out, N, SEED, cfg)
+    assert (report.made, report.kept) == (1, N - 1)  # another generator's sample is made again
+    assert_same_set(out, reference)
+
+
+def test_disk_full_names_the_file_and_a_failed_first_run_leaves_no_folder(cfg, tmp_path, monkeypatch):
+    import errno
+
+    real = layout.open if hasattr(layout, "open") else open
+
+    def full_on_npz(path, mode="r", *args, **kwargs):  # the disk fills up while the first sample is written
+        if Path(path).name == "arrays.npz" and "w" in mode:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(path, mode, *args, **kwargs)
+
+    monkeypatch.setattr(layout, "open", full_on_npz, raising=False)
+    (tmp_path / "tiny.json").write_text(json.dumps(TINY))
+    out = tmp_path / "set"
+    result = CliRunner().invoke(
+        app, ["dataset", "--out", str(out), "--n", "2", "--config", str(tmp_path / "tiny.json")]
+    )
+    assert result.exit_code == 2
+    line = result.stderr.strip().splitlines()[-1]
+    assert line.startswith(f"eri3d: error: {out.resolve()}/") and line.endswith("arrays.npz: No space left on device")
+    assert not out.exists()  # the run made the folder and no sample: nothing left
+
+
+def test_an_os_error_keeps_its_file_name_across_processes():
+    import errno
+    import pickle
+
+    err = pickle.loads(pickle.dumps(OSError(errno.ENOSPC, "No space left on device", "/data/set/manifest.jsonl")))
+    assert (err.errno, err.filename) == (errno.ENOSPC, "/data/set/manifest.jsonl")
+
+
+def test_verify_during_a_run_says_a_run_is_in_progress(reference, tmp_path):
+    from eri3d.dataset.run import _locked
+
+    out = tmp_path / "set"
+    shutil.copytree(reference, out)
+    (out / layout.TMP).mkdir()
+    with _locked(out.resolve()):
+        result = _verify_cli(out)
+    assert result.exit_code == 2 and "a run is in progress" in result.stderr and "unfinished" not in result.output
+    result = _verify_cli(out)  # the run is gone, its .tmp is left: unfinished
+    assert result.exit_code == 2 and "left by an unfinished run" in result.output
+
+
+def test_verify_refuses_an_absurd_header_and_streams_a_large_manifest(reference, tmp_path):
+    import tracemalloc
+
+    out = tmp_path / "set"
+    shutil.copytree(reference, out)
+    head = json.loads((out / layout.HEADER).read_text())
+    (out / layout.HEADER).write_text(json.dumps({**head, "n": 10**12}))
+    with pytest.raises(InputError, match="n = 1000000000000"):
+        verify(out)
+    result = CliRunner().invoke(app, ["dataset", "--out", str(out), "--n", "10"])
+    assert result.exit_code == 2 and "n = 1000000000000" in result.stderr
+    # 20000 records (copies of the real ones under other indices): memory stays flat
+    many = 20000
+    (out / layout.HEADER).write_text(json.dumps({**head, "n": many}))
+    lines = (out / layout.MANIFEST).read_text().splitlines()
+    with open(out / layout.MANIFEST, "w") as fh:
+        for i in range(many):
+            rec = json.loads(lines[i % N])
+            rec["index"], rec["id"] = i, f"{i:06d}"
+            fh.write(layout.record_line(rec))
+    size = (out / layout.MANIFEST).stat().st_size
+    tracemalloc.start()
+    report = verify(out)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert report.samples == many and len(report.problems) + report.more > many - N
+    assert peak < size / 4, f"verify held {peak / 1e6:.1f} MB for a {size / 1e6:.1f} MB manifest"

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -39,9 +40,20 @@ from ..io.images import to_uint8_srgb
 from ..io.outputs import OutputFolder
 from ..render.renderer import shared_renderer
 from ..render.scene import Scene, front_camera
+from ..texture.rasterize import MAX_SIZE as MAX_TEXTURE_SIZE
 from ..texture.wrinklemaps import CANONICAL_AMBIENT, CANONICAL_RIG, bake_wrinkle_maps, compose
-from .commands import app, guarded, say
+from .commands import app, check_choice, check_range, guarded, say
 from .from_photo import psnr_or_none
+from .render_cmd import MAX_RENDER_SIDE
+
+COMPOSE_MODES = ("product", "saturating")
+
+
+def check_options(*, mode: str, texture_size: int, subdivisions: int) -> None:
+    """The wrinkle-map options every command takes, checked before any baking."""
+    check_choice("--mode", mode, COMPOSE_MODES)
+    check_range("--texture-size", texture_size, 8, MAX_TEXTURE_SIZE, "texels")
+    check_range("--subdivisions", subdivisions, 0, 3)
 
 
 def read_track(path: Path, names) -> tuple[list[str], list[dict]]:
@@ -92,10 +104,11 @@ def animate_track(
     """Render the track (see the module docstring); returns the scores document."""
     if target not in IDENTITIES:
         raise InputError(f"--target: unknown identity {target!r}; valid: {', '.join(IDENTITIES)}")
-    if size < 64 or size % 16:
-        raise InputError(f"--size: {size}; expected a multiple of 16, at least 64 (H.264 blocks)")
-    if not fps > 0:
-        raise InputError(f"--fps: {fps}; expected a positive frame rate")
+    if not 64 <= size <= MAX_RENDER_SIDE or size % 16:
+        raise InputError(f"--size: {size}; expected a multiple of 16 in 64..{MAX_RENDER_SIDE} (H.264 blocks)")
+    if not (math.isfinite(fps) and 0 < fps <= 1000):
+        raise InputError(f"--fps: {fps}; expected a frame rate in (0, 1000]")
+    check_options(mode=mode, texture_size=texture_size, subdivisions=subdivisions)  # before minutes of baking
     model = load_face_model()
     times, frames = read_track(track, model.blendshape_names)
     if max_frames:
@@ -294,8 +307,8 @@ def wrinklemaps(
 
     if target not in IDENTITIES:
         raise InputError(f"--target: unknown identity {target!r}; valid: {', '.join(IDENTITIES)}")
-    if mode not in ("product", "saturating"):
-        raise InputError(f"--mode: {mode!r}; expected 'product' or 'saturating'")
+    check_options(mode=mode, texture_size=texture_size, subdivisions=subdivisions)
+    check_range("--mesh-subdivisions", mesh_subdivisions, 0, 3)
     folder = OutputFolder(out, last="viewer.html")
     try:
         model = load_face_model()

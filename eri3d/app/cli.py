@@ -43,6 +43,9 @@ from .commands import (  # noqa: F401  (re-exported: the names commands and test
 )
 from .results import stage_mapping
 
+VERIFY_SHOWN = 50
+"""``dataset --verify`` lists this many problems, then counts the rest."""
+
 
 class RatioMode(str, Enum):
     luma = "luma"
@@ -167,15 +170,16 @@ def map2d(
         _check_sizes((a, a_prime, b), max_pixels)
         images = {p: read_image(p) for p in (a, a_prime, b)}
         detail("read " + ", ".join(f"{p} ({im.shape[1]}x{im.shape[0]})" for p, im in images.items()))
+        given = {role: _load_points(pts, images[image].shape, image) for role, image, pts, _ in roles if pts}
         points, labels, detected = [], [], []
-        if detect_names:
+        if detect_names:  # after the given files were checked: loading the model takes seconds
             from ..io.detect import FaceLandmarker
 
             landmarker = FaceLandmarker()  # one model load for all images; closed explicitly below
         try:
             for role, image, pts, option in roles:
                 if pts is not None:
-                    points.append(_load_points(pts, images[image].shape, image))
+                    points.append(given[role])
                     labels.append(str(pts))
                     continue
                 found = landmarker.detect(images[image], name=str(image))
@@ -343,8 +347,10 @@ def dataset(
 
         report = verify_set(verify)
         if not report.ok:
-            lines = "\n  ".join(report.problems)
-            raise InputError(f"{verify}: {len(report.problems)} problem(s):\n  {lines}")
+            shown = report.problems[:VERIFY_SHOWN]
+            hidden = len(report.problems) - len(shown) + report.more
+            lines = "\n  ".join(shown + ([f"... and {hidden} more"] if hidden else []))
+            raise InputError(f"{verify}: {len(report.problems) + report.more} problem(s):\n  {lines}")
         typer.echo(f"{verify}: ok, {report.samples} samples, {report.files} files match their sha256")
         return
     if score is not None:
@@ -363,10 +369,17 @@ def dataset(
         Console().print(table)
         typer.echo("wrote " + ", ".join(str(p) for p in report.written))
         return
+    from ..dataset.layout import MAX_N
+
     if n is None:
         raise InputError("dataset: --out needs --n N (the number of samples)")
+    check_range("--n", n, 1, MAX_N, "samples")
+    if seed < 0:
+        raise InputError(f"--seed: {seed}; expected an integer >= 0")
     if workers is not None and scheduler is not None:
         raise InputError("dataset: give --workers (local processes) or --scheduler (a Dask cluster), not both")
+    if workers is not None and workers < 1:
+        raise InputError(f"--workers: {workers}; expected at least 1 local process")
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
@@ -388,8 +401,12 @@ def dataset(
             raise InputError("--scheduler needs Dask: pip install 'eri3d[cluster]'") from None
         try:
             client = Client(scheduler, timeout="20s")
-        except OSError as exc:
-            raise InputError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+        except Exception as exc:  # distributed raises OSError, ValueError, TypeError, ... for bad addresses
+            why = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+            raise InputError(
+                f"--scheduler: {scheduler!r}: cannot connect ({why}); expected a Dask scheduler address such as "
+                "tcp://host:8786"
+            ) from None
     rate = TextColumn("{task.fields[rate]}")
     columns = (
         TextColumn("samples"),
@@ -418,6 +435,9 @@ def dataset(
     finally:
         if client is not None:
             client.close()
+    if report.removed:
+        shown = ", ".join(report.removed[:5]) + (" ..." if len(report.removed) > 5 else "")
+        warn(f"removed {len(report.removed)} entries that were not part of the set: {shown}")
     peak = max(report.peak_rss_mb.values(), default=0.0)
     typer.echo(
         f"eri3d dataset: {report.n} samples in {report.out} ({report.made} made, {report.kept} kept) "

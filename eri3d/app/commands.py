@@ -71,7 +71,7 @@ class _OneLineUsageErrors(TyperGroup):
         except _click_errors.ClickException as exc:
             exc.show()
             sys.exit(exc.exit_code)
-        except _click_errors.Abort:
+        except typer.Abort:
             typer.echo("eri3d: aborted", err=True)
             sys.exit(1)
         sys.exit(code if isinstance(code, int) else 0)

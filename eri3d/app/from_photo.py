@@ -52,9 +52,11 @@ from ..io.pointfiles import load_mesh_landmarks, load_model_side
 from ..render.renderer import shared_renderer
 from ..render.scene import Scene, front_camera
 from ..texture.bake import TextureRatio
+from ..texture.rasterize import MAX_SIZE as MAX_TEXTURE_SIZE
 from ..texture.wrinklemaps import CANONICAL_AMBIENT, CANONICAL_RIG, bake_wrinkle_maps, compose, creasing_blendshapes
-from .commands import detail
+from .commands import check_choice, check_range, detail
 from .map3d import AUTO, VIEWS, _write_common, auto_landmarks
+from .render_cmd import MAX_RENDER_SIDE
 
 MAX_PHOTO_PIXELS = 40_000_000
 """Photos larger than this are refused from their header (the detector works at 256 px)."""
@@ -235,10 +237,10 @@ def animate_photo(
         raise InputError("--landmarks: only for a mesh --target, not a built-in identity")
     if source not in IDENTITIES and source != "default":
         raise InputError(f"--source: unknown identity {source!r}; valid: default, {', '.join(IDENTITIES)}")
-    if mode not in ("product", "saturating"):
-        raise InputError(f"--mode: {mode!r}; expected 'product' or 'saturating'")
-    if size < 64:
-        raise InputError(f"--size: {size}; expected at least 64 pixels")
+    check_choice("--mode", mode, ("product", "saturating"))
+    check_range("--size", size, 64, MAX_RENDER_SIDE // 3, "pixels (renders are supersampled 3x)")
+    check_range("--texture-size", texture_size, 8, MAX_TEXTURE_SIZE, "texels")
+    check_range("--subdivisions", subdivisions, 0, 3)
     if not 0.0 <= floor < 1.0:
         raise InputError(f"--floor: {floor}; expected a weight in [0, 1)")
     resolve_driver(driver, neutral, calibration)

@@ -50,8 +50,10 @@ from ..io.pointfiles import load_mesh_landmarks, load_model_side
 from ..render.renderer import shared_renderer
 from ..render.scene import Scene, default_scene, front_camera
 from ..texture.builtin import map_builtin
+from ..texture.rasterize import MAX_SIZE as MAX_TEXTURE_SIZE
 from ..validate.scoring import compare_to_truth
-from .commands import app, detail, guarded, say
+from .commands import app, check_range, detail, guarded, say
+from .render_cmd import MAX_RENDER_SIDE
 
 VIEWS = {"front": 0.0, "three_quarter": 35.0}
 FRAMES = ("local", "global")
@@ -154,8 +156,9 @@ def map3d(
         raise InputError(f"--expression: unknown expression {expression!r}; valid: {', '.join(EXPRESSIONS)}")
     if use not in ("shaded", "appearance"):
         raise InputError(f"--use: {use!r}; expected 'shaded' or 'appearance'")
-    if size < 64:
-        raise InputError(f"--size: {size}; expected at least 64 pixels")
+    check_range("--size", size, 64, MAX_RENDER_SIDE // 3, "pixels (renders are supersampled 3x)")
+    check_range("--texture-size", texture_size, 8, MAX_TEXTURE_SIZE, "texels")
+    check_range("--subdivisions", subdivisions, 0, 3)
     if user_mesh:
         _map_user_mesh(
             source, expression, Path(target), landmarks, out, use, texture_size, size, subdivisions, frames or "local"

@@ -50,7 +50,7 @@ from ..core.color import srgb_to_linear
 from ..errors import InputError
 from ..faces.driver import DEFAULT_DRIVER, load_driver_calibration, weights_from_scores
 from ..faces.model import load_face_model
-from ..io.images import read_image, write_text
+from ..io.images import check_writable, read_image, write_text
 from .commands import app, guarded, say, warn
 from .from_photo import MAX_PHOTO_PIXELS
 
@@ -181,6 +181,7 @@ def track_video(
     out = Path(out)
     if out.is_dir():
         raise InputError(f"--out: {out}: is a folder; expected a CSV file name, e.g. track.csv")
+    check_writable(out, "--out")  # before minutes of tracking
     model = load_face_model()
     names = model.blendshape_names
     cal = load_driver_calibration(calibration, names=names) if driver == "calibrated" else None

@@ -16,7 +16,7 @@ from . import layout
 from .config import SPEC, flat_keys
 from .sample import ARRAY_DOC
 
-__all__ = ["write_card", "contact_sheet", "SHEET_COLUMNS"]
+__all__ = ["write_card", "card_text", "card_files", "CardCounts", "contact_sheet", "SHEET_COLUMNS", "SHEET_ROWS"]
 
 SHEET_COLUMNS = (
     ("A", "A"),
@@ -31,13 +31,23 @@ TILE = 128
 LABEL_W, LABEL_H = 112, 22
 
 
+def card_files(root: Path, head: dict, records, first: list[dict]) -> dict[str, bytes]:
+    """The bytes of ``README.md`` and (with samples) ``contact_sheet.png`` of the set in
+    ``root``: ``records`` as :func:`card_text` takes them, ``first`` the records of the
+    first :data:`SHEET_ROWS` samples by index."""
+    files = {}
+    if first:
+        files[layout.CONTACT_SHEET] = encode_png(contact_sheet(Path(root), first))
+    files[layout.CARD] = card_text(head, records).encode()
+    return files
+
+
 def write_card(root: Path, head: dict, records: dict[int, dict]) -> None:
     """Write ``README.md`` and ``contact_sheet.png`` of the set in ``root`` (atomically)."""
     root = Path(root)
     first = [records[i] for i in sorted(records)[:SHEET_ROWS]]
-    if first:
-        layout.write_atomically(root / layout.CONTACT_SHEET, encode_png(contact_sheet(root, first)))
-    layout.write_atomically(root / layout.CARD, card_text(head, records).encode())
+    for name, data in card_files(root, head, records, first).items():
+        layout.write_atomically(root / name, data)
 
 
 def _label(img: np.ndarray, text: str, x: int, y: int, scale: float = 0.4) -> None:
@@ -82,21 +92,44 @@ def _get(config: dict, dotted: str):
     return config
 
 
-def _counts(values) -> str:
-    c = Counter(values)
+def _counts(c: Counter) -> str:
     return ", ".join(f"{k}: {v}" for k, v in sorted(c.items(), key=lambda kv: (-kv[1], str(kv[0]))))
 
 
-def card_text(head: dict, records: dict[int, dict]) -> str:
-    """The README of a set (Markdown)."""
+class CardCounts:
+    """What the card says about the samples, counted one sample's parameters at a time
+    (:meth:`add`), so a set of any size is summarised in constant memory."""
+
+    def __init__(self):
+        self.samples = 0
+        self.labels, self.identities, self.tones, self.lights = Counter(), Counter(), Counter(), Counter()
+        self.b_differs = 0
+
+    def add(self, params: dict) -> None:
+        self.samples += 1
+        self.labels[params["expression"]["label"]] += 1
+        for k in ("identity_a", "identity_b"):
+            self.identities[params[k]["name"] or "random blend"] += 1
+            self.tones[params[k]["tone"]] += 1
+        self.lights[len(params["lights_a"]["lights"])] += 1
+        self.b_differs += bool(params["lights_b_differ"])
+
+
+def card_text(head: dict, records) -> str:
+    """The README of a set (Markdown), from its header and its records (a dict index ->
+    record) or a :class:`CardCounts` of their parameters."""
+    if isinstance(records, CardCounts):
+        counts = records
+    else:
+        counts = CardCounts()
+        for i in sorted(records):
+            counts.add(records[i]["parameters"])
     config, n = head["config"], head["n"]
-    recs = [records[i] for i in sorted(records)]
-    params = [r["parameters"] for r in recs]
     gen = head["generator"]
     lines = [
         "# eri3d synthetic ground-truth set",
         "",
-        f"{len(recs)} of {n} samples, master seed {head['seed']}, made by {gen['name']} {gen['version']} "
+        f"{counts.samples} of {n} samples, master seed {head['seed']}, made by {gen['name']} {gen['version']} "
         f"(layout format {gen['format']}).",
         "",
         "```",
@@ -116,11 +149,11 @@ def card_text(head: dict, records: dict[int, dict]) -> str:
         "",
         "## Drawn in this set",
         "",
-        f"- expressions: {_counts(p['expression']['label'] for p in params)}",
-        f"- built-in identities: {_counts(p[k]['name'] or 'random blend' for p in params for k in ('identity_a', 'identity_b'))}",  # noqa: E501
-        f"- skin tones: {_counts(p[k]['tone'] for p in params for k in ('identity_a', 'identity_b'))}",
-        f"- lights per sample: {_counts(len(p['lights_a']['lights']) for p in params)}",
-        f"- B lit differently from A: {sum(p['lights_b_differ'] for p in params)} samples",
+        f"- expressions: {_counts(counts.labels)}",
+        f"- built-in identities: {_counts(counts.identities)}",
+        f"- skin tones: {_counts(counts.tones)}",
+        f"- lights per sample: {_counts(counts.lights)}",
+        f"- B lit differently from A: {counts.b_differs} samples",
         "",
         "## Parameter distributions",
         "",

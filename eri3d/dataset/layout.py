@@ -13,7 +13,7 @@
         arrays.npz            every array, lossless (float32 linear light, bool masks): numpy.load
         parameters.json       every parameter of the sample (enough to render it again)
         A.png ...             8-bit sRGB pictures for looking at
-      .tmp/                   work in progress (removed at the end of a run)
+      .tmp/                   work in progress, every temporary file (removed at the end of a run)
       .lock                   held by the run writing the folder
 
 Crash safety (a run may be killed at any instruction, or the machine may lose power):
@@ -23,10 +23,12 @@ Crash safety (a run may be killed at any instruction, or the machine may lose po
   is first renamed away) and ``samples/`` is fsync'ed: a sample folder is complete or absent;
 * only then is its record appended to ``manifest.jsonl`` (``O_APPEND``, one ``write``,
   fsync). A torn last line (power loss mid-append) does not parse and is ignored;
+* every other file (header, config, manifest, card) is replaced atomically through a
+  temporary file inside ``.tmp/``, so a killed run leaves no temporary file elsewhere;
 * on resume, a sample counts as done only if its record parses, matches the expected seed
-  and generator, and every file it lists has the recorded size and sha256; anything else
-  is regenerated. The manifest is rewritten (atomically: temp file, fsync, rename) with
-  the valid records, sorted by index, at the start and at the end of every run, so a
+  and generator, every file it lists has the recorded size and sha256 and its folder
+  holds nothing else; anything else is regenerated. The manifest is rewritten (atomically)
+  with the valid records, sorted by index, at the start and at the end of every run, so a
   finished set's manifest does not depend on the order samples were completed in.
 
 Determinism: file bytes depend only on the sample's parameters. NPZ files are zip archives
@@ -69,6 +71,13 @@ CONTACT_SHEET = "contact_sheet.png"
 SAMPLES = "samples"
 TMP = ".tmp"
 LOCK = ".lock"
+SCORES = "scores"  # written by ``eri3d dataset --score`` (eri3d.dataset.score)
+TOP_LEVEL = (HEADER, CONFIG, MANIFEST, SCHEMA, CARD, CONTACT_SHEET, SAMPLES, LOCK, SCORES)
+"""Every name a set may hold at its top level (``.tmp`` only while a run works)."""
+
+INDEX_DIGITS = 6
+MAX_N = 10**INDEX_DIGITS
+"""At most this many samples: sample folders are numbered with :data:`INDEX_DIGITS` digits."""
 
 PICTURES = {
     "A.png": "A",
@@ -89,7 +98,7 @@ EXTRA_PICTURES = {
 
 def sample_folder(index: int) -> str:
     """``samples/000012``: the folder of sample ``index``, relative to the dataset."""
-    return f"{SAMPLES}/{index:06d}"
+    return f"{SAMPLES}/{index:0{INDEX_DIGITS}d}"
 
 
 # --- file contents ------------------------------------------------------------------------
@@ -144,6 +153,22 @@ def file_sha256(path: Path) -> str:
 # --- durable writes -------------------------------------------------------------------------
 
 
+class _naming:
+    """Re-raise an OS error (disk full, no permission) naming ``path``: the message a user
+    sees is ``<path>: No space left on device``, never an unnamed error or a temporary file."""
+
+    def __init__(self, path: Path):
+        self.path = path
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is not None and issubclass(exc_type, OSError) and exc.filename is None:
+            raise OSError(exc.errno, exc.strerror or str(exc), str(self.path)) from None
+        return False
+
+
 def _fsync_dir(path: Path) -> None:
     fd = os.open(path, os.O_RDONLY)
     try:
@@ -153,19 +178,24 @@ def _fsync_dir(path: Path) -> None:
 
 
 def _write_durably(path: Path, data: bytes) -> None:
-    with open(path, "wb") as fh:
+    with _naming(path), open(path, "wb") as fh:
         fh.write(data)
         fh.flush()
         os.fsync(fh.fileno())
 
 
 def write_atomically(path: Path, data: bytes) -> None:
-    """Write ``path`` so that it holds the old or the new bytes, never a mix (temp file,
-    fsync, rename, fsync of the folder)."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    """Write ``path`` (a file at the top of a set) so that it holds the old or the new
+    bytes, never a mix: a temporary file in the set's ``.tmp/``, fsync, rename, fsync of
+    the folder. A run killed meanwhile leaves the temporary only inside ``.tmp/``."""
+    path = Path(path)
+    tmp_root = path.parent / TMP
+    tmp_root.mkdir(exist_ok=True)
+    tmp = tmp_root / f"{path.name}.{os.getpid()}.tmp"
     _write_durably(tmp, data)
-    os.replace(tmp, path)
-    _fsync_dir(path.parent)
+    with _naming(path):
+        os.replace(tmp, path)
+        _fsync_dir(path.parent)
 
 
 _counter = iter(range(1 << 62))
@@ -217,12 +247,14 @@ def record_line(record: dict) -> str:
 
 def append_record(root: Path, record: dict) -> None:
     """Append one record to the manifest: one ``write`` with ``O_APPEND``, then fsync."""
-    fd = os.open(Path(root) / MANIFEST, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
-    try:
-        os.write(fd, record_line(record).encode())
-        os.fsync(fd)
-    finally:
-        os.close(fd)
+    path = Path(root) / MANIFEST
+    with _naming(path):
+        fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        try:
+            os.write(fd, record_line(record).encode())
+            os.fsync(fd)
+        finally:
+            os.close(fd)
 
 
 def rewrite_manifest(root: Path, records: dict[int, dict]) -> None:
@@ -241,22 +273,35 @@ class ManifestRead:
     duplicates: list[int]
 
 
-def read_manifest(root: Path) -> ManifestRead:
+def iter_manifest(root: Path):
+    """Stream the manifest: ``(line number, line bytes, record or None)`` for each non-empty
+    line, ``None`` where the line does not parse as a record with an integer index. Reads
+    one line at a time, whatever the manifest's size."""
     path = Path(root) / MANIFEST
-    records, bad, dup = {}, [], []
     if not path.exists():
-        return ManifestRead(records, bad, dup)
-    for number, line in enumerate(path.read_bytes().split(b"\n"), start=1):
-        if not line.strip():
-            continue
-        try:
-            rec = json.loads(line)
-            index = rec["index"]
-            if not isinstance(rec, dict) or not isinstance(index, int):
-                raise ValueError
-        except (ValueError, KeyError, TypeError):
+        return
+    with open(path, "rb") as fh:
+        for number, line in enumerate(fh, start=1):
+            if not line.strip():
+                continue
+            try:
+                rec = json.loads(line)
+                if not isinstance(rec, dict) or not isinstance(rec["index"], int) or isinstance(rec["index"], bool):
+                    raise ValueError
+            except (ValueError, KeyError, TypeError):
+                rec = None
+            yield number, line, rec
+
+
+def read_manifest(root: Path) -> ManifestRead:
+    """Every record of the manifest: the last one of an index wins (a record appended later
+    is the newer one)."""
+    records, bad, dup = {}, [], []
+    for number, _, rec in iter_manifest(root):
+        if rec is None:
             bad.append(number)
             continue
+        index = rec["index"]
         if index in records:
             dup.append(index)
         records[index] = rec
@@ -301,12 +346,50 @@ def file_problems(root: Path, record: dict) -> list[str]:
     return out
 
 
+def unlisted_files(root: Path, record: dict) -> list[str]:
+    """Entries of the sample folder of ``record`` that its record does not list (a sample's
+    files lie directly in its folder, so any sub-folder is unlisted, shown with a trailing
+    ``/``), as paths relative to the set."""
+    folder = Path(root) / sample_folder(record["index"])
+    if not folder.is_dir():
+        return []
+    files = record.get("files")
+    listed = {e.get("path") for e in files if isinstance(e, dict)} if isinstance(files, list) else set()
+    out = []
+    with os.scandir(folder) as entries:
+        for entry in entries:
+            rel = f"{sample_folder(record['index'])}/{entry.name}"
+            if entry.is_dir(follow_symlinks=False):
+                out.append(rel + "/")
+            elif rel not in listed or not entry.is_file(follow_symlinks=False):
+                out.append(rel)
+    return sorted(out)
+
+
 def is_done(root: Path, record: dict | None, seed: int) -> bool:
     """A sample is done when its record has the expected seed and generator, lists files,
-    and every file checks out against its size and sha256."""
+    every file checks out against its size and sha256, and its folder holds nothing else."""
     if record is None or record.get("seed") != seed or record.get("generator") != GENERATOR:
         return False
-    return bool(record.get("files")) and not file_problems(root, record)
+    return bool(record.get("files")) and not file_problems(root, record) and not unlisted_files(root, record)
+
+
+def run_in_progress(root: Path) -> bool:
+    """Whether a run holds the set's ``.lock`` now (a shared ``flock`` is refused)."""
+    import fcntl
+
+    path = Path(root) / LOCK
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return False
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return True
+    finally:
+        os.close(fd)  # closing releases a lock this took
+    return False
 
 
 # --- the header -------------------------------------------------------------------------------
@@ -326,6 +409,13 @@ def read_header(root: Path) -> dict | None:
             raise ValueError
     except ValueError:
         raise InputError(f"{path}: not an eri3d dataset header (unreadable JSON or keys missing)") from None
+    for key, low, high in (("n", 1, MAX_N), ("seed", 0, None)):
+        v = head[key]
+        if isinstance(v, bool) or not isinstance(v, int) or v < low or (high is not None and v > high):
+            raise InputError(
+                f"{path}: {key} = {v!r}; expected an integer in {low}..{high if high is not None else ''}"
+                " (a damaged or hand-edited header)"
+            )
     return head
 
 

@@ -26,6 +26,7 @@ import concurrent.futures
 import functools
 import multiprocessing
 import os
+import re
 import resource
 import shutil
 import sys
@@ -52,13 +53,16 @@ class RunReport:
     """What a :func:`generate` call did: ``made`` samples this run (``kept`` were already
     complete), in ``seconds``; ``peak_rss_mb`` maps each worker process id to its peak
     resident memory (MB) as it reported it; ``sample_seconds`` / ``sample_cpu_seconds``
-    are the wall and CPU times of each sample made, in completion order."""
+    are the wall and CPU times of each sample made, in completion order; ``removed`` the
+    entries that were not part of the set (relative paths: files left in sample folders,
+    temporaries of an older version), removed so that the set verifies."""
 
     out: Path
     n: int
     made: int
     kept: int
     seconds: float
+    removed: list[str] = field(default_factory=list)
     peak_rss_mb: dict[int, float] = field(default_factory=dict)
     sample_seconds: list[float] = field(default_factory=list)
     sample_cpu_seconds: list[float] = field(default_factory=list)
@@ -123,16 +127,29 @@ def generate(
         dataset, holds a dataset of another seed, config or generator, or is being written
         by another run.
     """
-    _check_int("n", n, 1)
+    _check_int("n", n, 1, layout.MAX_N)
     _check_int("seed", seed, 0)
     _check_int("workers", workers, 1)
     config = resolve_config(config)  # idempotent on a resolved config; checks a hand-made one
     start = time.perf_counter()
     root = Path(out).resolve()
+    created = not root.exists()
+    report = RunReport(root, n, 0, 0, 0.0)
+    try:
+        _run(root, n, seed, config, workers, client, progress, report)
+    except BaseException:
+        if created and report.made == 0 and root.is_dir():  # a failed first run leaves no folder behind
+            shutil.rmtree(root, ignore_errors=True)
+        raise
+    report.seconds = time.perf_counter() - start
+    return report
+
+
+def _run(root: Path, n: int, seed: int, config: dict, workers: int, client, progress, report: RunReport) -> None:
     with _locked(root):
         _prepare(root, n, seed, config)
-        records, todo = _plan(root, n, seed)
-        report = RunReport(root, n, 0, n - len(todo), 0.0)
+        records, todo = _plan(root, n, seed, config, report.removed)
+        report.kept = n - len(todo)
         if progress:
             progress(n - len(todo), n)
 
@@ -160,13 +177,12 @@ def generate(
 
         write_card(root, layout.read_header(root), records)
         shutil.rmtree(root / layout.TMP, ignore_errors=True)
-    report.seconds = time.perf_counter() - start
-    return report
 
 
-def _check_int(name: str, value, minimum: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise InputError(f"{name}: {value!r}; expected an integer >= {minimum}")
+def _check_int(name: str, value, minimum: int, maximum: int | None = None) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum or (maximum and value > maximum):
+        expected = f"an integer in {minimum}..{maximum}" if maximum else f"an integer >= {minimum}"
+        raise InputError(f"{name}: {value!r}; expected {expected}")
 
 
 class _locked:
@@ -217,21 +233,49 @@ def _prepare(root: Path, n: int, seed: int, config: dict) -> None:
             layout.write_atomically(root / name, text)
 
 
-def _plan(root: Path, n: int, seed: int) -> tuple[dict[int, dict], list[int]]:
-    """The records of complete samples (each file checked against its sha256) and the
-    indices still to make; rewrites the manifest with only the former, and clears
-    ``.tmp`` (left by a killed run)."""
+_OLD_TEMPORARY = re.compile(r"^\..+\.\d+\.tmp$")
+"""``.<name>.<pid>.tmp``: where an older version put the temporaries of the top-level files."""
+
+
+def _plan(root: Path, n: int, seed: int, config: dict, removed: list[str]) -> tuple[dict[int, dict], list[int]]:
+    """The records of complete samples (each file checked against its sha256, nothing else
+    in the folder, the record what the generator makes for its index) and the indices
+    still to make; rewrites the manifest with only the former, clears ``.tmp`` (left by a
+    killed run) and removes what is not part of the set from ``samples/`` and older
+    versions' temporaries from the top (named in ``removed``)."""
     shutil.rmtree(root / layout.TMP, ignore_errors=True)
+    for name in sorted(os.listdir(root)):
+        if _OLD_TEMPORARY.match(name) and (root / name).is_file():
+            os.unlink(root / name)
+            removed.append(name)
     found = layout.read_manifest(root).records
     records, todo = {}, []
     for index in range(n):
         record = found.get(index)
-        if layout.is_done(root, record, sample_seed(seed, index)):
+        for rel in layout.unlisted_files(root, record) if record is not None else ():
+            path = root / rel.rstrip("/")
+            shutil.rmtree(path) if rel.endswith("/") else os.unlink(path)
+            removed.append(rel)
+        if layout.is_done(root, record, sample_seed(seed, index)) and _as_generated(record, config):
             records[index] = record
         else:
             todo.append(index)
+    samples = root / layout.SAMPLES
+    if samples.is_dir():
+        folders = {layout.sample_folder(i).split("/")[1] for i in range(n)}
+        for name in sorted(os.listdir(samples)):
+            if name not in folders or not (samples / name).is_dir():
+                path = samples / name
+                shutil.rmtree(path) if path.is_dir() and not path.is_symlink() else os.unlink(path)
+                removed.append(f"{layout.SAMPLES}/{name}")
     layout.rewrite_manifest(root, records)
     return records, todo
+
+
+def _as_generated(record: dict, config: dict) -> bool:
+    """Whether ``record`` is the one the generator makes (an edited label or parameter is not)."""
+    seed = record["seed"]
+    return record == layout.make_record(record["index"], seed, draw_parameters(config, seed), record["files"])
 
 
 # --- local processes ------------------------------------------------------------------------

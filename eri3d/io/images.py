@@ -132,23 +132,48 @@ def _umask() -> int:
 
 
 def _atomic_write(path: Path, data: bytes, protect=()) -> Path:
+    """Write ``data`` to ``path`` through a temporary file in its folder and a rename. An
+    OS error (no permission, disk full) is raised naming ``path``, not the temporary file."""
     path = Path(path)
     resolved = path.resolve()
     for p in protect:
         if Path(p).resolve() == resolved:
             raise InputError(f"{path}: refusing to overwrite an input file; choose another output path")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    tmp = None
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp creates 0600; give the usual permissions
         os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
+    except BaseException as exc:
+        if tmp is not None and os.path.exists(tmp):
             os.unlink(tmp)
+        if isinstance(exc, OSError):
+            raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
         raise
     return path
+
+
+def check_writable(path, option: str) -> None:
+    """Refuse at once (before any work) an output file ``path`` that cannot be written:
+    its folder (or the nearest existing ancestor, where the folders will be made) is
+    probed with a temporary file. InputError naming ``option`` and the path."""
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(f"{option}: {path}: is a folder; expected a file name")
+    folder = path.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    try:
+        if not folder.is_dir():
+            raise NotADirectoryError(20, "not a folder", str(folder))
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{path.name}.", suffix=".probe")
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as exc:
+        raise InputError(f"{option}: {path}: cannot write there ({folder}: {exc.strerror or exc})") from None
 
 
 def to_uint8_srgb(image, *, linear: bool = True) -> np.ndarray:
