@@ -53,21 +53,22 @@ class VerifyReport:
 
 def _record_problems(record: dict, head: dict, config: dict) -> list[str]:
     """Where ``record`` differs from the one the generator makes for its index (its files
-    are checked against the disk, not here)."""
+    are checked against the disk, not here). The schema is consulted only to describe a
+    record that differs (the generator's records follow it)."""
     index = record["index"]
     where = f"{layout.MANIFEST} record {index:0{layout.INDEX_DIGITS}d}"
     seed = sample_seed(head["seed"], index)
-    problems = [f"{where}: {p}" for p in layout.schema_problems(record)]
     if record.get("seed") != seed:
-        problems.append(f"{where}: seed differs from the master seed's")
+        return [f"{where}: seed differs from the master seed's"]
     if record.get("generator") != head["generator"]:
-        problems.append(f"{where}: generator differs from {layout.HEADER}'s")
-    if problems:
-        return problems
+        return [f"{where}: generator differs from {layout.HEADER}'s"]
     try:
         expected = layout.make_record(index, seed, draw_parameters(config, seed), record.get("files"))
     except (InputError, KeyError, TypeError, ValueError) as exc:  # a header config this version cannot draw from
         return [f"{where}: cannot redraw its parameters from {layout.HEADER}'s config ({exc})"]
+    if record == expected:
+        return []
+    problems = [f"{where}: {p}" for p in layout.schema_problems(record)]
     changed = sorted(k for k in set(expected) | set(record) if record.get(k) != expected.get(k))
     if changed:
         problems.append(
