@@ -52,9 +52,28 @@ def _relighting_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+OPTIONAL_CHECKS = {"mitsuba": "reference"}
+"""Checks that run only with an extra installed (check key -> extra): skipped without it."""
+
+
+def _validation_summary(doc: dict) -> str:
+    """The summary line, and what a user without the optional extras sees instead."""
+    line = f"`eri3d validate --quick` as the demo runs it: {doc['summary']}"
+    ran = [c for c in doc["checks"] if c["key"] in OPTIONAL_CHECKS and c["status"] != "skipped"]
+    if ran:
+        n = {s: sum(c["status"] == s for c in doc["checks"] if c not in ran) for s in ("pass", "fail", "skipped")}
+        extras = ", ".join(sorted({f"`{OPTIONAL_CHECKS[c['key']]}`" for c in ran}))
+        names = ", ".join(f"`{c['key']}`" for c in ran)
+        line += (
+            f" (without the {extras} extra, {names} is skipped: {n['pass']} passed, {n['fail']} failed, "
+            f"{n['skipped'] + len(ran)} skipped)"
+        )
+    return line + "."
+
+
 def _validation_table(doc: dict) -> str:
     lines = [
-        f"`eri3d validate --quick` as the demo runs it: {doc['summary']}.",
+        _validation_summary(doc),
         "",
         "| check | equation | measured | value | expected | |",
         "|---|---|---|---:|---:|---|",
