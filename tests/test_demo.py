@@ -16,11 +16,26 @@ pytestmark = [pytest.mark.gl, pytest.mark.slow]
 
 
 @pytest.fixture(scope="module")
-def demo_out(tmp_path_factory):
+def demo_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("demo")
     result = CliRunner().invoke(app, ["demo", "--quick", "--out", str(out)])
     assert result.exit_code == 0, result.output
+    return out, result
+
+
+@pytest.fixture(scope="module")
+def demo_out(demo_run):
+    out, result = demo_run
     return out, result.output
+
+
+def test_a_piped_demo_prints_a_line_per_step_and_its_table_whole(demo_run):
+    _, result = demo_run
+    steps = [line for line in result.stderr.splitlines() if line.startswith("eri3d demo: [")]
+    total = DemoSettings.quick().steps()
+    assert len(steps) == total and steps[-1].startswith(f"eri3d demo: [{total}/{total}] "), steps[-3:]
+    table = [line for line in result.stdout.splitlines() if "frown_on_smile" in line]
+    assert table and "…" not in result.stdout  # not cut to 80 columns
 
 
 def test_demo_writes_every_figure_and_table(demo_out):

@@ -61,6 +61,19 @@ def test_map3d_writes_texture_mesh_renders_and_scores(tmp_path, use):
     scores = json.loads((out / "scores.json").read_text())["scores"]
     front = [r for r in scores if r["view"] == "front" and r["region"] == "expression"]
     assert front and front[0]["psnr_eri"] > front[0]["psnr_geometric"], front
+    # eri.npz: the ratio and its validity, False outside the UV layout (where the ratio is 1)
+    with np.load(out / "eri.npz") as eri:
+        ratio, valid = eri["ratio"], eri["valid"]
+    from eri3d.faces.model import load_face_model
+    from eri3d.texture import uv_rasterize
+
+    covered = uv_rasterize(load_face_model().mesh("diego", subdivisions=1), 256).coverage
+    assert valid.dtype == bool and valid.shape == covered.shape == ratio.shape[:2]
+    assert not np.any(valid & ~covered) and valid.sum() > 0.5 * covered.sum()
+    assert np.all(ratio[~valid] == 1.0) and np.any(np.abs(ratio[valid] - 1) > 0.01)
+    # progress when stderr is not a terminal: one line per stage
+    stages = [line for line in result.stderr.splitlines() if line.startswith("eri3d map3d: [")]
+    assert [s.split("]")[0] for s in stages] == ["eri3d map3d: [1/3", "eri3d map3d: [2/3", "eri3d map3d: [3/3"]
 
 
 def test_map3d_rejects_unknown_names(tmp_path):

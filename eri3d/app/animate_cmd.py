@@ -44,6 +44,7 @@ from ..texture.rasterize import MAX_SIZE as MAX_TEXTURE_SIZE
 from ..texture.wrinklemaps import CANONICAL_AMBIENT, CANONICAL_RIG, bake_wrinkle_maps, compose
 from .commands import app, check_choice, check_range, guarded, say
 from .from_photo import psnr_or_none
+from .progress import Progress
 from .render_cmd import MAX_RENDER_SIDE
 
 COMPOSE_MODES = ("product", "saturating")
@@ -114,7 +115,9 @@ def animate_track(
     if max_frames:
         times, frames = times[:max_frames], frames[:max_frames]
     folder = OutputFolder(out, last="scores.json")
+    progress = Progress("animate", total=1 + len(frames), remaining=True).start()
     try:
+        progress.begin(f"baking {target}'s wrinkle maps ({texture_size}^2 texels)")
         t0 = time.perf_counter()
         maps = bake_wrinkle_maps(model, target, size=texture_size, subdivisions=subdivisions)
         bake_s = time.perf_counter() - t0
@@ -164,8 +167,10 @@ def animate_track(
                     }
                 )
                 writer.append_data(to_uint8_srgb(np.concatenate([gd, ed, td], axis=1), linear=False))
+                progress.advance(f"frame {k + 1} of {len(frames)}")
         finally:
             writer.close()
+        progress.stop()
         render_s = time.perf_counter() - t1
         folder.adopt_staged()
         doc = {
@@ -191,6 +196,7 @@ def animate_track(
         }
         folder.write_text("scores.json", json.dumps(doc, indent=2) + "\n")
     except BaseException:
+        progress.stop(finished=False)
         folder.abort()
         raise
     folder.commit()
@@ -310,9 +316,12 @@ def wrinklemaps(
     check_options(mode=mode, texture_size=texture_size, subdivisions=subdivisions)
     check_range("--mesh-subdivisions", mesh_subdivisions, 0, 3)
     folder = OutputFolder(out, last="viewer.html")
+    progress = Progress("wrinklemaps", total=2).start()
     try:
+        progress.begin(f"baking {target}'s wrinkle maps ({texture_size}^2 texels)")
         model = load_face_model()
         maps = bake_wrinkle_maps(model, target, size=texture_size, subdivisions=subdivisions)
+        progress.begin("exporting head.glb, the maps and the viewer")
         albedo = skin_albedo(model.identity_tone(target), size=texture_size, model=model)
         glb = encode_wrinkle_glb(model, maps, albedo=albedo, subdivisions=mesh_subdivisions, mode=mode)
         folder.write_bytes("head.glb", glb)
@@ -320,7 +329,9 @@ def wrinklemaps(
             folder.write_bytes(f"wrinkle_{k}.png", encode_png(im, linear=False))
         folder.write_text("blend.json", json.dumps(blend_description(maps, mode=mode), indent=2) + "\n")
         folder.write_text("viewer.html", wrinkle_viewer_html(glb, title=f"eri3d wrinkle maps: {target}"))
+        progress.stop()
     except BaseException:
+        progress.stop(finished=False)
         folder.abort()
         raise
     written = folder.commit()

@@ -39,8 +39,10 @@ from .commands import (  # noqa: F401  (re-exported: the names commands and test
     detail,
     guarded,
     say,
+    show_table,
     warn,
 )
+from .progress import Progress
 from .results import stage_mapping
 
 VERIFY_SHOWN = 50
@@ -259,8 +261,6 @@ def demo(
     """
     from dataclasses import replace
 
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
     from rich.table import Table
 
     from .demo import DemoSettings, run_demo
@@ -273,12 +273,9 @@ def demo(
             raise InputError(f"--size: {size}; expected at least 64 pixels")
         settings = replace(settings, size=size)
     folder = OutputFolder(out, last="index.html")  # checked before minutes of rendering
-    console = Console(stderr=True, quiet=not shown)
-    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
     try:
-        with Progress(*columns, console=console, transient=False, disable=not shown) as progress:
-            task = progress.add_task("rendering and mapping", total=settings.steps())
-            result = run_demo(settings, on_step=lambda label: progress.update(task, advance=1, description=label))
+        with Progress("demo", total=settings.steps(), enabled=shown, every=0) as progress:  # a line a step when piped
+            result = run_demo(settings, on_step=progress.advance)
         page = write_report(result, folder)
     except BaseException:
         folder.abort()
@@ -298,7 +295,7 @@ def demo(
                     for k in keys
                 ]
             )
-        Console().print(table)
+        show_table(table)
     say(f"eri3d demo: wrote the report {page.name} and its figures to {page.parent.resolve()}")
 
 
@@ -338,8 +335,6 @@ def dataset(
     """
     import time
 
-    from rich.console import Console
-
     modes = [name for name, v in (("--out", out), ("--verify", verify), ("--score", score)) if v is not None]
     if len(modes) != 1:
         raise InputError("dataset: give exactly one of --out DIR (make), --verify DIR or --score DIR")
@@ -367,7 +362,7 @@ def dataset(
             table.add_column(name, justify="left" if name in ("expression", "region") else "right")
         for e in report.summary:
             table.add_row(e["label"], e["region"], str(e["n"]), *(format_cell(e[key], d) for _, key, d in columns))
-        Console().print(table)
+        show_table(table)
         typer.echo("wrote " + ", ".join(str(p) for p in report.written))
         return
     from ..dataset.layout import MAX_N
@@ -381,15 +376,6 @@ def dataset(
         raise InputError("dataset: give --workers (local processes) or --scheduler (a Dask cluster), not both")
     if workers is not None and workers < 1:
         raise InputError(f"--workers: {workers}; expected at least 1 local process")
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
-
     from ..dataset.config import default_config, load_config
     from ..dataset.run import generate
 
@@ -408,29 +394,19 @@ def dataset(
                 f"--scheduler: {scheduler!r}: cannot connect ({why}); expected a Dask scheduler address such as "
                 "tcp://host:8786"
             ) from None
-    rate = TextColumn("{task.fields[rate]}")
-    columns = (
-        TextColumn("samples"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        rate,
-        TimeElapsedColumn(),
-        TimeRemainingColumn(),
-    )
-    console = Console(stderr=True)
     try:
-        with Progress(*columns, console=console) as progress:
-            task = progress.add_task("samples", total=n, rate="")
+        with Progress("dataset", total=n, remaining=True) as progress:
             start: dict = {}
 
             def on_progress(done: int, total: int) -> None:
                 now = time.perf_counter()
                 if not start:  # samples kept from an earlier run do not count towards the speed
                     start["at"] = (now, done)
-                    progress.reset(task, total=total, completed=done, rate="")
+                    progress.set(done, total, f"samples ({done} kept)" if done else "samples")
+                    return
                 t0, done0 = start["at"]
                 speed = (done - done0) / (now - t0) if done > done0 else 0.0
-                progress.update(task, completed=done, rate=f"{speed:.2f} samples/s" if speed else "")
+                progress.advance(f"samples, {speed:.2f} samples/s" if speed else "samples", done - progress.done)
 
             report = generate(out, n, seed, cfg, workers=workers or 1, client=client, progress=on_progress)
     finally:

@@ -40,6 +40,17 @@ def detail(message: str) -> None:
         typer.echo(f"eri3d: {message}", err=True)
 
 
+def show_table(table) -> None:
+    """Print a rich ``table`` on stdout (silenced by ``--quiet``): fitted to a terminal; at
+    its full width when stdout is not one, so a log or a pipe keeps every cell whole."""
+    from rich.console import Console
+
+    if verbosity < NORMAL:
+        return
+    console = Console()
+    (console if console.is_terminal else Console(width=10_000)).print(table)
+
+
 def warn(message: str) -> None:
     """A warning (stderr), shown even with ``--quiet``."""
     typer.echo(f"eri3d: warning: {message}", err=True)

@@ -56,6 +56,7 @@ from ..texture.rasterize import MAX_SIZE as MAX_TEXTURE_SIZE
 from ..texture.wrinklemaps import CANONICAL_AMBIENT, CANONICAL_RIG, bake_wrinkle_maps, compose, creasing_blendshapes
 from .commands import check_choice, check_range, detail
 from .map3d import AUTO, VIEWS, _write_common, auto_landmarks
+from .progress import Progress
 from .render_cmd import MAX_RENDER_SIDE
 
 MAX_PHOTO_PIXELS = 40_000_000
@@ -248,13 +249,16 @@ def animate_photo(
     inputs = [Path(photo)] + ([Path(neutral)] if neutral else []) + ([Path(target)] if user_mesh else [])
     inputs += [Path(landmarks)] if user_mesh and not auto else []
     inputs += [Path(calibration)] if calibration else []
-    model = load_face_model()
-    expr = read_photo_expression(photo, neutral, model, floor=floor, driver=driver, calibration=calibration)
     data = read_mesh(target) if user_mesh else None
     marks = AUTO if auto else load_mesh_landmarks(landmarks) if user_mesh else None
     side = load_model_side(landmarks) if user_mesh and not auto else None
     folder = OutputFolder(out, last="scores.json", protect=inputs)
+    progress = Progress("animate", total=2).start()
     try:
+        progress.begin(f"reading the expression of {Path(photo).name}")
+        model = load_face_model()
+        expr = read_photo_expression(photo, neutral, model, floor=floor, driver=driver, calibration=calibration)
+        progress.begin(f"baking the wrinkle maps and rendering {Path(target).name}")
         folder.write_png("detection.png", detection_picture(expr))
         folder.write_text(
             "weights.json",
@@ -281,7 +285,9 @@ def animate_photo(
         doc = {"photo": str(photo), "neutral_photo": str(neutral) if neutral else None, "target": str(target),
                "mode": mode, "driver": expr.driver["name"], "weights": expr.weights, **doc}  # fmt: skip
         folder.write_text("scores.json", json.dumps(doc, indent=2) + "\n")
+        progress.stop()
     except BaseException:
+        progress.stop(finished=False)
         folder.abort()
         raise
     doc["files"] = [p.name for p in folder.commit()]

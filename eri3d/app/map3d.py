@@ -53,6 +53,7 @@ from ..texture.builtin import map_builtin
 from ..texture.rasterize import MAX_SIZE as MAX_TEXTURE_SIZE
 from ..validate.scoring import compare_to_truth
 from .commands import app, check_range, detail, guarded, say
+from .progress import Progress
 from .render_cmd import MAX_RENDER_SIDE
 
 VIEWS = {"front": 0.0, "three_quarter": 35.0}
@@ -166,24 +167,28 @@ def map3d(
         return
     folder = OutputFolder(out, last="scores.json")
     try:
-        model = load_face_model()
-        result = map_builtin(
-            model,
-            source,
-            expression,
-            target,
-            default_scene(size),
-            use=use,
-            texture_size=texture_size,
-            subdivisions=subdivisions,
-        )
-        detail(f"mapped {source}'s {expression} onto {target} ({use}, {texture_size}^2 texture); writing files")
-        _write_common(folder, result)
-        detail(f"rendering the front and 3/4 views at {size} px")
-        rows, picture = _render_views(result, model, expression, size, subdivisions, supersample=3)
-        folder.write_png("renders.png", to_uint8_srgb(picture, linear=False))
-        doc = {"source": source, "expression": expression, "target": target, "use": use, "scores": rows}
-        folder.write_text("scores.json", json.dumps(doc, indent=2) + "\n")
+        with Progress("map3d", total=3) as progress:
+            progress.begin(f"mapping {source}'s {expression} onto {target} in texture space")
+            model = load_face_model()
+            result = map_builtin(
+                model,
+                source,
+                expression,
+                target,
+                default_scene(size),
+                use=use,
+                texture_size=texture_size,
+                subdivisions=subdivisions,
+            )
+            detail(f"mapped {source}'s {expression} onto {target} ({use}, {texture_size}^2 texture); writing files")
+            progress.begin("writing the texture, the ERI and the meshes")
+            _write_common(folder, result)
+            detail(f"rendering the front and 3/4 views at {size} px")
+            progress.begin(f"rendering the front and 3/4 views at {size} px")
+            rows, picture = _render_views(result, model, expression, size, subdivisions, supersample=3)
+            folder.write_png("renders.png", to_uint8_srgb(picture, linear=False))
+            doc = {"source": source, "expression": expression, "target": target, "use": use, "scores": rows}
+            folder.write_text("scores.json", json.dumps(doc, indent=2) + "\n")
     except BaseException:
         folder.abort()
         raise

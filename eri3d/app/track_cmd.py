@@ -53,6 +53,7 @@ from ..faces.model import load_face_model
 from ..io.images import check_writable, read_image, write_text
 from .commands import app, guarded, say, warn
 from .from_photo import MAX_PHOTO_PIXELS
+from .progress import Progress
 
 TRACK_DRIVERS = ("raw", "calibrated")
 """The drivers of ``eri3d track`` (those that need no neutral photo)."""
@@ -191,11 +192,12 @@ def track_video(
         raise InputError(f"--out: {out}: is the input; choose another output file")
     rate, frames = read_frames(source, fps)
     scores: list[dict | None] = []
-    with FaceLandmarker(video=True, min_confidence=min_confidence) as landmarker:
+    with FaceLandmarker(video=True, min_confidence=min_confidence) as landmarker, Progress("track") as progress:
         t0 = time.perf_counter()  # decoding and tracking, not loading the model
         for k, image in enumerate(frames):
             found = landmarker.detect_frame(image, round(1000 * k / rate), name=f"VIDEO {source} frame {k}")
             scores.append(None if found is None else found.blendshapes)
+            progress.advance(f"tracking {Path(source).name}: frame {k + 1}")
     seconds = time.perf_counter() - t0
     if not scores:
         raise InputError(f"VIDEO: {source}: no frames")

@@ -18,7 +18,8 @@ from pathlib import Path
 import typer
 
 from ..io.outputs import OutputFolder
-from .commands import app, guarded
+from .commands import app, guarded, show_table
+from .progress import Progress
 
 EXIT_FAILED = 1
 
@@ -36,8 +37,6 @@ def validate(
     (reflectance independence), Eqs. 7-9 (across identities), pose (Fig. 13), Sections 3.1
     and 3.2 (colour, light changes), shadows, beyond Lambert (PBR), and eri3d against
     Mitsuba 3 (when installed: pip install 'eri3d[reference]')."""
-    from rich.console import Console
-
     from ..errors import InputError
     from ..validate.checks import CHECKS, Context, Settings, run_checks
     from ..validate.report import plot_png, results_json, results_table, summary
@@ -48,11 +47,10 @@ def validate(
         raise InputError(f"--only: unknown check {unknown[0]!r}; valid: {', '.join(CHECKS)}")
     settings = Settings.quick() if quick else Settings()
     folder = OutputFolder(out, last="validation.json")  # checked before any rendering
-    console = Console(stderr=True)
     try:
         ctx = Context(settings)
-        with console.status("validating") as status:
-            results = run_checks(ctx, names, on_check=lambda n: status.update(f"validating: {n}"))
+        with Progress("validate", total=len(names), every=0) as progress:
+            results = run_checks(ctx, names, on_check=lambda n: progress.begin(f"checking {n}"))
         written = {}
         for r in results:
             for spec in r.plots:
@@ -64,8 +62,7 @@ def validate(
         folder.abort()
         raise
     folder.commit()
-    term = Console()
-    (term if term.is_terminal else Console(width=200)).print(results_table(results))  # wide when piped
+    show_table(results_table(results))
     typer.echo(
         f"eri3d validate: {summary(results)}; wrote validation.json and "
         f"{sum(map(len, written.values()))} plots to {Path(out).resolve()}"

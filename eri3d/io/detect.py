@@ -39,8 +39,11 @@ repeated to three channels.
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import os
+import sys
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -252,9 +255,11 @@ class FaceLandmarker:
             min_face_detection_confidence=float(min_confidence),
             output_face_blendshapes=True,
         )
-        self._landmarker = landmarker.create_from_options(options)
+        with native_stderr_silenced():
+            self._landmarker = landmarker.create_from_options(options)
         self.video = bool(video)
         self._last_ms: int | None = None
+        self._first = True  # MediaPipe logs once more on the first inference
 
     def detect(self, image, *, name: str = "image") -> FaceDetection | None:
         """The face in ``image``: (H, W) or (H, W, 3) float32 linear light (values above 1
@@ -263,7 +268,10 @@ class FaceLandmarker:
         if self.video:
             raise InputError("FaceLandmarker: made with video=True; give frames to detect_frame(image, timestamp_ms)")
         srgb = _to_srgb8(image, name)
-        return _detection(self._landmarker.detect(self._mp_image(srgb)), srgb.shape)
+        with native_stderr_silenced(self._first):
+            result = self._landmarker.detect(self._mp_image(srgb))
+        self._first = False
+        return _detection(result, srgb.shape)
 
     def detect_frame(self, image, timestamp_ms: int, *, name: str = "frame") -> FaceDetection | None:
         """The face in one video frame (VIDEO mode, ``video=True``): ``image`` as for
@@ -279,7 +287,9 @@ class FaceLandmarker:
                 f"{name}: timestamp_ms {timestamp_ms} after {self._last_ms}; expected strictly increasing timestamps"
             )
         srgb = _to_srgb8(image, name)
-        result = self._landmarker.detect_for_video(self._mp_image(srgb), int(timestamp_ms))
+        with native_stderr_silenced(self._first):
+            result = self._landmarker.detect_for_video(self._mp_image(srgb), int(timestamp_ms))
+        self._first = False
         self._last_ms = int(timestamp_ms)
         return _detection(result, srgb.shape)
 
@@ -301,6 +311,31 @@ class FaceLandmarker:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+@contextlib.contextmanager
+def native_stderr_silenced(active: bool = True):
+    """Hold back what native code writes to file descriptor 2 meanwhile: MediaPipe's C++
+    logs (absl, TensorFlow Lite) print lines such as ``W0000 ... inference_feedback_manager.cc``
+    straight to it when its graph starts, through any progress bar. They are kept in a
+    temporary file and shown only if the block raises (they may then say why)."""
+    if not active:
+        yield
+        return
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as held:
+        os.dup2(held.fileno(), 2)
+        try:
+            yield
+        except BaseException:
+            os.dup2(saved, 2)
+            held.seek(0)
+            sys.stderr.write(held.read().decode("utf-8", "replace"))
+            raise
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
 
 
 def _detection(result, shape) -> FaceDetection | None:
