@@ -318,3 +318,311 @@ def test_cli_validate_rejects_an_unknown_check(tmp_path):
 
     res = CliRunner().invoke(app, ["validate", "--only", "eq99", "--out", str(tmp_path / "v")])
     assert res.exit_code == 2 and "unknown check 'eq99'" in res.output
+
+
+# --- every criterion has a hook, and fails when the maths breaks on part of the image only -----------------
+#
+# A check that takes a max (or a min) over pixels, texels, expressions, yaws or angles must be
+# tested with a breakage on part of its data: a global breakage cannot tell max from median.
+# These run on a tiny setting (64 px, 128 texels), where every check passes unbroken.
+
+PATCH = (slice(28, 32), slice(28, 32))  # 16 pixels of a 64 px render, on the face
+
+
+@pytest.fixture(scope="module")
+def tiny(renderer):
+    return Context(replace(Settings.quick(), size=64, texture_size=128, random_textures=1), renderer=renderer)
+
+
+@pytest.mark.parametrize("name", [n for n in checks.CHECKS if n != "mitsuba"])
+def test_every_check_passes_unbroken_on_the_tiny_setting(tiny, name):
+    r = checks.CHECKS[name](tiny)
+    assert r.passed, [(c.what, c.measured, c.op, c.limit) for c in r.criteria if c.passed is False]
+
+
+def _patched(img, factor=1.0 + 1e-3, channel=slice(None)):
+    out = np.array(img, np.float32, copy=True)
+    out[PATCH + (channel,)] *= np.float32(factor)
+    return out
+
+
+def _some_texels(e, k=16):
+    """(rows, cols) of ``k`` lit texels of an irradiance map."""
+    rows, cols = np.nonzero(e.sum(-1) > 0.05)
+    pick = np.linspace(0, len(rows) - 1, k).astype(int)
+    return rows[pick], cols[pick]
+
+
+def _expr_of(ctx, mesh):
+    """The expression a cached mesh of ``ctx`` shows (None when it is not one of them)."""
+    return next((k[1] for k, m in ctx._meshes.items() if m is mesh), None)
+
+
+def _is_pinned(ctx, mesh):
+    """A pinned mesh (neutral points, expression normals) or an expression mesh."""
+    return any(mesh.normals is m.normals for k, m in ctx._meshes.items() if k[1] != "neutral")
+
+
+def test_eq1_fails_when_a_few_pixels_are_wrong(tiny):
+    def patched(mesh, scene, albedo=True):
+        img = tiny.renderer.render(mesh, scene.camera, scene.lights, ambient=scene.ambient, albedo=albedo).color
+        return _patched(img)
+
+    assert failed(checks.check_lambert_analytic(tiny, render=patched), "max |render")
+
+
+def test_eq5_image_fails_when_albedo_leaks_into_a_few_pixels(tiny):
+    base = checks._default_render(tiny)
+
+    def leaky(mesh, scene, albedo=True):
+        img = base(mesh, scene, albedo)
+        if _is_pinned(tiny, mesh) and mesh.texture is not tiny.ones:
+            img = img.copy()
+            img[PATCH] += np.float32(0.01) * _albedo_of(tiny, mesh, scene)[PATCH] ** 2
+        return img
+
+    assert failed(checks.check_reflectance(tiny, render=leaky), "image space")
+
+
+def test_eq5_texture_fails_when_albedo_leaks_into_a_few_texels(tiny):
+    def leaky(rho, e):
+        t = (rho * e).astype(np.float32)
+        rows, cols = _some_texels(e)
+        t[rows, cols] += np.float32(1e-3) * rho[rows, cols] ** 2
+        return t
+
+    assert failed(checks.check_reflectance(tiny, appearance=leaky), "texture space")
+
+
+def _true_ratio(neutral, expression, lights, uvmap, ambient):
+    return bake_ratio(neutral, expression, lights, uvmap, ambient=ambient).ratio
+
+
+def _shape_mm(ctx, mesh):
+    a = ctx.mesh(ctx.settings.person_a)
+    return float(np.sqrt(np.mean(np.sum((mesh.vertices - a.vertices) ** 2, axis=1))) * 1000)
+
+
+def test_eq8_t0_fails_when_one_expression_is_wrong(tiny):
+    """B = A for one expression only: the worst expression must count, not the typical one."""
+
+    def one_wrong(neutral, expression, lights, uvmap, ambient):
+        r = _true_ratio(neutral, expression, lights, uvmap, ambient)
+        return r * np.float32(1.01) if _expr_of(tiny, expression) == "frown" and _shape_mm(tiny, neutral) == 0 else r
+
+    assert failed(checks.check_identities(tiny, ratio=one_wrong), "t=0")
+
+
+def test_eq8_rank_fails_when_one_expression_shrinks_with_the_shape_difference(tiny):
+    """For one expression R_B drifts away from R_A the *less* B differs from A: its error
+    falls with the shape difference (rank -1) while the other's rises (rank +1)."""
+    s = tiny.settings
+    far = _shape_mm(tiny, tiny.mesh(checks.blend_identity(s.person_a, s.person_c, 1.0)))
+    r_a = {e: _true_ratio(tiny.mesh(s.person_a), tiny.mesh(s.person_a, e), tiny.scene.lights, tiny.uvmap,
+                          tiny.scene.ambient) for e in s.expressions}  # fmt: skip
+
+    def shrinking(neutral, expression, lights, uvmap, ambient):
+        r = _true_ratio(neutral, expression, lights, uvmap, ambient)
+        expr = _expr_of(tiny, expression)
+        if expr != "frown":
+            return r
+        return r_a[expr] + np.float32(0.05 * (1.0 + far - _shape_mm(tiny, neutral)) / (1.0 + far))
+
+    assert failed(checks.check_identities(tiny, ratio=shrinking), "rank correlation")
+
+
+def test_eq8_t1_fails_when_one_expression_is_no_better_than_no_ratio(tiny):
+    s = tiny.settings
+    far = _shape_mm(tiny, tiny.mesh(checks.blend_identity(s.person_a, s.person_c, 1.0)))
+
+    def mirrored_at_1(neutral, expression, lights, uvmap, ambient):
+        r = _true_ratio(neutral, expression, lights, uvmap, ambient)
+        at_1 = abs(_shape_mm(tiny, neutral) - far) < 1e-6
+        return (np.float32(2) - r) if at_1 and _expr_of(tiny, expression) == "frown" else r
+
+    assert failed(checks.check_identities(tiny, ratio=mirrored_at_1), "t=1")
+
+
+def _yaw_of(ctx, mesh) -> float:
+    """Degrees ``mesh`` is turned about the vertical relative to person A's neutral mesh."""
+    from eri3d.validate.groundtruth import Person
+
+    a = ctx.studio.mesh(Person(ctx.settings.person_a), "neutral")
+    x0, z0, x1, z1 = a.vertices[:, 0], a.vertices[:, 2], mesh.vertices[:, 0], mesh.vertices[:, 2]
+    return float(np.degrees(np.arctan2(np.sum(z0 * x1 - x0 * z1), np.sum(x0 * x1 + z0 * z1))))
+
+
+def test_pose_rebaked_fails_when_the_rebake_is_wrong_at_one_yaw(tiny):
+    middle = tiny.settings.yaws[1]
+
+    def wrong_at_middle(neutral, expression, lights, uvmap, ambient):
+        r = _true_ratio(neutral, expression, lights, uvmap, ambient)
+        return r * np.float32(1.001) if abs(_yaw_of(tiny, neutral) - middle) < 0.1 else r
+
+    assert failed(checks.check_pose(tiny, ratio=wrong_at_middle), "texture space, re-baked")
+
+
+def test_pose_limitation_fails_when_the_head_turns_without_its_shading(tiny):
+    """B's textures baked as if B were not turned: the fixed-light ERI no longer errs more with yaw."""
+    from eri3d.texture.bake import bake_irradiance
+
+    def unturned(mesh, uvmap, lights, ambient, shadows=False):
+        rot = checks._rotation_y(-_yaw_of(tiny, mesh))
+        back = replace(mesh, vertices=mesh.vertices @ rot.T, normals=mesh.normals @ rot.T)
+        return bake_irradiance(back, uvmap, lights, ambient, shadows=shadows)
+
+    assert failed(checks.check_pose(tiny, irradiance=unturned), "texture space, ERI baked under A's pose")
+
+
+def test_pose_image_gain_fails_when_the_mapping_drops_the_ratio(tiny):
+    from eri3d.image.mapping import map_expression
+
+    def warp_only(*args):
+        m = map_expression(*args, **checks._MAPPING)
+        return replace(m, b_prime=m.b_geometric)
+
+    assert failed(checks.check_pose(tiny, mapping=warp_only), "image space: rank correlation of the ERI's gain")
+
+
+def test_pose_image_error_ratio_fails_when_yaw_0_is_the_worst(tiny):
+    from eri3d.image.mapping import map_expression
+
+    def bad_at_0(a, ap, b, *points):
+        m = map_expression(a, ap, b, *points, **checks._MAPPING)
+        return replace(m, b_prime=np.zeros_like(m.b_prime)) if np.array_equal(a, b) else m
+
+    assert failed(checks.check_pose(tiny, mapping=bad_at_0), "image space, yaw")
+
+
+def _one_colour(scene):
+    return all(np.allclose(li.color, scene.lights[0].color) for li in scene.lights)
+
+
+def test_colour_one_light_fails_when_a_few_pixels_differ_per_channel(tiny):
+    base = checks._default_render(tiny)
+
+    def patched(mesh, scene, albedo=True):
+        img = base(mesh, scene, albedo)
+        return _patched(img, channel=0) if _one_colour(scene) and _is_pinned(tiny, mesh) else img
+
+    assert failed(checks.check_colour(tiny, render=patched), "one light colour")
+
+
+def test_colour_coloured_fails_when_the_renderer_is_grey(tiny):
+    base = checks._default_render(tiny)
+
+    def grey(mesh, scene, albedo=True):
+        img = base(mesh, scene, albedo)
+        return np.repeat(img.mean(-1, keepdims=True), 3, axis=-1).astype(np.float32)
+
+    assert failed(checks.check_colour(tiny, render=grey), "coloured lights: p90")
+
+
+def test_colour_per_channel_fails_when_a_few_truth_pixels_differ(tiny):
+    base = checks._default_render(tiny)
+    rho_b = tiny.albedo("dark", seed=7)
+
+    def patched(mesh, scene, albedo=True):
+        img = base(mesh, scene, albedo)
+        return _patched(img) if mesh.texture is rho_b and _is_pinned(tiny, mesh) else img
+
+    assert failed(checks.check_colour(tiny, render=patched), "coloured lights: per-channel")
+
+
+def test_light_scaling_fails_when_a_few_pixels_do_not_scale(tiny):
+    base = checks._default_render(tiny)
+
+    def patched(mesh, scene, albedo=True):
+        img = base(mesh, scene, albedo)
+        return _patched(img) if scene is not tiny.scene and _is_pinned(tiny, mesh) else img
+
+    assert failed(checks.check_light_changes(tiny, render=patched), "intensity")
+
+
+def test_light_turn_fails_when_one_angle_does_not_turn_the_light(tiny):
+    middle = tiny.settings.light_angles[1]
+
+    def stuck(scene, deg):
+        return scene if deg == middle else checks._turn_key(scene, deg)
+
+    assert failed(checks.check_light_changes(tiny, turn=stuck), "key turned")
+
+
+def test_shadows_fail_when_nothing_is_occluded(tiny):
+    r = checks.check_shadows(tiny, occluded=lambda mesh, scene: np.zeros((64, 64), bool))
+    assert failed(r, "shadows occur")
+
+
+def test_shadows_image_fails_when_albedo_leaks_into_a_few_pixels(tiny):
+    from eri3d.validate.shadows import render_shadowed
+
+    def leaky(mesh, scene, albedo=True):
+        img = render_shadowed(tiny.renderer, mesh, scene, albedo=albedo).color
+        if _is_pinned(tiny, mesh) and mesh.texture is not tiny.ones:
+            img = img.copy()
+            img[PATCH] += np.float32(0.01) * _albedo_of(tiny, mesh, scene)[PATCH] ** 2
+        return img
+
+    assert failed(checks.check_shadows(tiny, shadowed=leaky), "image space, shadowed")
+
+
+def test_shadows_texture_fails_when_albedo_leaks_into_a_few_texels(tiny):
+    def leaky(rho, e):
+        t = (rho * e).astype(np.float32)
+        rows, cols = _some_texels(e)
+        t[rows, cols] += np.float32(1e-3) * rho[rows, cols] ** 2
+        return t
+
+    assert failed(checks.check_shadows(tiny, appearance=leaky), "texture space, shadowed")
+
+
+def test_shadows_across_identities_fail_when_the_bakes_ignore_shadows(tiny):
+    from eri3d.texture.bake import bake_irradiance
+
+    def unshadowed(mesh, uvmap, lights, ambient, shadows=False):
+        return bake_irradiance(mesh, uvmap, lights, ambient, shadows=False)
+
+    assert failed(checks.check_shadows(tiny, irradiance=unshadowed), "expression changes R")
+
+
+def test_pbr_fails_when_one_expression_renders_as_lambert(tiny):
+    """The least expression counts: PBR departing from Eq. 5 on one expression is not enough."""
+    frown = tiny.mesh(tiny.settings.person_a, "frown")
+    state = {"lambert": False}  # the expression's pinned mesh is rendered first, then the neutral one
+
+    def half_lambert(mesh, scene, albedo=True):
+        if _is_pinned(tiny, mesh):
+            state["lambert"] = mesh.normals is frown.normals
+        if state["lambert"]:
+            return checks._quantised_lambert(tiny.render(mesh, scene, albedo=albedo).color)
+        return tiny.render(mesh, scene, albedo=albedo, shading="pbr").linear
+
+    assert failed(checks.check_pbr(tiny, render=half_lambert), "PBR albedo dependence")
+
+
+@needs_mitsuba
+def test_mitsuba_check_fails_when_more_samples_do_not_lower_the_noise(small_ctx):
+    from types import SimpleNamespace
+
+    def one_spp(*args, spp=1, seed=0, **kwargs):
+        return ref.render_reference(*args, spp=min(spp, 1), seed=1, **kwargs)
+
+    fake = SimpleNamespace(**{k: getattr(ref, k) for k in dir(ref) if not k.startswith("__")})
+    fake.render_reference = one_spp
+    assert failed(checks.check_mitsuba(small_ctx, reference=fake), "p99 falls")
+
+
+def test_cli_validate_exits_1_when_any_check_fails_not_only_all(tmp_path, monkeypatch):
+    from eri3d.app.cli import app
+    from eri3d.validate.checks import CheckResult, Criterion
+
+    def fake(key, ok):
+        return lambda ctx: CheckResult(key, key, "x", [Criterion("c", 0.0 if ok else 1.0, "<=", 0.5, "r")])
+
+    for key, ok in (("eq1_lambert", True), ("eq5_reflectance", False)):
+        monkeypatch.setitem(checks.CHECKS, key, fake(key, ok))
+    args = ["validate", "--quick", "--only", "eq1_lambert", "--only", "eq5_reflectance", "--out", str(tmp_path / "v")]
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 1 and "1 passed, 1 failed" in res.output
+    monkeypatch.setitem(checks.CHECKS, "eq5_reflectance", fake("eq5_reflectance", True))
+    assert CliRunner().invoke(app, args).exit_code == 0

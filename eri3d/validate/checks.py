@@ -333,6 +333,16 @@ def _turn_key(scene: Scene, deg: float) -> Scene:
 RenderFn = Callable[..., np.ndarray]
 """``render(mesh, scene, albedo=True) -> (H, W, 3) float32`` linear colour."""
 
+IrradianceFn = Callable[..., np.ndarray]
+"""``irradiance(mesh, uvmap, lights, ambient, shadows=False) -> (N, N, 3)`` baked Lambert irradiance."""
+
+AppearanceFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
+"""``appearance(albedo, irradiance) -> (N, N, 3) float32``: an appearance texture (lighting baked in)."""
+
+
+def _appearance(rho: np.ndarray, irradiance: np.ndarray) -> np.ndarray:
+    return (rho * irradiance).astype(np.float32)
+
 
 def _default_render(ctx: Context) -> RenderFn:
     return lambda mesh, scene, albedo=True: ctx.render(mesh, scene, albedo=albedo).color
@@ -405,14 +415,18 @@ def check_lambert_analytic(ctx: Context, *, render: RenderFn | None = None) -> C
 # --- Eq. 5: reflectance independence on real heads ----------------------------------------------------------
 
 
-def check_reflectance(ctx: Context, *, render: RenderFn | None = None) -> CheckResult:
-    """Eq. 5: on the same surface points the ratio does not depend on the albedo."""
+def check_reflectance(
+    ctx: Context, *, render: RenderFn | None = None, appearance: AppearanceFn | None = None
+) -> CheckResult:
+    """Eq. 5: on the same surface points the ratio does not depend on the albedo (``render``:
+    the image-space renders; ``appearance``: the texture-space appearance textures)."""
     res = CheckResult(
         "eq5_reflectance",
         "Eq. 5: reflectance independence on real heads",
         "I' = R I with R = sum I_i n'.l_i / sum I_i n.l_i, the same for every albedo rho",
     )
     render = render or _default_render(ctx)
+    appearance = appearance or _appearance
     s = ctx.settings
     albedos = ctx.albedos()
     img_worst, tex_worst, moved = 0.0, 0.0, []
@@ -437,7 +451,7 @@ def check_reflectance(ctx: Context, *, render: RenderFn | None = None) -> CheckR
             e = _rel_rows(r, r_ref, both)
             img_worst = max(img_worst, float(e.max()))
             # texture space: appearance textures (lighting baked in) of A and the real A'
-            t_a, t_ap = (rho * e_a).astype(np.float32), (rho * e_ap).astype(np.float32)
+            t_a, t_ap = appearance(rho, e_a), appearance(rho, e_ap)
             rt, mt = _ratio(t_ap, t_a, m_tex)
             et = _rel_rows(rt, r_tex_ref, mt & m_tex)
             tex_worst = max(tex_worst, float(et.max()))
@@ -586,8 +600,17 @@ def _feature_points(*shots):
     return [FeaturePoints(names, sh.points[used]) for sh in shots]
 
 
-def check_pose(ctx: Context, *, ratio: RatioFn | None = None) -> CheckResult:
-    """Figure 13: the mapping's error grows with the pose difference between A and B."""
+def check_pose(
+    ctx: Context,
+    *,
+    ratio: RatioFn | None = None,
+    irradiance: IrradianceFn | None = None,
+    mapping: Callable | None = None,
+) -> CheckResult:
+    """Figure 13: the mapping's error grows with the pose difference between A and B; baked
+    again under B's pose, the texture-space ERI stays exact. Hooks: ``ratio`` (the baked
+    ERIs), ``irradiance`` (B's and the truth's appearance textures), ``mapping`` (Steps 2-5,
+    ``mapping(a, a', b, points_a, points_a', points_b)`` -> :class:`MappingResult`)."""
     from .groundtruth import Person
 
     res = CheckResult(
@@ -596,6 +619,8 @@ def check_pose(ctx: Context, *, ratio: RatioFn | None = None) -> CheckResult:
         "B' = R_A B with B turned by yaw relative to A (lights and camera fixed)",
     )
     ratio = ratio or _default_ratio
+    irradiance = irradiance or bake_irradiance
+    mapping = mapping or (lambda *args: map_expression(*args, **_MAPPING))
     s = ctx.settings
     studio = ctx.studio
     person = Person(s.person_a)
@@ -607,26 +632,37 @@ def check_pose(ctx: Context, *, ratio: RatioFn | None = None) -> CheckResult:
     r_a = r_a if r_a.ndim == 3 else r_a[..., None]
     shot_a, shot_ap = studio.shoot(person, "neutral"), studio.shoot(person, expr)
     reg_tex = ctx.region_texels(expr)
-    out = {k: [] for k in ("image ERI", "image geometry only", "texture ERI", "texture geometry only")}
+    lines = ("image ERI", "image geometry only", "texture ERI baked under A's pose")
+    lines += ("texture ERI re-baked under B's pose", "texture geometry only")
+    out = {k: [] for k in lines}
+    rebaked_max = []  # per yaw: max relative error of the re-baked ERI over the region's texels
     for yaw in s.yaws:
         b, bp = _rotated(a, yaw), _rotated(ap, yaw)
         shot_b = studio.shoot(person, "neutral", mesh=b)
         truth = studio.shoot(person, expr, mesh=bp, region_expression=expr)
         pts = _feature_points(shot_a, shot_ap, shot_b)
-        m = map_expression(shot_a.linear, shot_ap.linear, shot_b.linear, *pts, **_MAPPING)
+        m = mapping(shot_a.linear, shot_ap.linear, shot_b.linear, *pts)
         reg = truth.region & truth.mask & shot_b.mask
         mean_t = truth.linear[reg].mean()
         out["image ERI"].append(float(np.abs(m.b_prime - truth.linear)[reg].mean() / mean_t))
         out["image geometry only"].append(float(np.abs(m.b_geometric - truth.linear)[reg].mean() / mean_t))
         # texture space: appearance textures of the turned head, R_A baked at yaw 0
-        tex_b = (albedo * bake_irradiance(b, ctx.uvmap, lights, ambient)).astype(np.float32)
-        tex_t = (albedo * bake_irradiance(bp, ctx.uvmap, lights, ambient)).astype(np.float32)
+        tex_b = (albedo * irradiance(b, ctx.uvmap, lights, ambient)).astype(np.float32)
+        tex_t = (albedo * irradiance(bp, ctx.uvmap, lights, ambient)).astype(np.float32)
         est = (r_a * tex_b).astype(np.float32)
         mt = reg_tex & (tex_b >= DARK_THRESHOLD).all(-1)
         mean_tt = tex_t[mt].mean()
-        out["texture ERI"].append(float(np.abs(est - tex_t)[mt].mean() / mean_tt))
+        out["texture ERI baked under A's pose"].append(float(np.abs(est - tex_t)[mt].mean() / mean_tt))
         out["texture geometry only"].append(float(np.abs(tex_b - tex_t)[mt].mean() / mean_tt))
+        # texture space's claim: the ERI baked again under B's pose and lights (Section 7's re-bake)
+        r_b = np.asarray(ratio(b, bp, lights, ctx.uvmap, ambient), np.float64)
+        r_b = r_b if r_b.ndim == 3 else r_b[..., None]
+        rebaked = (r_b * tex_b).astype(np.float32)
+        mr = mt & (tex_t >= DARK_THRESHOLD).all(-1)
+        out["texture ERI re-baked under B's pose"].append(float(np.abs(rebaked - tex_t)[mr].mean() / tex_t[mr].mean()))
+        rebaked_max.append(float((np.abs(rebaked - tex_t)[mr] / tex_t[mr]).max()) if mr.any() else float("nan"))
     res.figures.update({"yaw_deg": list(s.yaws), "expression": expr, **out})
+    res.figures["texture ERI re-baked: max relative error per yaw"] = rebaked_max
     worse = [y for y, e, g in zip(s.yaws, out["image ERI"], out["image geometry only"]) if e >= g]
     res.figures["image: first yaw where the ERI is no better than geometry alone"] = worse[0] if worse else None
     res.plots.append(
@@ -642,17 +678,26 @@ def check_pose(ctx: Context, *, ratio: RatioFn | None = None) -> CheckResult:
     res.criteria += [
         Criterion(
             "texture space, yaw 0: relative error",
-            out["texture ERI"][0],
+            out["texture ERI baked under A's pose"][0],
             "<=",
             TEXTURE_RTOL,
             "same shape, same pose: Eq. 10 exact; float32 texture, ratio and product",
         ),
         Criterion(
-            "texture space: rank correlation of error with yaw",
-            _spearman(s.yaws, out["texture ERI"]),
+            "texture space, re-baked under B's pose and lights: max relative error over texels and yaws",
+            max(rebaked_max),  # nan (fails) if a yaw left no texel to compare
+            "<=",
+            TEXTURE_RTOL,
+            "texture space's fix (Section 7's re-bake): R = E(B')/E(B) baked in B's pose makes Eq. 10 exact at "
+            "every yaw; float32 texture, ratio and product",
+        ),
+        Criterion(
+            "texture space, ERI baked under A's pose: rank correlation of error with yaw",
+            _spearman(s.yaws, out["texture ERI baked under A's pose"]),
             ">=",
             0.9,
-            "the paper: error increases with the pose difference (lights fixed, the head turns under them)",
+            "the limitation (Section 3.2): an ERI baked under A's pose and lights, applied to B turned under fixed "
+            "lights, errs more as the pose difference grows",
         ),
         Criterion(
             "image space: rank correlation of the ERI's gain over geometry alone with yaw",
@@ -766,32 +811,42 @@ def check_colour(ctx: Context, *, render: RenderFn | None = None, truth_scene: C
 ScaleFn = Callable[[Scene, float], Scene]
 
 
-def check_light_changes(ctx: Context, *, scale: ScaleFn | None = None) -> CheckResult:
+def check_light_changes(
+    ctx: Context,
+    *,
+    scale: ScaleFn | None = None,
+    render: RenderFn | None = None,
+    turn: Callable[[Scene, float], Scene] | None = None,
+) -> CheckResult:
     """Section 3.2: a pure intensity scaling leaves R unchanged; turning the key light changes
-    it; how much histogram matching recovers of the resulting error."""
+    it; how much histogram matching recovers of the resulting error. Hooks: ``scale(scene,
+    k)``, ``render`` (the renders under scaled lights), ``turn(scene, degrees)`` (the key
+    light turned)."""
     res = CheckResult(
         "sec32_lights",
         "Section 3.2: light changes",
         "R(k I_i, l_i) = R(I_i, l_i); R(I_i, l'_i) != R(I_i, l_i)",
     )
     scale = scale or (lambda scene, k: scene.scaled(k))
+    render = render or _default_render(ctx)
+    turn = turn or _turn_key
     s = ctx.settings
     expr = s.expressions[0]
     a, ap = ctx.mesh(s.person_a), ctx.mesh(s.person_a, expr)
     p = pinned(a, ap)
     mask = ctx.render(a, albedo=False).mask
-    r0, m0 = _ratio(ctx.render(p, albedo=False).color, ctx.render(a, albedo=False).color, mask)
+    r0, m0 = _ratio(render(p, ctx.scene, albedo=False), render(a, ctx.scene, albedo=False), mask)
     worst = 0.0
     for k in (0.37, 2.9):
         sc = scale(ctx.scene, k)
-        rk, mk = _ratio(ctx.render(p, sc, albedo=False).color, ctx.render(a, sc, albedo=False).color, mask)
+        rk, mk = _ratio(render(p, sc, albedo=False), render(a, sc, albedo=False), mask)
         worst = max(worst, float(_rel_rows(rk, r0, mk & m0).max()))
     # turning the key light: texture space, exact bakes
     region = ctx.region_texels(expr)
     base = bake_ratio(a, ap, ctx.scene.lights, ctx.uvmap, ambient=ctx.scene.ambient)
     d_med, d_p90 = [], []
     for ang in s.light_angles:
-        sc = _turn_key(ctx.scene, ang)
+        sc = turn(ctx.scene, ang)
         r = bake_ratio(a, ap, sc.lights, ctx.uvmap, ambient=sc.ambient)
         d = np.abs(r.ratio - base.ratio)[r.valid & base.valid & region]
         d_med.append(float(np.median(d)))
@@ -804,7 +859,7 @@ def check_light_changes(ctx: Context, *, scale: ScaleFn | None = None) -> CheckR
     errs = {"lights differ": [], "lights differ + histogram matching": [], "same lights (baseline)": []}
     recovered = []
     for ang in s.light_angles:
-        l2 = _turn_key(ctx.scene, ang)
+        l2 = turn(ctx.scene, ang)
         sa, sap = studio.shoot(pa, "neutral"), studio.shoot(pa, expr)
         sa2, sap2 = studio.shoot(pa, "neutral", scene=l2), studio.shoot(pa, expr, scene=l2)
         sb = studio.shoot(pb, "neutral", scene=l2)
@@ -905,9 +960,18 @@ ShadowFn = Callable[..., np.ndarray]
 """``shadowed(mesh, scene, albedo=True) -> (H, W, 3) float32``: a shadowed Lambert render."""
 
 
-def check_shadows(ctx: Context, *, shadowed: ShadowFn | None = None) -> CheckResult:
+def check_shadows(
+    ctx: Context,
+    *,
+    shadowed: ShadowFn | None = None,
+    occluded: Callable | None = None,
+    irradiance: IrradianceFn | None = None,
+    appearance: AppearanceFn | None = None,
+) -> CheckResult:
     """Shadows (not in Eq. 1): same geometry stays reflectance-independent; across identities
-    self-shadowing adds error."""
+    self-shadowing adds error. Hooks: ``shadowed`` (image renders), ``occluded(mesh, scene)``
+    ((H, W) bool, pixels with a light occluded), ``irradiance`` (the bakes, with
+    ``shadows=``), ``appearance`` (texture-space appearance textures)."""
     res = CheckResult(
         "shadows",
         "Shadows: visibility V_i in Eq. 1",
@@ -918,6 +982,13 @@ def check_shadows(ctx: Context, *, shadowed: ShadowFn | None = None) -> CheckRes
         def shadowed(mesh, scene, albedo=True):
             return render_shadowed(ctx.renderer, mesh, scene, albedo=albedo).color
 
+    if occluded is None:
+
+        def occluded(mesh, scene):
+            return ~render_shadowed(ctx.renderer, mesh, scene, albedo=False).visibility.all(axis=0)
+
+    irradiance = irradiance or bake_irradiance
+    appearance = appearance or _appearance
     s = ctx.settings
     expr = s.expressions[0]
     scene = shadow_scene(ctx.scene)
@@ -927,9 +998,8 @@ def check_shadows(ctx: Context, *, shadowed: ShadowFn | None = None) -> CheckRes
     p = pinned(a, ap)
     albedos = [ctx.albedo("light"), ctx.albedo("dark"), *[v for k, v in ctx.albedos().items() if "random" in k][:1]]
     # image space: shadowed renders of A and of A's points with A''s normals
-    sh = render_shadowed(ctx.renderer, a, scene, albedo=False)
-    mask = sh.mask
-    shadow_fraction = float((~sh.visibility.all(axis=0))[mask].mean())
+    mask = ctx.render(a, scene, albedo=False).mask
+    shadow_fraction = float(occluded(a, scene)[mask].mean())
     r_ref, m_ref = _ratio(shadowed(p.with_texture(ctx.ones), scene), shadowed(a.with_texture(ctx.ones), scene), mask)
     img_worst = 0.0
     for rho in albedos:
@@ -937,7 +1007,7 @@ def check_shadows(ctx: Context, *, shadowed: ShadowFn | None = None) -> CheckRes
         img_worst = max(img_worst, float(_rel_rows(r, r_ref, m & m_ref).max()))
     # texture space: irradiance of each mesh with and without baked shadows
     irr = {
-        (name, flag): bake_irradiance(mesh, ctx.uvmap, lights, ambient, shadows=flag)
+        (name, flag): irradiance(mesh, ctx.uvmap, lights, ambient, shadows=flag)
         for name, mesh in (("a", a), ("ap", ap), ("c", c), ("cp", cp))
         for flag in (False, True)
     }
@@ -945,9 +1015,7 @@ def check_shadows(ctx: Context, *, shadowed: ShadowFn | None = None) -> CheckRes
     r_tex, m_tex = _ratio(irr[("ap", True)], irr[("a", True)], ctx.skin_texels)
     tex_worst = 0.0
     for rho in albedos:
-        rt, mt = _ratio(
-            (rho * irr[("ap", True)]).astype(np.float32), (rho * irr[("a", True)]).astype(np.float32), m_tex
-        )
+        rt, mt = _ratio(appearance(rho, irr[("ap", True)]), appearance(rho, irr[("a", True)]), m_tex)
         tex_worst = max(tex_worst, float(_rel_rows(rt, r_tex, mt).max()))
     # across identities: R_A vs R_C with and without shadows; where the shadows of A and C differ
     r_a0, _ = _ratio(irr[("ap", False)], irr[("a", False)], ctx.skin_texels)
