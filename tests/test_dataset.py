@@ -610,3 +610,20 @@ def test_verify_refuses_an_absurd_header_and_streams_a_large_manifest(reference,
     tracemalloc.stop()
     assert report.samples == many and len(report.problems) + report.more >= many - N
     assert peak < size / 2, f"verify held {peak / 1e6:.1f} MB for a {size / 1e6:.1f} MB manifest"
+
+
+def test_the_seed_defaults_to_0_and_workers_to_one_process(tmp_path, monkeypatch):
+    """`eri3d dataset --out DIR --n N` is `--seed 0 --workers 1` (the card's remake command
+    and the README's numbers rely on it)."""
+    import eri3d.dataset.run as run
+
+    seen = {}
+
+    def fake(out, n, seed, cfg, *, workers, client, progress):
+        seen.update(n=n, seed=seed, workers=workers, client=client)
+        return run.RunReport(Path(out), n, n, 0, 0.0)
+
+    monkeypatch.setattr(run, "generate", fake)
+    result = CliRunner().invoke(app, ["dataset", "--out", str(tmp_path / "set"), "--n", "3"])
+    assert result.exit_code == 0, result.output
+    assert seen == {"n": 3, "seed": 0, "workers": 1, "client": None}

@@ -226,3 +226,87 @@ def test_detail_eri_beats_geometry_only_in_the_wrinkle_region(case):
     for r in rows:
         assert r["psnr_eri"] > r["psnr_geometric"] + 1.0, r
         assert r["ssim_eri"] > r["ssim_geometric"], r
+
+
+# --- the bake against an oracle written apart from it --------------------------------------------
+
+
+def _two_squares():
+    """Two unit squares with one UV chart each: S1 in z = 0 facing +z (u in [0, 0.5]), S2 in
+    z = -1 facing -z (u in [0.5, 1]); position <-> uv is affine on each, so the oracle below
+    needs no rasteriser: texel (row, col) has uv ((col + 0.5) / N, 1 - (row + 0.5) / N)."""
+    square = np.array([[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]])
+    v1 = np.c_[square, np.zeros(4)]
+    v2 = np.c_[square[:, ::-1], -np.ones(4)]  # x <-> y swapped: wound to face -z
+    uv1 = np.c_[(square[:, 0] + 0.5) / 2, square[:, 1] + 0.5]
+    uv2 = np.c_[0.5 + (square[:, 1] + 0.5) / 2, square[:, 0] + 0.5]
+    faces = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]])
+    normals = np.r_[np.tile([0.0, 0.0, 1.0], (4, 1)), np.tile([0.0, 0.0, -1.0], (4, 1))]
+    return TexturedMesh(np.r_[v1, v2], faces, np.r_[uv1, uv2], normals)
+
+
+def _oracle_points(n):
+    """(N, N, 3) position, normal and the chart (1, 2) of every texel centre of the two squares."""
+    col, row = np.meshgrid(np.arange(n), np.arange(n))
+    u, v = (col + 0.5) / n, 1.0 - (row + 0.5) / n
+    first = u < 0.5
+    x1, y1 = 2 * u - 0.5, v - 0.5
+    x2, y2 = v - 0.5, 2 * (u - 0.5) - 0.5
+    pos = np.where(first[..., None], np.stack([x1, y1, 0 * u], -1), np.stack([x2, y2, -1 + 0 * u], -1))
+    nrm = np.where(first[..., None], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0])
+    return pos, nrm, np.where(first, 1, 2)
+
+
+def _oracle_irradiance(pos, nrm, lights, ambient):
+    """Eqs. 1-2 written out: ambient + sum_i I_i c_i max(n.l_i, 0) [/ d_i^2]."""
+    e = np.broadcast_to(np.asarray(ambient, float), pos.shape).copy()
+    for light in lights:
+        if isinstance(light, PointLight):
+            d = np.asarray(light.position) - pos
+            dist = np.sqrt((d * d).sum(-1))
+            term = np.maximum((nrm * d).sum(-1) / dist, 0.0) / dist**2  # cos / d^2
+        else:
+            term = np.maximum((nrm * -np.asarray(light.direction)).sum(-1), 0.0)
+        e += term[..., None] * light.intensity * np.asarray(light.color, float)
+    return e
+
+
+def test_point_light_falloff_and_directional_light_match_the_closed_form():
+    mesh, n = _two_squares(), 96
+    uvm = uv_rasterize(mesh, n)
+    pos, nrm, chart = _oracle_points(n)
+    lights = [PointLight((0.15, -0.1, 0.4), intensity=0.3), DirectionalLight((0.3, 0.2, -1.0), intensity=0.5)]
+    ambient = (0.01, 0.02, 0.03)
+    got = bake_irradiance(mesh, uvm, lights, ambient)
+    want = _oracle_irradiance(pos, nrm, lights, ambient)
+    cov = uvm.coverage
+    assert cov[chart == 1].mean() > 0.9 and cov[chart == 2].mean() > 0.9
+    np.testing.assert_allclose(got[cov], want[cov], rtol=1e-6)  # float32 kernels: a few roundings
+    # the point light falls off as 1/d^2 across S1: its brightest and darkest texels differ a lot
+    lit = cov & (chart == 1)
+    assert got[lit].sum(-1).max() > 3 * got[lit].sum(-1).min()
+    np.testing.assert_allclose(got[cov & (chart == 2)], np.broadcast_to(ambient, got[cov & (chart == 2)].shape))
+
+
+def test_single_mode_masks_texels_darker_than_the_threshold():
+    """S2 faces away from every light: only a dim ambient (sum below DARK_THRESHOLD) reaches it,
+    so its texels are invalid with ratio 1; S1's ratio is E'(sum) / E(sum) of the oracle."""
+    from eri3d.core.ratio import DARK_THRESHOLD
+
+    mesh, n = _two_squares(), 64
+    tilt = np.array([0.2, 0.1, 1.0]) / np.linalg.norm([0.2, 0.1, 1.0])
+    bent = TexturedMesh(mesh.vertices, mesh.faces, mesh.uv, np.r_[np.tile(tilt, (4, 1)), mesh.normals[4:]])
+    uvm = uv_rasterize(mesh, n)
+    lights = [PointLight((0.15, -0.1, 0.4), intensity=0.3)]
+    ambient = (1e-4, 1e-4, 1e-4)  # 3e-4 summed: below the threshold
+    r = bake_ratio(mesh, bent, lights, uvm, ambient=ambient, mode="single")
+    pos, nrm, chart = _oracle_points(n)
+    nrm_b = np.where((chart == 1)[..., None], tilt, nrm)
+    e_a = _oracle_irradiance(pos, nrm, lights, ambient).sum(-1)
+    e_b = _oracle_irradiance(pos, nrm_b, lights, ambient).sum(-1)
+    cov = uvm.coverage
+    assert r.mode == "single" and r.ratio.shape == (n, n)
+    np.testing.assert_array_equal(r.valid, cov & (e_a >= DARK_THRESHOLD))
+    assert not r.valid[chart == 2].any() and r.valid[cov & (chart == 1)].all()
+    assert np.all(r.ratio[~r.valid] == 1.0)
+    np.testing.assert_allclose(r.ratio[r.valid], (e_b / e_a)[r.valid], rtol=1e-6)

@@ -186,6 +186,42 @@ def test_glb_wrinkle_textures_decode_to_the_maps(maps, glb):
     assert np.all(dec[maps.log_ratio == 0] == 0.0)  # no crease stays exactly 1
 
 
+def test_glb_texture_sampled_at_a_vertexs_texcoord_is_its_albedo(model, maps):
+    """glTF's v points down: the GLB's base colour sampled at a vertex's TEXCOORD_0 (image
+    row ``v H``) is the albedo at that vertex's texel in eri3d's convention (row ``(1 - v) H``).
+    An albedo whose red channel encodes the texel row tells a flipped v from a right one."""
+    import io
+
+    from PIL import Image
+
+    from eri3d.core.color import srgb_to_linear
+    from eri3d.texture.wrinkle_export import encode_wrinkle_glb
+
+    n = 64
+    rows, cols = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+    albedo = np.stack([(rows + 0.5) / n, (cols + 0.5) / n, np.full((n, n), 0.5)], axis=-1).astype(np.float32)
+    doc, blob = _glb_chunks(encode_wrinkle_glb(model, maps, albedo=albedo, subdivisions=0))
+    prim = doc["meshes"][0]["primitives"][0]
+    acc = doc["accessors"][prim["attributes"]["TEXCOORD_0"]]
+    view = doc["bufferViews"][acc["bufferView"]]
+    st = np.frombuffer(blob, np.float32, 2 * acc["count"], view["byteOffset"] + acc.get("byteOffset", 0))
+    st = st.reshape(-1, 2)
+    tex = doc["materials"][prim["material"]]["pbrMetallicRoughness"]["baseColorTexture"]["index"]
+    iv = doc["bufferViews"][doc["images"][doc["textures"][tex]["source"]]["bufferView"]]
+    image = srgb_to_linear(
+        np.asarray(Image.open(io.BytesIO(blob[iv["byteOffset"] : iv["byteOffset"] + iv["byteLength"]]))) / 255.0
+    )
+    uv = model.mesh("default", "neutral", subdivisions=0).uv
+    far = np.abs(uv[:, 1] - 0.5) > 0.2  # v far from the middle: a flip moves these by > 0.4
+    assert far.sum() > 100
+    gl_row = np.clip((st[far, 1] * n).astype(int), 0, n - 1)  # glTF: image row = v_gl * H
+    gl_col = np.clip((st[far, 0] * n).astype(int), 0, n - 1)
+    sampled = image[gl_row, gl_col]
+    expected_row = (1.0 - uv[far, 1]) * n  # eri3d: texel row = (1 - v) H
+    np.testing.assert_allclose(sampled[:, 0] * n, expected_row, atol=1.5)  # within a texel (and 8 bits)
+    np.testing.assert_allclose(sampled[:, 1] * n, uv[far, 0] * n, atol=1.5)
+
+
 def _glb_chunks(glb: bytes) -> tuple[dict, bytes]:
     """The JSON and BIN chunks of a GLB, read by hand (no glTF library)."""
     import json
