@@ -136,3 +136,47 @@ def test_commands_that_fail_leave_no_output_folder(tmp_path):
     result = CliRunner().invoke(cli.app, ["map2d", str(bad), str(bad), str(bad), "--out", str(out)])
     assert result.exit_code == 2 and "not a readable image" in result.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.png"]
+
+
+def test_the_last_file_is_moved_last_whatever_order_it_was_written_in(tmp_path, monkeypatch):
+    from pathlib import Path
+
+    folder = OutputFolder(tmp_path / "out", last="index.html")
+    folder.write_text("index.html", "report")  # written first
+    folder.write_text("a.png", "a")
+    moved, real = [], os.replace
+
+    def recording(src, dst):
+        moved.append(Path(dst).name)
+        real(src, dst)
+
+    monkeypatch.setattr(os, "replace", recording)
+    folder.commit()
+    assert moved == ["a.png", "index.html"]
+
+
+def test_an_os_error_names_the_file_not_its_temporary(tmp_path, monkeypatch):
+    import errno
+
+    from eri3d.io import images
+
+    real = os.fdopen
+
+    class Full:
+        def __init__(self, fh):
+            self.fh = fh
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            self.fh.close()
+
+        def write(self, data):
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(os, "fdopen", lambda fd, *a, **k: Full(real(fd, *a, **k)))
+    with pytest.raises(OSError) as info:
+        images.write_text(tmp_path / "report.json", "{}")
+    assert (info.value.errno, info.value.filename) == (errno.ENOSPC, str(tmp_path / "report.json"))
+    assert list(tmp_path.iterdir()) == []  # and no temporary file is left
