@@ -139,7 +139,7 @@ MUTANTS = [
     M("dataset", "eri3d/dataset/run.py", "        for rel in layout.unlisted_files(root, record) if record is not None else ():", "        for rel in ():",
       T_DS, "resume keeps extra files in samples"),
     M("dataset", "eri3d/dataset/run.py", "and _as_generated(record, config):", "and True:", T_DS, "resume keeps an edited record"),
-    M("dataset", "eri3d/dataset/run.py", "        if created and report.made == 0 and root.is_dir():", "        if False:", T_DS,
+    M("dataset", "eri3d/dataset/run.py", "            if lock.created and report.made == 0:", "            if False:", T_DS,
       "a failed first run leaves its folder"),
     M("dataset", "eri3d/dataset/run.py", "        if _OLD_TEMPORARY.match(name) and (root / name).is_file():", "        if False:", T_DS,
       "resume keeps an older version's temporaries"),

@@ -298,7 +298,7 @@ def run(readme: Path, work: Path) -> int:
             t in tokens for t in ("--from-photo", "track"))):  # fmt: skip
             why = "needs the landmarks extra (pip install 'eri3d[landmarks]')"
         if why:
-            print(f"README.md:{number}: skipped `{command}`: {why}")
+            print(f"README.md:{number}: skipped `{command}`: {why}", flush=True)
             continue
         name = next((t for t in tokens[1:] if not t.startswith("-")), "version")
         args = concrete(tokens[1:], **where, out=str(work / f"out-{name}"))
@@ -312,7 +312,8 @@ def run(readme: Path, work: Path) -> int:
         ok = r.returncode == 0
         failed += not ok
         last = (r.stderr.strip().splitlines() or r.stdout.strip().splitlines() or [""])[-1]
-        print(f"README.md:{number}: {'ok' if ok else 'FAILED'} ({seconds:.0f} s) `eri3d {shlex.join(args)}`")
+        shown = shlex.join(args).replace(str(work) + "/", "")
+        print(f"README.md:{number}: {'ok' if ok else 'FAILED'} ({seconds:.0f} s) `eri3d {shown}`", flush=True)
         if not ok:
             print(f"    exit {r.returncode}: {last}")
     return failed

@@ -627,3 +627,15 @@ def test_the_seed_defaults_to_0_and_workers_to_one_process(tmp_path, monkeypatch
     result = CliRunner().invoke(app, ["dataset", "--out", str(tmp_path / "set"), "--n", "3"])
     assert result.exit_code == 0, result.output
     assert seen == {"n": 3, "seed": 0, "workers": 1, "client": None}
+
+
+def test_a_run_refused_by_the_lock_leaves_the_other_runs_folder(cfg, tmp_path):
+    from eri3d.dataset.run import _locked
+
+    out = (tmp_path / "set").resolve()
+    with _locked(out) as other:  # another run made the folder and holds it
+        assert other.created
+        (out / layout.HEADER).write_text("{}")
+        with pytest.raises(InputError, match="another eri3d dataset run is writing this folder"):
+            generate(out, 2, SEED, cfg)
+        assert (out / layout.HEADER).read_text() == "{}"

@@ -133,50 +133,50 @@ def generate(
     config = resolve_config(config)  # idempotent on a resolved config; checks a hand-made one
     start = time.perf_counter()
     root = Path(out).resolve()
-    created = not root.exists()
     report = RunReport(root, n, 0, 0, 0.0)
-    try:
-        _run(root, n, seed, config, workers, client, progress, report)
-    except BaseException:
-        if created and report.made == 0 and root.is_dir():  # a failed first run leaves no folder behind
-            shutil.rmtree(root, ignore_errors=True)
-        raise
+    with _locked(root) as lock:
+        try:
+            _run(root, n, seed, config, workers, client, progress, report)
+        except BaseException:
+            if lock.created and report.made == 0:  # a failed first run leaves no folder behind
+                shutil.rmtree(root, ignore_errors=True)  # still holding the lock: no other run is in it
+            raise
     report.seconds = time.perf_counter() - start
     return report
 
 
 def _run(root: Path, n: int, seed: int, config: dict, workers: int, client, progress, report: RunReport) -> None:
-    with _locked(root):
-        _prepare(root, n, seed, config)
-        records, todo = _plan(root, n, seed, config, report.removed)
-        report.kept = n - len(todo)
+    """The run itself, under the folder's lock (:func:`generate`)."""
+    _prepare(root, n, seed, config)
+    records, todo = _plan(root, n, seed, config, report.removed)
+    report.kept = n - len(todo)
+    if progress:
+        progress(n - len(todo), n)
+
+    def done(record: dict, stats: dict) -> None:
+        layout.append_record(root, record)
+        records[record["index"]] = record
+        report.made += 1
+        pid = stats["pid"]
+        report.peak_rss_mb[pid] = max(report.peak_rss_mb.get(pid, 0.0), stats["peak_rss_mb"])
+        report.sample_seconds.append(stats["seconds"])
+        report.sample_cpu_seconds.append(stats["cpu_seconds"])
         if progress:
-            progress(n - len(todo), n)
+            progress(len(records), n)
 
-        def done(record: dict, stats: dict) -> None:
-            layout.append_record(root, record)
-            records[record["index"]] = record
-            report.made += 1
-            pid = stats["pid"]
-            report.peak_rss_mb[pid] = max(report.peak_rss_mb.get(pid, 0.0), stats["peak_rss_mb"])
-            report.sample_seconds.append(stats["seconds"])
-            report.sample_cpu_seconds.append(stats["cpu_seconds"])
-            if progress:
-                progress(len(records), n)
+    task = functools.partial(produce_sample, str(root), config, seed)
+    if todo and client is not None:
+        _run_dask(client, str(root), config, seed, todo, done)
+    elif todo and workers > 1:
+        _run_pool(task, todo, workers, done)
+    else:
+        for index in todo:
+            done(*task(index))
+    layout.rewrite_manifest(root, records)
+    from .card import write_card
 
-        task = functools.partial(produce_sample, str(root), config, seed)
-        if todo and client is not None:
-            _run_dask(client, str(root), config, seed, todo, done)
-        elif todo and workers > 1:
-            _run_pool(task, todo, workers, done)
-        else:
-            for index in todo:
-                done(*task(index))
-        layout.rewrite_manifest(root, records)
-        from .card import write_card
-
-        write_card(root, layout.read_header(root), records)
-        shutil.rmtree(root / layout.TMP, ignore_errors=True)
+    write_card(root, layout.read_header(root), records)
+    shutil.rmtree(root / layout.TMP, ignore_errors=True)
 
 
 def _check_int(name: str, value, minimum: int, maximum: int | None = None) -> None:
@@ -198,7 +198,11 @@ class _locked:
         if self.root.exists() and not self.root.is_dir():
             raise InputError(f"{self.root}: exists and is not a folder; expected a dataset folder")
         try:
-            self.root.mkdir(parents=True, exist_ok=True)
+            try:
+                self.root.mkdir(parents=True)
+                self.created = True  # made here: nothing but this run's files can be in it while it holds the lock
+            except FileExistsError:
+                self.created = False
             self.fd = os.open(self.root / layout.LOCK, os.O_RDWR | os.O_CREAT, 0o644)
         except OSError as exc:
             raise InputError(f"{self.root}: cannot create or write the dataset folder ({exc.strerror})") from None
