@@ -136,7 +136,8 @@ def guarded(command):
         except InputError as exc:
             typer.echo(f"eri3d: error: {exc}", err=True)
         except OSError as exc:
-            typer.echo(f"eri3d: error: {exc.filename or ''}: {exc.strerror or exc}", err=True)
+            where = f"{exc.filename}: " if exc.filename else ""  # every writer names its file (a full disk too)
+            typer.echo(f"eri3d: error: {where}{exc.strerror or exc}", err=True)
         except RenderingUnavailableError as exc:
             typer.echo(f"eri3d: error: {exc}", err=True)
             raise typer.Exit(EXIT_UNAVAILABLE) from None
