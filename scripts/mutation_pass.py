@@ -45,7 +45,7 @@ T_OUT = "tests/test_outputs.py tests/test_cli_conventions.py"
 T_FAIL = "tests/test_fail_fast.py"
 T_DS = "tests/test_dataset.py -k not_dask"
 T_VAL = "tests/test_validate.py -k tiny_or_few_or_fails_or_exits_or_exit_status"
-T_TEX = "tests/test_texture.py"
+T_TEX = "tests/test_texture.py -k not_renders_agree_and_not_projection_and_not_more_views_and_not_detail_eri"
 
 # fmt: off
 MUTANTS = [
@@ -72,8 +72,8 @@ MUTANTS = [
       "single mode does not mask dark texels"),
     M("texture", "eri3d/texture/bake.py", "ok = covered & (den >= dark_threshold).all(axis=-1)", "ok = covered & (den >= dark_threshold).any(axis=-1)",
       T_TEX, "rgb mode masks only texels dark in every channel"),
-    M("texture", "eri3d/texture/bake.py", "ratio = np.clip(np.where(okb, ratio, 1.0), 0.0, MAX_RATIO)", "ratio = np.clip(ratio, 0.0, MAX_RATIO)",
-      T_TEX, "invalid texels keep a ratio instead of 1"),
+    M("texture", "eri3d/texture/bake.py", "    ratio = np.ones_like(num)\n    np.divide(num, den, out=ratio, where=okb & (den > 0))\n    ratio = np.clip(np.where(okb, ratio, 1.0), 0.0, MAX_RATIO)",
+      "    ratio = np.clip(num / np.maximum(den, 1e-30), 0.0, MAX_RATIO)", T_TEX, "invalid texels keep their ratio instead of 1"),
     M("texture", "eri3d/texture/bake.py", "cos = np.maximum(flat_n @ -light.direction, 0.0)", "cos = flat_n @ -light.direction", T_TEX,
       "directional light: back faces get negative light"),
     M("texture", "eri3d/texture/bake.py", "e = np.broadcast_to(np.asarray(ambient, dtype=np.float64), flat_p.shape).copy()",
@@ -260,7 +260,7 @@ def _split(tests: tuple[str, ...]) -> list[str]:
     out, it = [], iter(tests)
     for t in it:
         if t == "-k":
-            out += ["-k", next(it).replace("_or_", " or ").replace("not_", "not ")]
+            out += ["-k", next(it).replace("_or_", " or ").replace("_and_", " and ").replace("not_", "not ")]
         else:
             out.append(t)
     return out

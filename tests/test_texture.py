@@ -309,4 +309,28 @@ def test_single_mode_masks_texels_darker_than_the_threshold():
     np.testing.assert_array_equal(r.valid, cov & (e_a >= DARK_THRESHOLD))
     assert not r.valid[chart == 2].any() and r.valid[cov & (chart == 1)].all()
     assert np.all(r.ratio[~r.valid] == 1.0)
-    np.testing.assert_allclose(r.ratio[r.valid], (e_b / e_a)[r.valid], rtol=1e-6)
+    np.testing.assert_allclose(r.ratio[r.valid], e_b[r.valid] / e_a[r.valid], rtol=1e-6)
+
+
+def test_rgb_mode_masks_a_texel_dark_in_any_channel():
+    """Under a light with almost no blue, the blue irradiance falls below the dark threshold
+    across part of S1: those texels are invalid in "rgb" mode (ratio 1 in every channel),
+    however bright their red is; elsewhere each channel's ratio is the oracle's."""
+    from eri3d.core.ratio import DARK_THRESHOLD
+
+    mesh, n = _two_squares(), 64
+    tilt = np.array([0.2, 0.1, 1.0]) / np.linalg.norm([0.2, 0.1, 1.0])
+    bent = TexturedMesh(mesh.vertices, mesh.faces, mesh.uv, np.r_[np.tile(tilt, (4, 1)), mesh.normals[4:]])
+    uvm = uv_rasterize(mesh, n)
+    lights = [PointLight((0.15, -0.1, 0.4), color=(1.0, 0.5, 0.004), intensity=0.3)]
+    r = bake_ratio(mesh, bent, lights, uvm, mode="rgb")
+    pos, nrm, chart = _oracle_points(n)
+    nrm_b = np.where((chart == 1)[..., None], tilt, nrm)
+    e_a = _oracle_irradiance(pos, nrm, lights, (0.0, 0.0, 0.0))
+    e_b = _oracle_irradiance(pos, nrm_b, lights, (0.0, 0.0, 0.0))
+    cov = uvm.coverage & (chart == 1)
+    blue_dark = cov & (e_a[..., 2] < DARK_THRESHOLD) & (e_a[..., 0] >= DARK_THRESHOLD)
+    assert r.ratio.shape == (n, n, 3) and 0.05 < blue_dark.sum() / cov.sum() < 0.95  # a mix on S1
+    np.testing.assert_array_equal(r.valid, uvm.coverage & (e_a >= DARK_THRESHOLD).all(-1))
+    assert np.all(r.ratio[~r.valid] == 1.0)
+    np.testing.assert_allclose(r.ratio[r.valid], e_b[r.valid] / e_a[r.valid], rtol=1e-6)
