@@ -44,7 +44,7 @@ def M(package, path, old, new, tests, what):  # noqa: N802 - a table row
 T_OUT = "tests/test_outputs.py tests/test_cli_conventions.py"
 T_FAIL = "tests/test_fail_fast.py"
 T_DS = ("tests/test_dataset.py -k kill_during_or_atomically_or_fsynced_or_extra_files_or_tampering_or_last_record_or_disk_full"
-        "_or_in_progress_or_absurd_or_corrupt_or_refused_or_seed_defaults_or_schema_or_sigkill")
+        "_or_in_progress_or_absurd_or_corrupt_or_refused_or_seed_defaults_or_schema_or_sigkill_or_is_done")
 T_VAL = "tests/test_validate.py -k tiny_or_few_or_fails_or_exits_or_exit_status"
 T_TEX = "tests/test_texture.py -k not_renders_agree_and_not_projection_and_not_more_views_and_not_detail_eri"
 

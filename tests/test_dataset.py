@@ -639,3 +639,13 @@ def test_a_run_refused_by_the_lock_leaves_the_other_runs_folder(cfg, tmp_path):
         with pytest.raises(InputError, match="another eri3d dataset run is writing this folder"):
             generate(out, 2, SEED, cfg)
         assert (out / layout.HEADER).read_text() == "{}"
+
+
+def test_is_done_needs_the_seed_the_generator_and_intact_files(reference):
+    record = layout.read_manifest(reference).records[0]
+    seed = sample_seed(SEED, 0)
+    assert layout.is_done(reference, record, seed)
+    assert not layout.is_done(reference, record, seed + 1)
+    assert not layout.is_done(reference, {**record, "generator": {**record["generator"], "version": "0.0.1"}}, seed)
+    assert not layout.is_done(reference, {**record, "files": []}, seed)
+    assert not layout.is_done(reference, None, seed)
