@@ -86,3 +86,97 @@ def test_protected_inputs_are_never_written(tmp_path):
         folder.write_png("B.png", np.zeros((4, 4, 3), np.float32))
     folder.abort()
     assert src.read_bytes() == b"input"
+
+
+def test_a_failed_run_removes_the_folders_it_created(tmp_path):
+    out = tmp_path / "new" / "deeper" / "out"
+    folder = OutputFolder(out)
+    folder.write_text("a.txt", "a")
+    folder.abort()
+    assert list(tmp_path.iterdir()) == []  # out, deeper and new were made by the run: all gone
+
+
+def test_a_failed_run_leaves_an_existing_folder_and_its_files(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "old.txt").write_text("old")
+    folder = OutputFolder(out / "sub")
+    folder.abort()
+    assert sorted(p.name for p in out.iterdir()) == ["old.txt"]  # sub (made) gone, out (there) kept
+    folder = OutputFolder(out)
+    folder.write_text("new.txt", "new")
+    folder.abort()
+    assert sorted(p.name for p in out.iterdir()) == ["old.txt"]
+
+
+def test_abort_keeps_a_folder_that_others_wrote_into(tmp_path):
+    out = tmp_path / "out"
+    folder = OutputFolder(out)
+    (out / "theirs.txt").write_text("x")  # written meanwhile by someone else
+    folder.abort()
+    assert (out / "theirs.txt").read_text() == "x"
+
+
+def test_abort_can_keep_named_diagnostics(tmp_path):
+    out = tmp_path / "out"
+    folder = OutputFolder(out, last="scores.json")
+    folder.write_text("fit_report.json", "{}")
+    folder.write_text("fit.png", "png")
+    folder.write_text("texture.png", "half done")
+    kept = folder.abort(keep=("fit_report.json", "fit.png", "not_written.txt"))
+    assert kept == [out / "fit_report.json", out / "fit.png"]
+    assert sorted(p.name for p in out.iterdir()) == ["fit.png", "fit_report.json"]
+    assert [p.name for p in tmp_path.iterdir()] == ["out"]  # no staging folder left
+
+
+def test_commands_that_fail_leave_no_output_folder(tmp_path):
+    bad = tmp_path / "bad.png"
+    bad.write_text("not an image")
+    out = tmp_path / "out"
+    result = CliRunner().invoke(cli.app, ["map2d", str(bad), str(bad), str(bad), "--out", str(out)])
+    assert result.exit_code == 2 and "not a readable image" in result.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.png"]
+
+
+def test_the_last_file_is_moved_last_whatever_order_it_was_written_in(tmp_path, monkeypatch):
+    from pathlib import Path
+
+    folder = OutputFolder(tmp_path / "out", last="index.html")
+    folder.write_text("index.html", "report")  # written first
+    folder.write_text("a.png", "a")
+    moved, real = [], os.replace
+
+    def recording(src, dst):
+        moved.append(Path(dst).name)
+        real(src, dst)
+
+    monkeypatch.setattr(os, "replace", recording)
+    folder.commit()
+    assert moved == ["a.png", "index.html"]
+
+
+def test_an_os_error_names_the_file_not_its_temporary(tmp_path, monkeypatch):
+    import errno
+
+    from eri3d.io import images
+
+    real = os.fdopen
+
+    class Full:
+        def __init__(self, fh):
+            self.fh = fh
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            self.fh.close()
+
+        def write(self, data):
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(os, "fdopen", lambda fd, *a, **k: Full(real(fd, *a, **k)))
+    with pytest.raises(OSError) as info:
+        images.write_text(tmp_path / "report.json", "{}")
+    assert (info.value.errno, info.value.filename) == (errno.ENOSPC, str(tmp_path / "report.json"))
+    assert list(tmp_path.iterdir()) == []  # and no temporary file is left

@@ -1,6 +1,6 @@
 """The ``eri3d`` command line: a thin layer over the API.
 
-Each command is a function registered on :data:`app` with ``@app.command(...)`` and
+Each command is a function registered on :data:`~eri3d.app.commands.app` with ``@app.command(...)`` and
 wrapped by :func:`guarded`, which turns an :class:`~eri3d.errors.InputError` (or an OS
 error on a file) into a one-line message on stderr and exit status 2, and Ctrl-C into
 exit status 130, never a traceback. Output folders are checked before any work starts
@@ -16,105 +16,37 @@ Verbosity is global: ``eri3d --quiet CMD`` prints only warnings and errors (on s
 
 from __future__ import annotations
 
-import functools
 from enum import Enum
 from pathlib import Path
 
 import typer
 
-from .. import __version__
 from ..core.filtering import FilterSettings
 from ..core.points import check_matching, check_points
-from ..errors import InputError, RenderingUnavailableError
+from ..errors import InputError
 from ..image.mapping import MAPPING_BYTES_PER_PIXEL, hull_mask, map_expression, mapping_memory
 from ..io.images import available_memory, check_pixel_count, image_shape, read_image
 from ..io.outputs import OutputFolder
 from ..io.pointfiles import load_points
+from . import commands
+from .commands import (  # noqa: F401  (re-exported: the names commands and tests use)
+    EXIT_BAD_INPUT,
+    EXIT_INTERRUPTED,
+    EXIT_UNAVAILABLE,
+    app,
+    check_choice,
+    check_range,
+    detail,
+    guarded,
+    say,
+    show_table,
+    warn,
+)
+from .progress import Progress
 from .results import stage_mapping
 
-EXIT_BAD_INPUT = 2
-EXIT_INTERRUPTED = 130
-EXIT_UNAVAILABLE = 1
-
-QUIET, NORMAL, VERBOSE = 0, 1, 2
-verbosity = NORMAL
-"""Set by the global ``--quiet`` / ``--verbose`` options on every invocation."""
-
-
-def say(message: str) -> None:
-    """Normal output (stdout), silenced by ``--quiet``."""
-    if verbosity >= NORMAL:
-        typer.echo(message)
-
-
-def detail(message: str) -> None:
-    """Progress details (stderr), shown with ``--verbose`` only."""
-    if verbosity >= VERBOSE:
-        typer.echo(f"eri3d: {message}", err=True)
-
-
-def warn(message: str) -> None:
-    """A warning (stderr), shown even with ``--quiet``."""
-    typer.echo(f"eri3d: warning: {message}", err=True)
-
-
-app = typer.Typer(
-    name="eri3d",
-    help="Expression ratio images (Liu, Shan, Zhang, SIGGRAPH 2001) in 2D and 3D.",
-    no_args_is_help=True,
-    add_completion=False,
-    pretty_exceptions_enable=False,
-    rich_markup_mode=None,
-)
-
-
-def _version(value: bool) -> None:
-    if value:
-        typer.echo(f"eri3d {__version__}")
-        raise typer.Exit()
-
-
-@app.callback()
-def _main(
-    version: bool = typer.Option(
-        False, "--version", callback=_version, is_eager=True, help="Print the version and exit."
-    ),
-    quiet: bool = typer.Option(
-        False, "--quiet", "-q", help="Print only warnings and errors (a command's result files are still written)."
-    ),
-    verbose: bool = typer.Option(False, "--verbose", "-v", help="Also print what each step does (on stderr)."),
-) -> None:
-    """eri3d: map facial expressions, with their creases, through expression ratio images.
-
-    Exit status: 0 success, 2 bad input or usage, 130 interrupted (Ctrl-C), 1 no OpenGL to render with.
-    """
-    global verbosity
-    if quiet and verbose:
-        raise typer.BadParameter("--quiet and --verbose exclude each other", param_hint="--quiet/--verbose")
-    verbosity = QUIET if quiet else VERBOSE if verbose else NORMAL
-
-
-def guarded(command):
-    """Run ``command``; bad input ends it with ``eri3d: error: <message>`` and exit status 2,
-    Ctrl-C with ``eri3d: interrupted`` and 130."""
-
-    @functools.wraps(command)
-    def run(*args, **kwargs):
-        try:
-            return command(*args, **kwargs)
-        except InputError as exc:
-            typer.echo(f"eri3d: error: {exc}", err=True)
-        except OSError as exc:
-            typer.echo(f"eri3d: error: {exc.filename or ''}: {exc.strerror or exc}", err=True)
-        except RenderingUnavailableError as exc:
-            typer.echo(f"eri3d: error: {exc}", err=True)
-            raise typer.Exit(EXIT_UNAVAILABLE) from None
-        except KeyboardInterrupt:
-            typer.echo("eri3d: interrupted", err=True)
-            raise typer.Exit(EXIT_INTERRUPTED) from None
-        raise typer.Exit(EXIT_BAD_INPUT)
-
-    return run
+VERIFY_SHOWN = 50
+"""``dataset --verify`` lists this many problems, then counts the rest."""
 
 
 class RatioMode(str, Enum):
@@ -213,7 +145,6 @@ def map2d(
     max_pixels: int | None = typer.Option(
         None,
         "--max-pixels",
-        min=1,
         metavar="N",
         show_default=False,
         help="Refuse images with more pixels than this (default: automatic, whatever fits in the available memory).",
@@ -226,6 +157,8 @@ def map2d(
     Without --points-a/--points-a-prime/--points-b the 68 iBUG points are detected on
     that image (the eri3d[landmarks] extra), and --motion auto scales the expression's
     motion to B's face (see eri3d.image.mapping.motion_transform)."""
+    if max_pixels is not None and max_pixels < 1:
+        raise InputError(f"--max-pixels: {max_pixels}; expected a positive number of pixels")
     inputs = tuple(p for p in (a, a_prime, b, points_a, points_a_prime, points_b) if p is not None)
     folder = OutputFolder(out, protect=inputs)
     try:
@@ -239,15 +172,16 @@ def map2d(
         _check_sizes((a, a_prime, b), max_pixels)
         images = {p: read_image(p) for p in (a, a_prime, b)}
         detail("read " + ", ".join(f"{p} ({im.shape[1]}x{im.shape[0]})" for p, im in images.items()))
+        given = {role: _load_points(pts, images[image].shape, image) for role, image, pts, _ in roles if pts}
         points, labels, detected = [], [], []
-        if detect_names:
+        if detect_names:  # after the given files were checked: loading the model takes seconds
             from ..io.detect import FaceLandmarker
 
             landmarker = FaceLandmarker()  # one model load for all images; closed explicitly below
         try:
             for role, image, pts, option in roles:
                 if pts is not None:
-                    points.append(_load_points(pts, images[image].shape, image))
+                    points.append(given[role])
                     labels.append(str(pts))
                     continue
                 found = landmarker.detect(images[image], name=str(image))
@@ -327,26 +261,21 @@ def demo(
     """
     from dataclasses import replace
 
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
     from rich.table import Table
 
     from .demo import DemoSettings, run_demo
     from .report import headline, write_report
 
-    shown = not quiet and verbosity >= NORMAL
+    shown = not quiet and commands.verbosity >= commands.NORMAL
     settings = replace(DemoSettings.quick() if quick else DemoSettings(), mode=mode.value)
     if size is not None:
         if size < 64:
             raise InputError(f"--size: {size}; expected at least 64 pixels")
         settings = replace(settings, size=size)
     folder = OutputFolder(out, last="index.html")  # checked before minutes of rendering
-    console = Console(stderr=True, quiet=not shown)
-    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
     try:
-        with Progress(*columns, console=console, transient=False, disable=not shown) as progress:
-            task = progress.add_task("rendering and mapping", total=settings.steps())
-            result = run_demo(settings, on_step=lambda label: progress.update(task, advance=1, description=label))
+        with Progress("demo", total=settings.steps(), enabled=shown, every=0) as progress:  # a line a step when piped
+            result = run_demo(settings, on_step=progress.advance)
         page = write_report(result, folder)
     except BaseException:
         folder.abort()
@@ -366,11 +295,12 @@ def demo(
                     for k in keys
                 ]
             )
-        Console().print(table)
+        show_table(table)
     say(f"eri3d demo: wrote the report {page.name} and its figures to {page.parent.resolve()}")
 
 
 from . import animate_cmd as _animate_cmd  # noqa: E402,F401  (registers ``eri3d animate`` on ``app``)
+from . import examples_cmd as _examples_cmd  # noqa: E402,F401  (registers ``eri3d examples`` on ``app``)
 from . import map3d as _map3d  # noqa: E402,F401  (registers ``eri3d map3d`` on ``app``)
 from . import render_cmd as _render_cmd  # noqa: E402,F401  (registers ``eri3d render`` on ``app``)
 from . import track_cmd as _track_cmd  # noqa: E402,F401  (registers ``eri3d track`` on ``app``)
@@ -405,8 +335,6 @@ def dataset(
     """
     import time
 
-    from rich.console import Console
-
     modes = [name for name, v in (("--out", out), ("--verify", verify), ("--score", score)) if v is not None]
     if len(modes) != 1:
         raise InputError("dataset: give exactly one of --out DIR (make), --verify DIR or --score DIR")
@@ -415,8 +343,10 @@ def dataset(
 
         report = verify_set(verify)
         if not report.ok:
-            lines = "\n  ".join(report.problems)
-            raise InputError(f"{verify}: {len(report.problems)} problem(s):\n  {lines}")
+            shown = report.problems[:VERIFY_SHOWN]
+            hidden = len(report.problems) - len(shown) + report.more
+            lines = "\n  ".join(shown + ([f"... and {hidden} more"] if hidden else []))
+            raise InputError(f"{verify}: {len(report.problems) + report.more} problem(s):\n  {lines}")
         typer.echo(f"{verify}: ok, {report.samples} samples, {report.files} files match their sha256")
         return
     if score is not None:
@@ -432,22 +362,20 @@ def dataset(
             table.add_column(name, justify="left" if name in ("expression", "region") else "right")
         for e in report.summary:
             table.add_row(e["label"], e["region"], str(e["n"]), *(format_cell(e[key], d) for _, key, d in columns))
-        Console().print(table)
+        show_table(table)
         typer.echo("wrote " + ", ".join(str(p) for p in report.written))
         return
+    from ..dataset.layout import MAX_N
+
     if n is None:
         raise InputError("dataset: --out needs --n N (the number of samples)")
+    check_range("--n", n, 1, MAX_N, "samples")
+    if seed < 0:
+        raise InputError(f"--seed: {seed}; expected an integer >= 0")
     if workers is not None and scheduler is not None:
         raise InputError("dataset: give --workers (local processes) or --scheduler (a Dask cluster), not both")
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
-
+    if workers is not None and workers < 1:
+        raise InputError(f"--workers: {workers}; expected at least 1 local process")
     from ..dataset.config import default_config, load_config
     from ..dataset.run import generate
 
@@ -460,36 +388,33 @@ def dataset(
             raise InputError("--scheduler needs Dask: pip install 'eri3d[cluster]'") from None
         try:
             client = Client(scheduler, timeout="20s")
-        except OSError as exc:
-            raise InputError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
-    rate = TextColumn("{task.fields[rate]}")
-    columns = (
-        TextColumn("samples"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        rate,
-        TimeElapsedColumn(),
-        TimeRemainingColumn(),
-    )
-    console = Console(stderr=True)
+        except Exception as exc:  # distributed raises OSError, ValueError, TypeError, ... for bad addresses
+            why = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+            raise InputError(
+                f"--scheduler: {scheduler!r}: cannot connect ({why}); expected a Dask scheduler address such as "
+                "tcp://host:8786"
+            ) from None
     try:
-        with Progress(*columns, console=console) as progress:
-            task = progress.add_task("samples", total=n, rate="")
+        with Progress("dataset", total=n, remaining=True) as progress:
             start: dict = {}
 
             def on_progress(done: int, total: int) -> None:
                 now = time.perf_counter()
                 if not start:  # samples kept from an earlier run do not count towards the speed
                     start["at"] = (now, done)
-                    progress.reset(task, total=total, completed=done, rate="")
+                    progress.set(done, total, f"samples ({done} kept)" if done else "samples")
+                    return
                 t0, done0 = start["at"]
                 speed = (done - done0) / (now - t0) if done > done0 else 0.0
-                progress.update(task, completed=done, rate=f"{speed:.2f} samples/s" if speed else "")
+                progress.advance(f"samples, {speed:.2f} samples/s" if speed else "samples", done - progress.done)
 
             report = generate(out, n, seed, cfg, workers=workers or 1, client=client, progress=on_progress)
     finally:
         if client is not None:
             client.close()
+    if report.removed:
+        shown = ", ".join(report.removed[:5]) + (" ..." if len(report.removed) > 5 else "")
+        warn(f"removed {len(report.removed)} entries that were not part of the set: {shown}")
     peak = max(report.peak_rss_mb.values(), default=0.0)
     typer.echo(
         f"eri3d dataset: {report.n} samples in {report.out} ({report.made} made, {report.kept} kept) "

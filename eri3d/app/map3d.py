@@ -71,8 +71,11 @@ from ..io.pointfiles import load_mesh_landmarks, load_model_side
 from ..render.renderer import shared_renderer
 from ..render.scene import Scene, default_scene, front_camera
 from ..texture.builtin import map_builtin
+from ..texture.rasterize import MAX_SIZE as MAX_TEXTURE_SIZE
 from ..validate.scoring import compare_to_truth
-from .cli import app, detail, guarded, say, warn
+from .commands import app, check_range, detail, guarded, say, warn
+from .progress import Progress
+from .render_cmd import MAX_RENDER_SIDE
 
 VIEWS = {"front": 0.0, "three_quarter": 35.0}
 FRAMES = ("local", "global")
@@ -249,8 +252,9 @@ def map3d(
         raise InputError(f"--expression: unknown expression {expression!r}; valid: {', '.join(EXPRESSIONS)}")
     if use not in ("shaded", "appearance"):
         raise InputError(f"--use: {use!r}; expected 'shaded' or 'appearance'")
-    if size < 64:
-        raise InputError(f"--size: {size}; expected at least 64 pixels")
+    check_range("--size", size, 64, MAX_RENDER_SIDE // 3, "pixels (renders are supersampled 3x)")
+    check_range("--texture-size", texture_size, 8, MAX_TEXTURE_SIZE, "texels")
+    check_range("--subdivisions", subdivisions, 0, 3)
     if not user_mesh and parts is not None:
         raise InputError("--parts: only for a mesh --target")
     if user_mesh:
@@ -273,24 +277,28 @@ def map3d(
         return
     folder = OutputFolder(out, last="scores.json")
     try:
-        model = load_face_model()
-        result = map_builtin(
-            model,
-            source,
-            expression,
-            target,
-            default_scene(size),
-            use=use,
-            texture_size=texture_size,
-            subdivisions=subdivisions,
-        )
-        detail(f"mapped {source}'s {expression} onto {target} ({use}, {texture_size}^2 texture); writing files")
-        _write_common(folder, result)
-        detail(f"rendering the front and 3/4 views at {size} px")
-        rows, picture = _render_views(result, model, expression, size, subdivisions, supersample=3)
-        folder.write_png("renders.png", to_uint8_srgb(picture, linear=False))
-        doc = {"source": source, "expression": expression, "target": target, "use": use, "scores": rows}
-        folder.write_text("scores.json", json.dumps(doc, indent=2) + "\n")
+        with Progress("map3d", total=3) as progress:
+            progress.begin(f"mapping {source}'s {expression} onto {target} in texture space")
+            model = load_face_model()
+            result = map_builtin(
+                model,
+                source,
+                expression,
+                target,
+                default_scene(size),
+                use=use,
+                texture_size=texture_size,
+                subdivisions=subdivisions,
+            )
+            detail(f"mapped {source}'s {expression} onto {target} ({use}, {texture_size}^2 texture); writing files")
+            progress.begin("writing the texture, the ERI and the meshes")
+            _write_common(folder, result)
+            detail(f"rendering the front and 3/4 views at {size} px")
+            progress.begin(f"rendering the front and 3/4 views at {size} px")
+            rows, picture = _render_views(result, model, expression, size, subdivisions, supersample=3)
+            folder.write_png("renders.png", to_uint8_srgb(picture, linear=False))
+            doc = {"source": source, "expression": expression, "target": target, "use": use, "scores": rows}
+            folder.write_text("scores.json", json.dumps(doc, indent=2) + "\n")
     except BaseException:
         folder.abort()
         raise

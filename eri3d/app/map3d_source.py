@@ -28,7 +28,7 @@ from ..io.outputs import OutputFolder
 from ..io.pointfiles import load_mesh_landmarks, load_model_side
 from ..render.renderer import shared_renderer
 from ..render.scene import Scene, default_scene, front_camera
-from .cli import detail
+from .commands import detail
 from .map3d import VIEWS, read_target, write_user_outputs
 
 GEOMETRIES = ("auto", "direct", "model", "none")
