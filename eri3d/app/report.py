@@ -26,87 +26,114 @@ import cv2
 import numpy as np
 
 from ..core.ratio import ratio_to_display
-from ..io.images import encode_png, to_uint8_srgb
+from ..io import figures
+from ..io.images import encode_png
 from ..io.outputs import OutputFolder
 from .demo import CaseOutput, DemoResult, DemoSettings, scores_table, texture_rows
 from .viewer import copy_vendor_files, viewer_head_html, viewer_snippet_html
 
-PANELS = ("A", "A'", "B", "B_g (warp only)", "B' (with ERI)", "ground truth", "ERI", "weight 1-c")
-TEXTURE_PANELS = (
-    "ERI (UV)",
-    "B's albedo x ERI (UV)",
-    "front: geometry only",
-    "front: with ERI",
-    "front: ground truth",
-    "3/4: geometry only",
-    "3/4: with ERI",
-    "3/4: ground truth",
+IMAGE_ROWS = (("A", "A'", "weight 1-c", "ERI A'/A"), ("B", "B_g (warp only)", "B' (with ERI)", "ground truth"))
+"""The image-space figure's panel titles, two rows of four."""
+TEXTURE_ROWS = (
+    ("detail ERI (UV, face)", "front: geometry only", "front: with ERI", "front: ground truth"),
+    ("B's albedo × ERI (UV)", "3/4: geometry only", "3/4: with ERI", "3/4: ground truth"),
 )
-HEADER = 28
-EMBED_MAX_WIDTH = 2400
-"""Figures wider than this (pixels) are embedded in the page scaled down; their PNG files
-keep the full size."""
+"""The texture-space figure's panel titles, two rows of four."""
+EMBED_MAX_WIDTH = 1600
+"""Figures wider than this (pixels) are embedded in the page scaled down (the page shows
+them at most about 1370 px wide); their PNG files keep the full size."""
+JPEG_QUALITY = 88
 
 
-def _grey3(a: np.ndarray) -> np.ndarray:
-    return np.repeat(a[..., None], 3, axis=2) if a.ndim == 2 else a
+def _drawn(*images: np.ndarray, level: float = 0.02) -> list[np.ndarray]:
+    """Masks of what is drawn in renders on black (any channel above ``level``)."""
+    return [np.asarray(im).reshape(im.shape[0], im.shape[1], -1).max(axis=2) > level for im in images]
 
 
-def labelled_row(panels: Sequence[np.ndarray], labels: Sequence[str]) -> np.ndarray:
-    """(HEADER + H, n W, 3) uint8: display-encoded panels side by side with a label each."""
-    h, w = panels[0].shape[:2]
-    tiles = [
-        to_uint8_srgb(cv2.resize(p, (w, h), interpolation=cv2.INTER_AREA) if p.shape[:2] != (h, w) else p, linear=False)
-        for p in panels
-    ]
-    row = np.zeros((HEADER + h, w * len(tiles), 3), np.uint8)
-    scale = max(0.35, min(0.5, w / 560))
-    for i, (tile, label) in enumerate(zip(tiles, labels)):
-        row[HEADER:, i * w : (i + 1) * w] = tile
-        cv2.putText(
-            row, label, (i * w + 6, HEADER - 9), cv2.FONT_HERSHEY_SIMPLEX, scale, (235, 235, 235), 1, cv2.LINE_AA
-        )
-    return row
+def _face_crop(images: Sequence[np.ndarray]) -> tuple[int, int, int, int]:
+    """One crop box for renders of the same camera: around every drawn pixel of them."""
+    return figures.crop_box(_drawn(*images), margin=0.03)
 
 
-def figure_row(out: CaseOutput) -> np.ndarray:
-    """The image-space figure of one case and shading (uint8)."""
-    panels = [
-        out.a,
-        out.a_prime,
-        out.b,
-        out.b_geometric,
-        out.b_eri,
-        out.truth,
-        _grey3(ratio_to_display(out.ratio)),
-        _grey3(np.clip(out.weight, 0, 1)),
-    ]
-    return labelled_row(panels, PANELS)
-
-
-def texture_figure(tc) -> np.ndarray:
-    """The texture-space figure of one case (uint8)."""
-    eri = _grey3(ratio_to_display(tc.eri))
-    im = tc.images
-    panels = [
-        eri,
-        im["albedo_b_prime"],
-        im["front_geometry"],
-        im["front_eri"],
-        im["front_truth"],
-        im["three_quarter_geometry"],
-        im["three_quarter_eri"],
-        im["three_quarter_truth"],
-    ]
-    return labelled_row(panels, TEXTURE_PANELS)
-
-
-def wrinkle_figure(picture: np.ndarray) -> np.ndarray:
-    """(uint8) labelled row of a wrinkle-map picture: geometry only | wrinkle maps | wrinkled mesh."""
-    w = picture.shape[1] // 3
-    return labelled_row(
-        [picture[:, k * w : (k + 1) * w] for k in range(3)], ["geometry only", "wrinkle maps", "wrinkled mesh"]
+def figure_row(out: CaseOutput, *, title: str | None = None) -> figures.Figure:
+    """The image-space figure of one case and shading: A, A', Section 4's weight
+    and the ERI over B, B_g, B' and the truth, all cropped to the faces."""
+    box = _face_crop([out.a, out.a_prime, out.b, out.truth])
+    c = lambda im: figures.crop(im, box)  # noqa: E731
+    images = (
+        (out.a, out.a_prime, np.clip(out.weight, 0, 1), ratio_to_display(out.ratio)),
+        (out.b, out.b_geometric, out.b_eri, out.truth),
     )
+    rows = [
+        [figures.Panel(c(im), t, ratio=(t == "ERI A'/A")) for im, t in zip(ims, titles)]
+        for ims, titles in zip(images, IMAGE_ROWS)
+    ]
+    return figures.grid(rows, title=title)
+
+
+def uv_panels(eri: np.ndarray, albedo: np.ndarray, box: tuple[int, int, int, int], covered=None) -> tuple:
+    """(ERI panel picture, albedo panel picture, inset): ``eri`` (N, N[, 3]) ratio and
+    ``albedo`` (N, N, 3) display-encoded, cropped to ``box`` (the face's chart); the inset
+    is the whole ERI layout, texels no chart ``covered`` (bool (N, N)) dark, with the box
+    outlined."""
+    shown = ratio_to_display(eri)
+    n = shown.shape[0]
+    whole = shown if covered is None else np.where(covered.reshape(covered.shape + (1,) * (shown.ndim - 2)), shown, 0.1)
+    inset = figures.outline(whole, box, width=max(2, n // 100))
+    return figures.crop(shown, box), figures.crop(albedo, box), inset
+
+
+def texture_figure(
+    tc, *, box: tuple[int, int, int, int] | None = None, covered=None, title: str | None = None
+) -> figures.Figure:
+    """The texture-space figure of one case: the detail ERI and B's new albedo in
+    UV, cropped to ``box`` (default the face's chart of the built-in model's layout) with
+    the whole layout as an inset, then front and 3/4 renders of geometry only, with the
+    ERI and the truth, cropped to the face."""
+    im = tc.images
+    if box is None:
+        from ..faces.model import load_face_model
+        from ..faces.regions import face_texel_box
+
+        model = load_face_model()
+        box, covered = face_texel_box(model, tc.eri.shape[0]), model.texel_map(tc.eri.shape[0])[1] >= 0
+    renders = [im[f"{v}_{k}"] for v in ("front", "three_quarter") for k in ("geometry", "eri", "truth")]
+    rbox = _face_crop(renders)
+    crops = [figures.crop(r, rbox) for r in renders]
+    eri, albedo, inset = uv_panels(tc.eri, im["albedo_b_prime"], box, covered)
+    first = [figures.Panel(eri, TEXTURE_ROWS[0][0], ratio=True, inset=inset), figures.Panel(albedo, TEXTURE_ROWS[1][0])]
+    rows = [
+        [first[k]] + [figures.Panel(crop, t) for crop, t in zip(crops[3 * k : 3 * k + 3], TEXTURE_ROWS[k][1:])]
+        for k in range(2)
+    ]
+    return figures.grid(rows, title=title, panel_size=(crops[0].shape[1], crops[0].shape[0]))
+
+
+WRINKLE_TITLES = ("geometry only", "wrinkle maps", "wrinkled mesh")
+
+
+def wrinkle_figure(picture: np.ndarray, *, title: str | None = None, photo: np.ndarray | None = None) -> figures.Figure:
+    """A wrinkle-map picture (one row: geometry only | wrinkle maps | wrinkled mesh,
+    square panels) titled and cropped to the face; ``photo`` (display-encoded) first when given."""
+    w = picture.shape[1] // 3
+    tiles = [picture[:, k * w : (k + 1) * w] for k in range(3)]
+    box = _face_crop(tiles)
+    panels = [figures.Panel(figures.crop(t, box), name) for t, name in zip(tiles, WRINKLE_TITLES)]
+    if photo is not None:
+        panels.insert(0, figures.Panel(photo, "the photo (68 points)"))
+    size = (box[3] - box[2], box[1] - box[0])
+    return figures.grid([panels], title=title, panel_size=size)
+
+
+def _name(case: str) -> str:
+    return case.replace("_", " ")
+
+
+def _square(picture: np.ndarray) -> np.ndarray:
+    """The centre square of a picture wider than tall."""
+    h, w = picture.shape[:2]
+    x = max((w - h) // 2, 0)
+    return picture[:, x : x + min(h, w)]
 
 
 def figure_name(out: CaseOutput) -> str:
@@ -211,12 +238,17 @@ def _html_table(rows: list[dict], *, best_groups: Sequence[Sequence[str]] = (), 
 
 
 def gain_plot(result: DemoResult) -> bytes:
-    """PNG bar chart: PSNR gain (dB) over geometry alone in each expression's region, per
-    method (image space Lambert / PBR, texture space (a) and (b) front)."""
-    import matplotlib
+    """:func:`gain_figure` as PNG bytes."""
+    return figures.plot_png(gain_figure(result))
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+
+def gain_figure(result: DemoResult):
+    """A drawn matplotlib figure, a bar chart: PSNR gain (dB) over geometry alone in each expression's region, per
+    method (image space Lambert / PBR, texture space (a) and (b) front); the legend below
+    the axes, clear of the bars."""
+    import matplotlib
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     methods = {}
     for r in scores_table(result.image):
@@ -227,33 +259,35 @@ def gain_plot(result: DemoResult) -> bytes:
             label = f"texture space, {r['method']}, {r['view']}"
             methods.setdefault(label, {})[r["case"]] = r["psnr_eri"] - r["psnr_geometric"]
     cases = [c.name for c in result.settings.cases]
-    fig, ax = plt.subplots(figsize=(9, 3.6), dpi=110)
-    width = 0.8 / max(len(methods), 1)
-    for k, (label, gains) in enumerate(methods.items()):
-        x = np.arange(len(cases)) + (k - (len(methods) - 1) / 2) * width
-        ax.bar(x, [gains.get(c, np.nan) for c in cases], width, label=label)
-    ax.axhline(0, color="k", lw=0.8)
-    ax.set_xticks(np.arange(len(cases)), [c.replace("_", " ") for c in cases])
-    ax.set_ylabel("PSNR gain over geometry only (dB)")
-    ax.set_title("What the ERI adds, in each expression's wrinkle region")
-    ax.legend(fontsize=7, ncol=2)
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    plt.close(fig)
-    return buf.getvalue()
+    width_px, dpi = 1000, 100
+    with matplotlib.rc_context(figures.plot_rc(width_px, dpi)):
+        fig = Figure(figsize=(width_px / dpi, 5.2), dpi=dpi, layout="constrained")
+        FigureCanvasAgg(fig)
+        ax = fig.add_subplot()
+        width = 0.8 / max(len(methods), 1)
+        for k, (label, gains) in enumerate(methods.items()):
+            x = np.arange(len(cases)) + (k - (len(methods) - 1) / 2) * width
+            ax.bar(x, [gains.get(c, np.nan) for c in cases], width, label=label)
+        ax.axhline(0, color="k", lw=0.8)
+        ax.set_xticks(np.arange(len(cases)), [_name(c) for c in cases])
+        ax.set_ylabel("PSNR gain over geometry only (dB)")
+        ax.set_title("What the ERI adds, in each expression's wrinkle region")
+        ax.grid(axis="y", alpha=0.3)
+        fig.legend(loc="outside lower center", ncol=2, frameon=False)
+        fig.canvas.draw()  # makes every tick label at the sizes above
+    return fig
 
 
 def _img(name: str, data: bytes, alt: str, *, jpeg: bool = True) -> str:
     """An embedded picture linking to its PNG file. Figures are embedded as JPEG (quality
-    92) to keep the page light; the linked PNG files are exact."""
+    :data:`JPEG_QUALITY`) to keep the page light; the linked PNG files are exact."""
     kind = "png"
     if jpeg:
         img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
         if img.shape[1] > EMBED_MAX_WIDTH:
             h = round(img.shape[0] * EMBED_MAX_WIDTH / img.shape[1])
             img = cv2.resize(img, (EMBED_MAX_WIDTH, h), interpolation=cv2.INTER_AREA)
-        data, kind = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 92])[1].tobytes(), "jpeg"
+        data, kind = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])[1].tobytes(), "jpeg"
     b64 = base64.b64encode(data).decode("ascii")
     return f'<a href="{name}"><img src="data:image/{kind};base64,{b64}" alt="{html.escape(alt)}"></a>'
 
@@ -458,18 +492,33 @@ level {s.subdivisions}.</p>
 def write_report(result: DemoResult, folder: OutputFolder) -> Path:
     """Stage every figure, the plots, the score tables and ``index.html`` (plus the viewer's
     vendored three.js with its licence) in ``folder``; returns the HTML path."""
+    s = result.settings
     pngs = {}
     for o in result.image:
-        pngs[figure_name(o)] = encode_png(figure_row(o))
+        title = f"{_name(o.case.name)}, {o.shading} shading: {s.identity_a}'s expression on {s.identity_b}, image space"
+        pngs[figure_name(o)] = encode_png(figure_row(o, title=title).image)
+    if result.texture:
+        from ..faces.model import load_face_model
+        from ..faces.regions import face_texel_box
+
+        model = load_face_model()
     for case, tc in result.texture.items():
-        pngs[f"{case}_texture.png"] = encode_png(texture_figure(tc))
+        title = f"{_name(case)}: {s.identity_a}'s detail ERI on {s.identity_b}, texture space (use b)"
+        n = tc.eri.shape[0]
+        box, covered = face_texel_box(model, n), model.texel_map(n)[1] >= 0
+        pngs[f"{case}_texture.png"] = encode_png(texture_figure(tc, box=box, covered=covered, title=title).image)
     pngs["gain.png"] = gain_plot(result)
     if result.wrinkles is not None:
         w = result.wrinkles
-        pngs[f"wrinkle_maps_{w.case}.png"] = encode_png(wrinkle_figure(w.picture))
+        title = f"{_name(w.case)} on {w.identity}: composed wrinkle maps against the wrinkled mesh"
+        pngs[f"wrinkle_maps_{w.case}.png"] = encode_png(wrinkle_figure(w.picture, title=title).image)
         if w.photo is not None:
-            pngs["photo_detection.png"] = encode_png(w.photo["detection"])
-            pngs["photo_wrinkle_maps.png"] = encode_png(wrinkle_figure(w.photo["picture"]))
+            det = figures.grid([[figures.Panel(w.photo["detection"], "the 68 points detected")]])
+            pngs["photo_detection.png"] = encode_png(det.image)
+            title = f"the astronaut photo's expression on {w.identity}"
+            pngs["photo_wrinkle_maps.png"] = encode_png(
+                wrinkle_figure(w.photo["picture"], title=title, photo=_square(w.photo["detection"])).image
+            )
     if result.validation:
         from ..validate.report import plot_png
 

@@ -15,7 +15,7 @@ from scipy import ndimage
 from .model import FaceModel
 from .wrinkles import wrinkle_region
 
-__all__ = ["region_vertices", "expression_region_mask", "pixel_region"]
+__all__ = ["region_vertices", "expression_region_mask", "pixel_region", "face_texel_box"]
 
 
 def region_vertices(model: FaceModel, expression, subdivisions: int) -> np.ndarray:
@@ -56,3 +56,26 @@ def pixel_region(inside_vertices: np.ndarray, faces: np.ndarray, face_id: np.nda
     corner = faces[np.where(covered, face_id, 0)]
     weight = (inside_vertices[corner] * bary).sum(axis=-1)
     return covered & (weight >= 0.5)
+
+
+def face_texel_box(model: FaceModel, size: int, *, margin: float = 0.03) -> tuple[int, int, int, int]:
+    """``(row0, row1, col0, col1)``: the texels of the face's chart in a ``size`` x ``size``
+    texture of the model's UV layout (row 0 at v = 1), widened by ``margin`` of its size.
+
+    The face is the largest connected patch of skin texels whose canonical point lies in
+    front of the landmarks' depth (less 3 cm), within their width, from the chin to 6 cm
+    above the brows: the face without scalp, ears, neck or the separate eyelid charts.
+    """
+    p, part = model.texel_map(size)
+    marks = model.canonical_positions(0)[model.level(0).topology.weld][model.landmark_indices]
+    x, y, z = p[..., 0], p[..., 1], p[..., 2]
+    front = (part == model.part_names.index("skin")) & (z > marks[:, 2].min() - 0.03)
+    front &= (np.abs(x) <= np.abs(marks[:, 0]).max()) & (y >= marks[:, 1].min()) & (y <= marks[:, 1].max() + 0.06)
+    labels, n = ndimage.label(front)
+    if n == 0:
+        return 0, size, 0, size
+    face = labels == 1 + int(np.argmax(np.bincount(labels.ravel())[1:]))
+    rows, cols = np.flatnonzero(face.any(axis=1)), np.flatnonzero(face.any(axis=0))
+    r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+    dr, dc = round(margin * (r1 - r0)), round(margin * (c1 - c0))
+    return int(max(r0 - dr, 0)), int(min(r1 + dr, size)), int(max(c0 - dc, 0)), int(min(c1 + dc, size))

@@ -4,7 +4,8 @@
 * :func:`results_table` -- one row per criterion: check, equation, what is measured, the
   measured figure, the tolerance or expectation, its reason, pass/fail.
 * :func:`results_json` -- everything measured (criteria, figures, plot data), JSON text.
-* :func:`plot_png` -- one PNG (bytes) per plot spec, drawn with matplotlib's Agg backend.
+* :func:`plot_png` -- one PNG (bytes) per plot spec, drawn with matplotlib's Agg backend
+  (:func:`plot_figure`: the figure itself).
   Specs are dicts: ``name``, ``title``, ``xlabel``, ``ylabel``, and either ``x`` with
   ``lines`` (label -> y values; ``logx``/``logy``, ``annotate`` point labels) or
   ``kind="bars"`` with ``groups`` and ``bars`` (label -> one value per group).
@@ -12,7 +13,6 @@
 
 from __future__ import annotations
 
-import io
 import json
 import math
 
@@ -20,7 +20,7 @@ import numpy as np
 
 from .checks import CheckResult
 
-__all__ = ["results_table", "results_json", "plot_png", "summary"]
+__all__ = ["results_table", "results_json", "plot_png", "plot_figure", "summary"]
 
 
 def _fmt(x) -> str:
@@ -120,47 +120,55 @@ def results_json(results: list[CheckResult], *, settings=None, plots: dict | Non
 
 def plot_png(spec: dict) -> bytes:
     """One plot spec (see the module docstring) as PNG bytes (matplotlib, Agg backend)."""
+    from ..io.figures import plot_png as png
+
+    return png(plot_figure(spec))
+
+
+def plot_figure(spec: dict):
+    """One plot spec as a drawn matplotlib figure: text sized for display
+    (:func:`eri3d.io.figures.plot_rc`), the legend below the axes, where it covers no data."""
+    import matplotlib
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
+    from ..io.figures import plot_rc
+
     bars = spec.get("kind") == "bars"
-    fig = Figure(figsize=(9.5 if bars else 7.0, 4.4), dpi=110)
-    FigureCanvasAgg(fig)
-    ax = fig.add_subplot()
-    if bars:
-        groups, bars = spec["groups"], spec["bars"]
-        width = 0.8 / max(len(bars), 1)
-        x = np.arange(len(groups))
-        for i, (label, values) in enumerate(bars.items()):
-            vals = [v if v is not None and np.isfinite(v) and v > 0 else np.nan for v in values]
-            ax.bar(x + (i - (len(bars) - 1) / 2) * width, vals, width, label=label)
-        ax.set_xticks(x, groups)
-    else:
-        x = spec["x"]
-        for label, ys in spec["lines"].items():
-            style = "--" if ("p90" in label or "p99" in label) else "-"
-            if "geometry only" in label or "baseline" in label:
-                style = ":"
-            kw = {"color": "0.5", "marker": None, "lw": 1.0} if "sqrt" in label else {"marker": "o", "ms": 3.5}
-            ax.plot(x, ys, ":" if "sqrt" in label else style, label=label, **kw)
-        if spec.get("annotate"):
-            first = next(iter(spec["lines"].values()))
-            for xi, yi, text in zip(x, first, spec["annotate"]):
-                ax.annotate(text, (xi, yi), textcoords="offset points", xytext=(3, 5), fontsize=7, color="0.35")
-        if spec.get("logx"):
-            ax.set_xscale("log", base=2)
-    if spec.get("logy"):
-        ax.set_yscale("log")
-    ax.set_title(spec.get("title", spec["name"]), fontsize=9.5)
-    ax.set_xlabel(spec.get("xlabel", ""), fontsize=8.5)
-    ax.set_ylabel(spec.get("ylabel", ""), fontsize=8.5)
-    ax.tick_params(labelsize=8)
-    ax.grid(True, alpha=0.3, which="both")
-    if bars:  # beside the axes: bars fill them
-        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    else:
-        ax.legend(fontsize=7, loc="best")
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    return buf.getvalue()
+    width_px, dpi = (1000 if bars else 860), 100
+    n = len(spec["bars"] if bars else spec["lines"])
+    with matplotlib.rc_context(plot_rc(width_px, dpi)):
+        fig = Figure(figsize=(width_px / dpi, 4.6 + 0.3 * ((n + 1) // 2)), dpi=dpi, layout="constrained")
+        FigureCanvasAgg(fig)
+        ax = fig.add_subplot()
+        if bars:
+            groups, bars_ = spec["groups"], spec["bars"]
+            width = 0.8 / max(len(bars_), 1)
+            x = np.arange(len(groups))
+            for i, (label, values) in enumerate(bars_.items()):
+                vals = [v if v is not None and np.isfinite(v) and v > 0 else np.nan for v in values]
+                ax.bar(x + (i - (len(bars_) - 1) / 2) * width, vals, width, label=label)
+            ax.set_xticks(x, groups)
+        else:
+            x = spec["x"]
+            for label, ys in spec["lines"].items():
+                style = "--" if ("p90" in label or "p99" in label) else "-"
+                if "geometry only" in label or "baseline" in label:
+                    style = ":"
+                kw = {"color": "0.5", "marker": None, "lw": 1.0} if "sqrt" in label else {"marker": "o", "ms": 4}
+                ax.plot(x, ys, ":" if "sqrt" in label else style, label=label, **kw)
+            if spec.get("annotate"):
+                first = next(iter(spec["lines"].values()))
+                for xi, yi, text in zip(x, first, spec["annotate"]):
+                    ax.annotate(text, (xi, yi), textcoords="offset points", xytext=(3, 5), color="0.35")
+            if spec.get("logx"):
+                ax.set_xscale("log", base=2)
+        if spec.get("logy"):
+            ax.set_yscale("log")
+        ax.set_title(spec.get("title", spec["name"]))
+        ax.set_xlabel(spec.get("xlabel", ""))
+        ax.set_ylabel(spec.get("ylabel", ""))
+        ax.grid(True, alpha=0.3, which="both")
+        fig.legend(loc="outside lower center", ncol=2, frameon=False)
+        fig.canvas.draw()  # makes every tick label at the sizes above
+    return fig
