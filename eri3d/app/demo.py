@@ -242,8 +242,10 @@ def run_wrinkle_section(studio: Studio, settings: DemoSettings, step=lambda labe
         model, ident, w, albedo, compose(maps, w), size=settings.size, subdivisions=settings.subdivisions, views=front
     )
     section = WrinkleSection(str(pb.identity), rows, case.name, picture, picture_rows)
-    glb = encode_wrinkle_glb(model, maps, albedo=albedo, subdivisions=1)
-    section.viewer_html = wrinkle_viewer_html(glb, title=f"eri3d wrinkle maps: {pb.identity}")
+    glb = encode_wrinkle_glb(model, maps, albedo=albedo, subdivisions=0)  # the base mesh: a 2.7 MB page, not 8
+    section.viewer_html = wrinkle_viewer_html(
+        glb, title=f"eri3d wrinkle maps: {pb.identity}", back=("index.html", "back to the report")
+    )
     step("wrinkle maps")
     try:
         from ..faces.driver import load_driver_calibration, weights_from_scores
@@ -278,14 +280,14 @@ def _validation_checks() -> list[str]:
 
 
 def viewer_glbs(studio: Studio, settings: DemoSettings, case: Case, tc: TextureCase, *, size: int = 512) -> dict:
-    """B' of ``case`` as GLBs for the report's viewer: geometry only (B's smooth expression,
-    own albedo) and with the detail ERI (same geometry, new albedo), both at subdivision
-    level 1 (the ERI carries the creases in the texture), and the ground truth (wrinkled,
-    the studio's level, which the creases need); textures reduced to ``size`` texels, so
-    the page stays under about 10 MB."""
+    """B' of ``case`` as light GLBs (:func:`eri3d.app.viewer.compact_glb`) for the report's
+    viewer: geometry only (B's smooth expression, own albedo) and with the detail ERI (same
+    geometry, new albedo), both at subdivision level 1 (the ERI carries the creases in the
+    texture), and the ground truth (wrinkled, the studio's level, which the creases need);
+    textures reduced to ``size`` texels."""
     import cv2
 
-    from ..io.meshfiles import encode_glb
+    from .viewer import compact_glb
 
     pb = settings.person_b
     expr = list(case.truth_expression) if isinstance(case.truth_expression, tuple) else case.truth_expression
@@ -296,9 +298,9 @@ def viewer_glbs(studio: Studio, settings: DemoSettings, case: Case, tc: TextureC
         return cv2.resize(tex, (size, size), interpolation=cv2.INTER_AREA) if tex.shape[0] > size else tex
 
     return {
-        "geometry only": encode_glb(smooth.with_texture(small(smooth.texture))),
-        "with ERI": encode_glb(smooth.with_texture(small(tc.albedo_b_prime))),
-        "ground truth": encode_glb(truth.with_texture(small(truth.texture))),
+        "geometry only": compact_glb(smooth.with_texture(small(smooth.texture))),
+        "with ERI": compact_glb(smooth.with_texture(small(tc.albedo_b_prime))),
+        "ground truth": compact_glb(truth.with_texture(small(truth.texture))),
     }
 
 

@@ -30,7 +30,7 @@ from ..io import figures
 from ..io.images import encode_png
 from ..io.outputs import OutputFolder
 from .demo import CaseOutput, DemoResult, DemoSettings, scores_table, texture_rows
-from .viewer import copy_vendor_files, viewer_head_html, viewer_snippet_html
+from .viewer import viewer_head_html, viewer_snippet_html
 
 IMAGE_ROWS = (("A", "A'", "weight 1-c", "ERI A'/A"), ("B", "B_g (warp only)", "B' (with ERI)", "ground truth"))
 """The image-space figure's panel titles, two rows of four."""
@@ -354,8 +354,9 @@ def _wrinkles_html(section, pngs: dict[str, bytes]) -> str:
         "exports them for engines, <code>eri3d animate</code> plays a track). Shading PSNR (dB) in texture space, "
         "in the wrinkle regions the weights drive, against the wrinkled mesh at the same weights."
         + (
-            " <a href='wrinklemaps.html'>The slider viewer</a> (the exported GLB in three.js: sliders drive the "
-            "morph targets and the wrinkle maps together)."
+            " <a href='wrinklemaps.html'>The slider viewer</a> (the maps and the base mesh's 52 morph targets, "
+            "exported as <code>eri3d wrinklemaps</code> does, in three.js: each slider drives a morph target and "
+            "its wrinkle map together)."
             if section.viewer_html
             else ""
         )
@@ -490,8 +491,9 @@ level {s.subdivisions}.</p>
 
 
 def write_report(result: DemoResult, folder: OutputFolder) -> Path:
-    """Stage every figure, the plots, the score tables and ``index.html`` (plus the viewer's
-    vendored three.js with its licence) in ``folder``; returns the HTML path."""
+    """Stage every figure, the plots, the score tables, ``index.html`` and the wrinkle-map
+    page in ``folder``; returns the HTML path. The pages embed their 3D models and three.js
+    (with its licence), so no copy of them is written beside."""
     s = result.settings
     pngs = {}
     for o in result.image:
@@ -549,8 +551,4 @@ def write_report(result: DemoResult, folder: OutputFolder) -> Path:
 
         doc["validation"] = json.loads(results_json(result.validation))
     folder.write_text("scores.json", json.dumps(doc, indent=2) + "\n")
-    if result.viewer:
-        copy_vendor_files(folder)
-        for name, glb in result.viewer.items():
-            folder.write_bytes(f"B_prime_{name.replace(' ', '_')}.glb", glb)
     return folder.write_text("index.html", _page(result, pngs))

@@ -5,12 +5,21 @@ import * as THREE from 'three';
 import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 
-function decodeBase64(b64) {
+export function decodeBase64(b64) {
   if (typeof Uint8Array.fromBase64 === 'function') return Uint8Array.fromBase64(b64);
   const bin = atob(b64);
   const out = new Uint8Array(bin.length);
   for (let i = 0; i < bin.length; i++) out[i] = bin.charCodeAt(i);
   return out;
+}
+
+// base64 text -> ArrayBuffer; 'gzip+base64' (eri3d.app.viewer.packed) is inflated by the
+// browser's own DecompressionStream (no fetch: works from file://)
+export async function inflate(b64, encoding) {
+  const bytes = decodeBase64(b64);
+  if (encoding !== 'gzip+base64') return bytes.buffer;
+  const stream = new Blob([bytes]).stream().pipeThrough(new DecompressionStream('gzip'));
+  return new Response(stream).arrayBuffer();
 }
 
 // GLBs from this toolkit are never metallic; glTF's default metallicFactor
@@ -47,6 +56,17 @@ function unlitCopy(root) {
 
 function mount(el) {
   if (el.dataset.state) return;
+  try {
+    mountViewer(el);
+  } catch (e) {
+    el.dataset.state = 'error';
+    const status = el.querySelector('.eri3d-status');
+    if (status) { status.hidden = false; status.textContent = '3D view failed: ' + e; }
+    console.error('eri3d viewer:', e);
+  }
+}
+
+function mountViewer(el) {
   el.dataset.state = 'loading';
   const cfg = JSON.parse(el.querySelector('script.eri3d-viewer-data').textContent);
   const canvasBox = el.querySelector('.eri3d-canvas');
@@ -121,8 +141,7 @@ function mount(el) {
 
   function variant(label) {
     if (!cache.has(label)) {
-      const bytes = decodeBase64(cfg.glbs[label]);
-      cache.set(label, loader.parseAsync(bytes.buffer, '').then((gltf) => {
+      cache.set(label, inflate(cfg.glbs[label], cfg.encoding).then((buf) => loader.parseAsync(buf, '')).then((gltf) => {
         prepareModel(gltf.scene, cfg.forceDielectric);
         return { lit: gltf.scene, unlit: unlitCopy(gltf.scene) };
       }));
@@ -155,6 +174,7 @@ function mount(el) {
       if (current !== label) return;
       el.dataset.variant = label;
       el.dataset.state = 'ready';
+      if (!el.dataset.readyMs) el.dataset.readyMs = performance.now().toFixed(0);  // since navigation start
       window.viewerReady = true;
     }));
   }

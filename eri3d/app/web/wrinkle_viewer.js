@@ -1,108 +1,166 @@
 // Wrinkle-map slider viewer: a GLB from eri3d.texture.wrinkle_export, its morph targets
 // and its ERI wrinkle maps driven live by the same sliders. Per fragment:
 //   albedo' = albedo * exp(sum_i s_i * logR_i),  logR decoded as extras.eri3d_wrinkle_maps says.
-// Exposes window.wmReady (first frame drawn), window.wmSet(name, weight) and window.wmMesh
-// (the loaded THREE.Mesh: its decoded morph attributes) for tests.
+// Draws on demand (a slider, the camera, a resize). document.body.dataset.state is
+// 'loading' | 'ready' | 'error' (window.wmFail, a classic script of the page, shows errors).
+// For tests: window.wmReady (the last change is on screen), window.wmReadyMs (ms from
+// navigation start to the first picture), window.wmSet(name, weight), window.wmMesh (the
+// loaded THREE.Mesh: its decoded morph attributes).
 import * as THREE from 'three';
 import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
+import { inflate } from 'eri3d/viewer';
 
-const cfg = JSON.parse(document.getElementById('wm-data').textContent);
-const bytes = Uint8Array.from(atob(cfg.glb), (c) => c.charCodeAt(0));
-const gltf = await new GLTFLoader().parseAsync(bytes.buffer, '');
-const desc = gltf.parser.json.extras.eri3d_wrinkle_maps;
-let mesh = null;
-gltf.scene.traverse((o) => { if (o.isMesh && !mesh) mesh = o; });
-window.wmMesh = mesh;
-const texIdx = [...new Set(desc.maps.map((m) => m.gltf_texture))].sort((a, b) => a - b);
-const wrinkleTex = await Promise.all(texIdx.map((i) => gltf.parser.getDependency('texture', i)));
-for (const t of wrinkleTex) { t.colorSpace = THREE.NoColorSpace; t.needsUpdate = true; }
-const nSlots = wrinkleTex.length * 3;
-const exps = new Float32Array(nSlots);
-const slotOf = {};
-desc.maps.forEach((m) => {
-  const slot = texIdx.indexOf(m.gltf_texture) * 3 + 'rgb'.indexOf(m.channel);
-  (slotOf[m.blendshape] = slotOf[m.blendshape] || []).push({ slot, gain: m.gain });
-});
-const old = mesh.material;
-const mat = new THREE.MeshLambertMaterial({ map: old.map });
-const uniforms = { wmS: { value: exps }, wmOn: { value: 1.0 } };
-wrinkleTex.forEach((t, k) => { uniforms['wm' + k] = { value: t }; });
-mat.onBeforeCompile = (shader) => {
-  Object.assign(shader.uniforms, uniforms);
-  let decl = `uniform float wmS[${nSlots}];\nuniform float wmOn;\n`;
-  let body = 'float wmLog = 0.0; vec3 wmT;\n';
-  wrinkleTex.forEach((t, k) => {
-    decl += `uniform sampler2D wm${k};\n`;
-    body += `wmT = (texture2D(wm${k}, vMapUv).rgb * 255.0 - 128.0) / 127.0;\n`
-      + `wmT = sign(wmT) * wmT * wmT * ${desc.decode.log_range.toFixed(6)};\n`
-      + `wmLog += dot(wmT, vec3(wmS[${3 * k}], wmS[${3 * k + 1}], wmS[${3 * k + 2}]));\n`;
+async function main() {
+  const cfg = JSON.parse(document.getElementById('wm-data').textContent);
+  const host = document.getElementById('wm-canvas');
+  let renderer;
+  try {
+    renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
+  } catch (e) {
+    throw new Error('WebGL could not be started in this browser (' + e.message + ')');
+  }
+  const gltf = await new GLTFLoader().parseAsync(await inflate(cfg.glb, cfg.encoding), '');
+  const desc = (gltf.parser.json.extras || {}).eri3d_wrinkle_maps;
+  if (!desc) throw new Error('the model carries no wrinkle maps (extras.eri3d_wrinkle_maps)');
+  let mesh = null;
+  gltf.scene.traverse((o) => { if (o.isMesh && !mesh) mesh = o; });
+  window.wmMesh = mesh;
+  const texIdx = [...new Set(desc.maps.map((m) => m.gltf_texture))].sort((a, b) => a - b);
+  const wrinkleTex = await Promise.all(texIdx.map((i) => gltf.parser.getDependency('texture', i)));
+  for (const t of wrinkleTex) { t.colorSpace = THREE.NoColorSpace; t.needsUpdate = true; }
+  const nSlots = wrinkleTex.length * 3;
+  const exps = new Float32Array(nSlots);
+  const slotOf = {};
+  desc.maps.forEach((m) => {
+    const slot = texIdx.indexOf(m.gltf_texture) * 3 + 'rgb'.indexOf(m.channel);
+    (slotOf[m.blendshape] = slotOf[m.blendshape] || []).push({ slot, gain: m.gain });
   });
-  shader.fragmentShader = decl + shader.fragmentShader.replace(
-    '#include <map_fragment>', `#include <map_fragment>\n${body}diffuseColor.rgb *= mix(1.0, exp(wmLog), wmOn);\n`);
-};
-mesh.material = mat;
+  const mat = new THREE.MeshLambertMaterial({ map: mesh.material.map });
+  const uniforms = { wmS: { value: exps }, wmOn: { value: 1.0 } };
+  wrinkleTex.forEach((t, k) => { uniforms['wm' + k] = { value: t }; });
+  mat.onBeforeCompile = (shader) => {
+    Object.assign(shader.uniforms, uniforms);
+    let decl = `uniform float wmS[${nSlots}];\nuniform float wmOn;\n`;
+    let body = 'float wmLog = 0.0; vec3 wmT;\n';
+    wrinkleTex.forEach((t, k) => {
+      decl += `uniform sampler2D wm${k};\n`;
+      body += `wmT = (texture2D(wm${k}, vMapUv).rgb * 255.0 - 128.0) / 127.0;\n`
+        + `wmT = sign(wmT) * wmT * wmT * ${desc.decode.log_range.toFixed(6)};\n`
+        + `wmLog += dot(wmT, vec3(wmS[${3 * k}], wmS[${3 * k + 1}], wmS[${3 * k + 2}]));\n`;
+    });
+    shader.fragmentShader = decl + shader.fragmentShader.replace(
+      '#include <map_fragment>', `#include <map_fragment>\n${body}diffuseColor.rgb *= mix(1.0, exp(wmLog), wmOn);\n`);
+  };
+  mesh.material = mat;
 
-const names = mesh.geometry.userData.targetNames || gltf.parser.json.meshes[0].extras.targetNames;
-const dict = {};
-names.forEach((n, i) => { dict[n] = i; });
-mesh.morphTargetDictionary = dict;
-const weights = {};
+  const names = mesh.geometry.userData.targetNames || gltf.parser.json.meshes[0].extras.targetNames;
+  const dict = {};
+  names.forEach((n, i) => { dict[n] = i; });
+  mesh.morphTargetDictionary = dict;
+  const weights = {};
 
-function update() {
-  exps.fill(0);
-  for (const [b, w] of Object.entries(weights)) {
-    if (dict[b] !== undefined) mesh.morphTargetInfluences[dict[b]] = w;
-    for (const { slot, gain } of slotOf[b] || []) {
-      exps[slot] = desc.mode === 'saturating' ? Math.min(1, gain * w) : w;
+  function update() {
+    exps.fill(0);
+    for (const [b, w] of Object.entries(weights)) {
+      if (dict[b] !== undefined) mesh.morphTargetInfluences[dict[b]] = w;
+      for (const { slot, gain } of slotOf[b] || []) {
+        exps[slot] = desc.mode === 'saturating' ? Math.min(1, gain * w) : w;
+      }
     }
   }
-}
 
-const host = document.getElementById('wm-canvas');
-const renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
-renderer.setPixelRatio(1);
-renderer.setSize(host.clientWidth, host.clientHeight);
-host.appendChild(renderer.domElement);
-const scene = new THREE.Scene();
-scene.background = new THREE.Color('#6b6b6b');
-scene.add(gltf.scene);
-for (const l of desc.baking_rig.lights) {
-  const d = new THREE.DirectionalLight(0xffffff, l.intensity * Math.PI);
-  d.position.set(-l.direction[0], -l.direction[1], -l.direction[2]);
-  scene.add(d);
-}
-scene.add(new THREE.AmbientLight(0xffffff, desc.baking_rig.ambient[0] * Math.PI));
-const camera = new THREE.PerspectiveCamera(20, host.clientWidth / host.clientHeight, 0.05, 10);
-camera.position.set(0, 0.01, 0.72);
-const controls = new OrbitControls(camera, renderer.domElement);
-controls.target.set(0, 0.01, 0);
-controls.update();
+  renderer.setPixelRatio(1);
+  host.appendChild(renderer.domElement);
+  const scene = new THREE.Scene();
+  scene.background = new THREE.Color('#6b6b6b');
+  scene.add(gltf.scene);
+  for (const l of desc.baking_rig.lights) {
+    const d = new THREE.DirectionalLight(0xffffff, l.intensity * Math.PI);
+    d.position.set(-l.direction[0], -l.direction[1], -l.direction[2]);
+    scene.add(d);
+  }
+  scene.add(new THREE.AmbientLight(0xffffff, desc.baking_rig.ambient[0] * Math.PI));
+  const camera = new THREE.PerspectiveCamera(20, 1, 0.05, 10);
+  const controls = new OrbitControls(camera, renderer.domElement);
 
-const panel = document.getElementById('wm-sliders');
-for (const b of cfg.sliders) {
-  const row = document.createElement('label');
-  row.innerHTML = `<span>${b}</span><input type="range" min="0" max="1" step="0.01" value="0" data-b="${b}"><output>0.00</output>`;
-  const input = row.querySelector('input');
-  input.addEventListener('input', () => {
-    weights[b] = parseFloat(input.value);
-    row.querySelector('output').textContent = weights[b].toFixed(2);
+  // front view (+z towards the viewer), the head's bounding box filling ~92 % of the view
+  function frame() {
+    const box = new THREE.Box3().setFromObject(gltf.scene);
+    const size = box.getSize(new THREE.Vector3()), centre = box.getCenter(new THREE.Vector3());
+    const t = Math.tan(THREE.MathUtils.degToRad(camera.fov / 2));
+    const dist = Math.max(size.y / (2 * t), size.x / (2 * t * camera.aspect)) / 0.92 + size.z / 2;
+    camera.near = dist / 100; camera.far = dist * 10;
+    camera.position.copy(centre).add(new THREE.Vector3(0, 0, dist));
+    camera.updateProjectionMatrix();
+    controls.target.copy(centre);
+    controls.update();
+  }
+
+  let drawing = false;
+  let firstShown = false;
+  function draw() {            // one frame on the next animation frame, flagged once presented
+    window.wmReady = false;
+    if (drawing) return;
+    drawing = true;
+    requestAnimationFrame(() => {
+      drawing = false;
+      renderer.render(scene, camera);
+      requestAnimationFrame(() => requestAnimationFrame(() => {
+        if (drawing) return;   // a newer change is pending
+        window.wmReady = true;
+        if (!firstShown) {
+          firstShown = true;
+          window.wmReadyMs = performance.now();
+          document.getElementById('wm-status').hidden = true;
+          document.body.dataset.state = 'ready';
+        }
+      }));
+    });
+  }
+
+  let shownSize = '';
+  function resize() {
+    const w = Math.max(1, host.clientWidth), h = Math.max(1, host.clientHeight);
+    if (shownSize === w + 'x' + h) return;   // the observer's first call: nothing changed
+    shownSize = w + 'x' + h;
+    renderer.setSize(w, h, false);
+    camera.aspect = w / h;
+    if (!firstShown) frame(); else camera.updateProjectionMatrix();
+    draw();
+  }
+
+  const inputs = [...document.querySelectorAll('#wm-sliders input[type="range"][data-b]')];
+  function show(input) {
+    input.nextElementSibling.textContent = Number(input.value).toFixed(2);
+  }
+  for (const input of inputs) {
+    input.addEventListener('input', () => {
+      weights[input.dataset.b] = parseFloat(input.value);
+      show(input);
+      update();
+      draw();
+    });
+  }
+  const on = document.getElementById('wm-on');
+  on.addEventListener('change', () => { uniforms.wmOn.value = on.checked ? 1 : 0; draw(); });
+  document.getElementById('wm-reset').addEventListener('click', () => {
+    for (const input of inputs) { input.value = 0; show(input); weights[input.dataset.b] = 0; }
+    on.checked = true; uniforms.wmOn.value = 1;
     update();
+    frame();
+    draw();
   });
-  panel.appendChild(row);
+  controls.addEventListener('change', draw);
+  new ResizeObserver(resize).observe(host);
+  window.wmSet = (b, w) => {
+    weights[b] = w;
+    const input = inputs.find((i) => i.dataset.b === b);
+    if (input) { input.value = w; show(input); }
+    update();
+    draw();
+  };
+  resize();
 }
-document.getElementById('wm-on').addEventListener('change', (e) => { uniforms.wmOn.value = e.target.checked ? 1 : 0; });
 
-let frames = 0;
-renderer.setAnimationLoop(() => {
-  renderer.render(scene, camera);
-  if (++frames === 3) window.wmReady = true;
-});
-window.wmSet = (b, w) => {
-  weights[b] = w;
-  const input = panel.querySelector(`input[data-b="${b}"]`);
-  if (input) { input.value = w; input.nextElementSibling.textContent = w.toFixed(2); }
-  update();
-  frames = 0; window.wmReady = false;
-};
-document.getElementById('wm-status').remove();
+main().catch((e) => window.wmFail(e));
