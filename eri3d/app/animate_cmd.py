@@ -9,7 +9,8 @@ capitalises the first letter: ``EyeBlinkLeft``); other columns (``BlendShapeCoun
 and eye rotations) are ignored, missing blendshapes are 0, one row is one frame. Writes:
 
 * ``video.mp4`` -- H.264 (imageio-ffmpeg), each frame geometry only | composed wrinkle
-  maps | ground truth (the wrinkled mesh of the frame's weights), ``3 size x size`` px,
+  maps | ground truth (the wrinkled mesh of the frame's weights), ``3 size x size`` px under
+  a title strip naming the columns (:data:`VIDEO_COLUMNS`; its height a multiple of 16),
   rendered under the maps' baking rig (:data:`~eri3d.texture.wrinklemaps.CANONICAL_RIG`);
 * ``scores.json`` -- per-frame PSNR (dB, sRGB) against the ground truth over the face and
   over the frame's wrinkle regions, and the temporal stability of the composed ratio:
@@ -35,6 +36,7 @@ from ..faces.driver import DEFAULT_DRIVER, DRIVERS
 from ..faces.model import load_face_model
 from ..faces.presets import IDENTITIES
 from ..faces.regions import pixel_region, region_vertices
+from ..io import figures
 from ..io.images import to_uint8_srgb
 from ..io.outputs import OutputFolder
 from ..render.renderer import shared_renderer
@@ -42,6 +44,9 @@ from ..render.scene import Scene, front_camera
 from ..texture.wrinklemaps import CANONICAL_AMBIENT, CANONICAL_RIG, bake_wrinkle_maps, compose
 from .cli import app, guarded, say
 from .from_photo import psnr_or_none
+
+VIDEO_COLUMNS = ("geometry only", "wrinkle maps", "ground truth")
+"""The video's columns, named in the title strip above them."""
 
 
 def read_track(path: Path, names) -> tuple[list[str], list[dict]]:
@@ -112,6 +117,7 @@ def animate_track(
         peak = np.abs(maps.log_ratio).reshape(len(maps.names), -1).max(axis=1)
         import imageio.v2 as iio
 
+        strip = figures.title_strip(3 * size, VIDEO_COLUMNS, height_multiple=16).image
         video = folder.stage_dir() / "video.mp4"
         writer = iio.get_writer(video, fps=fps, codec="libx264", quality=8, macro_block_size=16, pixelformat="yuv420p")
         rows, prev_log, prev_s, worst_static, worst_lip, compose_s = [], None, None, 0.0, 0.0, 0.0
@@ -150,7 +156,8 @@ def animate_track(
                         "region_pixels": int(region.sum()),
                     }
                 )
-                writer.append_data(to_uint8_srgb(np.concatenate([gd, ed, td], axis=1), linear=False))
+                frame = to_uint8_srgb(np.concatenate([gd, ed, td], axis=1), linear=False)
+                writer.append_data(np.concatenate([strip, frame], axis=0))
         finally:
             writer.close()
         render_s = time.perf_counter() - t1
@@ -159,7 +166,8 @@ def animate_track(
             "track": str(track),
             "target": target,
             "frames": len(frames),
-            "size": [size, 3 * size],
+            "size": [size + strip.shape[0], 3 * size],
+            "columns": list(VIDEO_COLUMNS),
             "fps": fps,
             "mode": mode,
             "texture_size": texture_size,

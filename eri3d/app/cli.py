@@ -220,8 +220,9 @@ def map2d(
     ),
 ) -> None:
     """Map A's expression onto B (paper Steps 1-5). Writes B_g.png, B_prime.png, ERI.png,
-    weight.png and B_g_points.json into OUT, and A_points.json, A_prime_points.json,
-    B_points.json for the points it detected; never overwrites an input.
+    weight.png, B_g_points.json and overview.png (them all in one titled figure) into OUT,
+    and A_points.json, A_prime_points.json, B_points.json for the points it detected; never
+    overwrites an input.
 
     Without --points-a/--points-a-prime/--points-b the 68 iBUG points are detected on
     that image (the eri3d[landmarks] extra), and --motion auto scales the expression's
@@ -283,7 +284,7 @@ def map2d(
         )
         detail(f"mapped with mode {mode.value}; {result.flipped_triangles} mirrored warp triangles")
         _warn_if_folded(result)
-        stage_mapping(result, folder)
+        stage_mapping(result, folder, images[b])
         for role, found in detected:
             folder.write_text(f"{role}_points.json", encode_points(found))
         if motion is MotionMode.similarity:

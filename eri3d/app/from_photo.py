@@ -24,7 +24,8 @@ weights gets its creases from the composed wrinkle maps
   the maps, in the model frame; ``scores.json`` holds the fit's residuals.
 
 Writes ``detection.png`` (the photo(s) with the 68 detected points), ``weights.json``
-(scores, neutral scores, the weights used and how), ``renders.png`` (front and 3/4),
+(scores, neutral scores, the weights used and how), ``renders.png`` (the composed ratio
+and the new texture in UV, cropped to the face, beside the titled front and 3/4 renders),
 ``texture.png`` (16-bit sRGB) + ``texture_linear.npz``, ``eri.png`` + ``eri.npz`` (the
 composed ratio in the target's UVs), ``B_prime.obj`` (+ MTL, PNG) and ``B_prime.glb``,
 and ``scores.json`` last.
@@ -45,7 +46,7 @@ from ..faces.model import FaceModel, load_face_model
 from ..faces.presets import IDENTITIES
 from ..faces.regions import pixel_region, region_vertices
 from ..geometry.mesh import TexturedMesh
-from ..io.images import read_image, to_uint8_srgb
+from ..io.images import encode_png, read_image
 from ..io.meshfiles import MESH_FORMATS, read_mesh
 from ..io.outputs import OutputFolder
 from ..io.pointfiles import load_mesh_landmarks, load_model_side
@@ -54,7 +55,7 @@ from ..render.scene import Scene, front_camera
 from ..texture.bake import TextureRatio
 from ..texture.wrinklemaps import CANONICAL_AMBIENT, CANONICAL_RIG, bake_wrinkle_maps, compose, creasing_blendshapes
 from .cli import detail
-from .map3d import AUTO, VIEWS, _write_common, auto_landmarks
+from .map3d import AUTO, VIEWS, _write_common, auto_landmarks, renders_figure
 
 MAX_PHOTO_PIXELS = 40_000_000
 """Photos larger than this are refused from their header (the detector works at 256 px)."""
@@ -150,10 +151,10 @@ def read_photo_expression(
     return PhotoExpression(weights, found[0].blendshapes, neutral_scores, images, points, doc)
 
 
-def detection_picture(expr: PhotoExpression, height: int = 512, *, margin: float = 0.35) -> np.ndarray:
-    """(H, W, 3) float32 linear: the photo(s) side by side, each cropped to a square around
-    its detected points (``margin`` times their extent on every side, clipped to the
-    photo), scaled to ``height`` px, with the 68 points drawn as green dots."""
+def detection_tiles(expr: PhotoExpression, height: int = 512, *, margin: float = 0.35) -> list[np.ndarray]:
+    """(H, W_i, 3) float32 linear per photo: cropped to a square around its detected points
+    (``margin`` times their extent on every side, clipped to the photo), scaled to
+    ``height`` px, with the 68 points drawn as green dots."""
     from skimage.draw import disk
     from skimage.transform import resize
 
@@ -174,7 +175,38 @@ def detection_picture(expr: PhotoExpression, height: int = 512, *, margin: float
             rr, cc = disk((y, x), r, shape=tile.shape[:2])
             tile[rr, cc] = (0.05, 0.8, 0.1)
         tiles.append(tile)
-    return np.concatenate(tiles, axis=1)
+    return tiles
+
+
+def detection_picture(expr: PhotoExpression, height: int = 512, *, margin: float = 0.35) -> np.ndarray:
+    """(H, W, 3) float32 linear: :func:`detection_tiles` side by side."""
+    return np.concatenate(detection_tiles(expr, height, margin=margin), axis=1)
+
+
+def detection_figure(expr: PhotoExpression, height: int = 512) -> np.ndarray:
+    """uint8 sRGB: each photo with its 68 detected points, titled (the photo, the neutral photo)."""
+    from ..core.color import linear_to_srgb
+    from ..io import figures
+
+    names = ["the photo", "the neutral photo"]
+    tiles = detection_tiles(expr, height)
+    panels = [figures.Panel(linear_to_srgb(np.clip(t, 0, 1)), f"{n}: 68 points") for t, n in zip(tiles, names)]
+    size = (max(t.shape[1] for t in tiles), height)
+    return figures.grid([panels], panel_size=size).image
+
+
+def wrinkle_renders(picture: np.ndarray, size: int, views=VIEWS, kinds=("geometry", "eri", "truth")) -> dict:
+    """The tiles of :func:`wrinkle_panels`'s picture (rows: ``views``, columns: ``kinds``)
+    keyed ``"{view}_{kind}"``, as :func:`eri3d.app.report.texture_figure` takes them."""
+    return {
+        f"{v}_{k}": picture[i * size : (i + 1) * size, j * size : (j + 1) * size]
+        for i, v in enumerate(views)
+        for j, k in enumerate(kinds)
+    }
+
+
+WRINKLE_KINDS = {"geometry": "geometry only", "eri": "wrinkle maps", "truth": "wrinkled mesh"}
+MAPS_TITLE = "composed wrinkle maps (UV)"
 
 
 def wrinkle_ratio(model: FaceModel, identity: str, weights: dict, *, size: int, subdivisions: int, mode: str):
@@ -253,7 +285,7 @@ def animate_photo(
     side = load_model_side(landmarks) if user_mesh and not auto else None
     folder = OutputFolder(out, last="scores.json", protect=inputs)
     try:
-        folder.write_png("detection.png", detection_picture(expr))
+        folder.write_bytes("detection.png", encode_png(detection_figure(expr)))
         folder.write_text(
             "weights.json",
             json.dumps(
@@ -333,7 +365,12 @@ def _onto_builtin(folder, model, expr, target, size, texture_size, subdivisions,
     albedo = skin_albedo(model.identity_tone(target), size=texture_size, model=model)
     rows, picture, mesh = wrinkle_panels(model, target, w, albedo, ratio.ratio, size=size, subdivisions=subdivisions)
     _write_common(folder, _Result(mesh.texture, ratio, mesh))
-    folder.write_png("renders.png", to_uint8_srgb(picture, linear=False))
+    title = f"the photo's expression on {target}: composed wrinkle maps"
+    renders = wrinkle_renders(picture, size)
+    fig = renders_figure(
+        _Result(mesh.texture, ratio, mesh), renders, title=title, kind_titles=WRINKLE_KINDS, eri_title=MAPS_TITLE
+    )
+    folder.write_bytes("renders.png", encode_png(fig))
     return {
         "maps": {"identity": target, "blendshapes": active, "texture_size": texture_size},
         "panels": "geometry only | wrinkle maps | wrinkled mesh at the same weights",
@@ -359,13 +396,15 @@ def _onto_user_mesh(
     _write_common(folder, result)
     renderer = shared_renderer(size, size)
     to_model = result.registration.to_model_frame
-    tiles = []
-    for yaw in VIEWS.values():
+    renders = {}
+    for view, yaw in VIEWS.items():
         scene = _scene(size, yaw)
         g = scene.render(renderer, to_model(result.geometry_only), supersample=3)
         e = scene.render(renderer, to_model(result.mesh), supersample=3)
-        tiles.append(np.concatenate([g.display, e.display], axis=1))
-    folder.write_png("renders.png", to_uint8_srgb(np.concatenate(tiles, axis=0), linear=False))
+        renders |= {f"{view}_geometry": g.display, f"{view}_eri": e.display}
+    title = f"the photo's expression on {target.name}: {source}'s wrinkle maps (no ground truth)"
+    fig = renders_figure(result, renders, title=title, user_mesh=True, kind_titles=WRINKLE_KINDS, eri_title=MAPS_TITLE)
+    folder.write_bytes("renders.png", encode_png(fig))
     reg = result.registration
     return {
         "maps": {"identity": source, "blendshapes": active, "texture_size": texture_size},

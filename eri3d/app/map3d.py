@@ -14,7 +14,8 @@ those model-side points, :func:`eri3d.io.pointfiles.load_model_side`) and
 model is registered to it and the expression and ERI carried over
 (:func:`eri3d.meshes.map_to_user_mesh`) in ``--frames local`` (surface frames, the
 default: for a head shaped unlike the model's) or ``global`` (unrotated); its renders are
-geometry only | with the ERI (there is no ground truth), seen in the model frame, and
+geometry only | with the ERI (there is no ground truth), seen in the model frame, the UV
+pictures cropped to where the ratio departs from 1, and
 ``scores.json`` holds the fit's residuals, the frames and the landmarks used instead of
 scores.
 
@@ -26,7 +27,9 @@ Registered on the command line by :mod:`eri3d.app.cli`. Writes into the output f
 * ``eri.png`` (the ERI as :func:`~eri3d.core.ratio.ratio_to_display` shows it) and
   ``eri.npz`` (float32 ratio and bool validity);
 * ``B_prime.obj`` + ``.mtl`` + texture PNG, and ``B_prime.glb``: the textured mesh;
-* ``renders.png``: front and 3/4 views, geometry only | with ERI | ground truth;
+* ``renders.png``: the ERI and the new texture in UV (cropped to the face, the whole layout
+  as an inset, a log-scale colour bar), beside the titled front and 3/4 views: geometry
+  only | with ERI | ground truth;
 * ``scores.json``: PSNR/SSIM of geometry only and with the ERI against the ground truth.
 """
 
@@ -43,7 +46,8 @@ from ..core.ratio import ratio_to_display
 from ..faces.model import load_face_model
 from ..faces.presets import EXPRESSIONS, IDENTITIES
 from ..faces.regions import pixel_region, region_vertices
-from ..io.images import to_uint8_srgb
+from ..io import figures
+from ..io.images import encode_png
 from ..io.meshfiles import MESH_FORMATS, read_mesh, write_glb, write_obj
 from ..io.outputs import OutputFolder
 from ..io.pointfiles import load_mesh_landmarks, load_model_side
@@ -68,7 +72,7 @@ def _npz(**arrays) -> bytes:
 
 def _render_views(result, model, expression, size: int, subdivisions: int, supersample: int):
     renderer = shared_renderer(size, size)
-    rows, tiles = [], []
+    rows, renders = [], {}
     base = default_scene(size)
     inside = region_vertices(model, expression, subdivisions)
     for view, yaw in VIEWS.items():
@@ -83,8 +87,30 @@ def _render_views(result, model, expression, size: int, subdivisions: int, super
             expression, view, geo.display, eri.display, truth.display, {"face": face, "expression": region}
         )
         rows += [{**s.__dict__, "view": s.__dict__.pop("shading")} for s in scores]
-        tiles.append(np.concatenate([geo.display, eri.display, truth.display], axis=1))
-    return rows, np.concatenate(tiles, axis=0)
+        renders |= {f"{view}_geometry": geo.display, f"{view}_eri": eri.display, f"{view}_truth": truth.display}
+    return rows, renders
+
+
+def renders_figure(result, renders: dict, *, title: str, user_mesh: bool = False, kind_titles=None, eri_title=None):
+    """``renders.png``: the ERI and B's new texture in UV (cropped to the face: the built-in
+    layout's face chart, or where a user's ratio departs from 1) beside the titled front and
+    3/4 renders (:func:`eri3d.app.report.texture_figure`)."""
+    from ..core.color import linear_to_srgb
+    from .report import KIND_TITLES, ratio_box, texture_figure
+
+    eri = result.eri.ratio
+    kw = {"box": ratio_box(eri, result.eri.valid), "covered": result.eri.valid} if user_mesh else {}
+    kw["kind_titles"] = kind_titles or KIND_TITLES
+    lit = "lit texture" if getattr(result, "unlit", False) else "albedo"
+    return texture_figure(
+        eri,
+        linear_to_srgb(np.clip(result.texture, 0.0, 1.0)),
+        renders,
+        title=title,
+        eri_title=eri_title or ("ERI" if getattr(result, "unlit", False) else "detail ERI") + " (UV, face)",
+        texture_title=f"B's {lit} × ERI (UV)",
+        **kw,
+    ).image
 
 
 @app.command("map3d")
@@ -177,8 +203,9 @@ def map3d(
         detail(f"mapped {source}'s {expression} onto {target} ({use}, {texture_size}^2 texture); writing files")
         _write_common(folder, result)
         detail(f"rendering the front and 3/4 views at {size} px")
-        rows, picture = _render_views(result, model, expression, size, subdivisions, supersample=3)
-        folder.write_png("renders.png", to_uint8_srgb(picture, linear=False))
+        rows, renders = _render_views(result, model, expression, size, subdivisions, supersample=3)
+        title = f"{source}'s {expression} on {target} in texture space ({use})"
+        folder.write_bytes("renders.png", encode_png(renders_figure(result, renders, title=title)))
         doc = {"source": source, "expression": expression, "target": target, "use": use, "scores": rows}
         folder.write_text("scores.json", json.dumps(doc, indent=2) + "\n")
     except BaseException:
@@ -214,7 +241,10 @@ def auto_landmarks(folder: OutputFolder, model, mesh, target: Path):
     found = detect_mesh_landmarks(mesh, name=str(target))
     model_side = model_landmarks(model)
     folder.write_text("landmarks_auto.json", found.to_json(model_side))
-    folder.write_png("landmarks_auto.png", to_uint8_srgb(found.picture(), linear=False))
+    kept, dropped = int(found.kept.sum()), int((~found.kept).sum())
+    caption = f"{target.name}: {kept} landmarks kept (green), {dropped} dropped (red)"
+    picture = figures.grid([[figures.Panel(found.picture(), caption)]])
+    folder.write_bytes("landmarks_auto.png", encode_png(picture.image))
     return found, found.landmarks, model_side.points
 
 
@@ -252,15 +282,16 @@ def _map_user_mesh(
         )
         _write_common(folder, result)
         renderer = shared_renderer(size, size)
-        tiles = []
-        for yaw in VIEWS.values():
+        renders = {}
+        for view, yaw in VIEWS.items():
             lit = scene.with_camera(front_camera(size, yaw_deg=yaw))
             shown = Scene(lit.camera, lights=(), ambient=(1.0, 1.0, 1.0)) if result.unlit else lit
             to_model = result.registration.to_model_frame
             geo = shown.render(renderer, to_model(result.geometry_only), supersample=3)
             eri = shown.render(renderer, to_model(result.mesh), supersample=3)
-            tiles.append(np.concatenate([geo.display, eri.display], axis=1))
-        folder.write_png("renders.png", to_uint8_srgb(np.concatenate(tiles, axis=0), linear=False))
+            renders |= {f"{view}_geometry": geo.display, f"{view}_eri": eri.display}
+        title = f"{source}'s {expression} on {target.name} in texture space ({use}; no ground truth)"
+        folder.write_bytes("renders.png", encode_png(renders_figure(result, renders, title=title, user_mesh=True)))
         reg = result.registration
         doc = {
             "source": source,

@@ -83,30 +83,58 @@ def uv_panels(eri: np.ndarray, albedo: np.ndarray, box: tuple[int, int, int, int
     return figures.crop(shown, box), figures.crop(albedo, box), inset
 
 
+VIEW_TITLES = {"front": "front", "three_quarter": "3/4"}
+KIND_TITLES = {"geometry": "geometry only", "eri": "with ERI", "truth": "ground truth"}
+
+
+def ratio_box(ratio: np.ndarray, valid=None, *, level: float = 0.01) -> tuple[int, int, int, int]:
+    """A crop box for a ratio picture of an unknown UV layout: around the texels whose ratio
+    departs from 1 by more than ``level`` (log), widened by a tenth."""
+    r = np.asarray(ratio, np.float64)
+    changed = np.abs(np.log(np.clip(r, 1e-6, None))).reshape(r.shape[0], r.shape[1], -1).max(axis=2) > level
+    if valid is not None:
+        changed &= valid
+    return figures.crop_box([changed], margin=0.1)
+
+
 def texture_figure(
-    tc, *, box: tuple[int, int, int, int] | None = None, covered=None, title: str | None = None
+    eri: np.ndarray,
+    texture: np.ndarray,
+    renders: dict[str, np.ndarray],
+    *,
+    box: tuple[int, int, int, int] | None = None,
+    covered=None,
+    title: str | None = None,
+    eri_title: str = TEXTURE_ROWS[0][0],
+    texture_title: str = TEXTURE_ROWS[1][0],
+    kind_titles: dict[str, str] = KIND_TITLES,
 ) -> figures.Figure:
-    """The texture-space figure of one case: the detail ERI and B's new albedo in
-    UV, cropped to ``box`` (default the face's chart of the built-in model's layout) with
-    the whole layout as an inset, then front and 3/4 renders of geometry only, with the
-    ERI and the truth, cropped to the face."""
-    im = tc.images
+    """The texture-space figure: the ERI (N, N[, 3]) and the new texture (N, N, 3,
+    display-encoded) in UV, cropped to ``box`` (default the face's chart of the built-in
+    model's layout) with the whole layout (texels ``covered``) as an inset; beside them, one
+    row per view, the ``renders`` (display-encoded, keyed ``"{view}_{kind}"``: views
+    ``front`` and ``three_quarter``, kinds ``geometry``, ``eri``, ``truth``, those present),
+    cropped to the face."""
     if box is None:
         from ..faces.model import load_face_model
         from ..faces.regions import face_texel_box
 
         model = load_face_model()
-        box, covered = face_texel_box(model, tc.eri.shape[0]), model.texel_map(tc.eri.shape[0])[1] >= 0
-    renders = [im[f"{v}_{k}"] for v in ("front", "three_quarter") for k in ("geometry", "eri", "truth")]
-    rbox = _face_crop(renders)
-    crops = [figures.crop(r, rbox) for r in renders]
-    eri, albedo, inset = uv_panels(tc.eri, im["albedo_b_prime"], box, covered)
-    first = [figures.Panel(eri, TEXTURE_ROWS[0][0], ratio=True, inset=inset), figures.Panel(albedo, TEXTURE_ROWS[1][0])]
+        box, covered = face_texel_box(model, eri.shape[0]), model.texel_map(eri.shape[0])[1] >= 0
+    views = [v for v in VIEW_TITLES if any(k.startswith(v + "_") for k in renders)]
+    kinds = [k for k in kind_titles if f"{views[0]}_{k}" in renders]
+    rbox = _face_crop([renders[f"{v}_{k}"] for v in views for k in kinds])
+    uv_eri, uv_tex, inset = uv_panels(eri, texture, box, covered)
+    first = [figures.Panel(uv_eri, eri_title, ratio=True, inset=inset), figures.Panel(uv_tex, texture_title)]
     rows = [
-        [first[k]] + [figures.Panel(crop, t) for crop, t in zip(crops[3 * k : 3 * k + 3], TEXTURE_ROWS[k][1:])]
-        for k in range(2)
+        [first[i] if i < 2 else None]
+        + [figures.Panel(figures.crop(renders[f"{v}_{k}"], rbox), f"{VIEW_TITLES[v]}: {kind_titles[k]}") for k in kinds]
+        for i, v in enumerate(views)
     ]
-    return figures.grid(rows, title=title, panel_size=(crops[0].shape[1], crops[0].shape[0]))
+    if len(views) == 1:
+        rows.append([first[1]])
+    size = (rbox[3] - rbox[2], rbox[1] - rbox[0])
+    return figures.grid(rows, title=title, panel_size=size)
 
 
 WRINKLE_TITLES = ("geometry only", "wrinkle maps", "wrinkled mesh")
@@ -508,7 +536,8 @@ def write_report(result: DemoResult, folder: OutputFolder) -> Path:
         title = f"{_name(case)}: {s.identity_a}'s detail ERI on {s.identity_b}, texture space (use b)"
         n = tc.eri.shape[0]
         box, covered = face_texel_box(model, n), model.texel_map(n)[1] >= 0
-        pngs[f"{case}_texture.png"] = encode_png(texture_figure(tc, box=box, covered=covered, title=title).image)
+        fig = texture_figure(tc.eri, tc.images["albedo_b_prime"], tc.images, box=box, covered=covered, title=title)
+        pngs[f"{case}_texture.png"] = encode_png(fig.image)
     pngs["gain.png"] = gain_plot(result)
     if result.wrinkles is not None:
         w = result.wrinkles

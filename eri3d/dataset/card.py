@@ -28,7 +28,6 @@ SHEET_COLUMNS = (
 )
 SHEET_ROWS = 8
 TILE = 128
-LABEL_W, LABEL_H = 112, 22
 
 
 def write_card(root: Path, head: dict, records: dict[int, dict]) -> None:
@@ -40,30 +39,22 @@ def write_card(root: Path, head: dict, records: dict[int, dict]) -> None:
     layout.write_atomically(root / layout.CARD, card_text(head, records).encode())
 
 
-def _label(img: np.ndarray, text: str, x: int, y: int, scale: float = 0.4) -> None:
-    """Write light text into the float image ``img`` (OpenCV draws on 8-bit only)."""
-    ink = np.zeros(img.shape[:2], np.uint8)
-    cv2.putText(ink, text, (x, y), cv2.FONT_HERSHEY_SIMPLEX, scale, 255, 1, cv2.LINE_AA)
-    a = (ink.astype(np.float32) / 255.0)[..., None]
-    img[:] = img * (1 - a) + 0.8 * a
-
-
 def contact_sheet(root: Path, records: list[dict]) -> np.ndarray:
-    """(H, W, 3) float32 linear RGB: one row per record (index and expression at the left),
-    the columns of :data:`SHEET_COLUMNS`, each image scaled to :data:`TILE` pixels."""
-    cols = len(SHEET_COLUMNS)
-    sheet = np.zeros((LABEL_H + TILE * len(records), LABEL_W + TILE * cols, 3), np.float32)
-    for j, (_, title) in enumerate(SHEET_COLUMNS):
-        _label(sheet, title, LABEL_W + j * TILE + 4, LABEL_H - 7)
-    for i, record in enumerate(records):
+    """(H, W, 3) uint8 sRGB: one row per record (index and expression at the left), the
+    columns of :data:`SHEET_COLUMNS` titled on top, each image scaled to :data:`TILE`
+    pixels (text sized by :func:`eri3d.io.figures.table`)."""
+    from ..core.color import linear_to_srgb
+    from ..io.figures import table
+
+    def tile(image):
+        return cv2.resize(linear_to_srgb(np.clip(image, 0.0, 1.0)), (TILE, TILE), interpolation=cv2.INTER_AREA)
+
+    cells = []
+    for record in records:
         with np.load(Path(root) / layout.sample_folder(record["index"]) / "arrays.npz") as arrays:
-            y0 = LABEL_H + i * TILE
-            _label(sheet, f"#{record['id']}", 4, y0 + TILE // 2 - 6)
-            _label(sheet, record["label"], 4, y0 + TILE // 2 + 12)
-            for j, (key, _) in enumerate(SHEET_COLUMNS):
-                tile = cv2.resize(np.clip(arrays[key], 0.0, 1.0), (TILE, TILE), interpolation=cv2.INTER_AREA)
-                sheet[y0 : y0 + TILE, LABEL_W + j * TILE : LABEL_W + (j + 1) * TILE] = tile
-    return sheet
+            cells.append([tile(arrays[key]) for key, _ in SHEET_COLUMNS])
+    rows = [(f"#{r['id']}", r["label"].replace("_", " ")) for r in records]
+    return table(cells, col_titles=[t for _, t in SHEET_COLUMNS], row_titles=rows, tile=(TILE, TILE)).image
 
 
 def _value(v) -> str:

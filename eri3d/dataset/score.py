@@ -90,9 +90,22 @@ def score_sample(root: Path, record: dict) -> list[dict]:
     return list(rows.values())
 
 
-def mean_ci(values, confidence: float = CONFIDENCE) -> tuple[float, float, float, int]:
-    """``(mean, low, high, n)`` of the finite values, a Student-t interval (``nan`` bounds
-    for fewer than 2 values)."""
+RANGES = {"psnr": (0.0, math.inf), "ssim": (-1.0, 1.0)}
+"""Where each metric lives (PSNR of images in [0, 1] is never negative, SSIM is at most 1);
+a gain, the difference of two values, lives in ``(low - high, high - low)``. Interval
+bounds are clipped to these: a t interval over a few samples of SSIM near 1 would pass 1."""
+
+
+def metric_range(metric: str, gain: bool = False) -> tuple[float, float]:
+    """The interval a ``metric`` (``"psnr"`` or ``"ssim"``), or its paired gain, lives in."""
+    lo, hi = RANGES[metric]
+    return (lo - hi, hi - lo) if gain else (lo, hi)
+
+
+def mean_ci(values, confidence: float = CONFIDENCE, bounds=(-math.inf, math.inf)) -> tuple[float, float, float, int]:
+    """``(mean, low, high, n)`` of the finite values, a Student-t interval clipped to
+    ``bounds`` (the metric's range, :func:`metric_range`; ``nan`` bounds for fewer than 2
+    values)."""
     from scipy import stats
 
     v = np.asarray([x for x in values if math.isfinite(x)], float)
@@ -102,7 +115,7 @@ def mean_ci(values, confidence: float = CONFIDENCE) -> tuple[float, float, float
     if len(v) < 2:
         return m, math.nan, math.nan, 1
     half = float(stats.t.ppf(0.5 + confidence / 2, len(v) - 1) * v.std(ddof=1) / math.sqrt(len(v)))
-    return m, m - half, m + half, len(v)
+    return m, max(m - half, bounds[0]), min(m + half, bounds[1]), len(v)
 
 
 def summarize(rows: list[dict], methods: list[str]) -> list[dict]:
@@ -118,22 +131,26 @@ def summarize(rows: list[dict], methods: list[str]) -> list[dict]:
         entry = {"label": label, "region": region, "n": len(g)}
         for metric in ("psnr", "ssim"):
             for method in methods:
-                entry[f"{metric}_{method}"] = mean_ci(r[f"{metric}_{method}"] for r in g)[:3]
+                values = (r[f"{metric}_{method}"] for r in g)
+                entry[f"{metric}_{method}"] = mean_ci(values, bounds=metric_range(metric))[:3]
             for method in methods:
                 if method != "geometric":
                     gain = (r[f"{metric}_{method}"] - r[f"{metric}_geometric"] for r in g)
-                    entry[f"{metric}_gain_{method}"] = mean_ci(gain)[:3]
+                    entry[f"{metric}_gain_{method}"] = mean_ci(gain, bounds=metric_range(metric, gain=True))[:3]
         out.append(entry)
     return out
 
 
 def format_cell(triple, digits: int) -> str:
-    """``"mean ± half-width"`` of a ``(mean, low, high)`` triple (``n/a`` when undefined)."""
+    """``"mean ± half-width"`` of a ``(mean, low, high)`` triple, or ``"mean [low, high]"``
+    when the interval was clipped to the metric's range (``n/a`` when undefined)."""
     m, lo, hi = triple
     if not math.isfinite(m):
         return "n/a"
     if not math.isfinite(lo):
         return f"{m:.{digits}f}"
+    if abs((m - lo) - (hi - m)) > 0.5 * 10.0**-digits:
+        return f"{m:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
     return f"{m:.{digits}f} ± {(hi - lo) / 2:.{digits}f}"
 
 
@@ -170,47 +187,59 @@ _NAMES = {"geometric": "B_g (geometry only)", "image_eri": "B' image-space ERI",
 
 
 def _plot(summary: list[dict], methods: list[str]) -> bytes:
-    """PNG, four rows: PSNR and SSIM of every method against the true B', then the paired
-    gains of each ERI over B_g; columns: the face and the wrinkle regions. Points are
-    means, bars 95 % intervals."""
-    import matplotlib
+    """PNG of :func:`plot_figure`."""
+    from ..io.figures import plot_png
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    return plot_png(plot_figure(summary, methods))
+
+
+def plot_figure(summary: list[dict], methods: list[str]):
+    """A drawn matplotlib figure, four rows: PSNR and SSIM of every method against the true
+    B', then the paired gains of each ERI over B_g; columns: the face and the wrinkle
+    regions. Points are means, bars 95 % intervals (clipped to the metric's range); one
+    legend below the plots; text sized for display (:func:`eri3d.io.figures.plot_rc`)."""
+    import matplotlib
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from ..io.figures import plot_rc
 
     rows = [("psnr", False, "PSNR (dB)"), ("ssim", False, "SSIM"), ("psnr", True, "PSNR gain (dB)")]
     rows.append(("ssim", True, "SSIM gain"))
     eris = [m for m in methods if m != "geometric"]
-    fig, axes = plt.subplots(len(rows), 2, figsize=(12, 14), constrained_layout=True)
-    for col, region in enumerate(REGIONS):
-        entries = [e for e in summary if e["region"] == region]
-        x = np.arange(len(entries))
-        where = "face" if region == "face" else "wrinkle regions"
-        for row, (metric, gain, ylabel) in enumerate(rows):
-            ax = axes[row, col]
-            shown = eris if gain else methods
-            for k, method in enumerate(shown):
-                key = f"{metric}_gain_{method}" if gain else f"{metric}_{method}"
-                m = np.array([e[key][0] for e in entries])
-                lo, hi = np.array([e[key][1] for e in entries]), np.array([e[key][2] for e in entries])
-                err = np.nan_to_num(np.vstack([m - lo, hi - m]))
-                offset = (k - (len(shown) - 1) / 2) * 0.18
-                color = f"C{methods.index(method)}"
-                ax.errorbar(x + offset, m, yerr=err, fmt="o", capsize=3, color=color, label=_NAMES[method])
-            if gain:
-                ax.axhline(0.0, color="0.5", lw=0.8)
-                ax.set_title(f"{ylabel} over B_g on the {where} (paired)")
-            else:
-                ax.set_title(f"{ylabel.split()[0]} against the true B' on the {where}")
-            ax.set_xticks(x, [f"{e['label']} ({e['n']})" for e in entries], fontsize=8, rotation=25, ha="right")
-            ax.set_ylabel(ylabel)
-            ax.grid(axis="y", alpha=0.3)
-            ax.legend(fontsize=8)
-    fig.suptitle("eri3d dataset score: mean and 95 % confidence interval over samples (n per expression)")
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=90, metadata={"Software": None})
-    plt.close(fig)
-    return buf.getvalue()
+    width_px, dpi = 1000, 100
+    with matplotlib.rc_context(plot_rc(width_px, dpi)):
+        fig = Figure(figsize=(width_px / dpi, 16.5), dpi=dpi, layout="constrained")
+        FigureCanvasAgg(fig)
+        axes = fig.subplots(len(rows), 2)
+        for col, region in enumerate(REGIONS):
+            entries = [e for e in summary if e["region"] == region]
+            x = np.arange(len(entries))
+            where = "face" if region == "face" else "wrinkle regions"
+            for row, (metric, gain, ylabel) in enumerate(rows):
+                ax = axes[row, col]
+                shown = eris if gain else methods
+                for k, method in enumerate(shown):
+                    key = f"{metric}_gain_{method}" if gain else f"{metric}_{method}"
+                    m = np.array([e[key][0] for e in entries])
+                    lo, hi = np.array([e[key][1] for e in entries]), np.array([e[key][2] for e in entries])
+                    err = np.nan_to_num(np.vstack([m - lo, hi - m]))
+                    offset = (k - (len(shown) - 1) / 2) * 0.18
+                    color = f"C{methods.index(method)}"
+                    ax.errorbar(x + offset, m, yerr=err, fmt="o", capsize=3, color=color, label=_NAMES[method])
+                if gain:
+                    ax.axhline(0.0, color="0.5", lw=0.8)
+                    ax.set_title(f"gain over B_g, {where}")
+                else:
+                    ax.set_title(f"against the true B', {where}")
+                ax.set_xticks(x, [f"{e['label']} ({e['n']})" for e in entries], rotation=30, ha="right")
+                ax.set_ylabel(ylabel)
+                ax.grid(axis="y", alpha=0.3)
+        handles, labels = axes[0, 0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="outside lower center", ncol=len(labels), frameon=False)
+        fig.suptitle("eri3d dataset score: mean and 95 % interval over samples (n per expression)")
+        fig.canvas.draw()  # makes every tick label at the sizes above
+    return fig
 
 
 def _json_safe(value):

@@ -34,6 +34,7 @@ __all__ = [
     "Panel",
     "Figure",
     "grid",
+    "table",
     "title_strip",
     "text_px",
     "display_scale",
@@ -372,3 +373,47 @@ def plot_texts(fig) -> list[tuple[str, float]]:
         if t.get_visible() and t.get_text().strip() and t.get_window_extent().width > 0:
             out.append((t.get_text(), t.get_fontsize() * fig.dpi / 72.0))
     return out
+
+
+def table(
+    cells: Sequence[Sequence[np.ndarray]],
+    *,
+    col_titles: Sequence[str],
+    row_titles: Sequence[str | Sequence[str]],
+    tile: tuple[int, int] | None = None,
+    title: str | None = None,
+) -> Figure:
+    """A contact sheet: pictures in rows (each scaled to fit ``tile`` (w, h), default the
+    first's size), the columns titled on top, the rows at the left (a row title may be
+    several lines). Text sized as :func:`grid`'s."""
+    tw, th = tile or (cells[0][0].shape[1], cells[0][0].shape[0])
+    ncol = max(len(r) for r in cells)
+    lines = [[t] if isinstance(t, str) else list(t) for t in row_titles]
+    px = text_px(ncol * tw)
+    for _ in range(3):
+        f = font(px)
+        pad = round(0.4 * px)
+        left = round(max(f.getlength(s) for ls in lines for s in ls) + 2 * pad)
+        width = left + ncol * tw
+        new = text_px(width)
+        if new == px:
+            break
+        px = new
+    f, line = font(px), round(1.25 * px)
+    heads = [_wrap(t, f, tw - 4) for t in col_titles]
+    head = pad + line * max(len(h) for h in heads) + pad // 2
+    tops = 0 if title is None else pad + line * len(_wrap(title, f, width - 2 * pad)) + pad // 2
+    c = _Canvas(width, tops + head + th * len(cells), px)
+    if title is not None:
+        for k, s in enumerate(_wrap(title, f, width - 2 * pad)):
+            c.text(pad, pad + k * line, s)
+    for j, h in enumerate(heads):
+        for k, s in enumerate(h):
+            c.text(left + (j + 0.5) * tw, tops + pad + k * line, s, anchor="ma")
+    for i, row in enumerate(cells):
+        y = tops + head + i * th
+        for k, s in enumerate(lines[i]):
+            c.text(pad, y + th / 2 + (k - (len(lines[i]) - 1) / 2) * line, s, anchor="lm")
+        for j, im in enumerate(row):
+            c.paste(fit(im, (tw, th)), left + j * tw, y)
+    return c.figure()
