@@ -362,16 +362,24 @@ def plot_png(fig) -> bytes:
     return buf.getvalue()
 
 
-def plot_texts(fig) -> list[tuple[str, float]]:
-    """(text, font size in pixels) of every visible, non-empty text of a drawn matplotlib
-    figure (titles, labels, tick labels, legend entries, annotations)."""
+def plot_texts(fig) -> list[tuple[object, float]]:
+    """(Text artist, font size in pixels) of every text a drawn matplotlib figure shows:
+    titles, labels, legend entries, annotations and the tick labels inside the axes' view
+    (matplotlib keeps, but does not draw, the others)."""
     from matplotlib.text import Text
 
     fig.canvas.draw()
+    hidden = set()
+    for ax in fig.axes:
+        for axis, (lo, hi) in ((ax.xaxis, sorted(ax.get_xlim())), (ax.yaxis, sorted(ax.get_ylim()))):
+            for tick in axis.get_major_ticks() + axis.get_minor_ticks():
+                loc = tick.get_loc()
+                if loc is None or not lo - 1e-9 * abs(hi - lo) <= loc <= hi + 1e-9 * abs(hi - lo):
+                    hidden |= {id(tick.label1), id(tick.label2)}
     out = []
     for t in fig.findobj(Text):
-        if t.get_visible() and t.get_text().strip() and t.get_window_extent().width > 0:
-            out.append((t.get_text(), t.get_fontsize() * fig.dpi / 72.0))
+        if id(t) not in hidden and t.get_visible() and t.get_text().strip() and t.get_window_extent().width > 0:
+            out.append((t, t.get_fontsize() * fig.dpi / 72.0))
     return out
 
 
