@@ -131,9 +131,12 @@ def case_output(size=512):
     from eri3d.app.demo import Case, CaseOutput
 
     return CaseOutput(
-        Case("smile", "smile"), "lambert", *(face(size, size) for _ in range(6)), ratio(size, size),
+        Case("smile", "smile"),
+        "lambert",
+        *(face(size, size) for _ in range(6)),
+        ratio(size, size),
         RNG.uniform(0, 1, (size, size)).astype(np.float32),
-    )  # fmt: skip
+    )
 
 
 @pytest.mark.parametrize("size", [256, 512])
@@ -228,11 +231,28 @@ def test_gain_plot_is_readable_and_its_legend_covers_no_bar():
 def test_validation_plots_are_readable_and_their_legends_cover_no_data():
     from eri3d.validate.report import plot_figure
 
-    lines = {"name": "eq8", "title": "Eq. 8: error against shape difference", "xlabel": "shape", "ylabel": "error",
-             "x": [0, 1, 2, 3], "lines": {"image ERI": [0.1, 0.2, 0.3, 0.4], "texture ERI": [0.05, 0.1, 0.2, 0.3],
-             "image geometry only": [0.3, 0.3, 0.3, 0.3]}, "annotate": ["a", "b", "c", "d"]}  # fmt: skip
-    bars = {"name": "pbr", "kind": "bars", "title": "PBR vs Eq. 5", "ylabel": "departure", "logy": True,
-            "groups": ["smile", "frown"], "bars": {f"method {k}": [0.01 * (k + 1), 0.02] for k in range(6)}}  # fmt: skip
+    lines = {
+        "name": "eq8",
+        "title": "Eq. 8: error against shape difference",
+        "xlabel": "shape",
+        "ylabel": "error",
+        "x": [0, 1, 2, 3],
+        "lines": {
+            "image ERI": [0.1, 0.2, 0.3, 0.4],
+            "texture ERI": [0.05, 0.1, 0.2, 0.3],
+            "image geometry only": [0.3, 0.3, 0.3, 0.3],
+        },
+        "annotate": ["a", "b", "c", "d"],
+    }
+    bars = {
+        "name": "pbr",
+        "kind": "bars",
+        "title": "PBR vs Eq. 5",
+        "ylabel": "departure",
+        "logy": True,
+        "groups": ["smile", "frown"],
+        "bars": {f"method {k}": [0.01 * (k + 1), 0.02] for k in range(6)},
+    }
     for spec in (lines, bars):
         assert_plot_readable(plot_figure(spec))
 
@@ -243,9 +263,19 @@ def dataset_rows(n_per_label):
         for k in range(n):
             for region in ("face", "wrinkles"):
                 ssim_g = 0.995 + 0.004 * RNG.uniform()
-                rows.append({"index": len(rows), "label": label, "shading": "lambert", "region": region,
-                             "pixels": 500, "psnr_geometric": 30 + RNG.normal(), "ssim_geometric": ssim_g,
-                             "psnr_image_eri": 33 + 3 * RNG.normal(), "ssim_image_eri": min(1.0, ssim_g + 0.004 * k)})  # fmt: skip
+                rows.append(
+                    {
+                        "index": len(rows),
+                        "label": label,
+                        "shading": "lambert",
+                        "region": region,
+                        "pixels": 500,
+                        "psnr_geometric": 30 + RNG.normal(),
+                        "ssim_geometric": ssim_g,
+                        "psnr_image_eri": 33 + 3 * RNG.normal(),
+                        "ssim_image_eri": min(1.0, ssim_g + 0.004 * k),
+                    }
+                )
     return rows
 
 
