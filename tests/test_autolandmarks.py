@@ -205,7 +205,7 @@ def test_map3d_auto_landmarks_write_a_file_that_reads_back_and_frames_are_record
     assert doc["frames"] == "global" and doc["landmarks"]["file"] == "landmarks_auto.json"
     assert doc["registration"]["rms_mm"] < MAX_RMS_MM and abs(doc["registration"]["scale"] - 1000) < 100
     picture = read_image(auto / "landmarks_auto.png")
-    assert picture.shape == (512, 512, 3)
+    assert picture.shape[1] == 512 and picture.shape[0] > 512  # the render under its title
     marks = load_mesh_landmarks(auto / "landmarks_auto.json")  # the format users pass back
     pairs = landmark_pairs(marks, read_mesh(mesh_path).vertices)
     assert len(pairs.names) == doc["landmarks"]["kept"] >= doc["landmarks"]["paired"] >= 38

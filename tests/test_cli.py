@@ -60,7 +60,7 @@ def argv(f, out, *extra):
     ]
 
 
-OUTPUTS = ("B_g.png", "B_prime.png", "ERI.png", "weight.png", "B_g_points.json")
+OUTPUTS = ("B_g.png", "B_prime.png", "ERI.png", "weight.png", "B_g_points.json", "overview.png")
 
 
 @pytest.mark.parametrize("extra", [(), ("--mode", "rgb", "--match-histograms"), ("--mode", "single", "--no-filter")])

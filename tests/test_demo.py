@@ -33,10 +33,10 @@ def test_demo_writes_every_figure_and_table(demo_out):
     assert {r["case"] for r in doc["texture_space"]} == {c.name for c in CASES}
     assert len(doc["headline"]) == len(CASES) and doc["relighting"]
     assert (out / "scores.csv").read_text().count("\n") == len(doc["image_space"]) + 1
-    assert {p.name for p in out.glob("*.glb")} == {
-        f"B_prime_{v}.glb" for v in ("geometry_only", "with_ERI", "ground_truth")
-    }
-    assert (out / "vendor_three-0.170.0_LICENSE").read_text().startswith("The MIT License")
+    # the pages embed their models and three.js (its licence in a comment): no copy beside them
+    assert not list(out.glob("*.glb")) and not list(out.glob("*.js")) and not list(out.glob("vendor*"))
+    for page in ("index.html", "wrinklemaps.html"):
+        assert "The MIT License" in (out / page).read_text()
     assert output.strip().splitlines()[-1].endswith(str(out.resolve()))
     assert not list(out.parent.glob(".eri3d-partial-*"))  # the staging folder is gone
 
@@ -117,24 +117,66 @@ def test_rebaking_removes_the_lighting_limitation(demo_out):
         assert by[(c, v, "texture, re-baked under L2")] > by[(c, v, "texture, ERI under L1")], (c, v)
 
 
+def _rgb(hex_colour: str) -> np.ndarray:
+    return np.array([int(hex_colour[i : i + 2], 16) for i in (1, 3, 5)])
+
+
+def _window_shot(driver) -> np.ndarray:
+    import io
+
+    from PIL import Image
+
+    return np.asarray(Image.open(io.BytesIO(driver.get_screenshot_as_png())).convert("RGB")).astype(int)
+
+
+def _head_in_view(shot: np.ndarray, rect: dict, bg: np.ndarray) -> None:
+    """The canvas ``rect`` (CSS px, device scale 1) of a window screenshot shows a head
+    whole: background along its top and bottom edges (nothing cut off, the chin and neck
+    inside), the face filling its middle."""
+    x0, y0 = int(np.ceil(rect["left"])), int(np.ceil(rect["top"]))
+    x1, y1 = int(rect["right"]), int(rect["bottom"])
+    assert 0 <= y0 and y1 <= shot.shape[0] and x1 <= shot.shape[1], (rect, shot.shape)  # in the window
+    canvas = shot[y0:y1, x0:x1]
+    drawn = np.abs(canvas - bg).max(axis=2) > 12
+    h = drawn.shape[0]
+    assert drawn.mean() > 0.1, "the face fills the canvas"
+    rows = np.flatnonzero(drawn.mean(axis=1) > 0.01)
+    assert rows[0] > 0.02 * h and rows[-1] < 0.98 * h, (rows[0], rows[-1], h)  # head top and chin/neck inside
+
+
 def test_report_opens_offline_in_chromium_with_a_live_3d_viewer(demo_out):
-    """index.html from file://: the 3D canvas is not blank (against the background), the
-    toggle switches B' between geometry only, with ERI and ground truth, nothing is
-    fetched from the network and no console error is logged."""
+    """index.html from file://, waited for (the viewer's ready flag, set once a frame is on
+    screen): the 3D canvas is not blank (against the background), the toggle switches B'
+    between geometry only, with ERI and ground truth, the viewer fits the window with the
+    whole head (chin included) in view, every figure is shown wide enough for its labels,
+    nothing is fetched from the network and no console error is logged."""
     from PIL import Image
 
     from eri3d.app import browser
     from eri3d.app.viewer import DEFAULT_BACKGROUND
+    from eri3d.io.figures import DISPLAY_WIDTH
 
     reason = browser.available()
     if reason:
         pytest.skip(reason)
     out, _ = demo_out
     viewer = "#viewer-b-prime"
-    bg = np.array([int(DEFAULT_BACKGROUND[i : i + 2], 16) for i in (1, 3, 5)])
+    bg = _rgb(DEFAULT_BACKGROUND)
     with browser.chromium() as driver:
         driver.get((out / "index.html").as_uri())
         browser.wait_for(driver, "return window.viewerReady === true")
+        driver.execute_script(f"document.querySelector('{viewer}').scrollIntoView()")
+        browser.wait_for(driver, f"return document.querySelector('{viewer}').getBoundingClientRect().top >= 0")
+        rect = driver.execute_script(f"return document.querySelector('{viewer} canvas').getBoundingClientRect()")
+        _head_in_view(_window_shot(driver), rect, bg)
+        shown = driver.execute_script(
+            "return [...document.querySelectorAll('figure img')].map(i => [i.parentElement.getAttribute('href'),"
+            " i.getBoundingClientRect().width])"
+        )
+        assert len(shown) == len(list(out.glob("*.png")))
+        for name, width in shown:  # at least as wide as the column the figure was drawn for
+            png_width = Image.open(out / name).size[0]
+            assert width >= min(png_width, DISPLAY_WIDTH) - 1, (name, width, png_width)
         shots = {v: browser.show_variant(driver, viewer, v) for v in ("geometry only", "with ERI", "ground truth")}
         Image.fromarray(shots["with ERI"].astype(np.uint8)).save(out / "viewer_screenshot.png")
         for variant, img in shots.items():
@@ -146,3 +188,75 @@ def test_report_opens_offline_in_chromium_with_a_live_3d_viewer(demo_out):
         assert (diff > 6).mean() > 0.002  # the toggle shows another B' (measured 0.004: creases only)
         assert not browser.external_requests(driver)
         assert not browser.console_problems(driver)
+
+
+def test_wrinkle_page_explains_itself_and_its_sliders_drive_the_face(demo_out):
+    """wrinklemaps.html from file://: a heading, a link back to the report, all 52
+    blendshapes in five groups; a slider moved with the keyboard changes the picture, reset
+    brings it back; the head is whole in view and the console stays clean."""
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.common.keys import Keys
+
+    from eri3d.app import browser
+    from eri3d.faces.model import load_face_model
+
+    reason = browser.available()
+    if reason:
+        pytest.skip(reason)
+    out, _ = demo_out
+    ready = "return document.body.dataset.state === 'ready' && window.wmReady === true"
+    with browser.chromium() as driver:
+        driver.get((out / "wrinklemaps.html").as_uri())
+        browser.wait_for(driver, ready)
+        assert driver.find_element(By.TAG_NAME, "h1").text.startswith("eri3d wrinkle maps")
+        back = driver.find_element(By.CSS_SELECTOR, "header a")
+        assert back.get_attribute("href").endswith("/index.html") and (out / "index.html").is_file()
+        groups = driver.execute_script(
+            "return [...document.querySelectorAll('#wm-sliders details')].map(d => [d.querySelector('summary')"
+            ".textContent, [...d.querySelectorAll('input[type=range]')].map(i => i.dataset.b)])"
+        )
+        assert [g.split(" (")[0] for g, _ in groups] == ["brows", "eyes", "cheeks and nose", "mouth", "jaw and tongue"]
+        names = [n for _, members in groups for n in members]
+        assert sorted(names) == sorted(load_face_model().blendshape_names) and len(names) == 52
+        rect = driver.execute_script("return document.querySelector('#wm-canvas canvas').getBoundingClientRect()")
+        neutral = _window_shot(driver)
+        _head_in_view(neutral, rect, _rgb("#6b6b6b"))
+        slider = driver.find_element(By.CSS_SELECTOR, 'input[data-b="mouthSmileLeft"]')
+        slider.click()
+        slider.send_keys(Keys.END)  # a real key press: the input event, as a user makes it
+        browser.wait_for(driver, ready)
+        assert slider.get_attribute("value") == "1"
+        assert slider.find_element(By.XPATH, "following-sibling::output").text == "1.00"
+        smiling = _window_shot(driver)
+        y0, y1, x0, x1 = int(rect["top"]), int(rect["bottom"]), int(rect["left"]), int(rect["right"])
+        changed = np.abs(smiling - neutral)[y0:y1, x0:x1].max(axis=2) > 12
+        assert changed.mean() > 0.002, changed.mean()  # the mouth corner moved and creased
+        driver.find_element(By.ID, "wm-reset").click()
+        browser.wait_for(driver, ready)
+        assert np.abs(_window_shot(driver) - neutral)[y0:y1, x0:x1].max() <= 2  # back to neutral
+        assert slider.get_attribute("value") == "0"
+        assert not browser.console_problems(driver)
+        assert not browser.external_requests(driver)
+
+
+def test_wrinkle_page_shows_why_when_loading_fails(demo_out, tmp_path):
+    """The same page with a broken model: a visible message in place of "loading", and the
+    page's state says so."""
+    from selenium.webdriver.common.by import By
+
+    from eri3d.app import browser
+    from eri3d.app.viewer import packed
+
+    reason = browser.available()
+    if reason:
+        pytest.skip(reason)
+    out, _ = demo_out
+    page = (out / "wrinklemaps.html").read_text()
+    start = page.index('"glb": "') + len('"glb": "')
+    broken = page[:start] + packed(b"glTF not a model") + page[page.index('"', start) :]
+    (tmp_path / "broken.html").write_text(broken)
+    with browser.chromium() as driver:
+        driver.get((tmp_path / "broken.html").as_uri())
+        browser.wait_for(driver, "return document.body.dataset.state === 'error'")
+        status = driver.find_element(By.ID, "wm-status")
+        assert status.is_displayed() and status.text.startswith("The 3D view could not be shown:"), status.text

@@ -57,7 +57,8 @@ def test_map3d_writes_texture_mesh_renders_and_scores(tmp_path, use):
     np.testing.assert_allclose(png, np.clip(linear, 0, 1), atol=2e-4)  # 16-bit sRGB: ~1e-5 steps
     mesh = read_mesh(out / "B_prime.glb")
     assert mesh.texture is not None and len(mesh.faces) > 1000
-    assert read_image(out / "renders.png").shape == (256, 384, 3)  # 2 views x 3 panels
+    renders = read_image(out / "renders.png")  # UV ERI and texture, then 2 views x 3 renders, titled
+    assert renders.shape[0] > 2 * 100 and 4 * 90 < renders.shape[1] < 4 * 128 + 200
     scores = json.loads((out / "scores.json").read_text())["scores"]
     front = [r for r in scores if r["view"] == "front" and r["region"] == "expression"]
     assert front and front[0]["psnr_eri"] > front[0]["psnr_geometric"], front

@@ -387,7 +387,7 @@ def test_animate_writes_a_video_of_the_track_and_is_stable(tmp_path):
     res = CliRunner().invoke(app, [*args, "--texture-size", "256", "--subdivisions", "1", "--fps", "6"])
     assert res.exit_code == 0, res.output
     frames = list(iio.imiter(out / "video.mp4"))
-    assert len(frames) == 3 and frames[0].shape == (96, 3 * 96, 3)
+    assert len(frames) == 3 and frames[0].shape == (96 + 32, 3 * 96, 3)  # under a 32-px title strip
     doc = json.loads((out / "scores.json").read_text())
     assert doc["frames"] == 3 and len(doc["per_frame"]) == 3
     st = doc["stability"]
