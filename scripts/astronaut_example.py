@@ -7,8 +7,8 @@ Needs the landmarks extra (``pip install -e '.[landmarks]'``) and OpenGL. Render
 photo (public domain, ships with scikit-image) as B, and runs ``eri3d map2d`` on the three
 PNGs with no point files: the 68 points are detected on each image, and the motion of
 Step 2 is scaled to B's face (``--motion auto``); then again with ``--motion raw`` (the
-paper's pixel motion) for comparison. Writes ``assets/readme/astronaut.png`` (A | A' | B |
-B_g | B' | B' with raw motion, each cropped to the face) and prints the commands, the
+paper's pixel motion) for comparison. Writes ``assets/readme/astronaut.png`` (A | A' | B over
+B_g | B' | B' with raw motion, each cropped to the face and titled) and prints the commands, the
 motion scaling, the detector's smile scores and mouth widths on every image, and timings.
 """
 
@@ -30,13 +30,14 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from eri3d.app.cli import app
+from eri3d.io import figures
 from eri3d.io.detect import FaceLandmarker
 from eri3d.io.images import read_image, to_uint8_srgb, write_png
 from eri3d.io.pointfiles import load_points
 from eri3d.render import default_scene
 from eri3d.validate.groundtruth import Person, Studio
 
-PANEL = 256  # px, each panel of the figure
+PANEL = 320  # px, each panel of the figure
 LABELS = ("A (render)", "A' (render)", "B (photo)", "B_g (warp only)", "B' (with ERI)", "B', --motion raw")
 
 
@@ -51,13 +52,6 @@ def face_crop(image: np.ndarray, xy: np.ndarray, pad: float = 0.35) -> np.ndarra
     x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, w), min(y1, h)
     crop = to_uint8_srgb(image[y0:y1, x0:x1])
     return cv2.resize(crop, (PANEL, PANEL), interpolation=cv2.INTER_CUBIC if x1 - x0 < PANEL else cv2.INTER_AREA)
-
-
-def label(panel: np.ndarray, text: str) -> np.ndarray:
-    out = panel.copy()
-    cv2.rectangle(out, (0, 0), (PANEL, 22), (0, 0, 0), -1)
-    cv2.putText(out, text, (6, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
-    return out
 
 
 def main() -> None:
@@ -95,8 +89,8 @@ def main() -> None:
         images["B_prime_raw"] = read_image(out_raw / "B_prime.png")
         pts = {n: load_points(out / f"{n}_points.json").xy for n in ("A", "A_prime", "B")}
         crop_of = {"A": pts["A"], "A_prime": pts["A"]} | {n: pts["B"] for n in ("B", "B_g", "B_prime", "B_prime_raw")}
-        panels = [label(face_crop(images[n], crop_of[n]), t) for n, t in zip(crop_of, LABELS)]
-        figure = np.hstack(panels)
+        panels = [figures.Panel(face_crop(images[n], crop_of[n]), t) for n, t in zip(crop_of, LABELS)]
+        figure = figures.grid([panels[:3], panels[3:]]).image  # two rows of three, titled
         args.out.parent.mkdir(parents=True, exist_ok=True)
         write_png(args.out, figure)
         print(f"wrote {args.out} ({figure.shape[1]}x{figure.shape[0]})")

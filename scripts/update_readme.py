@@ -3,8 +3,9 @@
     python scripts/update_readme.py
 
 Runs ``eri3d demo`` (default settings) into a temporary folder, writes the smile figures
-(image space and texture space, half size) and a screenshot of the report's 3D viewer
-(headless Chromium) to ``assets/readme/``, and rewrites the README between the markers
+(image space and texture space, at most twice the README column wide), the gain plot and
+screenshots of the report's 3D viewer and of the wrinkle-map page (headless Chromium) to
+``assets/readme/``, and rewrites the README between the markers
 ``<!-- demo:start -->`` and ``<!-- demo:end -->``. Nothing in that block is typed by hand.
 """
 
@@ -28,15 +29,38 @@ from eri3d.app import browser  # noqa: E402
 from eri3d.app.cli import app  # noqa: E402
 from eri3d.app.demo import DemoSettings  # noqa: E402
 from eri3d.app.report import markdown_headline, markdown_table  # noqa: E402
+from eri3d.io.figures import DISPLAY_WIDTH  # noqa: E402
 from eri3d.io.images import write_png, write_text  # noqa: E402
 
 FIGURES = ("smile_lambert.png", "smile_texture.png")
 START, END = "<!-- demo:start -->", "<!-- demo:end -->"
 
 
-def _half(path: Path) -> np.ndarray:
+def _for_readme(path: Path) -> np.ndarray:
+    """A figure at most twice the README column wide (sharp on high-density screens): its
+    text, sized for that column (eri3d.io.figures), keeps its size there."""
     fig = iio.imread(path)
-    return cv2.resize(fig, (fig.shape[1] // 2, fig.shape[0] // 2), interpolation=cv2.INTER_AREA)
+    w = 2 * DISPLAY_WIDTH
+    if fig.shape[1] <= w:
+        return fig
+    return cv2.resize(fig, (w, round(fig.shape[0] * w / fig.shape[1])), interpolation=cv2.INTER_AREA)
+
+
+def _wrinkle_page_shot(driver, page: Path) -> np.ndarray:
+    """The wrinkle-map page at 1280 x 720, its sliders set to the frown-on-smile case."""
+    import io
+
+    from PIL import Image
+
+    from eri3d.faces.model import load_face_model
+
+    driver.set_window_size(1280, 720)
+    driver.get(page.as_uri())
+    browser.wait_for(driver, "return window.wmReady === true")
+    for name, w in load_face_model().expression_weights(("smile", "frown")).items():
+        driver.execute_script("window.wmSet(arguments[0], arguments[1])", name, float(w))
+    browser.wait_for(driver, "return window.wmReady === true")
+    return np.asarray(Image.open(io.BytesIO(driver.get_screenshot_as_png())).convert("RGB"))
 
 
 def _relighting_table(rows: list[dict]) -> str:
@@ -77,7 +101,7 @@ def main() -> None:
             raise SystemExit(result.output)
         doc = json.loads((Path(tmp) / "scores.json").read_text())
         for name in FIGURES:
-            write_png(out / name, _half(Path(tmp) / name))
+            write_png(out / name, _for_readme(Path(tmp) / name))
         write_png(out / "gain.png", iio.imread(Path(tmp) / "gain.png"))
         reason = browser.available()
         if reason is None:
@@ -85,7 +109,8 @@ def main() -> None:
                 driver.get((Path(tmp) / "index.html").as_uri())
                 browser.wait_for(driver, "return window.viewerReady === true")
                 shot = browser.show_variant(driver, "#viewer-b-prime", "with ERI")
-            write_png(out / "viewer.png", shot.astype(np.uint8))
+                write_png(out / "viewer.png", shot.astype(np.uint8))
+                write_png(out / "wrinklemaps_viewer.png", _wrinkle_page_shot(driver, Path(tmp) / "wrinklemaps.html"))
         else:
             print(f"viewer screenshot not updated: {reason}")
     s = DemoSettings()
@@ -95,13 +120,13 @@ def main() -> None:
             f"![smile in image space](assets/readme/{FIGURES[0]})",
             "",
             f"*Image space, the paper's Steps 1-5: smile of {s.identity_a} mapped onto {s.identity_b}, exact Lambert, "
-            f"{s.size} px. A | A' | B | B_g (warp only) | B' with the ERI | ground truth | ERI (grey = 1, log scale) "
-            "| NCC weight 1 - c.*",
+            f"{s.size} px renders cropped to the faces. Top: A, A', the NCC weight 1 - c, the ERI (grey = 1, log "
+            "scale); bottom: B, B_g (warp only), B' with the ERI, ground truth.*",
             "",
             f"![smile in texture space](assets/readme/{FIGURES[1]})",
             "",
-            "*Texture space (Section 6): the detail ERI in UV | B's albedo times it | front view: geometry only, "
-            "with the ERI, ground truth | the same from a 3/4 view.*",
+            "*Texture space (Section 6): the detail ERI in UV (the face's chart; inset: the whole layout) and B's "
+            "albedo times it, beside front and 3/4 views: geometry only, with the ERI, ground truth.*",
             "",
             "![the report's 3D viewer](assets/readme/viewer.png)",
             "",
