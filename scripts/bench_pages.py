@@ -29,9 +29,10 @@ import benchlib  # noqa: E402
 from eri3d.app import browser  # noqa: E402
 from eri3d.app.viewer import viewer_head_html  # noqa: E402
 
-PAGES = {
-    "index.html": "return document.querySelector('.eri3d-viewer')?.dataset.readyMs",
-    "wrinklemaps.html": "return window.wmReadyMs",
+PAGES = {  # the time the page recorded, or (pages made before it recorded one) the time its ready flag is seen
+    "index.html": "return document.querySelector('.eri3d-viewer')?.dataset.readyMs"
+    " || (window.viewerReady === true && performance.now())",
+    "wrinklemaps.html": "return window.wmReadyMs || (window.wmReady === true && performance.now())",
 }
 
 BASELINE = """<!doctype html><html><head><meta charset="utf-8">{head}</head><body>

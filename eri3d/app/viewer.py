@@ -93,14 +93,12 @@ def licence_comment() -> str:
 
 
 def viewer_head_html() -> str:
-    """Import map + CSS + the module that mounts all viewers, with three.js's licence. Once
-    per page, in <head>."""
+    """Import map + CSS, with three.js's licence. Once per page, in <head>."""
     imports = {spec: _data_url(_module_source(f)) for spec, f in _MODULES.items()}
     imports["eri3d/viewer"] = _data_url(APP_JS.read_text(encoding="utf-8"))
     return (
         licence_comment() + f"<style>{_CSS}</style>\n"
         f'<script type="importmap">{_script_json({"imports": imports})}</script>\n'
-        '<script type="module">import { mountAll } from "eri3d/viewer"; mountAll();</script>\n'
     )
 
 
@@ -121,7 +119,8 @@ def viewer_snippet_html(
     background: str = DEFAULT_BACKGROUND,
     force_dielectric: bool = True,
 ) -> str:
-    """One viewer: radio buttons (one per GLB, in dict order) + canvas + embedded GLBs."""
+    """One viewer: radio buttons (one per GLB, in dict order) + canvas + embedded GLBs, and
+    the module that mounts it."""
     if not glbs:
         raise ValueError("no GLB given")
     labels = list(glbs)
@@ -151,6 +150,8 @@ def viewer_snippet_html(
         f'<script type="application/json" class="eri3d-viewer-data">{_script_json(cfg)}</script>\n'
         "<noscript>The 3D view needs JavaScript.</noscript>\n"
         "</figure>\n"
+        # async: runs as soon as three.js is ready, while the rest of a long page still parses
+        '<script type="module" async>import { mountAll } from "eri3d/viewer"; mountAll();</script>\n'
     )
 
 

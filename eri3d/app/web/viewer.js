@@ -13,6 +13,26 @@ export function decodeBase64(b64) {
   return out;
 }
 
+// Software WebGL (SwiftShader, llvmpipe) pays about a second per frame for 4x MSAA on a
+// face-sized canvas; a GPU pays nothing. So: antialiasing unless the renderer is software.
+let software = null;
+export function softwareWebGL() {
+  if (software === null) {
+    software = false;
+    try {
+      const gl = document.createElement('canvas').getContext('webgl2');
+      const info = gl && gl.getExtension('WEBGL_debug_renderer_info');
+      const name = gl ? String(gl.getParameter(info ? info.UNMASKED_RENDERER_WEBGL : gl.RENDERER)) : '';
+      software = /SwiftShader|llvmpipe|softpipe|Software/i.test(name);
+    } catch (e) { /* no WebGL: the renderer itself reports it */ }
+  }
+  return software;
+}
+
+export function makeRenderer(options = {}) {
+  return new THREE.WebGLRenderer({ antialias: !softwareWebGL(), ...options });
+}
+
 // base64 text -> ArrayBuffer; 'gzip+base64' (eri3d.app.viewer.packed) is inflated by the
 // browser's own DecompressionStream (no fetch: works from file://)
 export async function inflate(b64, encoding) {
@@ -75,7 +95,7 @@ function mountViewer(el) {
 
   let renderer;
   try {
-    renderer = new THREE.WebGLRenderer({ antialias: true });
+    renderer = makeRenderer();
   } catch (e) {
     el.dataset.state = 'error';
     setStatus('3D view unavailable: WebGL could not be started in this browser.');

@@ -9,14 +9,14 @@
 import * as THREE from 'three';
 import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
-import { inflate } from 'eri3d/viewer';
+import { inflate, makeRenderer } from 'eri3d/viewer';
 
 async function main() {
   const cfg = JSON.parse(document.getElementById('wm-data').textContent);
   const host = document.getElementById('wm-canvas');
   let renderer;
   try {
-    renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
+    renderer = makeRenderer({ preserveDrawingBuffer: true });
   } catch (e) {
     throw new Error('WebGL could not be started in this browser (' + e.message + ')');
   }
