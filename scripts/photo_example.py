@@ -23,6 +23,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+import eri3d.app.cli  # noqa: E402,F401  (the commands first: from_photo alone would import them half-made)
 from eri3d.app.demo import astronaut_photo  # noqa: E402
 from eri3d.app.from_photo import detection_tiles, read_photo_expression, wrinkle_panels, wrinkle_ratio  # noqa: E402
 from eri3d.app.report import wrinkle_figure  # noqa: E402

@@ -170,7 +170,7 @@ def test_report_opens_offline_in_chromium_with_a_live_3d_viewer(demo_out):
         rect = driver.execute_script(f"return document.querySelector('{viewer} canvas').getBoundingClientRect()")
         _head_in_view(_window_shot(driver), rect, bg)
         shown = driver.execute_script(
-            "return [...document.querySelectorAll('figure img')].map(i => [i.parentElement.getAttribute('href'),"
+            "return [...document.querySelectorAll('a > img')].map(i => [i.parentElement.getAttribute('href'),"
             " i.getBoundingClientRect().width])"
         )
         assert len(shown) == len(list(out.glob("*.png")))
