@@ -47,14 +47,15 @@ def _for_readme(path: Path) -> np.ndarray:
 
 
 def _wrinkle_page_shot(driver, page: Path) -> np.ndarray:
-    """The wrinkle-map page at 1280 x 720, its sliders set to the frown-on-smile case."""
+    """The wrinkle-map page at 900 x 600 (shown about 830 px wide, its text stays near its
+    size), its sliders set to the frown-on-smile case."""
     import io
 
     from PIL import Image
 
     from eri3d.faces.model import load_face_model
 
-    driver.set_window_size(1280, 720)
+    driver.set_window_size(900, 600)
     driver.get(page.as_uri())
     browser.wait_for(driver, "return window.wmReady === true")
     for name, w in load_face_model().expression_weights(("smile", "frown")).items():

@@ -1,15 +1,18 @@
 """The demo's report: figures (PNG), plots, score tables (CSV, JSON) and one self-contained
-``index.html`` that works offline from the file system, with an interactive 3D viewer.
+``index.html`` that works offline from the file system, with an interactive 3D viewer (and
+the wrinkle-map slider page beside it).
 
-Figures:
+Figures (:mod:`eri3d.io.figures`: titled panels, text sized for an 830-px column):
 
-* image space, one row per case and shading, like the paper's figures:
-  ``A | A' | B | B_g (warp only) | B' (with ERI) | ground truth | ERI | weight``;
-* texture space, one row per case: ``ERI (UV) | B's new albedo (UV) | front: geometry
-  only, with ERI, ground truth | 3/4 view: the same``.
+* image space, one per case and shading, two rows of four cropped to the faces:
+  ``A | A' | weight 1-c | ERI`` over ``B | B_g (warp only) | B' (with ERI) | ground truth``;
+* texture space, one per case: the detail ERI and B's new albedo in UV, cropped to the
+  face's chart with the whole layout as an inset, beside the front and 3/4 renders of
+  geometry only, with the ERI and the ground truth.
 
 ERI panels use :func:`eri3d.core.ratio.ratio_to_display` (ratio 1 = mid grey, log scale,
-2 and above white, 1/2 and below black); the weight panel shows Section 4's ``1 - c``.
+2 and above white, 1/2 and below black) with a colour bar of that scale; the weight panel
+shows Section 4's ``1 - c``.
 """
 
 from __future__ import annotations
