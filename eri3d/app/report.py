@@ -42,10 +42,10 @@ TEXTURE_ROWS = (
     ("B's albedo × ERI (UV)", "3/4: geometry only", "3/4: with ERI", "3/4: ground truth"),
 )
 """The texture-space figure's panel titles, two rows of four."""
-EMBED_MAX_WIDTH = 1600
-"""Figures wider than this (pixels) are embedded in the page scaled down (the page shows
-them at most about 1370 px wide); their PNG files keep the full size."""
-JPEG_QUALITY = 88
+EMBED_MAX_WIDTH = 1368
+"""Figures wider than this (pixels: the page's widest column) are embedded in the page scaled
+down to it; their PNG files keep the full size."""
+JPEG_QUALITY = 85
 
 
 def _drawn(*images: np.ndarray, level: float = 0.02) -> list[np.ndarray]:
