@@ -25,37 +25,58 @@ Registered on the command line by :mod:`eri3d.app.cli`. Writes into the output f
   ``read_image`` decodes it to linear), and ``texture_linear.npz`` (float32 linear,
   ``numpy.load(...)["texture"]``);
 * ``eri.png`` (the ERI as :func:`~eri3d.core.ratio.ratio_to_display` shows it) and
-  ``eri.npz`` (float32 ratio and bool validity);
+  ``eri.npz`` (float32 ``ratio`` and bool ``valid``);
 * ``B_prime.obj`` + ``.mtl`` + texture PNG, and ``B_prime.glb``: the textured mesh;
 * ``renders.png``: the ERI and the new texture in UV (cropped to the face, the whole layout
   as an inset, a log-scale colour bar), beside the titled front and 3/4 views: geometry
   only | with ERI | ground truth;
 * ``scores.json``: PSNR/SSIM of geometry only and with the ERI against the ground truth.
+
+For a mesh ``--target`` the outputs follow the file (:func:`eri3d.io.meshwrite.write_like_source`):
+``B_prime.obj`` is the user's own OBJ text with its ``v`` lines moved (same count and order,
+the same faces -- quads stay quads -- groups and materials; ``vn`` lines turned with the
+surface) and its MTL rewritten next to it with ``map_Kd`` pointing to the new textures;
+``B_prime.glb`` has one primitive per material and UV tile; a PLY target also gets
+``B_prime.ply`` (same vertex order, polygons kept) when its texture is one image. Where the
+file's UVs lie in several UDIM tiles, or its materials have textures of their own, every
+texture output is written per tile of each texture set, with the suffix ``<label>.<tile>``:
+``texture.1001.png``, ``texture.1002.png``, ... for the main set, e.g.
+``texture_M_ScleraLeft.1001.png`` for another material's texture, ``texture_unwrapped.png``-
+style names for materials xatlas re-unwrapped (their own tile 1001); the same for
+``eri<suffix>.png``, for the mesh's textures (``B_prime.1001.png``, ...; a set of several
+tiles is ``B_prime.<UDIM>.png`` in the MTL), and for the arrays: ``texture_linear.npz``
+holds ``texture<suffix>`` per tile and ``eri.npz`` ``ratio<suffix>`` and ``valid<suffix>``.
+A layout in tile 1001 only, with one texture, keeps the plain names above.
+``scores.json`` says under ``uv_layout`` whether the file's layout was kept (and its tiles)
+or where xatlas made a fresh one, and why.
 """
 
 from __future__ import annotations
 
 import io
 import json
+import warnings
 from pathlib import Path
 
 import numpy as np
 import typer
 
 from ..core.ratio import ratio_to_display
+from ..errors import InputWarning
 from ..faces.model import load_face_model
 from ..faces.presets import EXPRESSIONS, IDENTITIES
 from ..faces.regions import pixel_region, region_vertices
 from ..io import figures
 from ..io.images import encode_png
 from ..io.meshfiles import MESH_FORMATS, read_mesh, write_glb, write_obj
+from ..io.meshwrite import write_like_source
 from ..io.outputs import OutputFolder
 from ..io.pointfiles import load_mesh_landmarks, load_model_side
 from ..render.renderer import shared_renderer
 from ..render.scene import Scene, default_scene, front_camera
 from ..texture.builtin import map_builtin
 from ..validate.scoring import compare_to_truth
-from .cli import app, detail, guarded, say
+from .cli import app, detail, guarded, say, warn
 
 VIEWS = {"front": 0.0, "three_quarter": 35.0}
 FRAMES = ("local", "global")
@@ -152,6 +173,14 @@ def map3d(
     texture_size: int = typer.Option(1024, "--texture-size", help="Texture size in texels."),
     size: int = typer.Option(512, "--size", help="Render size in pixels."),
     subdivisions: int = typer.Option(2, "--subdivisions", help="Loop subdivision level of the meshes (0-3)."),
+    parts: str = typer.Option(
+        None,
+        "--parts",
+        help="For a mesh --target: override how its parts are told apart, NAME=ROLE,... with NAME a material, "
+        "group or piece:N and ROLE skin (fitted, carries the ERI), rigid (moves as one body: eyes, teeth) or "
+        "follow (rides on the skin: lashes, tear shells); by default found from names and shapes "
+        "(scores.json lists the parts and why).",
+    ),
 ) -> None:
     """Map a built-in person's expression, with its creases, onto another built-in person or a
     user's mesh in texture space (the paper's Section 6): new texture, textured mesh (OBJ,
@@ -182,9 +211,24 @@ def map3d(
         raise InputError(f"--use: {use!r}; expected 'shaded' or 'appearance'")
     if size < 64:
         raise InputError(f"--size: {size}; expected at least 64 pixels")
+    if not user_mesh and parts is not None:
+        raise InputError("--parts: only for a mesh --target")
     if user_mesh:
+        from ..meshes.parts import parse_part_overrides
+
+        overrides = parse_part_overrides(parts)
         _map_user_mesh(
-            source, expression, Path(target), landmarks, out, use, texture_size, size, subdivisions, frames or "local"
+            source,
+            expression,
+            Path(target),
+            landmarks,
+            out,
+            use,
+            texture_size,
+            size,
+            subdivisions,
+            frames or "local",
+            overrides,
         )
         return
     folder = OutputFolder(out, last="scores.json")
@@ -230,6 +274,50 @@ def _write_common(folder: OutputFolder, result) -> None:
     folder.adopt_staged()
 
 
+def tile_suffixes(user) -> list[str]:
+    """Per block of ``user``'s atlas, the suffix of its output files (module docstring):
+    ``<label>.<tile>`` for a UDIM layout, ``<label>`` otherwise ("" for one plain texture)."""
+    layout = user.layout
+    return [layout.groups[b.set].label + (f".{b.tile}" if layout.udim else "") for b in layout.blocks]
+
+
+def write_user_outputs(folder: OutputFolder, result) -> None:
+    """The texture, ERI and B' files of a user's mesh, in the file's own layout and tiles."""
+    user = result.user
+    layout = user.layout
+    names = tile_suffixes(user)
+    textures = layout.split(result.texture)
+    ratios, valids = layout.split(result.eri.ratio), layout.split(result.eri.valid)
+    for suffix, tex, ratio in zip(names, textures, ratios):
+        folder.write_png(f"texture{suffix}.png", tex, bits=16)
+        folder.write_png(f"eri{suffix}.png", ratio_to_display(ratio), linear=False)
+    folder.write_bytes("texture_linear.npz", _npz(**{f"texture{n}": t for n, t in zip(names, textures)}))
+    arrays = {f"ratio{n}": r for n, r in zip(names, ratios)} | {f"valid{n}": v for n, v in zip(names, valids)}
+    folder.write_bytes("eri.npz", _npz(**arrays))
+    stage = folder.stage_dir()
+    positions = user.file_positions(result.mesh.vertices)
+    kwargs = {"corner_uv": user.corner_uv(), "textures": user.tile_textures(result.texture)}
+    write_like_source(stage / "B_prime.obj", user.source, positions, texture_bits=8, **kwargs)
+    write_like_source(stage / "B_prime.glb", user.source, positions, **kwargs)
+    source = user.source.source
+    if source is not None and source.suffix.lower() == ".ply" and len(layout.blocks) == 1:
+        write_like_source(stage / "B_prime.ply", user.source, positions, texture_bits=8, **kwargs)
+    folder.adopt_staged()
+
+
+def read_target(target: Path):
+    """``read_mesh(target)``, its warnings (a missing MTL or texture) shown on the command line."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", InputWarning)
+        data = read_mesh(target)
+    for w in caught:
+        if issubclass(w.category, InputWarning):
+            warn(str(w.message))
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return data
+
+
 def auto_landmarks(folder: OutputFolder, model, mesh, target: Path):
     """Find ``mesh``'s landmarks on a front render, with the model side detected the same
     way (offsets cancelled); stage ``landmarks_auto.json`` and ``.png``. Returns (the
@@ -248,26 +336,86 @@ def auto_landmarks(folder: OutputFolder, model, mesh, target: Path):
     return found, found.landmarks, model_side.points
 
 
+def _write_fit_diagnostics(folder: OutputFolder, user, reg) -> None:
+    """Stage ``landmarks.png`` (the mesh with the landmarks used) and ``fit_residual.png``
+    (distance to the fitted model and the parts, :mod:`eri3d.meshes.diagnostics`)."""
+    from ..meshes.diagnostics import landmarks_picture, residual_picture
+
+    renderer = shared_renderer(768, 768)
+    folder.write_png("landmarks.png", landmarks_picture(renderer, user.mesh, reg.landmarks.points), linear=False)
+    folder.write_png("fit_residual.png", residual_picture(renderer, user.mesh, reg), linear=False)
+
+
+def _keep_diagnostics(out: Path, target: Path, user, reg) -> str:
+    """After a refused fit: write the diagnostics (and the fit's numbers) into ``out``, so
+    the user can see why; returns where they are."""
+    from dataclasses import asdict
+
+    folder = OutputFolder(out, protect=(target,))
+    _write_fit_diagnostics(folder, user, reg)
+    doc = {
+        "target": str(target),
+        "fit_failed": True,
+        "registration": asdict(reg.residual),
+        "parts": reg.parts.summary(),
+    }
+    folder.write_text("fit_failed.json", json.dumps(doc, indent=2) + "\n")
+    folder.commit()
+    return f"{Path(out) / 'fit_residual.png'}, {Path(out) / 'landmarks.png'}, {Path(out) / 'fit_failed.json'}"
+
+
 def _map_user_mesh(
-    source, expression, target: Path, landmarks: str, out: Path, use, texture_size, size, subdivisions, frames
+    source,
+    expression,
+    target: Path,
+    landmarks: str,
+    out: Path,
+    use,
+    texture_size,
+    size,
+    subdivisions,
+    frames,
+    part_overrides=None,
 ):
     from dataclasses import asdict
 
-    from ..meshes.transfer import map_to_user_mesh
+    from ..errors import FitError
+    from ..meshes.register import check_fit, fit_landmarks
+    from ..meshes.transfer import map_to_user_mesh, register_user_mesh
     from ..meshes.unwrap import prepare_user_mesh
 
     auto = landmarks == AUTO
-    data = read_mesh(target)
-    marks = None if auto else load_mesh_landmarks(Path(landmarks))
+    data = read_target(target)
+    marks = None if auto else load_mesh_landmarks(Path(landmarks), mesh=data)
     side = None if auto else load_model_side(Path(landmarks))
     folder = OutputFolder(out, last="scores.json", protect=(target,) if auto else (target, Path(landmarks)))
     try:
         model = load_face_model()
+        if not auto:  # landmarks off the mesh, in other units or another order: seconds, not minutes
+            fit_landmarks(
+                model, data.vertices, data.faces, marks, landmark_vertices=data.file_positions(), model_landmarks=side
+            )
         scene = default_scene(size)
         user = prepare_user_mesh(data, texture_size)
         found = None
         if auto:
             found, marks, side = auto_landmarks(folder, model, user.mesh, target)
+        detail(f"registering the face model to {target.name}")
+        reg = register_user_mesh(
+            model,
+            user,
+            marks,
+            subdivisions=subdivisions,
+            model_landmarks=side,
+            part_overrides=part_overrides,
+            check=False,
+        )
+        _write_fit_diagnostics(folder, user, reg)
+        try:
+            check_fit(reg)
+        except FitError as exc:
+            folder.abort()
+            raise FitError(f"{exc} Diagnostics: {_keep_diagnostics(out, target, user, reg)}") from None
         result = map_to_user_mesh(
             model,
             source,
@@ -278,9 +426,9 @@ def _map_user_mesh(
             use=use,
             subdivisions=subdivisions,
             frames=frames,
-            model_landmarks=side,
+            registration=reg,
         )
-        _write_common(folder, result)
+        write_user_outputs(folder, result)
         renderer = shared_renderer(size, size)
         renders = {}
         for view, yaw in VIEWS.items():
@@ -310,8 +458,15 @@ def _map_user_mesh(
                 else {"file": str(landmarks), "count": len(reg.landmarks.names)}
             )
             | {"model_side": MODEL_SIDE_DETECTED if side is not None else MODEL_SIDE_VERTICES},
-            "uv_layout": result.user.unwrapped or "the file's",
-            "registration": {**asdict(reg.residual), "scale": reg.similarity.scale, "template": reg.template},
+            "uv_layout": result.user.layout_summary(),
+            "texture_tiles": tile_suffixes(result.user),
+            "registration": {
+                **asdict(reg.residual),
+                "scale": reg.similarity.scale,
+                "template": reg.template,
+                "landmark_weights": dict(zip(reg.landmarks.names, np.round(reg.landmark_weights, 3).tolist())),
+            },
+            "parts": reg.parts.summary(),
         }
         folder.write_text("scores.json", json.dumps(doc, indent=2) + "\n")
     except BaseException:
