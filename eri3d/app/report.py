@@ -1,15 +1,18 @@
 """The demo's report: figures (PNG), plots, score tables (CSV, JSON) and one self-contained
-``index.html`` that works offline from the file system, with an interactive 3D viewer.
+``index.html`` that works offline from the file system, with an interactive 3D viewer (and
+the wrinkle-map slider page beside it).
 
-Figures:
+Figures (:mod:`eri3d.io.figures`: titled panels, text sized for an 830-px column):
 
-* image space, one row per case and shading, like the paper's figures:
-  ``A | A' | B | B_g (warp only) | B' (with ERI) | ground truth | ERI | weight``;
-* texture space, one row per case: ``ERI (UV) | B's new albedo (UV) | front: geometry
-  only, with ERI, ground truth | 3/4 view: the same``.
+* image space, one per case and shading, two rows of four cropped to the faces:
+  ``A | A' | weight 1-c | ERI`` over ``B | B_g (warp only) | B' (with ERI) | ground truth``;
+* texture space, one per case: the detail ERI and B's new albedo in UV, cropped to the
+  face's chart with the whole layout as an inset, beside the front and 3/4 renders of
+  geometry only, with the ERI and the ground truth.
 
 ERI panels use :func:`eri3d.core.ratio.ratio_to_display` (ratio 1 = mid grey, log scale,
-2 and above white, 1/2 and below black); the weight panel shows Section 4's ``1 - c``.
+2 and above white, 1/2 and below black) with a colour bar of that scale; the weight panel
+shows Section 4's ``1 - c``.
 """
 
 from __future__ import annotations
@@ -26,87 +29,142 @@ import cv2
 import numpy as np
 
 from ..core.ratio import ratio_to_display
-from ..io.images import encode_png, to_uint8_srgb
+from ..io import figures
+from ..io.images import encode_png
 from ..io.outputs import OutputFolder
 from .demo import CaseOutput, DemoResult, DemoSettings, scores_table, texture_rows
-from .viewer import copy_vendor_files, viewer_head_html, viewer_snippet_html
+from .viewer import viewer_head_html, viewer_snippet_html
 
-PANELS = ("A", "A'", "B", "B_g (warp only)", "B' (with ERI)", "ground truth", "ERI", "weight 1-c")
-TEXTURE_PANELS = (
-    "ERI (UV)",
-    "B's albedo x ERI (UV)",
-    "front: geometry only",
-    "front: with ERI",
-    "front: ground truth",
-    "3/4: geometry only",
-    "3/4: with ERI",
-    "3/4: ground truth",
+IMAGE_ROWS = (("A", "A'", "weight 1-c", "ERI A'/A"), ("B", "B_g (warp only)", "B' (with ERI)", "ground truth"))
+"""The image-space figure's panel titles, two rows of four."""
+TEXTURE_ROWS = (
+    ("detail ERI (UV, face)", "front: geometry only", "front: with ERI", "front: ground truth"),
+    ("B's albedo × ERI (UV)", "3/4: geometry only", "3/4: with ERI", "3/4: ground truth"),
 )
-HEADER = 28
-EMBED_MAX_WIDTH = 2400
-"""Figures wider than this (pixels) are embedded in the page scaled down; their PNG files
-keep the full size."""
+"""The texture-space figure's panel titles, two rows of four."""
+EMBED_MAX_WIDTH = 1368
+"""Figures wider than this (pixels: the page's widest column) are embedded in the page scaled
+down to it; their PNG files keep the full size."""
+JPEG_QUALITY = 85
 
 
-def _grey3(a: np.ndarray) -> np.ndarray:
-    return np.repeat(a[..., None], 3, axis=2) if a.ndim == 2 else a
+def _drawn(*images: np.ndarray, level: float = 0.02) -> list[np.ndarray]:
+    """Masks of what is drawn in renders on black (any channel above ``level``)."""
+    return [np.asarray(im).reshape(im.shape[0], im.shape[1], -1).max(axis=2) > level for im in images]
 
 
-def labelled_row(panels: Sequence[np.ndarray], labels: Sequence[str]) -> np.ndarray:
-    """(HEADER + H, n W, 3) uint8: display-encoded panels side by side with a label each."""
-    h, w = panels[0].shape[:2]
-    tiles = [
-        to_uint8_srgb(cv2.resize(p, (w, h), interpolation=cv2.INTER_AREA) if p.shape[:2] != (h, w) else p, linear=False)
-        for p in panels
-    ]
-    row = np.zeros((HEADER + h, w * len(tiles), 3), np.uint8)
-    scale = max(0.35, min(0.5, w / 560))
-    for i, (tile, label) in enumerate(zip(tiles, labels)):
-        row[HEADER:, i * w : (i + 1) * w] = tile
-        cv2.putText(
-            row, label, (i * w + 6, HEADER - 9), cv2.FONT_HERSHEY_SIMPLEX, scale, (235, 235, 235), 1, cv2.LINE_AA
-        )
-    return row
+def _face_crop(images: Sequence[np.ndarray]) -> tuple[int, int, int, int]:
+    """One crop box for renders of the same camera: around every drawn pixel of them."""
+    return figures.crop_box(_drawn(*images), margin=0.03)
 
 
-def figure_row(out: CaseOutput) -> np.ndarray:
-    """The image-space figure of one case and shading (uint8)."""
-    panels = [
-        out.a,
-        out.a_prime,
-        out.b,
-        out.b_geometric,
-        out.b_eri,
-        out.truth,
-        _grey3(ratio_to_display(out.ratio)),
-        _grey3(np.clip(out.weight, 0, 1)),
-    ]
-    return labelled_row(panels, PANELS)
-
-
-def texture_figure(tc) -> np.ndarray:
-    """The texture-space figure of one case (uint8)."""
-    eri = _grey3(ratio_to_display(tc.eri))
-    im = tc.images
-    panels = [
-        eri,
-        im["albedo_b_prime"],
-        im["front_geometry"],
-        im["front_eri"],
-        im["front_truth"],
-        im["three_quarter_geometry"],
-        im["three_quarter_eri"],
-        im["three_quarter_truth"],
-    ]
-    return labelled_row(panels, TEXTURE_PANELS)
-
-
-def wrinkle_figure(picture: np.ndarray) -> np.ndarray:
-    """(uint8) labelled row of a wrinkle-map picture: geometry only | wrinkle maps | wrinkled mesh."""
-    w = picture.shape[1] // 3
-    return labelled_row(
-        [picture[:, k * w : (k + 1) * w] for k in range(3)], ["geometry only", "wrinkle maps", "wrinkled mesh"]
+def figure_row(out: CaseOutput, *, title: str | None = None) -> figures.Figure:
+    """The image-space figure of one case and shading: A, A', Section 4's weight
+    and the ERI over B, B_g, B' and the truth, all cropped to the faces."""
+    box = _face_crop([out.a, out.a_prime, out.b, out.truth])
+    c = lambda im: figures.crop(im, box)  # noqa: E731
+    images = (
+        (out.a, out.a_prime, np.clip(out.weight, 0, 1), ratio_to_display(out.ratio)),
+        (out.b, out.b_geometric, out.b_eri, out.truth),
     )
+    rows = [
+        [figures.Panel(c(im), t, ratio=(t == "ERI A'/A")) for im, t in zip(ims, titles)]
+        for ims, titles in zip(images, IMAGE_ROWS)
+    ]
+    return figures.grid(rows, title=title)
+
+
+def uv_panels(eri: np.ndarray, albedo: np.ndarray, box: tuple[int, int, int, int], covered=None) -> tuple:
+    """(ERI panel picture, albedo panel picture, inset): ``eri`` (N, N[, 3]) ratio and
+    ``albedo`` (N, N, 3) display-encoded, cropped to ``box`` (the face's chart); the inset
+    is the whole ERI layout, texels no chart ``covered`` (bool (N, N)) dark, with the box
+    outlined."""
+    shown = ratio_to_display(eri)
+    n = shown.shape[0]
+    whole = shown if covered is None else np.where(covered.reshape(covered.shape + (1,) * (shown.ndim - 2)), shown, 0.1)
+    inset = figures.outline(whole, box, width=max(2, n // 100))
+    return figures.crop(shown, box), figures.crop(albedo, box), inset
+
+
+VIEW_TITLES = {"front": "front", "three_quarter": "3/4"}
+KIND_TITLES = {"geometry": "geometry only", "eri": "with ERI", "truth": "ground truth"}
+
+
+def ratio_box(ratio: np.ndarray, valid=None, *, level: float = 0.01) -> tuple[int, int, int, int]:
+    """A crop box for a ratio picture of an unknown UV layout: around the texels whose ratio
+    departs from 1 by more than ``level`` (log), widened by a tenth."""
+    r = np.asarray(ratio, np.float64)
+    changed = np.abs(np.log(np.clip(r, 1e-6, None))).reshape(r.shape[0], r.shape[1], -1).max(axis=2) > level
+    if valid is not None:
+        changed &= valid
+    return figures.crop_box([changed], margin=0.1)
+
+
+def texture_figure(
+    eri: np.ndarray,
+    texture: np.ndarray,
+    renders: dict[str, np.ndarray],
+    *,
+    box: tuple[int, int, int, int] | None = None,
+    covered=None,
+    title: str | None = None,
+    eri_title: str = TEXTURE_ROWS[0][0],
+    texture_title: str = TEXTURE_ROWS[1][0],
+    kind_titles: dict[str, str] = KIND_TITLES,
+) -> figures.Figure:
+    """The texture-space figure: the ERI (N, N[, 3]) and the new texture (N, N, 3,
+    display-encoded) in UV, cropped to ``box`` (default the face's chart of the built-in
+    model's layout) with the whole layout (texels ``covered``) as an inset; beside them, one
+    row per view, the ``renders`` (display-encoded, keyed ``"{view}_{kind}"``: views
+    ``front`` and ``three_quarter``, kinds ``geometry``, ``eri``, ``truth``, those present),
+    cropped to the face."""
+    if box is None:
+        from ..faces.model import load_face_model
+        from ..faces.regions import face_texel_box
+
+        model = load_face_model()
+        box, covered = face_texel_box(model, eri.shape[0]), model.texel_map(eri.shape[0])[1] >= 0
+    views = [v for v in VIEW_TITLES if any(k.startswith(v + "_") for k in renders)]
+    kinds = [k for k in kind_titles if f"{views[0]}_{k}" in renders]
+    rbox = _face_crop([renders[f"{v}_{k}"] for v in views for k in kinds])
+    uv_eri, uv_tex, inset = uv_panels(eri, texture, box, covered)
+    first = [figures.Panel(uv_eri, eri_title, ratio=True, inset=inset), figures.Panel(uv_tex, texture_title)]
+    rows = [
+        [first[i] if i < 2 else None]
+        + [figures.Panel(figures.crop(renders[f"{v}_{k}"], rbox), f"{VIEW_TITLES[v]}: {kind_titles[k]}") for k in kinds]
+        for i, v in enumerate(views)
+    ]
+    if len(views) == 1:
+        rows.append([first[1]])
+    size = (rbox[3] - rbox[2], rbox[1] - rbox[0])
+    return figures.grid(rows, title=title, panel_size=size)
+
+
+WRINKLE_TITLES = ("geometry only", "wrinkle maps", "wrinkled mesh")
+
+
+def wrinkle_figure(picture: np.ndarray, *, title: str | None = None, photo: np.ndarray | None = None) -> figures.Figure:
+    """A wrinkle-map picture (one row: geometry only | wrinkle maps | wrinkled mesh,
+    square panels) titled and cropped to the face; ``photo`` (display-encoded) first when given."""
+    w = picture.shape[1] // 3
+    tiles = [picture[:, k * w : (k + 1) * w] for k in range(3)]
+    box = _face_crop(tiles)
+    panels = [figures.Panel(figures.crop(t, box), name) for t, name in zip(tiles, WRINKLE_TITLES)]
+    if photo is not None:
+        panels.insert(0, figures.Panel(photo, "the photo (68 points)"))
+    size = (box[3] - box[2], box[1] - box[0])
+    return figures.grid([panels], title=title, panel_size=size)
+
+
+def _name(case: str) -> str:
+    return case.replace("_", " ")
+
+
+def _square(picture: np.ndarray) -> np.ndarray:
+    """The centre square of a picture wider than tall."""
+    h, w = picture.shape[:2]
+    x = max((w - h) // 2, 0)
+    return picture[:, x : x + min(h, w)]
 
 
 def figure_name(out: CaseOutput) -> str:
@@ -211,12 +269,17 @@ def _html_table(rows: list[dict], *, best_groups: Sequence[Sequence[str]] = (), 
 
 
 def gain_plot(result: DemoResult) -> bytes:
-    """PNG bar chart: PSNR gain (dB) over geometry alone in each expression's region, per
-    method (image space Lambert / PBR, texture space (a) and (b) front)."""
-    import matplotlib
+    """:func:`gain_figure` as PNG bytes."""
+    return figures.plot_png(gain_figure(result))
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+
+def gain_figure(result: DemoResult):
+    """A drawn matplotlib figure, a bar chart: PSNR gain (dB) over geometry alone in each expression's region, per
+    method (image space Lambert / PBR, texture space (a) and (b) front); the legend below
+    the axes, clear of the bars."""
+    import matplotlib
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     methods = {}
     for r in scores_table(result.image):
@@ -227,33 +290,35 @@ def gain_plot(result: DemoResult) -> bytes:
             label = f"texture space, {r['method']}, {r['view']}"
             methods.setdefault(label, {})[r["case"]] = r["psnr_eri"] - r["psnr_geometric"]
     cases = [c.name for c in result.settings.cases]
-    fig, ax = plt.subplots(figsize=(9, 3.6), dpi=110)
-    width = 0.8 / max(len(methods), 1)
-    for k, (label, gains) in enumerate(methods.items()):
-        x = np.arange(len(cases)) + (k - (len(methods) - 1) / 2) * width
-        ax.bar(x, [gains.get(c, np.nan) for c in cases], width, label=label)
-    ax.axhline(0, color="k", lw=0.8)
-    ax.set_xticks(np.arange(len(cases)), [c.replace("_", " ") for c in cases])
-    ax.set_ylabel("PSNR gain over geometry only (dB)")
-    ax.set_title("What the ERI adds, in each expression's wrinkle region")
-    ax.legend(fontsize=7, ncol=2)
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    plt.close(fig)
-    return buf.getvalue()
+    width_px, dpi = 1000, 100
+    with matplotlib.rc_context(figures.plot_rc(width_px, dpi)):
+        fig = Figure(figsize=(width_px / dpi, 5.2), dpi=dpi, layout="constrained")
+        FigureCanvasAgg(fig)
+        ax = fig.add_subplot()
+        width = 0.8 / max(len(methods), 1)
+        for k, (label, gains) in enumerate(methods.items()):
+            x = np.arange(len(cases)) + (k - (len(methods) - 1) / 2) * width
+            ax.bar(x, [gains.get(c, np.nan) for c in cases], width, label=label)
+        ax.axhline(0, color="k", lw=0.8)
+        ax.set_xticks(np.arange(len(cases)), [_name(c) for c in cases])
+        ax.set_ylabel("PSNR gain over geometry only (dB)")
+        ax.set_title("What the ERI adds, in each expression's wrinkle region")
+        ax.grid(axis="y", alpha=0.3)
+        fig.legend(loc="outside lower center", ncol=2, frameon=False)
+        fig.canvas.draw()  # makes every tick label at the sizes above
+    return fig
 
 
 def _img(name: str, data: bytes, alt: str, *, jpeg: bool = True) -> str:
     """An embedded picture linking to its PNG file. Figures are embedded as JPEG (quality
-    92) to keep the page light; the linked PNG files are exact."""
+    :data:`JPEG_QUALITY`) to keep the page light; the linked PNG files are exact."""
     kind = "png"
     if jpeg:
         img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
         if img.shape[1] > EMBED_MAX_WIDTH:
             h = round(img.shape[0] * EMBED_MAX_WIDTH / img.shape[1])
             img = cv2.resize(img, (EMBED_MAX_WIDTH, h), interpolation=cv2.INTER_AREA)
-        data, kind = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 92])[1].tobytes(), "jpeg"
+        data, kind = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])[1].tobytes(), "jpeg"
     b64 = base64.b64encode(data).decode("ascii")
     return f'<a href="{name}"><img src="data:image/{kind};base64,{b64}" alt="{html.escape(alt)}"></a>'
 
@@ -320,8 +385,9 @@ def _wrinkles_html(section, pngs: dict[str, bytes]) -> str:
         "exports them for engines, <code>eri3d animate</code> plays a track). Shading PSNR (dB) in texture space, "
         "in the wrinkle regions the weights drive, against the wrinkled mesh at the same weights."
         + (
-            " <a href='wrinklemaps.html'>The slider viewer</a> (the exported GLB in three.js: sliders drive the "
-            "morph targets and the wrinkle maps together)."
+            " <a href='wrinklemaps.html'>The slider viewer</a> (the maps and the base mesh's 52 morph targets, "
+            "exported as <code>eri3d wrinklemaps</code> does, in three.js: each slider drives a morph target and "
+            "its wrinkle map together)."
             if section.viewer_html
             else ""
         )
@@ -456,20 +522,37 @@ level {s.subdivisions}.</p>
 
 
 def write_report(result: DemoResult, folder: OutputFolder) -> Path:
-    """Stage every figure, the plots, the score tables and ``index.html`` (plus the viewer's
-    vendored three.js with its licence) in ``folder``; returns the HTML path."""
+    """Stage every figure, the plots, the score tables, ``index.html`` and the wrinkle-map
+    page in ``folder``; returns the HTML path. The pages embed their 3D models and three.js
+    (with its licence), so no copy of them is written beside."""
+    s = result.settings
     pngs = {}
     for o in result.image:
-        pngs[figure_name(o)] = encode_png(figure_row(o))
+        title = f"{_name(o.case.name)}, {o.shading} shading: {s.identity_a}'s expression on {s.identity_b}, image space"
+        pngs[figure_name(o)] = encode_png(figure_row(o, title=title).image)
+    if result.texture:
+        from ..faces.model import load_face_model
+        from ..faces.regions import face_texel_box
+
+        model = load_face_model()
     for case, tc in result.texture.items():
-        pngs[f"{case}_texture.png"] = encode_png(texture_figure(tc))
+        title = f"{_name(case)}: {s.identity_a}'s detail ERI on {s.identity_b}, texture space (use b)"
+        n = tc.eri.shape[0]
+        box, covered = face_texel_box(model, n), model.texel_map(n)[1] >= 0
+        fig = texture_figure(tc.eri, tc.images["albedo_b_prime"], tc.images, box=box, covered=covered, title=title)
+        pngs[f"{case}_texture.png"] = encode_png(fig.image)
     pngs["gain.png"] = gain_plot(result)
     if result.wrinkles is not None:
         w = result.wrinkles
-        pngs[f"wrinkle_maps_{w.case}.png"] = encode_png(wrinkle_figure(w.picture))
+        title = f"{_name(w.case)} on {w.identity}: composed wrinkle maps against the wrinkled mesh"
+        pngs[f"wrinkle_maps_{w.case}.png"] = encode_png(wrinkle_figure(w.picture, title=title).image)
         if w.photo is not None:
-            pngs["photo_detection.png"] = encode_png(w.photo["detection"])
-            pngs["photo_wrinkle_maps.png"] = encode_png(wrinkle_figure(w.photo["picture"]))
+            det = figures.grid([[figures.Panel(w.photo["detection"], "the 68 points detected")]])
+            pngs["photo_detection.png"] = encode_png(det.image)
+            title = f"the astronaut photo's expression on {w.identity}"
+            pngs["photo_wrinkle_maps.png"] = encode_png(
+                wrinkle_figure(w.photo["picture"], title=title, photo=_square(w.photo["detection"])).image
+            )
     if result.validation:
         from ..validate.report import plot_png
 
@@ -500,8 +583,4 @@ def write_report(result: DemoResult, folder: OutputFolder) -> Path:
 
         doc["validation"] = json.loads(results_json(result.validation))
     folder.write_text("scores.json", json.dumps(doc, indent=2) + "\n")
-    if result.viewer:
-        copy_vendor_files(folder)
-        for name, glb in result.viewer.items():
-            folder.write_bytes(f"B_prime_{name.replace(' ', '_')}.glb", glb)
     return folder.write_text("index.html", _page(result, pngs))
