@@ -98,6 +98,10 @@ class Settings:
     mitsuba_spp: tuple[int, ...] = (4, 16, 64, 256)
     mitsuba_supersample: int = 7  # eri3d's box filter for the comparison with Mitsuba's
     mitsuba_center: bool = True  # also the pixel-centre comparison (no Monte Carlo noise)
+    blender_size: int = 256  # Cycles vs eri3d (eri3d.validate.blender_check)
+    blender_spp: int = 32  # Cycles samples per pixel, per lamp
+    blender_supersample: int = 7
+    blender_presets: tuple[str, ...] = ("smile", "sad", "frown", "raised_eyebrows", "thinking", "surprise")
 
     @classmethod
     def quick(cls) -> Settings:
@@ -114,6 +118,10 @@ class Settings:
             mitsuba_spp=(4, 16),
             mitsuba_supersample=5,
             mitsuba_center=False,
+            blender_size=128,
+            blender_spp=16,
+            blender_supersample=5,
+            blender_presets=("smile",),
         )
 
 
@@ -1259,6 +1267,14 @@ def check_mitsuba(ctx: Context, *, reference=None) -> CheckResult:
     return res
 
 
+def check_blender(ctx: Context, **kwargs) -> CheckResult:
+    """Blender's Cycles against eri3d on the wrinkle maps' ``.blend``: see
+    :mod:`eri3d.validate.blender_check` (imported here on use: it imports this module)."""
+    from .blender_check import check_blender as run
+
+    return run(ctx, **kwargs)
+
+
 # --- running ---------------------------------------------------------------------------------------------
 
 CHECKS: dict[str, Callable[..., CheckResult]] = {
@@ -1271,6 +1287,7 @@ CHECKS: dict[str, Callable[..., CheckResult]] = {
     "shadows": check_shadows,
     "pbr": check_pbr,
     "mitsuba": check_mitsuba,
+    "blender": check_blender,
 }
 """Every named check, in the order of the paper."""
 
