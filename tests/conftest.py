@@ -26,7 +26,8 @@ def pytest_terminal_summary(terminalreporter):
     many of them gave a valid result (the others: the project's InputError / exit status 2)."""
     import sys
 
-    module = next((m for m in list(sys.modules.values()) if hasattr(m, "FUZZ_COUNTS")), None)
+    # isinstance, not hasattr: some modules (bpy.ops) answer every attribute name
+    module = next((m for m in list(sys.modules.values()) if isinstance(getattr(m, "FUZZ_COUNTS", None), dict)), None)
     if module is None or not module.FUZZ_COUNTS:
         return
     counts, valid = module.FUZZ_COUNTS, module.FUZZ_VALID

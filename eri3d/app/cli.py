@@ -371,6 +371,7 @@ def demo(
 
 
 from . import animate_cmd as _animate_cmd  # noqa: E402,F401  (registers ``eri3d animate`` on ``app``)
+from . import blender_cmd as _blender_cmd  # noqa: E402,F401  (registers ``eri3d blender ...`` on ``app``)
 from . import map3d as _map3d  # noqa: E402,F401  (registers ``eri3d map3d`` on ``app``)
 from . import render_cmd as _render_cmd  # noqa: E402,F401  (registers ``eri3d render`` on ``app``)
 from . import track_cmd as _track_cmd  # noqa: E402,F401  (registers ``eri3d track`` on ``app``)

@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import os
 import sys
 
-__all__ = ["INSTALL_HINT", "BlenderUnavailableError", "blender_available", "bpy_module"]
+from ..errors import RenderingUnavailableError
+
+__all__ = ["INSTALL_HINT", "BlenderUnavailableError", "blender_available", "bpy_module", "quiet"]
 
 INSTALL_HINT = (
     "install Blender's Python module with: pip install 'eri3d[blender]' "
@@ -13,8 +17,10 @@ INSTALL_HINT = (
 )
 
 
-class BlenderUnavailableError(RuntimeError):
-    """``bpy`` cannot be imported here; the message says how to install it."""
+class BlenderUnavailableError(RenderingUnavailableError):
+    """``bpy`` cannot be imported here; the message says how to install it (a
+    :class:`~eri3d.errors.RenderingUnavailableError`: the command line exits with status 1,
+    the machine cannot do it, printing the message)."""
 
 
 @functools.cache
@@ -41,3 +47,22 @@ def blender_available() -> bool:
     except BlenderUnavailableError:
         return False
     return True
+
+
+@contextlib.contextmanager
+def quiet():
+    """Silence what Blender prints on standard output (render progress, "Info: Saved ...")
+    while the block runs: it writes to file descriptor 1 from C, past ``sys.stdout``.
+    Standard error, where Blender's errors go, is left alone."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 1)
+            try:
+                yield
+            finally:
+                sys.stdout.flush()
+                os.dup2(saved, 1)
+    finally:
+        os.close(saved)

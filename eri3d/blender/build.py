@@ -43,7 +43,7 @@ from ..io.images import encode_png
 from ..render.scene import Scene, front_camera
 from ..texture.wrinkle_export import blend_description
 from ..texture.wrinklemaps import CANONICAL_AMBIENT, CANONICAL_RIG, WrinkleMaps
-from ._bpy import bpy_module
+from ._bpy import bpy_module, quiet
 from .convert import HeadMesh, blender_camera, blender_light, head_mesh, to_blender
 
 __all__ = [
@@ -84,7 +84,8 @@ class BlendInfo:
 def reset_blender():
     """Blender's factory settings with an empty scene; returns ``bpy``."""
     bpy = bpy_module()
-    bpy.ops.wm.read_factory_settings(use_empty=True)
+    with quiet():
+        bpy.ops.wm.read_factory_settings(use_empty=True)
     return bpy
 
 
@@ -361,7 +362,8 @@ def write_wrinkle_blend(
         obj_.select_set(obj_ is obj)
     bpy.context.view_layer.objects.active = obj
     path = Path(path)
-    bpy.ops.wm.save_as_mainfile(filepath=str(path), compress=True, relative_remap=True)
+    with quiet():
+        bpy.ops.wm.save_as_mainfile(filepath=str(path), compress=True, relative_remap=True)
     return BlendInfo(
         path,
         path.stat().st_size,

@@ -20,7 +20,9 @@ renders on the CPU:
   main source of noise with several lamps; the sub-pixel positions follow the same seed
   in every pass;
 * ``maps=False``: the ``ERI Wrinkle Maps`` group node muted (its ``Albedo`` passes
-  through): the same head without the creases.
+  through): the same head without the creases;
+* ``filter_width``: the box filter's width in pixels; 0.01 puts every sample within 0.005
+  px of the pixel centre, where eri3d's single-sample passes are.
 
 The result is Cycles' float32 linear radiance read from an OpenEXR file, row 0 at the top.
 """
@@ -38,7 +40,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..render.scene import Scene
-from ._bpy import bpy_module
+from ._bpy import bpy_module, quiet
 from .build import GROUP_NODE, MATERIAL_NAME, OBJECT_NAME, apply_scene
 
 __all__ = ["CyclesRender", "render_blend", "set_weights"]
@@ -73,7 +75,7 @@ def set_weights(bpy, weights: Mapping[str, float], *, obj_name: str = OBJECT_NAM
         kb.value = w
 
 
-def _cycles(bsc, samples: int, seed: int, threads: int) -> None:
+def _cycles(bsc, samples: int, seed: int, threads: int, filter_width: float = 1.0) -> None:
     bsc.render.engine = "CYCLES"
     c = bsc.cycles
     c.device = "CPU"
@@ -86,7 +88,7 @@ def _cycles(bsc, samples: int, seed: int, threads: int) -> None:
     c.caustics_reflective = c.caustics_refractive = False
     c.light_sampling_threshold = 0.0
     c.sample_clamp_direct = c.sample_clamp_indirect = 0.0
-    c.pixel_filter_type, c.filter_width = "BOX", 1.0
+    c.pixel_filter_type, c.filter_width = "BOX", float(filter_width)
     c.use_light_tree = False
     r = bsc.render
     r.film_transparent = True
@@ -102,7 +104,8 @@ def _render_exr(bpy, folder: Path, name: str) -> np.ndarray:
     bsc = bpy.context.scene
     path = folder / f"{name}.exr"
     bsc.render.filepath = str(path)
-    bpy.ops.render.render(write_still=True)
+    with quiet():
+        bpy.ops.render.render(write_still=True)
     img = bpy.data.images.load(str(path))
     img.colorspace_settings.name = "Non-Color"  # the file's values as they are (scene linear)
     w, h = img.size
@@ -124,6 +127,7 @@ def render_blend(
     maps: bool = True,
     per_light: bool = True,
     threads: int = 0,
+    filter_width: float = 1.0,
 ) -> CyclesRender:
     """Render the ``.blend`` at ``path`` in Cycles at ``weights`` under ``scene`` (module
     docstring). ``threads`` 0: Blender's choice (all cores). Replaces the ``bpy`` session."""
@@ -133,7 +137,8 @@ def render_blend(
         raise InputError(f"blend: {path}: no such file")
     if not isinstance(samples, (int, np.integer)) or samples < 1:
         raise InputError(f"samples: {samples!r}; expected a positive integer")
-    bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
+    with quiet():
+        bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
     bsc = bpy.context.scene
     set_weights(bpy, weights)
     head = bpy.data.objects[OBJECT_NAME]
@@ -142,7 +147,9 @@ def render_blend(
         raise InputError(f"blend: {path}: no material {MATERIAL_NAME!r} with a {GROUP_NODE!r} node")
     mat.node_tree.nodes[GROUP_NODE].mute = not maps
     head.visible_shadow = head.visible_diffuse = bool(shadows)
-    _cycles(bsc, samples, seed, threads)
+    if not 0.01 <= filter_width <= 1.5:
+        raise InputError(f"filter_width: {filter_width!r}; expected 0.01 to 1.5 pixels")
+    _cycles(bsc, samples, seed, threads, filter_width)
     if per_light:
         parts = [replace(scene, lights=(light,), ambient=(0.0, 0.0, 0.0)) for light in scene.lights]
         if any(scene.ambient):

@@ -1,0 +1,248 @@
+"""``eri3d blender``: eri3d where artists work (issue 19).
+
+* ``eri3d blender wrinklemaps`` -- bake a built-in face's wrinkle maps and write
+  ``head.blend``: the head with its 52 shape keys, the albedo and the maps packed, and a
+  material whose node tree computes ``albedo * exp(sum_i w_i log R_i)`` with each ``w_i``
+  driven by its shape key (:mod:`eri3d.blender.build`). Needs ``bpy``
+  (``pip install 'eri3d[blender]'``, Python 3.11).
+* ``eri3d blender addon`` -- write the Blender add-on (a zip for Blender's own installer,
+  Edit > Preferences > Add-ons > Install from Disk): a panel in the 3D view's sidebar that
+  maps a built-in person's expression onto the selected head mesh with
+  :func:`map_mesh_file`, inside Blender, and wires the new texture into its material. The
+  add-on needs eri3d installed in Blender's own Python (README, "Blender").
+
+:func:`map_mesh_file` is the add-on's mapping: what ``eri3d map3d --target MESH
+--landmarks FILE`` computes (:func:`eri3d.meshes.map_to_user_mesh` on the file, the ERI
+baked under :func:`~eri3d.render.scene.default_scene`'s lights), without its renders
+(so that it needs no OpenGL inside Blender), writing map3d's texture files.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import zipfile
+from dataclasses import asdict
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import typer
+
+from .. import __version__
+from ..errors import InputError
+from ..faces.presets import EXPRESSIONS, IDENTITIES
+from ..io.outputs import OutputFolder
+from .cli import app, detail, guarded, say
+
+__all__ = ["ADDON_MODULE", "addon_zip", "map_mesh_file", "SOURCES", "MAPPABLE_EXPRESSIONS", "FRAMES", "USES"]
+
+blender_app = typer.Typer(
+    name="blender",
+    help="eri3d in Blender: the wrinkle maps as a .blend (needs pip install 'eri3d[blender]'), and the add-on.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+)
+app.add_typer(blender_app, name="blender")
+
+ADDON_MODULE = "eri3d_blender"
+"""The add-on's module (folder) name inside the zip."""
+SOURCES = tuple(IDENTITIES)
+"""The built-in persons an expression can be taken from."""
+MAPPABLE_EXPRESSIONS = tuple(e for e in EXPRESSIONS if e != "neutral")
+FRAMES = ("local", "global")
+USES = ("shaded", "appearance")
+
+
+def map_mesh_file(
+    mesh_path,
+    landmarks,
+    out,
+    *,
+    source: str = "erik",
+    expression: str = "smile",
+    use: str = "shaded",
+    texture_size: int = 1024,
+    subdivisions: int = 2,
+    frames: str = "local",
+) -> dict:
+    """Map ``source``'s ``expression`` onto the mesh file ``mesh_path`` as ``eri3d map3d``
+    does, keeping the file's UV layout (a layout that cannot carry the ERI is refused, not
+    re-unwrapped: the texture must fit the mesh it goes back to).
+
+    Parameters
+    ----------
+    mesh_path : path-like          ``.obj``, ``.glb``, ``.gltf`` or ``.ply``.
+    landmarks : path-like or "auto"  its iBUG-68 landmarks (``eri3d map3d --landmarks``).
+    out : path-like                 output folder: ``texture.png`` (16-bit sRGB),
+        ``texture_linear.npz``, ``eri.npz`` and ``mapping.json`` (the fit), as map3d's.
+    source, expression, use, texture_size, subdivisions, frames : as ``eri3d map3d``'s options.
+
+    Returns
+    -------
+    dict : ``texture`` (Path of texture.png), ``files`` (Paths written), ``residual``
+        (the fit's RMS / p95 / max in mm, fraction mapped), ``landmarks`` (count used).
+    """
+    from ..faces.model import load_face_model
+    from ..io.meshfiles import MESH_FORMATS, read_mesh
+    from ..io.pointfiles import load_mesh_landmarks, load_model_side
+    from ..meshes.transfer import map_to_user_mesh
+    from ..meshes.unwrap import prepare_user_mesh
+    from ..render.scene import default_scene
+    from .map3d import auto_landmarks
+
+    mesh_path = Path(mesh_path)
+    for name, value, valid in (
+        ("source", source, SOURCES),
+        ("expression", expression, MAPPABLE_EXPRESSIONS),
+        ("use", use, USES),
+        ("frames", frames, FRAMES),
+    ):
+        if value not in valid:
+            raise InputError(f"{name}: {value!r}; valid: {', '.join(valid)}")
+    if mesh_path.suffix.lower() not in MESH_FORMATS:
+        raise InputError(f"{mesh_path}: not a mesh file; expected one of {', '.join(MESH_FORMATS)}")
+    auto = str(landmarks) == "auto"
+    if not auto and not Path(landmarks).is_file():
+        raise InputError(f"landmarks: {landmarks}: no such file; expected the head's iBUG-68 landmarks (.json, .txt)")
+    data = read_mesh(mesh_path)
+    marks = None if auto else load_mesh_landmarks(Path(landmarks))
+    side = None if auto else load_model_side(Path(landmarks))
+    protect = (mesh_path,) if auto else (mesh_path, Path(landmarks))
+    folder = OutputFolder(out, last="mapping.json", protect=protect)
+    try:
+        model = load_face_model()
+        user = prepare_user_mesh(data, texture_size, unwrap="never")
+        if auto:
+            _, marks, side = auto_landmarks(folder, model, user.mesh, mesh_path)
+        detail(f"mapping {source}'s {expression} onto {mesh_path.name}")
+        result = map_to_user_mesh(
+            model,
+            source,
+            expression,
+            user,
+            marks,
+            default_scene(64),
+            use=use,
+            subdivisions=subdivisions,
+            frames=frames,
+            model_landmarks=side,
+        )
+        folder.write_png("texture.png", result.texture, bits=16)
+        folder.write_bytes("texture_linear.npz", _npz(texture=result.texture))
+        folder.write_bytes("eri.npz", _npz(ratio=result.eri.ratio, valid=result.eri.valid))
+        reg = result.registration
+        doc = {
+            "source": source,
+            "expression": expression,
+            "target": mesh_path.name,
+            "use": use,
+            "frames": frames,
+            "texture_size": int(result.texture.shape[0]),
+            "landmarks": len(reg.landmarks.names),
+            "registration": {**asdict(reg.residual), "scale": reg.similarity.scale},
+        }
+        folder.write_text("mapping.json", json.dumps(doc, indent=2) + "\n")
+    except BaseException:
+        folder.abort()
+        raise
+    files = folder.commit()
+    return {
+        "texture": Path(out) / "texture.png",
+        "files": files,
+        "residual": asdict(reg.residual),
+        "landmarks": len(reg.landmarks.names),
+    }
+
+
+def _npz(**arrays) -> bytes:
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    return buf.getvalue()
+
+
+def _addon_files() -> dict[str, bytes]:
+    """The add-on's files (name -> bytes) from the package: ``__init__.py`` and the manifest."""
+    root = resources.files("eri3d.app") / "blender_addon"
+    out = {}
+    for name in ("__init__.py", "blender_manifest.toml"):
+        text = (root / name).read_text(encoding="utf-8")
+        out[name] = text.replace("@ERI3D_VERSION@", __version__).encode("utf-8")
+    return out
+
+
+def addon_zip() -> bytes:
+    """The add-on as zip bytes: folder :data:`ADDON_MODULE` with ``__init__.py`` (a legacy
+    add-on's ``bl_info``) and ``blender_manifest.toml`` (an extension's, Blender >= 4.2), so
+    that Blender's installer takes it either way."""
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zf:
+        for name, data in _addon_files().items():
+            info = zipfile.ZipInfo(f"{ADDON_MODULE}/{name}", date_time=(2025, 1, 1, 0, 0, 0))
+            info.external_attr = 0o644 << 16
+            zf.writestr(info, data, compress_type=zipfile.ZIP_DEFLATED)
+    return buf.getvalue()
+
+
+@blender_app.command("addon")
+@guarded
+def addon(
+    out: Path = typer.Option(
+        Path("eri3d-blender"), "--out", "-o", help="Output folder (created if missing): writes eri3d_blender.zip."
+    ),
+) -> None:
+    """Write the Blender add-on eri3d_blender.zip: install it with Blender's Edit > Preferences >
+    Add-ons > Install from Disk; its panel is in the 3D view's sidebar (N), tab eri3d."""
+    folder = OutputFolder(out)
+    folder.write_bytes(f"{ADDON_MODULE}.zip", addon_zip())
+    written = folder.commit()
+    say(f"eri3d blender addon: wrote {written[0].resolve()}")
+
+
+@blender_app.command("wrinklemaps")
+@guarded
+def wrinklemaps(
+    target: str = typer.Option("diego", "--target", help=f"The face to bake for: {', '.join(IDENTITIES)}."),
+    out: Path = typer.Option(Path("eri3d-blender"), "--out", "-o", help="Output folder (created if missing)."),
+    texture_size: int = typer.Option(1024, "--texture-size", help="Wrinkle map and albedo size in texels."),
+    subdivisions: int = typer.Option(2, "--subdivisions", help="Mesh level of the bake (0-3)."),
+    mesh_subdivisions: int = typer.Option(1, "--mesh-subdivisions", help="Mesh level of the Blender head (0-3)."),
+    mode: str = typer.Option("product", "--mode", help="What the drivers compute: product (w) or saturating."),
+) -> None:
+    """Bake a face's per-blendshape ERI wrinkle maps and write head.blend: the head with 52
+    shape keys, albedo and maps packed, and a node tree albedo * exp(sum_i w_i log R_i)
+    whose weights are driven by the shape keys (open it, move mouthSmileLeft)."""
+    from ..blender import bpy_module
+    from ..blender.build import write_wrinkle_blend
+    from ..faces.albedo import skin_albedo
+    from ..faces.model import load_face_model
+    from ..texture.wrinklemaps import bake_wrinkle_maps
+
+    if target not in IDENTITIES:
+        raise InputError(f"--target: unknown identity {target!r}; valid: {', '.join(IDENTITIES)}")
+    if mode not in ("product", "saturating"):
+        raise InputError(f"--mode: {mode!r}; expected 'product' or 'saturating'")
+    for option, value in (("--subdivisions", subdivisions), ("--mesh-subdivisions", mesh_subdivisions)):
+        if not 0 <= value <= 3:
+            raise InputError(f"{option}: {value}; expected 0..3")
+    bpy_module()  # fails now, with how to install it, not after the bake
+    folder = OutputFolder(out, last="head.blend")
+    try:
+        model = load_face_model()
+        detail(f"baking the wrinkle maps of {target} at {texture_size}^2")
+        maps = bake_wrinkle_maps(model, target, size=texture_size, subdivisions=subdivisions)
+        albedo = skin_albedo(model.identity_tone(target), size=texture_size, model=model)
+        detail("writing head.blend")
+        info = write_wrinkle_blend(
+            folder.staged("head.blend"), model, maps, albedo=albedo, subdivisions=mesh_subdivisions, mode=mode
+        )
+    except BaseException:
+        folder.abort()
+        raise
+    written = folder.commit()
+    say(
+        f"eri3d blender wrinklemaps: {target}, {info.vertices} vertices, {len(info.shape_keys)} shape keys, "
+        f"{len(info.maps)} wrinkle maps; wrote {written[0].resolve()} ({info.bytes / 1e6:.1f} MB)"
+    )
