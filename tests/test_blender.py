@@ -462,3 +462,25 @@ def test_a_head_edited_in_blender_goes_back_into_eri3d(tmp_path, user_head, mode
     result = CliRunner().invoke(app, [*args, "--texture-size", "128", "--size", "64", "--subdivisions", "0"])
     assert result.exit_code == 0, result.output
     assert json.loads((tmp_path / "o" / "scores.json").read_text())["registration"]["rms_mm"] < 1.0
+
+
+@needs_bpy
+def test_wrinklemaps_command_writes_a_blend_whose_saturating_drivers_need_no_python(tmp_path, model):
+    from eri3d.blender import bpy_module
+    from eri3d.texture.wrinklemaps import blendshape_gain
+
+    args = ["blender", "wrinklemaps", "--target", "amara", "--texture-size", "64", "--subdivisions", "0"]
+    result = CliRunner().invoke(app, [*args, "--mesh-subdivisions", "0", "--mode", "saturating", "-o", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    assert [p.name for p in tmp_path.iterdir()] == ["head.blend"] and "53 shape keys" in result.stdout
+    bpy = bpy_module()
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "head.blend"), load_ui=False)
+    head = bpy.data.objects["Head"]
+    nt = head.active_material.node_tree
+    assert all(d.driver.type == "SCRIPTED" and d.driver.is_simple_expression for d in nt.animation_data.drivers)
+    head.data.shape_keys.key_blocks["mouthSmileLeft"].value = 0.3
+    bpy.context.view_layer.update()
+    got = nt.nodes["ERI Wrinkle Maps"].inputs["mouthSmileLeft"].default_value
+    assert math.isclose(got, min(1.0, blendshape_gain("mouthSmileLeft") * 0.3), rel_tol=1e-6)
+    bad = CliRunner().invoke(app, ["blender", "wrinklemaps", "--target", "nobody", "-o", str(tmp_path / "x")])
+    assert bad.exit_code == 2 and "--target: unknown identity 'nobody'" in bad.stderr

@@ -19,6 +19,6 @@ from Blender's factory settings and are for a Python process of their own (the c
 line, the tests), never for a running Blender whose scene they would replace.
 """
 
-from ._bpy import INSTALL_HINT, BlenderUnavailableError, blender_available, bpy_module
+from ._bpy import INSTALL_HINT, BlenderUnavailableError, blender_available, bpy_module, quiet
 
-__all__ = ["INSTALL_HINT", "BlenderUnavailableError", "blender_available", "bpy_module"]
+__all__ = ["INSTALL_HINT", "BlenderUnavailableError", "blender_available", "bpy_module", "quiet"]

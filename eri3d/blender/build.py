@@ -170,27 +170,27 @@ def _wrinkle_group(bpy, maps: WrinkleMaps, images):
     _socket(ng.interface, "Color", "OUTPUT", "NodeSocketColor")
     _socket(ng.interface, "Ratio", "OUTPUT", "NodeSocketFloat")
     nodes, links = ng.nodes, ng.links
+    step = 180  # one map per row; one image per three rows
     gin = nodes.new("NodeGroupInput")
-    gin.location = (-1300, 0)
-    step = 170
+    gin.location, gin.width = (-1560, 0), 180
     channels = []
     for k, img in enumerate(images):
         tex = nodes.new("ShaderNodeTexImage")
         tex.image, tex.interpolation, tex.extension = img, "Linear", "EXTEND"
         tex.name = tex.label = img.name
-        tex.location = (-1000, -k * 3 * step)
+        tex.location, tex.width = (-1320, -k * 3 * step), 240
         sep = nodes.new("ShaderNodeSeparateColor")
         sep.mode = "RGB"
-        sep.location = (-700, -k * 3 * step)
-        sep.label = " / ".join(maps.names[3 * k : 3 * k + 3])
+        sep.location, sep.width = (-1030, -k * 3 * step), 150
+        sep.label = f"log R of maps {3 * k + 1}-{min(3 * k + 3, len(maps.names))}"
         links.new(tex.outputs["Color"], sep.inputs["Color"])
         channels += [sep.outputs[c] for c in ("Red", "Green", "Blue")]
     acc = None
     for i, n in enumerate(maps.names):
         m = nodes.new("ShaderNodeMath")
         m.operation = "MULTIPLY_ADD" if acc is not None else "MULTIPLY"
-        m.name = m.label = f"log R {n}"
-        m.location = (-450 + 0 * i, -i * step)
+        m.name, m.label = f"log R {n}", n
+        m.location, m.width = (-800, -i * step), 190
         links.new(channels[i], m.inputs[0])
         links.new(gin.outputs[n], m.inputs[1])
         if acc is not None:
@@ -198,12 +198,12 @@ def _wrinkle_group(bpy, maps: WrinkleMaps, images):
         acc = m.outputs[0]
     ex = nodes.new("ShaderNodeMath")
     ex.operation, ex.name, ex.label = "EXPONENT", "Ratio", "Ratio = exp(sum)"
-    ex.location = (-150, 0)
+    ex.location, ex.width = (-520, -(len(maps.names) - 1) * step), 170
     scale = nodes.new("ShaderNodeVectorMath")
     scale.operation, scale.name, scale.label = "SCALE", "Albedo x Ratio", "Albedo x Ratio"
-    scale.location = (100, 100)
+    scale.location, scale.width = (-300, -(len(maps.names) - 1) * step + 150), 170
     gout = nodes.new("NodeGroupOutput")
-    gout.location = (350, 0)
+    gout.location = (-60, -(len(maps.names) - 1) * step + 100)
     if acc is None:  # no maps: the ratio is exactly 1
         ex.inputs[0].default_value = 0.0
     else:
