@@ -20,6 +20,7 @@ from eri3d.validate.report import plot_png, results_json, results_table
 
 pytestmark = pytest.mark.gl
 
+OWN_TESTS = ("mitsuba", "blender")  # the independent renderers: optional extras, tested below and in test_blender.py
 needs_mitsuba = pytest.mark.skipif(not ref.mitsuba_available(), reason=f"Mitsuba 3 not installed: {ref.INSTALL_HINT}")
 
 
@@ -31,7 +32,7 @@ def ctx(renderer):
 @pytest.fixture(scope="module")
 def results(ctx):
     """Every check on the quick setting, run once for the module."""
-    names = [n for n in checks.CHECKS if n != "mitsuba"]
+    names = [n for n in checks.CHECKS if n not in OWN_TESTS]
     return {r.key: r for r in checks.run_checks(ctx, names)}
 
 
@@ -43,7 +44,7 @@ def failed(result, prefix):
 # --- every check passes on the quick setting --------------------------------------------------------------
 
 
-@pytest.mark.parametrize("name", [n for n in checks.CHECKS if n != "mitsuba"])
+@pytest.mark.parametrize("name", [n for n in checks.CHECKS if n not in OWN_TESTS])
 def test_check_passes_on_the_quick_setting(results, name):
     r = results[name]
     assert r.criteria and r.skipped is None

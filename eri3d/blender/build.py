@@ -10,7 +10,7 @@ What :func:`write_wrinkle_blend` writes (names in Blender's conventions):
   (``mouthSmileLeft``: the subject's left), each the blendshape at weight 1, relative to
   ``Basis``, sliders 0..1;
 * images, packed into the file (a relative ``//textures/...`` name, no absolute path):
-  ``Albedo`` (16-bit sRGB PNG) and ``Wrinkle Maps 1`` .. ``n`` (float32 OpenEXR,
+  ``Albedo`` (16-bit sRGB PNG) and ``Wrinkle Maps 1`` .. ``n`` (float32 OpenEXR, ZIP,
   Non-Color): ``log R_i`` of three blendshapes per image, in R, G, B
   (:class:`~eri3d.texture.wrinklemaps.WrinkleMaps`, unquantised);
 * node group ``ERI Wrinkle Maps``: inputs ``Albedo`` and one weight per map, outputs
@@ -26,7 +26,8 @@ What :func:`write_wrinkle_blend` writes (names in Blender's conventions):
   :data:`~eri3d.texture.wrinklemaps.CANONICAL_RIG` seen by
   :func:`~eri3d.render.scene.front_camera`), Cycles as the render engine;
 * custom property ``eri3d`` on the object: the blend recipe
-  (:func:`~eri3d.texture.wrinkle_export.blend_description`) as JSON.
+  (:func:`~eri3d.texture.wrinkle_export.blend_description`, its ``decode`` and ``uv`` for
+  these images) as JSON.
 """
 
 from __future__ import annotations
@@ -108,13 +109,26 @@ def _rgba_rows_up(image: np.ndarray) -> np.ndarray:
 
 
 def _float_image(bpy, name: str, image: np.ndarray, relpath: str):
-    """A generated float image (Non-Color data), packed (as OpenEXR, float32: exact)."""
+    """A float32 data image (Non-Color), packed as a ZIP-compressed OpenEXR file written by
+    Blender itself (exact: the values read back are the float32 given)."""
     h, w, _ = image.shape
-    img = bpy.data.images.new(name, w, h, float_buffer=True, alpha=False)
-    img.colorspace_settings.name = "Non-Color"
-    img.pixels.foreach_set(_rgba_rows_up(image))
-    img.pack()
+    gen = bpy.data.images.new(f"{name} (generated)", w, h, float_buffer=True, alpha=False)
+    gen.colorspace_settings.name = "Non-Color"
+    gen.pixels.foreach_set(_rgba_rows_up(image))
+    bsc = bpy.context.scene
+    f = bsc.render.image_settings
+    saved = (f.file_format, f.color_mode, f.color_depth, f.exr_codec)
+    with tempfile.TemporaryDirectory(prefix="eri3d-blend-") as tmp:
+        path = Path(tmp) / Path(relpath).name
+        f.file_format, f.color_mode, f.color_depth, f.exr_codec = "OPEN_EXR", "RGB", "32", "ZIP"
+        gen.save_render(str(path), scene=bsc)
+        f.file_format, f.color_mode, f.color_depth, f.exr_codec = saved
+        bpy.data.images.remove(gen)
+        img = bpy.data.images.load(str(path))
+        img.colorspace_settings.name = "Non-Color"
+        img.pack()
     img.filepath_raw = relpath  # no reload (filepath would re-read the image)
+    img.name = name
     return img
 
 
@@ -353,7 +367,10 @@ def write_wrinkle_blend(
     ]
     group = _wrinkle_group(bpy, maps, images)
     _material(bpy, obj, maps, albedo_img, group, mode)
-    obj["eri3d"] = json.dumps(blend_description(maps, mode=mode, texture_files=[i.name for i in images]))
+    recipe = blend_description(maps, mode=mode, texture_files=[i.name for i in images])
+    recipe["decode"] = {"logR": "the image channel's value as stored (float32 OpenEXR, Non-Color)"}
+    recipe["uv"] = "the mesh's UV map 'UVMap' (Blender's convention: v up, row 0 of an image at the bottom)"
+    obj["eri3d"] = json.dumps(recipe)
     bsc = bpy.context.scene
     bsc.render.engine = "CYCLES"
     bsc.view_settings.view_transform = "Standard"
