@@ -88,7 +88,8 @@ def map_mesh_file(
     from ..faces.model import load_face_model
     from ..io.meshfiles import MESH_FORMATS, read_mesh
     from ..io.pointfiles import load_mesh_landmarks, load_model_side
-    from ..meshes.transfer import map_to_user_mesh
+    from ..meshes.register import fit_landmarks
+    from ..meshes.transfer import file_positions, map_to_user_mesh
     from ..meshes.unwrap import prepare_user_mesh
     from ..render.scene import default_scene
     from .map3d import auto_landmarks
@@ -114,6 +115,10 @@ def map_mesh_file(
     folder = OutputFolder(out, last="mapping.json", protect=protect)
     try:
         model = load_face_model()
+        if not auto:  # landmarks off the mesh, in other units or another order: refused in milliseconds
+            fit_landmarks(
+                model, data.vertices, data.faces, marks, landmark_vertices=file_positions(data), model_landmarks=side
+            )
         user = prepare_user_mesh(data, texture_size, unwrap="never")
         if auto:
             _, marks, side = auto_landmarks(folder, model, user.mesh, mesh_path)
