@@ -53,12 +53,12 @@ __all__ = [
     "texel_map",
     "local_frames",
     "transfer_expression",
+    "transfer_displacement",
     "move_parts",
     "resample_ratio",
     "UserMappingResult",
     "map_to_user_mesh",
     "register_user_mesh",
-    "file_positions",
 ]
 
 Frames = Literal["local", "global"]
@@ -115,7 +115,10 @@ def texel_map(model: FaceModel, reg: Registration, user: TexturedMesh, uvmap: UV
         cov = uvmap.coverage
     out = uvmap.interpolate(corner_uv)
     valid = cov.copy()
-    exact = cov & ~smooth[np.maximum(uvmap.face_id, 0)]
+    # one by one: texels of the other triangles with a mapped corner (a triangle none of
+    # whose corners maps lies off the model: a scalp, teeth or lash tile of a UDIM layout)
+    reachable = vm.mapped[user.faces].any(axis=1)
+    exact = cov & (~smooth & reachable)[np.maximum(uvmap.face_id, 0)]
     if exact.any():
         # each texel keeps to the model part its piece of the user's mesh was mapped onto
         part = face_parts(model, reg.subdivisions)
@@ -211,22 +214,43 @@ def transfer_expression(
     *,
     frames: Frames = "local",
 ) -> np.ndarray:
-    """B' vertices: ``user``'s vertices (V, 3) (its frame and units) moved by ``source``'s
-    smooth ``expression`` transferred as in the module docstring, part by part
-    (:attr:`Registration.parts`; see :func:`move_parts` for the rules)."""
+    """B' vertices: ``user``'s vertices (V, 3) (its frame and units) moved by built-in
+    ``source``'s smooth ``expression`` (:func:`transfer_displacement`)."""
     if frames not in ("local", "global"):
         raise InputError(f"frames: {frames!r}; expected 'local' or 'global'")
     s = reg.subdivisions
     a = model.mesh(source, "neutral", subdivisions=s, wrinkles=False)
     a_p = model.mesh(source, expression, subdivisions=s, wrinkles=False)
-    d = a_p.vertices - a.vertices
-    vm, faces = reg.vertex_map, a.faces
+    return transfer_displacement(reg, user, a.vertices, a_p.vertices - a.vertices, frames=frames)
+
+
+def transfer_displacement(
+    reg: Registration,
+    user: TexturedMesh,
+    neutral,
+    displacement,
+    *,
+    frames: Frames = "local",
+) -> np.ndarray:
+    """B' vertices: ``user``'s vertices (V, 3) (its frame and units) moved by A's
+    displacement as in the module docstring, part by part (:attr:`Registration.parts`;
+    see :func:`move_parts` for the rules).
+
+    ``neutral`` (V_s, 3) is A's neutral surface on the model's topology at the
+    registration's level (model frame, metres: a built-in identity's mesh, or the model
+    fitted to a user's A) and ``displacement`` (V_s, 3) A's motion there.
+    """
+    if frames not in ("local", "global"):
+        raise InputError(f"frames: {frames!r}; expected 'local' or 'global'")
+    a = np.asarray(neutral, np.float64)
+    d = np.asarray(displacement, np.float64)
+    vm, faces = reg.vertex_map, reg.faces
     ok = vm.mapped
     d_at = vm.interpolate(faces, d)
     if frames == "global":
         d_b = d_at
     else:
-        n_a = _unit(vm.interpolate(faces, _smooth_normals(a.vertices, faces, reg.subdivisions)))
+        n_a = _unit(vm.interpolate(faces, _smooth_normals(a, faces, reg.subdivisions)))
         t_a = local_frames(np.where(np.linalg.norm(n_a, axis=1, keepdims=True) > 0, n_a, [0.0, 0.0, 1.0]))
         c = np.stack([np.einsum("ij,ij->i", t_a, d_at), np.einsum("ij,ij->i", np.cross(n_a, t_a), d_at)], 1)
         c = np.c_[c, np.einsum("ij,ij->i", n_a, d_at)]
@@ -350,17 +374,6 @@ def _harmonic_fill(points, faces, values, known, unknown) -> np.ndarray:
 # --- end to end -------------------------------------------------------------------------
 
 
-def file_positions(data: MeshData) -> np.ndarray:
-    """(N, 3) the positions of a file's own vertices (NaN for one no face uses): what a
-    vertex index in a landmarks file means."""
-    fv = getattr(data, "file_vertex", None)
-    if fv is None:
-        return data.vertices
-    out = np.full((int(getattr(data, "n_file_vertices", fv.max() + 1)), 3), np.nan)
-    out[fv] = data.vertices
-    return out
-
-
 def register_user_mesh(model: FaceModel, user: UserMesh, landmarks, *, part_overrides=None, **register_options):
     """:func:`~eri3d.meshes.register.register_to_model` on a prepared user mesh: its parts
     found on the file's own topology and names (:func:`eri3d.meshes.parts.find_parts`,
@@ -370,7 +383,7 @@ def register_user_mesh(model: FaceModel, user: UserMesh, landmarks, *, part_over
     from .register import landmark_pairs
 
     data = user.source
-    positions = file_positions(data)
+    positions = data.file_positions()
     points = landmark_pairs(landmarks, positions).points
     face_material = getattr(data, "face_material", None)
     materials = tuple(getattr(data, "materials", ()) or ())
@@ -477,7 +490,7 @@ def map_to_user_mesh(
         registration = register_user_mesh(model, user, landmarks, subdivisions=subdivisions, **register_options)
     reg = registration
     s = reg.subdivisions
-    size = user.uvmap.size
+    size = user.texture_size  # the model's ERI at one tile's size; resampled into every tile
     a = model.mesh(source, "neutral", subdivisions=s)
     a_p = model.mesh(source, expression, subdivisions=s)
     model_uv = uv_rasterize(a, size)
@@ -493,5 +506,5 @@ def map_to_user_mesh(
     eri = resample_ratio(eri_model, texel_map(model, reg, b, user.uvmap))
     moved = transfer_expression(model, reg, b, source, expression, frames=frames)
     b_prime = TexturedMesh(moved, b.faces, b.uv, welded_normals(moved, b.faces))
-    new = fill_gutters(apply_texture_ratio(b.texture, eri), user.uvmap.coverage)
+    new = user.fill_gutters(apply_texture_ratio(b.texture, eri))
     return UserMappingResult(eri, new, b_prime.with_texture(new), b_prime.with_texture(b.texture), user, reg, use)
