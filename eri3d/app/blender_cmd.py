@@ -14,7 +14,8 @@
 :func:`map_mesh_file` is the add-on's mapping: what ``eri3d map3d --target MESH
 --landmarks FILE`` computes (:func:`eri3d.meshes.map_to_user_mesh` on the file, the ERI
 baked under :func:`~eri3d.render.scene.default_scene`'s lights), without its renders
-(so that it needs no OpenGL inside Blender), writing map3d's texture files.
+(so that it needs no OpenGL inside Blender), writing map3d's files with map3d's own writer
+(:func:`eri3d.app.map3d.write_user_outputs`: one texture per texture set and UDIM tile).
 """
 
 from __future__ import annotations
@@ -26,7 +27,6 @@ from dataclasses import asdict
 from importlib import resources
 from pathlib import Path
 
-import numpy as np
 import typer
 
 from .. import __version__
@@ -69,30 +69,35 @@ def map_mesh_file(
     frames: str = "local",
 ) -> dict:
     """Map ``source``'s ``expression`` onto the mesh file ``mesh_path`` as ``eri3d map3d``
-    does, keeping the file's UV layout (a layout that cannot carry the ERI is refused, not
-    re-unwrapped: the texture must fit the mesh it goes back to).
+    does, keeping the file's UV layout and tiles (a layout that cannot carry the ERI is
+    refused, not re-unwrapped: the textures must fit the mesh they go back to).
 
     Parameters
     ----------
     mesh_path : path-like          ``.obj``, ``.glb``, ``.gltf`` or ``.ply``.
     landmarks : path-like or "auto"  its iBUG-68 landmarks (``eri3d map3d --landmarks``).
-    out : path-like                 output folder: ``texture.png`` (16-bit sRGB),
-        ``texture_linear.npz``, ``eri.npz`` and ``mapping.json`` (the fit), as map3d's.
+    out : path-like                 output folder: what map3d writes for a mesh
+        (:func:`eri3d.app.map3d.write_user_outputs`: ``texture<suffix>.png`` per texture
+        set and UDIM tile, ``texture_linear.npz``, ``eri...``, ``B_prime...``) and
+        ``mapping.json`` (the fit and the texture files per material).
     source, expression, use, texture_size, subdivisions, frames : as ``eri3d map3d``'s options.
 
     Returns
     -------
-    dict : ``texture`` (Path of texture.png), ``files`` (Paths written), ``residual``
-        (the fit's RMS / p95 / max in mm, fraction mapped), ``landmarks`` (count used).
+    dict : ``textures`` (per texture set: ``materials``, the names that use it; ``files``
+        {UDIM tile or 0: Path}; ``udim``: the files are tiles, ``pattern`` the ``<UDIM>``
+        path), ``files`` (every Path written), ``residual`` (the fit's RMS / p95 / max mm,
+        fraction mapped), ``landmarks`` (count used).
     """
     from ..faces.model import load_face_model
-    from ..io.meshfiles import MESH_FORMATS, read_mesh
+    from ..io.meshfiles import ANY_TILE, MESH_FORMATS
+    from ..io.meshwrite import texture_file_names
     from ..io.pointfiles import load_mesh_landmarks, load_model_side
     from ..meshes.register import fit_landmarks
-    from ..meshes.transfer import file_positions, map_to_user_mesh
+    from ..meshes.transfer import map_to_user_mesh
     from ..meshes.unwrap import prepare_user_mesh
     from ..render.scene import default_scene
-    from .map3d import auto_landmarks
+    from .map3d import auto_landmarks, read_target, write_user_outputs
 
     mesh_path = Path(mesh_path)
     for name, value, valid in (
@@ -108,16 +113,17 @@ def map_mesh_file(
     auto = str(landmarks) == "auto"
     if not auto and not Path(landmarks).is_file():
         raise InputError(f"landmarks: {landmarks}: no such file; expected the head's iBUG-68 landmarks (.json, .txt)")
-    data = read_mesh(mesh_path)
-    marks = None if auto else load_mesh_landmarks(Path(landmarks))
+    data = read_target(mesh_path)
+    marks = None if auto else load_mesh_landmarks(Path(landmarks), mesh=data)
     side = None if auto else load_model_side(Path(landmarks))
     protect = (mesh_path,) if auto else (mesh_path, Path(landmarks))
+    out = Path(out)
     folder = OutputFolder(out, last="mapping.json", protect=protect)
     try:
         model = load_face_model()
         if not auto:  # landmarks off the mesh, in other units or another order: refused in milliseconds
             fit_landmarks(
-                model, data.vertices, data.faces, marks, landmark_vertices=file_positions(data), model_landmarks=side
+                model, data.vertices, data.faces, marks, landmark_vertices=data.file_positions(), model_landmarks=side
             )
         user = prepare_user_mesh(data, texture_size, unwrap="never")
         if auto:
@@ -135,9 +141,17 @@ def map_mesh_file(
             frames=frames,
             model_landmarks=side,
         )
-        folder.write_png("texture.png", result.texture, bits=16)
-        folder.write_bytes("texture_linear.npz", _npz(texture=result.texture))
-        folder.write_bytes("eri.npz", _npz(ratio=result.eri.ratio, valid=result.eri.valid))
+        write_user_outputs(folder, result)
+        sets = result.user.tile_textures(result.texture)
+        textures = [
+            {
+                "materials": list(s.materials),
+                "files": {int(t): out / f for t, f in names.items()},
+                "udim": any(t != ANY_TILE for t in names),
+                "pattern": out / ref,
+            }
+            for s, (names, ref) in zip(sets, texture_file_names("texture", sets))
+        ]
         reg = result.registration
         doc = {
             "source": source,
@@ -145,7 +159,11 @@ def map_mesh_file(
             "target": mesh_path.name,
             "use": use,
             "frames": frames,
-            "texture_size": int(result.texture.shape[0]),
+            "texture_size": int(texture_size),
+            "textures": [
+                {"materials": t["materials"], "files": {str(k): v.name for k, v in t["files"].items()}}
+                for t in textures
+            ],
             "landmarks": len(reg.landmarks.names),
             "registration": {**asdict(reg.residual), "scale": reg.similarity.scale},
         }
@@ -155,17 +173,11 @@ def map_mesh_file(
         raise
     files = folder.commit()
     return {
-        "texture": Path(out) / "texture.png",
+        "textures": textures,
         "files": files,
         "residual": asdict(reg.residual),
         "landmarks": len(reg.landmarks.names),
     }
-
-
-def _npz(**arrays) -> bytes:
-    buf = io.BytesIO()
-    np.savez(buf, **arrays)
-    return buf.getvalue()
 
 
 def _addon_files() -> dict[str, bytes]:

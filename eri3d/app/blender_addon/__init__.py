@@ -7,11 +7,13 @@ mesh object as OBJ (Blender's own exporter: the mesh's vertex order, its active 
 its material's image), runs eri3d in Blender's Python on it
 (``eri3d.app.blender_cmd.map_mesh_file``: what ``eri3d map3d`` computes), and adds the new
 texture to the object's material as an Image Texture node linked into the shader's base
-colour (the previous image node stays, unlinked). Errors are reported in the status bar.
+colour of every material that uses it (UDIM tiles as one tiled image; the previous image
+node stays, unlinked). Errors are reported in the status bar.
 
 The files go to ``//eri3d/<object>/`` next to a saved ``.blend`` (a temporary folder
 otherwise): ``mesh/<object>.obj`` (what eri3d read) and ``<source>_<expression>/`` (what
-it wrote: ``texture.png``, ``texture_linear.npz``, ``eri.npz``, ``mapping.json``).
+it wrote: ``texture<suffix>.png`` per texture set and tile, as ``eri3d map3d`` names them,
+``texture_linear.npz``, ``eri...``, ``B_prime...``, ``mapping.json``).
 
 eri3d must be installed in Blender's Python (see eri3d's README, "Blender").
 """
@@ -147,15 +149,17 @@ def _shader_input(material):
     return None
 
 
-def wire_texture(obj, image, label: str):
-    """Link ``image`` (an Image Texture node labelled ``label``) into the base colour of
-    ``obj``'s active material (made, Principled BSDF, if it has none); returns the node."""
-    mat = obj.active_material
-    if mat is None:
-        mat = bpy.data.materials.new("Skin")
-        obj.data.materials.append(mat)
-    nt = mat.node_tree
-    socket = _shader_input(mat)
+def wire_texture(obj, material, image, label: str):
+    """Link ``image`` (an Image Texture node named ``label``) into the base colour of
+    ``material`` (``obj``'s active material, made with a Principled BSDF, when None);
+    returns the node."""
+    if material is None:
+        material = obj.active_material
+    if material is None:
+        material = bpy.data.materials.new("Skin")
+        obj.data.materials.append(material)
+    nt = material.node_tree
+    socket = _shader_input(material)
     if socket is None:
         bsdf = nt.nodes.new("ShaderNodeBsdfPrincipled")
         out = nt.nodes.get("Material Output") or nt.nodes.new("ShaderNodeOutputMaterial")
@@ -176,6 +180,34 @@ def wire_texture(obj, image, label: str):
         nt.links.new(uvnode.outputs["UV"], node.inputs["Vector"])
     nt.nodes.active = node
     return node
+
+
+def load_texture(entry, name: str):
+    """A Blender image of one texture set eri3d wrote: one file, or UDIM tiles as a tiled
+    image (Blender finds the tiles from the ``<UDIM>`` pattern)."""
+    files = entry["files"]
+    first = files[min(files)]
+    image = bpy.data.images.load(str(first), check_existing=False)
+    if entry["udim"]:
+        image.source = "TILED"
+        image.filepath = str(entry["pattern"])
+    image.name = name
+    if bpy.data.filepath:
+        image.filepath = bpy.path.relpath(image.filepath)
+    return image
+
+
+def wire_textures(obj, textures, label: str) -> list:
+    """Every texture set to the materials (by name) of ``obj`` that use it; a set for
+    faces without a material goes to the active one. Returns the image nodes."""
+    slots = {slot.material.name: slot.material for slot in obj.material_slots if slot.material is not None}
+    nodes = []
+    for k, entry in enumerate(textures):
+        name = f"{obj.name} {label}" + (f" {k + 1}" if len(textures) > 1 else "")
+        image = load_texture(entry, name)
+        targets = [slots[m] for m in entry["materials"] if m in slots] or [None]
+        nodes += [wire_texture(obj, mat, image, label) for mat in targets]
+    return nodes
 
 
 class ERI3D_OT_map_expression(bpy.types.Operator):
@@ -218,11 +250,7 @@ class ERI3D_OT_map_expression(bpy.types.Operator):
                 subdivisions=s.subdivisions,
                 frames=s.frames,
             )
-            image = bpy.data.images.load(str(done["texture"]), check_existing=False)
-            image.name = f"{obj.name} {s.source} {s.expression} (eri3d)"
-            if bpy.data.filepath:
-                image.filepath = bpy.path.relpath(str(done["texture"]))
-            wire_texture(obj, image, f"eri3d {s.source} {s.expression}")
+            wire_textures(obj, done["textures"], f"eri3d {s.source} {s.expression}")
         except (InputError, RenderingUnavailableError, OSError) as exc:  # the user's input or machine: one line
             self.report({"ERROR"}, f"eri3d: {_one_line(exc)}")
             return {"CANCELLED"}
@@ -231,10 +259,11 @@ class ERI3D_OT_map_expression(bpy.types.Operator):
             self.report({"ERROR"}, f"eri3d failed: {type(exc).__name__}: {_one_line(exc)} (details: system console)")
             return {"CANCELLED"}
         r = done["residual"]
+        count = sum(len(t["files"]) for t in done["textures"])
         self.report(
             {"INFO"},
             f"eri3d: {s.source}'s {s.expression} on {obj.name}: fit {r['rms_mm']:.2f} mm RMS, "
-            f"{done['landmarks']} landmarks; new texture {done['texture']}",
+            f"{done['landmarks']} landmarks; {count} new texture file(s) in {work / f'{s.source}_{s.expression}'}",
         )
         return {"FINISHED"}
 
