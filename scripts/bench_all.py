@@ -61,7 +61,8 @@ def table(runs: list[dict]) -> str:
     rows = []
     for r in runs:
         for e in r.get("results", []):
-            value = f"{e['value']:.2f}{e['unit']}" if e["unit"] == "x" else f"{e['value']:.2f} {e['unit']}"
+            v = f"{e['value']:.2f}" if e["value"] == 0 or abs(e["value"]) >= 0.01 else f"{e['value']:.1e}"
+            value = f"{v}{e['unit']}" if e["unit"] == "x" else f"{v} {e['unit']}".rstrip()
             met = "-" if e["met"] is None else ("yes" if e["met"] else "NO")
             rows.append((f"{r['script'].removesuffix('.py')}: {e['name']}", value, e["baseline"] or "-",
                          e["goal"] or "-", met))  # fmt: skip

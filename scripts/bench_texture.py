@@ -4,7 +4,10 @@
    the same arrays (goal <= 1.3x: the operation is memory-bound and the multiply is its
    floor). Variants are interleaved and the median of ``--repeats`` taken.
 2. UV rasterisation + bake of the baked ERI (152k-triangle head) at 2048^2 and 4096^2:
-   time, and peak resident memory of a fresh process doing only that.
+   wall and CPU time with the load average, and the growth of the peak resident memory of
+   a fresh process doing only that (goal at 4096^2: <= 1 s, <= 1 GB above the mesh); at
+   2048^2 also the old array path (float64 (N, N, 3) positions, normals and irradiance),
+   its time and how far the ratios differ.
 3. The ERI projected from 4 rendered views at 2048^2 vs the bake at the same size.
 
 Run: ``python scripts/bench_texture.py [--repeats 5] [--json]`` (``--json``: table on
@@ -15,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -50,28 +54,44 @@ def bench_apply(repeats: int) -> list[tuple]:
 
 
 BAKE = """
-import json, resource, sys, time
+import json, os, resource, sys, time
 sys.path.insert(0, {root!r})
+import numpy as np
 from eri3d.faces import load_face_model
 from eri3d.render import default_scene
-from eri3d.texture import bake_ratio, uv_rasterize
+from eri3d.texture import bake_ratio, lambert_irradiance, uv_rasterize
+from eri3d.texture.bake import ratio_of
 m = load_face_model(); sc = default_scene(512)
 a, ap = m.mesh("erik", "neutral"), m.mesh("erik", "smile")
 uv_rasterize(a, 64); bake_ratio(a, ap, sc.lights, 64, ambient=sc.ambient)  # compile
 before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-t = time.perf_counter(); uvm = uv_rasterize(a, {n}); t_raster = time.perf_counter() - t
-t = time.perf_counter(); bake_ratio(a, ap, sc.lights, uvm, ambient=sc.ambient); t_bake = time.perf_counter() - t
+load = os.getloadavg()[0]
+c = time.process_time(); t = time.perf_counter(); uvm = uv_rasterize(a, {n}); t_raster = time.perf_counter() - t
+eri = bake_ratio(a, ap, sc.lights, uvm, ambient=sc.ambient)
+t_total = time.perf_counter() - t; cpu = time.process_time() - c
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print(json.dumps(dict(raster=t_raster, bake=t_bake, peak_mb=peak / 1024, before_mb=before / 1024)))
+out = dict(raster=t_raster, bake=t_total - t_raster, cpu=cpu, peak_mb=(peak - before) / 1024, load=load)
+if {reference}:  # the array path the kernels replaced: (N, N, 3) positions, normals, irradiance
+    def old(mesh):
+        cov = uvm.coverage
+        e = np.zeros(cov.shape + (3,))
+        e[cov] = lambert_irradiance(uvm.positions(mesh)[cov], uvm.normals(mesh)[cov], sc.lights, sc.ambient)
+        return e
+    t = time.perf_counter(); ref = ratio_of(old(ap), old(a), uvm.coverage, eri.mode); out["reference"] = time.perf_counter() - t
+    rel = np.abs(eri.ratio.astype(np.float64) - ref.ratio) / ref.ratio
+    out.update(max_rel=float(rel.max()), median_rel=float(np.median(rel[eri.valid])),
+               same_valid=bool(np.array_equal(eri.valid, ref.valid)))
+print(json.dumps(out))
 """
 
 
 def bench_bake() -> list[dict]:
+    """One fresh process per size (peak memory of that alone); at 2048^2 also the old array
+    path, its time and the largest / median relative difference of the ratios."""
     out = []
     for n in (2048, 4096):
-        res = subprocess.run(
-            [sys.executable, "-c", BAKE.format(root=str(ROOT), n=n)], capture_output=True, text=True, check=True
-        )
+        code = BAKE.format(root=str(ROOT), n=n, reference=n == 2048)
+        res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
         out.append({"size": n, **json.loads(res.stdout.strip().splitlines()[-1])})
     return out
 
@@ -112,14 +132,33 @@ def main() -> None:
     for mode, t, base in bench_apply(args.repeats):
         print(f"{mode:<10}{t:>10.3f}{base:>10.3f}{t / base:>8.2f}")
         record(f"apply ERI to 4096^2 RGB, mode {mode}: time", t / base, baseline="bare numpy multiply", goal="<= 1.3")
-    print("\n2. UV rasterisation + bake (152k triangles), fresh process per size")
-    print(f"{'size':<8}{'raster s':>10}{'bake s':>10}{'peak RSS MB':>13}{'before MB':>11}")
+    print("\n2. UV rasterisation + bake (152k triangles), fresh process per size (goal at 4096^2: <= 1 s, <= 1 GB)")
+    print(f"{'size':<8}{'raster s':>10}{'bake s':>10}{'total s':>9}{'cpu s':>8}{'peak MB':>9}{'load':>6}")
     for row in bench_bake():
+        total = row["raster"] + row["bake"]
         print(
-            f"{row['size']:<8}{row['raster']:>10.2f}{row['bake']:>10.2f}{row['peak_mb']:>13.0f}{row['before_mb']:>11.0f}"
+            f"{row['size']:<8}{row['raster']:>10.2f}{row['bake']:>10.2f}{total:>9.2f}{row['cpu']:>8.2f}"
+            f"{row['peak_mb']:>9.0f}{row['load']:>6.1f}"
         )
-        record(f"UV raster + bake {row['size']}^2 (152k triangles)", row["raster"] + row["bake"], unit="s")
-        record(f"UV raster + bake {row['size']}^2: peak RSS", row["peak_mb"], unit="MB")
+        goal = {"goal": "<= 1"} if row["size"] == 4096 else {}
+        load = f"1-min load {row['load']:.1f} on {os.cpu_count()} cores"
+        record(f"UV raster + bake {row['size']}^2 (152k triangles): time", total, unit="s", baseline=load, **goal)
+        record(f"UV raster + bake {row['size']}^2: CPU time (all threads)", row["cpu"], unit="s", baseline=load)
+        record(
+            f"UV raster + bake {row['size']}^2: peak RSS above the mesh", row["peak_mb"], unit="MB",
+            **({"goal": "<= 1024"} if row["size"] == 4096 else {}),
+        )  # fmt: skip
+        if "reference" in row:
+            print(
+                f"        old array path (bake only) {row['reference']:.2f} s: {row['reference'] / row['bake']:.0f}x "
+                f"slower; ratios differ by max {row['max_rel']:.1e}, median {row['median_rel']:.1e} relative; "
+                f"same validity: {row['same_valid']}"
+            )
+            record(
+                f"bake {row['size']}^2: speed-up", row["reference"] / row["bake"],
+                baseline="old array path (float64 (N, N, 3) arrays)",
+            )  # fmt: skip
+            record(f"bake {row['size']}^2: max relative difference", row["max_rel"], unit="", baseline="old array path")
     print("\n3. ERI from 4 rendered views (512 px) projected into 2048^2, vs the bake at 2048^2")
     t = bench_projection(max(2, args.repeats // 2))
     print(f"bake {t['bake']:.2f} s, projection (A and A') {t['project']:.2f} s, ratio {t['project'] / t['bake']:.2f}")

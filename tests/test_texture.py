@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from eri3d.core.filtering import FilterSettings
+from eri3d.core.raster import rasterize
 from eri3d.errors import InputError
 from eri3d.faces import load_face_model, skin_albedo
 from eri3d.geometry import TexturedMesh
@@ -19,11 +20,14 @@ from eri3d.texture import (
     fill_gutters,
     filter_texture_ratio,
     island_map,
+    lambert_irradiance,
     lights_are_white,
     mip_level,
     project_to_uv,
     uv_rasterize,
 )
+from eri3d.texture.bake import ratio_of
+from eri3d.texture.rasterize import uv_to_texel
 
 SIZE = 256  # texture
 COLOURED = (
@@ -116,6 +120,42 @@ def test_coloured_lights_give_per_channel_eris_that_differ(meshes, uvmap):
     single = bake_ratio(meshes["neutral"], meshes["smile"], COLOURED, uvmap, mode="single")
     err = np.abs(apply_texture_ratio(albedo * ea, single)[v] - (albedo * eap)[v]).max()
     assert err > 1e-3  # one ratio is not enough under coloured lights
+
+
+def _numpy_bake(mesh, uvmap, lights, ambient=(0.0, 0.0, 0.0)):
+    """The bake as it was before the compiled kernels: interpolated (N, N, 3) positions and
+    normals through :func:`lambert_irradiance` (the reference the kernels must reproduce)."""
+    cov = uvmap.coverage
+    out = np.zeros(cov.shape + (3,))
+    out[cov] = lambert_irradiance(uvmap.positions(mesh)[cov], uvmap.normals(mesh)[cov], lights, ambient)
+    return out
+
+
+@pytest.mark.parametrize("rig", ["white", "coloured+point"])
+def test_compiled_bake_reproduces_the_numpy_evaluation(meshes, uvmap, rig):
+    """The one-pass kernels (barycentrics, position, normal and irradiance in registers)
+    compute Eq. (1)-(2) and Eq. (4) as the array evaluation does: irradiance to float64
+    rounding, the float32 ratio and its validity bit for bit."""
+    lights, ambient = (default_scene(64).lights, (0.05,) * 3) if rig == "white" else (COLOURED, (0.02, 0.03, 0.01))
+    a, ap = meshes["neutral"], meshes["smile"]
+    ref_a, ref_ap = _numpy_bake(a, uvmap, lights, ambient), _numpy_bake(ap, uvmap, lights, ambient)
+    np.testing.assert_allclose(bake_irradiance(a, uvmap, lights, ambient), ref_a, rtol=1e-14, atol=1e-15)
+    for mode in ("single", "rgb"):
+        eri = bake_ratio(a, ap, lights, uvmap, ambient=ambient, mode=mode)
+        ref = ratio_of(ref_ap, ref_a, uvmap.coverage, mode)
+        assert eri.ratio.dtype == np.float32 and eri.ratio.shape == ref.ratio.shape
+        np.testing.assert_array_equal(eri.valid, ref.valid)
+        np.testing.assert_array_equal(eri.ratio, ref.ratio)
+
+
+def test_barycentrics_are_made_on_demand_and_equal_the_rasterisers(meshes, uvmap):
+    """UVMap keeps labels and per-triangle transforms; its ``bary`` equals what the
+    rasteriser returns with barycentrics (the same arithmetic), and is made once."""
+    xy = uv_to_texel(meshes["neutral"].uv, SIZE)
+    labels, bary = rasterize(xy[meshes["neutral"].faces], (SIZE, SIZE))
+    np.testing.assert_array_equal(uvmap.face_id, labels)
+    np.testing.assert_array_equal(uvmap.bary, bary)
+    assert uvmap.bary is uvmap.bary
 
 
 @pytest.mark.gl

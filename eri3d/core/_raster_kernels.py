@@ -9,16 +9,34 @@ INSIDE_EPS = 100 * np.finfo(np.float64).eps  # scipy's find_simplex tolerance on
 STRICT_EPS = 1e-9  # coverage_count: a centre counts when every barycentric exceeds this
 
 
+@njit(cache=True, nogil=True)
+def buckets(lo_y, hi_y, ids, h):  # pragma: no cover - compiled
+    """Row buckets of triangles ``ids`` (ascending) spanning rows ``lo_y[i]..hi_y[i]``: CSR
+    ``start`` (h + 1,) int64 and ``tri`` (ascending index within each row), by counting sort."""
+    start = np.zeros(h + 1, np.int64)
+    for i in ids:
+        for y in range(lo_y[i], hi_y[i] + 1):
+            start[y + 1] += 1
+    for y in range(h):
+        start[y + 1] += start[y]
+    fill = start[:-1].copy()
+    tri = np.empty(start[h], np.int64)
+    for i in ids:
+        for y in range(lo_y[i], hi_y[i] + 1):
+            tri[fill[y]] = i
+            fill[y] += 1
+    return start, tri
+
+
 @njit(parallel=True, cache=True, nogil=True)
-def rasterize(start, tri, lo, hi, r, inv, h, w, want_bary):  # pragma: no cover - compiled
-    """labels (h, w) int32 (-1 outside) and barycentrics (h, w, 3) float64 (or (1, 1, 3)).
+def rasterize(start, tri, lo, hi, r, inv, h, w):  # pragma: no cover - compiled
+    """labels (h, w) int32: the covering triangle of each pixel centre, -1 outside.
 
     Row ``y`` tests triangles ``tri[start[y]:start[y + 1]]`` (ascending index), the first
     that contains a pixel centre wins. ``lo``/``hi``: (T, 2) int64 clipped pixel bounding
     boxes (x, y); ``r`` (T, 2) a vertex, ``inv`` (T, 4) the inverse edge matrix.
     """
     labels = np.full((h, w), -1, np.int32)
-    bary = np.zeros((h, w, 3) if want_bary else (1, 1, 3), np.float64)
     e = INSIDE_EPS
     for y in prange(h):
         for k in range(start[y], start[y + 1]):
@@ -33,11 +51,36 @@ def rasterize(start, tri, lo, hi, r, inv, h, w, want_bary):  # pragma: no cover 
                 c2 = 1.0 - c0 - c1
                 if -e <= c0 <= 1 + e and -e <= c1 <= 1 + e and -e <= c2 <= 1 + e:
                     labels[y, x] = t
-                    if want_bary:
-                        bary[y, x, 0] = c0
-                        bary[y, x, 1] = c1
-                        bary[y, x, 2] = c2
-    return labels, bary
+    return labels
+
+
+@njit(cache=True, nogil=True, inline="always")
+def barycentric(t, x, y, r, inv):  # pragma: no cover - compiled
+    """Barycentrics ``(c0, c1, c2)`` of pixel centre ``(x, y)`` in triangle ``t``: the
+    arithmetic of :func:`rasterize`'s test, so a pixel's coordinates are the ones it passed."""
+    dx = x - r[t, 0]
+    dy = y - r[t, 1]
+    c0 = inv[t, 0] * dx + inv[t, 1] * dy
+    c1 = inv[t, 2] * dx + inv[t, 3] * dy
+    return c0, c1, 1.0 - c0 - c1
+
+
+@njit(parallel=True, cache=True, nogil=True)
+def barycentrics(labels, r, inv):  # pragma: no cover - compiled
+    """(h, w, 3) float64 barycentrics of every pixel centre in its triangle ``labels``
+    (0 where ``labels < 0``)."""
+    h, w = labels.shape
+    bary = np.empty((h, w, 3), np.float64)
+    for y in prange(h):
+        for x in range(w):
+            t = labels[y, x]
+            if t < 0:
+                bary[y, x, 0] = 0.0
+                bary[y, x, 1] = 0.0
+                bary[y, x, 2] = 0.0
+            else:
+                bary[y, x, 0], bary[y, x, 1], bary[y, x, 2] = barycentric(t, x, y, r, inv)
+    return bary
 
 
 @njit(parallel=True, cache=True, nogil=True)

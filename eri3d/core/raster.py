@@ -16,8 +16,10 @@ one with the **lowest index**. Degenerate triangles (scipy's condition-number te
 nothing. Barycentrics are computed in float64 and returned as float64: on a covered
 centre they reproduce its position as ``sum_k b_k v_k`` to float64 rounding.
 
-Cost: the triangles are bucketed by the rows they span, then one compiled pass per row
-tests only that row's triangles, parallel over rows (:mod:`eri3d.core._raster_kernels`).
+Cost: the triangles are bucketed by the rows they span (a counting sort), then one
+compiled pass per row tests only that row's triangles, parallel over rows
+(:mod:`eri3d.core._raster_kernels`); the barycentrics are a second pass, or computed where
+they are used from the labels and the per-triangle transforms (:func:`rasterize_labels`).
 """
 
 from __future__ import annotations
@@ -28,7 +30,16 @@ from . import _raster_kernels as _kernels
 from ._raster_kernels import INSIDE_EPS, STRICT_EPS
 from .checks import check_memory, check_shape
 
-__all__ = ["rasterize", "coverage_count", "interpolate", "barycentric_transforms", "INSIDE_EPS", "STRICT_EPS"]
+__all__ = [
+    "rasterize",
+    "rasterize_labels",
+    "barycentrics_of",
+    "coverage_count",
+    "interpolate",
+    "barycentric_transforms",
+    "INSIDE_EPS",
+    "STRICT_EPS",
+]
 
 RASTER_BYTES_PER_PIXEL = 4 + 24
 """Output of :func:`rasterize` per pixel: int32 label and float64 barycentrics."""
@@ -72,14 +83,8 @@ def _buckets(corners, shape, bytes_per_pixel: int):
     hi = np.minimum(np.floor(safe.max(axis=1) + 1e-6), [w - 1, h - 1]).astype(np.int64)
     ok &= (lo <= hi).all(axis=1)
     ids = np.flatnonzero(ok)
-    # bucket triangles by row: CSR (row_start, tri) with triangles in ascending index per row
-    spans = hi[ids, 1] - lo[ids, 1] + 1
-    rows = np.repeat(lo[ids, 1], spans) + (np.arange(spans.sum()) - np.repeat(np.cumsum(spans) - spans, spans))
-    tri = np.repeat(ids, spans)
-    order = np.lexsort((tri, rows))
-    rows, tri = rows[order], tri[order]
-    start = np.searchsorted(rows, np.arange(h + 1)).astype(np.int64)
-    return h, w, start, tri.astype(np.int64), lo, hi, r, inv
+    start, tri = _kernels.buckets(lo[:, 1], hi[:, 1], ids, h)  # counting sort: ascending index per row
+    return h, w, start, tri, lo, hi, r, inv
 
 
 def rasterize(corners, shape, *, barycentrics: bool = True):
@@ -101,9 +106,27 @@ def rasterize(corners, shape, *, barycentrics: bool = True):
     bary : (H, W, 3) float64, only with ``barycentrics=True``
         Barycentric coordinates of each centre in its triangle (0 where uncovered).
     """
-    h, w, start, tri, lo, hi, r, inv = _buckets(corners, shape, RASTER_BYTES_PER_PIXEL if barycentrics else 4)
-    labels, bary = _kernels.rasterize(start, tri, lo, hi, r, inv, h, w, barycentrics)
-    return (labels, bary) if barycentrics else labels
+    labels, r, inv = rasterize_labels(corners, shape, bytes_per_pixel=RASTER_BYTES_PER_PIXEL if barycentrics else 4)
+    return (labels, barycentrics_of(labels, r, inv)) if barycentrics else labels
+
+
+def rasterize_labels(corners, shape, *, bytes_per_pixel: int = 4):
+    """:func:`rasterize` without the (H, W, 3) barycentrics: ``labels`` (H, W) int32 and the
+    triangles' barycentric transforms ``r`` (T, 2), ``inv`` (T, 4) float64
+    (:func:`barycentric_transforms`), from which :func:`barycentrics_of` (or a kernel, with
+    the same arithmetic) gives any pixel's barycentrics, identical to :func:`rasterize`'s.
+    ``bytes_per_pixel``: what the caller will hold per pixel, for the memory check."""
+    h, w, start, tri, lo, hi, r, inv = _buckets(corners, shape, bytes_per_pixel)
+    return _kernels.rasterize(start, tri, lo, hi, r, inv, h, w), r, inv
+
+
+def barycentrics_of(labels, r, inv) -> np.ndarray:
+    """(H, W, 3) float64 barycentrics of every pixel centre in its triangle ``labels``
+    (0 where ``labels < 0``), from the transforms of :func:`rasterize_labels`."""
+    return _kernels.barycentrics(
+        np.ascontiguousarray(labels, dtype=np.int32), np.ascontiguousarray(r, np.float64),
+        np.ascontiguousarray(inv, np.float64),
+    )  # fmt: skip
 
 
 def coverage_count(corners, shape) -> np.ndarray:

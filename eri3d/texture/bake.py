@@ -27,6 +27,7 @@ from typing import Literal
 
 import numpy as np
 
+from ..core.lambert import LightArrays, raster_irradiance, raster_ratio
 from ..core.ratio import DARK_THRESHOLD, MAX_RATIO
 from ..errors import InputError
 from ..geometry.mesh import TexturedMesh
@@ -40,6 +41,7 @@ __all__ = [
     "bake_ratio",
     "lights_are_white",
     "light_visibility",
+    "light_arrays",
     "SHADOW_OFFSET",
 ]
 
@@ -165,11 +167,41 @@ def lambert_irradiance(
     return e.reshape(p.shape)
 
 
+def light_arrays(lights: Sequence[Light], ambient=(0.0, 0.0, 0.0)) -> LightArrays:
+    """``lights`` and ``ambient`` as the arrays of :mod:`eri3d.core.lambert`."""
+    for light in lights:
+        if not isinstance(light, (DirectionalLight, PointLight)):
+            raise InputError(f"lights: {type(light).__name__}; expected DirectionalLight or PointLight")
+    rgb = lambda light: light.intensity * np.asarray(light.color, dtype=np.float64)  # noqa: E731
+    dirs = [light for light in lights if isinstance(light, DirectionalLight)]
+    points = [light for light in lights if isinstance(light, PointLight)]
+    amb = np.broadcast_to(np.asarray(ambient, dtype=np.float64), (3,))
+    return LightArrays(
+        [-light.direction for light in dirs], [rgb(light) for light in dirs],
+        [light.position for light in points], [rgb(light) for light in points], amb,
+    )  # fmt: skip
+
+
 def bake_irradiance(
     mesh: TexturedMesh, uvmap: UVMap, lights: Sequence[Light], ambient=(0.0, 0.0, 0.0), *, shadows: bool = False
 ) -> np.ndarray:
     """(N, N, 3) float64 Lambert irradiance of ``mesh`` at every texel of ``uvmap`` (0 in
-    the gutter): the render of ``mesh`` with albedo 1, texel by texel."""
+    the gutter): the render of ``mesh`` with albedo 1, texel by texel.
+
+    Without shadows one compiled pass over the raster (:func:`eri3d.core.lambert.raster_irradiance`,
+    the arithmetic of :func:`lambert_irradiance` in registers); with shadows the
+    interpolated arrays go through :func:`lambert_irradiance` and its ray casts."""
+    if not shadows:
+        uvmap._check(mesh)
+        return raster_irradiance(
+            uvmap.face_id,
+            uvmap.origin,
+            uvmap.inverse,
+            uvmap.faces,
+            mesh.vertices,
+            mesh.normals,
+            light_arrays(lights, ambient),
+        )
     cov = uvmap.coverage
     p, n = uvmap.positions(mesh), uvmap.normals(mesh)
     out = np.zeros(cov.shape + (3,))
@@ -245,6 +277,16 @@ def bake_ratio(
     uvmap = size if isinstance(size, UVMap) else uv_rasterize(mesh_a, size)
     if mode == "auto":
         mode = "single" if lights_are_white(lights, ambient) else "rgb"
+    if mode not in ("single", "rgb"):
+        raise InputError(f"mode: {mode!r}; expected 'auto', 'single' or 'rgb'")
+    if not shadows:  # one compiled pass: both irradiances and their ratio per texel, no (N, N, 3) arrays
+        uvmap._check(mesh_a)
+        ratio, valid = raster_ratio(
+            uvmap.face_id, uvmap.origin, uvmap.inverse, uvmap.faces, (mesh_a.vertices, mesh_a.normals),
+            (mesh_a_prime.vertices, mesh_a_prime.normals), light_arrays(lights, ambient),
+            per_channel=mode == "rgb", dark=dark_threshold, max_ratio=MAX_RATIO,
+        )  # fmt: skip
+        return TextureRatio(ratio, valid, mode)
     e_a = bake_irradiance(mesh_a, uvmap, lights, ambient, shadows=shadows)
     e_ap = bake_irradiance(mesh_a_prime, uvmap, lights, ambient, shadows=shadows)
     return ratio_of(e_ap, e_a, uvmap.coverage, mode, dark_threshold)

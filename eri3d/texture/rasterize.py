@@ -18,10 +18,11 @@ at texel centres: linear in the barycentrics, in float64.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
-from ..core.raster import interpolate, rasterize
+from ..core.raster import RASTER_BYTES_PER_PIXEL, barycentrics_of, interpolate, rasterize_labels
 from ..errors import InputError
 from ..geometry.mesh import TexturedMesh
 
@@ -47,13 +48,23 @@ class UVMap:
         The mesh's triangles (vertex indices).
     face_id : (N, N) int32
         Triangle covering each texel centre, -1 in the gutter.
+    origin, inverse : (F, 2) and (F, 4) float64
+        Each triangle's barycentric transform in texel coordinates
+        (:func:`eri3d.core.raster.barycentric_transforms`): kernels that take them compute
+        a texel's barycentrics where they need them, without the (N, N, 3) array.
     bary : (N, N, 3) float64
-        Barycentric coordinates of each texel centre in that triangle (0 in the gutter).
+        Barycentric coordinates of each texel centre in that triangle (0 in the gutter);
+        made on first use (400 MB at 4096^2) and kept.
     """
 
     faces: np.ndarray
     face_id: np.ndarray
-    bary: np.ndarray
+    origin: np.ndarray
+    inverse: np.ndarray
+
+    @cached_property
+    def bary(self) -> np.ndarray:
+        return barycentrics_of(self.face_id, self.origin, self.inverse)
 
     @property
     def size(self) -> int:
@@ -97,5 +108,5 @@ def uv_rasterize(mesh: TexturedMesh, size: int) -> UVMap:
     if not isinstance(size, (int, np.integer)) or not 8 <= size <= MAX_SIZE:
         raise InputError(f"size: {size!r}; expected an integer texture size in 8..{MAX_SIZE}")
     xy = uv_to_texel(mesh.uv, int(size))
-    face_id, bary = rasterize(xy[mesh.faces], (size, size))
-    return UVMap(mesh.faces, face_id, bary)
+    face_id, origin, inverse = rasterize_labels(xy[mesh.faces], (size, size), bytes_per_pixel=RASTER_BYTES_PER_PIXEL)
+    return UVMap(mesh.faces, face_id, origin, inverse)
