@@ -1,8 +1,9 @@
 """Texture-space benchmarks, each against a baseline measured in the same run.
 
 1. Applying an ERI to a 4096x4096 RGB texture in every mode vs a bare numpy multiply of
-   the same arrays (goal <= 1.3x: the operation is memory-bound and the multiply is its
-   floor). Variants are interleaved and the median of ``--repeats`` taken.
+   the same arrays (goal <= 1.2x in each of 3 rounds: the operation is memory-bound and
+   the multiply is its floor). Variants are interleaved and the median of ``--repeats``
+   taken per round; the worst round is recorded.
 2. UV rasterisation + bake of the baked ERI (152k-triangle head) at 2048^2 and 4096^2:
    wall and CPU time with the load average, and the growth of the peak resident memory of
    a fresh process doing only that (goal at 4096^2: <= 1 s, <= 1 GB above the mesh); at
@@ -33,7 +34,9 @@ from benchlib import json_mode, median_times, record  # noqa: E402  (scripts/ is
 from eri3d.core.ratio import apply_ratio  # noqa: E402
 
 
-def bench_apply(repeats: int) -> list[tuple]:
+def bench_apply(repeats: int, rounds: int = 3) -> list[tuple]:
+    """``(mode, [ratio per round])``: in each of ``rounds`` rounds, the median of ``repeats``
+    interleaved runs of every mode over that of the bare multiply of the same arrays."""
     rng = np.random.default_rng(0)
     n = 4096
     img = rng.uniform(0.05, 1.0, (n, n, 3)).astype(np.float32)
@@ -48,9 +51,14 @@ def bench_apply(repeats: int) -> list[tuple]:
         "yuv": lambda: apply_ratio(img, r1, mode="yuv"),
         "rgb": lambda: apply_ratio(img, r3, mode="rgb"),
     }
-    t = median_times(fns, repeats)
-    base1, base3 = t["bare multiply (H,W,3)*(H,W,1)"], t["bare multiply (H,W,3)*(H,W,3)"]
-    return [(m, t[m], base3 if m == "rgb" else base1) for m in ("single", "luma", "yuv", "rgb")]
+    modes = ("single", "luma", "yuv", "rgb")
+    ratios = {m: [] for m in modes}
+    for _ in range(rounds):
+        t = median_times(fns, repeats)
+        base1, base3 = t["bare multiply (H,W,3)*(H,W,1)"], t["bare multiply (H,W,3)*(H,W,3)"]
+        for m in modes:
+            ratios[m].append(t[m] / (base3 if m == "rgb" else base1))
+    return [(m, ratios[m]) for m in modes]
 
 
 BAKE = """
@@ -127,11 +135,15 @@ def main() -> None:
     args = ap.parse_args()
     if args.json:
         json_mode("bench_texture.py")
-    print("1. apply an ERI to a 4096x4096 RGB texture (median of", args.repeats, "interleaved runs)")
-    print(f"{'mode':<10}{'eri3d s':>10}{'bare s':>10}{'ratio':>8}  goal <= 1.3")
-    for mode, t, base in bench_apply(args.repeats):
-        print(f"{mode:<10}{t:>10.3f}{base:>10.3f}{t / base:>8.2f}")
-        record(f"apply ERI to 4096^2 RGB, mode {mode}: time", t / base, baseline="bare numpy multiply", goal="<= 1.3")
+    print("1. apply an ERI to a 4096x4096 RGB texture: time / bare multiply, 3 rounds, each the median of",
+          args.repeats, "interleaved runs (goal <= 1.2 in every round)")  # fmt: skip
+    print(f"{'mode':<10}{'round 1':>9}{'round 2':>9}{'round 3':>9}{'worst':>8}   load {os.getloadavg()[0]:.1f}")
+    for mode, rounds in bench_apply(args.repeats):
+        print(f"{mode:<10}" + "".join(f"{r:>9.2f}" for r in rounds) + f"{max(rounds):>8.2f}")
+        record(
+            f"apply ERI to 4096^2 RGB, mode {mode}: time (worst of 3 rounds)", max(rounds),
+            baseline="bare numpy multiply", goal="<= 1.2",
+        )  # fmt: skip
     print("\n2. UV rasterisation + bake (152k triangles), fresh process per size (goal at 4096^2: <= 1 s, <= 1 GB)")
     print(f"{'size':<8}{'raster s':>10}{'bake s':>10}{'total s':>9}{'cpu s':>8}{'peak MB':>9}{'load':>6}")
     for row in bench_bake():

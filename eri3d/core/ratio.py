@@ -194,14 +194,13 @@ def apply_ratio(image, ratio, *, mode: Mode | None = None) -> np.ndarray:
     planes = np.ascontiguousarray(img[..., None] if img.ndim == 2 else img)
     rr = np.ascontiguousarray(r[..., None] if r.ndim == 2 else r)
     yuv = mode == "yuv" and img.ndim == 3
+    out = np.empty_like(planes)  # numpy's allocation: huge pages (see eri3d.core._ratio_kernels)
     if not yuv and rr.shape == planes.shape:  # element by element: the flat, vectorised kernel
         a, b = planes.reshape(-1), rr.reshape(-1)
-        flat, worst_image, worst_ratio = _kernels.apply_flat(a, b, a.view(np.uint32), b.view(np.uint32))
-        out = flat.reshape(planes.shape)
-    else:
-        out, worst_image, worst_ratio = _kernels.apply(
-            planes, rr, planes.view(np.uint32), rr.view(np.uint32), 1 if yuv else 0
-        )
+        _, worst_image, worst_ratio = _kernels.apply_flat(a, b, a.view(np.uint32), b.view(np.uint32), out.reshape(-1))
+    else:  # (H, W, 3) by (H, W, 1): one ratio per pixel, pixels interleaved
+        a, b = planes.reshape(-1), rr.reshape(-1)
+        _, worst_image, worst_ratio = _kernels.apply(a, b, a.view(np.uint32), b.view(np.uint32), yuv, out.reshape(-1))
     if worst_image >= _kernels.BAD_BITS:
         check_image(image, "image")  # raises, naming what is wrong (or passes for -0.0)
     if worst_ratio >= _kernels.BAD_BITS:
