@@ -85,7 +85,9 @@ if {reference}:  # the array path the kernels replaced: (N, N, 3) positions, nor
         e = np.zeros(cov.shape + (3,))
         e[cov] = lambert_irradiance(uvm.positions(mesh)[cov], uvm.normals(mesh)[cov], sc.lights, sc.ambient)
         return e
-    t = time.perf_counter(); ref = ratio_of(old(ap), old(a), uvm.coverage, eri.mode); out["reference"] = time.perf_counter() - t
+    t = time.perf_counter()
+    ref = ratio_of(old(ap), old(a), uvm.coverage, eri.mode)
+    out["reference"] = time.perf_counter() - t
     rel = np.abs(eri.ratio.astype(np.float64) - ref.ratio) / ref.ratio
     out.update(max_rel=float(rel.max()), median_rel=float(np.median(rel[eri.valid])),
                same_valid=bool(np.array_equal(eri.valid, ref.valid)))
