@@ -22,9 +22,11 @@ the ratios as JSON on stdout, for ``scripts/bench_all.py``).
 from __future__ import annotations
 
 import argparse
+import os
 import resource
 import subprocess
 import sys
+import time
 
 import numpy as np
 from benchlib import json_mode, median_times, record  # noqa: E402  (scripts/ is on sys.path when a script runs)
@@ -92,8 +94,13 @@ def bench_mapping(repeats: int):
     inside = hull_mask(ours.points_bg, b.shape)
     diff = float(np.abs(ours.b_prime - theirs.b_prime)[inside].max())
     t = median_times({"ours": lambda: run(warp_image), "skimage": lambda: run(skimage_warp)}, repeats)
-    t_ours, t_sk = t["ours"], t["skimage"]
-    return t_ours, t_sk, diff
+    cpu = {}
+    for name, w in (("ours", warp_image), ("skimage", skimage_warp)):  # CPU seconds (all threads): load-proof work
+        c = time.process_time()
+        for _ in range(max(1, repeats // 2)):
+            run(w)
+        cpu[name] = (time.process_time() - c) / max(1, repeats // 2)
+    return t["ours"], t["skimage"], diff, cpu
 
 
 def bench_filter(repeats: int):
@@ -217,10 +224,19 @@ def run_timings(repeats: int) -> None:
     print(f"{'1. warp (build + apply, no border anchors)':<58}{t_ours:>9.4f}{t_sk:>11.4f}{t_sk / t_ours:>8.1f}x")
     print(f"{'   max |ours - skimage| (values in [0.25, 0.75])':<58}{diff:>9.2e}")
     record("warp 1024^2 RGB, 81 points: speed-up", t_sk / t_ours, baseline="scikit-image PiecewiseAffine", goal=">= 30")
-    t_ours, t_sk, diff = bench_mapping(repeats)
+    t_ours, t_sk, diff, cpu = bench_mapping(repeats)
     print(f"{'2. full mapping, Steps 2-5 + filter (3 warps)':<58}{t_ours:>9.4f}{t_sk:>11.4f}{t_sk / t_ours:>8.1f}x")
+    print(f"{'   the same in CPU seconds (all threads; load average ' + f'{os.getloadavg()[0]:.1f})':<58}"
+          f"{cpu['ours']:>9.4f}{cpu['skimage']:>11.4f}{cpu['skimage'] / cpu['ours']:>8.1f}x")  # fmt: skip
     print(f"{'   max |B_prime ours - B_prime skimage| in the points hull':<58}{diff:>9.2e}")
-    record("full 2D mapping 1024^2 (Steps 2-5 + filter): speed-up", t_sk / t_ours, baseline="same with skimage warps")
+    record(
+        "full 2D mapping 1024^2 (Steps 2-5 + filter): speed-up", t_sk / t_ours,
+        baseline="same with skimage warps", goal=">= 50",
+    )  # fmt: skip
+    record(
+        "full 2D mapping 1024^2: CPU-time speed-up", cpu["skimage"] / cpu["ours"],
+        baseline=f"same with skimage warps (load {os.getloadavg()[0]:.1f})",
+    )  # fmt: skip
     rows = bench_filter(repeats)
     print()
     print("3. window-size independence (1024x1024; seconds, and ratio to the default settings)")

@@ -63,16 +63,16 @@ def _irradiance(px, py, pz, nx, ny, nz, to_light, dir_rgb, point_pos, point_rgb,
 
 @njit(parallel=True, cache=True, nogil=True)
 def irradiance(
-    labels, r, inv, faces, vertices, normals, to_light, dir_rgb, point_pos, point_rgb, ambient
+    labels, r, inv, faces, vertices, normals, to_light, dir_rgb, point_pos, point_rgb, ambient, out
 ):  # pragma: no cover - compiled
     """(h, w, 3) float64 Lambert irradiance at every pixel of a raster (0 where ``labels < 0``).
 
     ``r``, ``inv``: the triangles' barycentric transforms (:mod:`eri3d.core.raster`).
     ``to_light`` (L, 3) unit surface-to-light vectors of the directional lights and
     ``dir_rgb`` (L, 3) their ``intensity * color``; ``point_pos`` (P, 3), ``point_rgb``
-    (P, 3) the point lights; ``ambient`` (3,)."""
+    (P, 3) the point lights; ``ambient`` (3,). Writes ``out`` (h, w, 3) float64, zeros
+    from the caller (numpy's allocation: huge pages, see :mod:`eri3d.core._ratio_kernels`)."""
     h, w = labels.shape
-    out = np.zeros((h, w, 3), np.float64)
     want_p = point_pos.shape[0] > 0
     for y in prange(h):
         for x in range(w):
@@ -84,7 +84,6 @@ def irradiance(
             out[y, x, 0], out[y, x, 1], out[y, x, 2] = _irradiance(
                 px, py, pz, nx, ny, nz, to_light, dir_rgb, point_pos, point_rgb, ambient
             )
-    return out
 
 
 @njit(parallel=True, cache=True, nogil=True)
@@ -105,6 +104,8 @@ def ratio(
     per_channel,
     dark,
     max_ratio,
+    out,
+    valid,
 ):  # pragma: no cover - compiled
     """Eq. (4) per pixel: irradiance of (``v_num``, ``n_num``) over that of (``v_den``,
     ``n_den``), both meshes on one raster (raster and lights as :func:`irradiance`).
@@ -112,12 +113,9 @@ def ratio(
     ``per_channel`` False: ratio (h, w, 1) of the channel sums, valid where the
     denominator's sum is >= ``dark``; True: (h, w, 3), valid where every channel is. Both
     as float64 clipped to ``[0, max_ratio]``, rounded to float32; 1.0 where invalid (and
-    where a denominator is 0, possible only with ``dark = 0``).
-    Returns ``(ratio, valid (h, w) bool)``."""
+    where a denominator is 0, possible only with ``dark = 0``). Writes ``out`` (h, w, 1 or
+    3) float32 ones and ``valid`` (h, w) bool zeros, both from the caller."""
     h, w = labels.shape
-    nc = 3 if per_channel else 1
-    out = np.ones((h, w, nc), np.float32)
-    valid = np.zeros((h, w), np.bool_)
     want_p = point_pos.shape[0] > 0
     for y in prange(h):
         for x in range(w):
@@ -144,4 +142,3 @@ def ratio(
                     valid[y, x] = True
                     if den > 0:
                         out[y, x, 0] = np.float32(min(max((c0 + c1 + c2) / den, 0.0), max_ratio))
-    return out, valid

@@ -28,21 +28,47 @@ def buckets(lo_y, hi_y, ids, h):  # pragma: no cover - compiled
     return start, tri
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _span(a, b, lo, hi, e):  # pragma: no cover - compiled
+    """The x of ``[lo, hi]`` where ``-e <= a x + b <= 1 + e``, widened by one pixel on each
+    side (rounding of the division; the exact test of :func:`rasterize` decides)."""
+    if a > 0:
+        lo = max(lo, np.ceil((-e - b) / a) - 1.0)
+        hi = min(hi, np.floor((1.0 + e - b) / a) + 1.0)
+    elif a < 0:
+        lo = max(lo, np.ceil((1.0 + e - b) / a) - 1.0)
+        hi = min(hi, np.floor((-e - b) / a) + 1.0)
+    elif not (-e <= b <= 1.0 + e):
+        hi = lo - 1.0
+    return lo, hi
+
+
 @njit(parallel=True, cache=True, nogil=True)
-def rasterize(start, tri, lo, hi, r, inv, h, w):  # pragma: no cover - compiled
-    """labels (h, w) int32: the covering triangle of each pixel centre, -1 outside.
+def rasterize(start, tri, lo, hi, r, inv, labels):  # pragma: no cover - compiled
+    """``labels`` (h, w) int32, -1 from the caller: the covering triangle of each pixel
+    centre is written, the rest stays -1.
 
     Row ``y`` tests triangles ``tri[start[y]:start[y + 1]]`` (ascending index), the first
     that contains a pixel centre wins. ``lo``/``hi``: (T, 2) int64 clipped pixel bounding
-    boxes (x, y); ``r`` (T, 2) a vertex, ``inv`` (T, 4) the inverse edge matrix.
+    boxes (x, y); ``r`` (T, 2) a vertex, ``inv`` (T, 4) the inverse edge matrix. Each
+    triangle's test runs over the span of its row where the three barycentrics (affine in
+    x) can pass, plus a pixel either side, not over its whole bounding box.
     """
-    labels = np.full((h, w), -1, np.int32)
+    h = labels.shape[0]
     e = INSIDE_EPS
     for y in prange(h):
         for k in range(start[y], start[y + 1]):
             t = tri[k]
             dy = y - r[t, 1]
-            for x in range(lo[t, 0], hi[t, 0] + 1):
+            # c0 = a0 x + b0, c1 = a1 x + b1, c2 = 1 - c0 - c1
+            a0, b0 = inv[t, 0], inv[t, 1] * dy - inv[t, 0] * r[t, 0]
+            a1, b1 = inv[t, 2], inv[t, 3] * dy - inv[t, 2] * r[t, 0]
+            xl, xh = _span(a0, b0, float(lo[t, 0]), float(hi[t, 0]), e)
+            xl, xh = _span(a1, b1, xl, xh, e)
+            xl, xh = _span(-a0 - a1, 1.0 - b0 - b1, xl, xh, e)
+            if not xl <= xh:
+                continue
+            for x in range(int(xl), int(xh) + 1):
                 if labels[y, x] >= 0:
                     continue
                 dx = x - r[t, 0]
@@ -51,7 +77,6 @@ def rasterize(start, tri, lo, hi, r, inv, h, w):  # pragma: no cover - compiled
                 c2 = 1.0 - c0 - c1
                 if -e <= c0 <= 1 + e and -e <= c1 <= 1 + e and -e <= c2 <= 1 + e:
                     labels[y, x] = t
-    return labels
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -66,11 +91,10 @@ def barycentric(t, x, y, r, inv):  # pragma: no cover - compiled
 
 
 @njit(parallel=True, cache=True, nogil=True)
-def barycentrics(labels, r, inv):  # pragma: no cover - compiled
-    """(h, w, 3) float64 barycentrics of every pixel centre in its triangle ``labels``
-    (0 where ``labels < 0``)."""
+def barycentrics(labels, r, inv, bary):  # pragma: no cover - compiled
+    """``bary`` (h, w, 3) float64: the barycentrics of every pixel centre in its triangle
+    ``labels`` (0 where ``labels < 0``)."""
     h, w = labels.shape
-    bary = np.empty((h, w, 3), np.float64)
     for y in prange(h):
         for x in range(w):
             t = labels[y, x]
@@ -80,7 +104,6 @@ def barycentrics(labels, r, inv):  # pragma: no cover - compiled
                 bary[y, x, 2] = 0.0
             else:
                 bary[y, x, 0], bary[y, x, 1], bary[y, x, 2] = barycentric(t, x, y, r, inv)
-    return bary
 
 
 @njit(parallel=True, cache=True, nogil=True)
@@ -103,13 +126,12 @@ def coverage_count(start, tri, lo, hi, r, inv, h, w):  # pragma: no cover - comp
 
 
 @njit(parallel=True, cache=True, nogil=True)
-def interpolate(labels, bary, faces, attr, normalize):  # pragma: no cover - compiled
-    """(h, w, C) float64: per-vertex ``attr`` (V, C) interpolated with ``bary`` in the
-    triangle ``faces[labels]`` of each pixel (0 where ``labels < 0``); optionally
-    renormalised to unit length (0 stays 0)."""
+def interpolate(labels, bary, faces, attr, normalize, out):  # pragma: no cover - compiled
+    """``out`` (h, w, C) float64 zeros: per-vertex ``attr`` (V, C) interpolated with ``bary``
+    in the triangle ``faces[labels]`` of each pixel is written (0 stays where ``labels <
+    0``); optionally renormalised to unit length (0 stays 0)."""
     h, w = labels.shape
     nc = attr.shape[1]
-    out = np.zeros((h, w, nc), np.float64)
     for y in prange(h):
         for x in range(w):
             t = labels[y, x]
@@ -126,4 +148,3 @@ def interpolate(labels, bary, faces, attr, normalize):  # pragma: no cover - com
                 s = np.sqrt(s)
                 for c in range(nc):
                     out[y, x, c] /= s
-    return out

@@ -13,6 +13,7 @@ import os
 import numpy as np
 
 from ..errors import InputError
+from . import _check_kernels
 
 COINCIDENT_PX = 1e-3
 """Two feature points closer than this (pixels) are the same point: one tolerance for
@@ -54,6 +55,8 @@ FLOAT32_MAX = float(np.finfo(np.float32).max)
 def check_float32_range(arr: np.ndarray, name: str, expected: str = "finite values") -> None:
     """Refuse NaN / Inf, and (for wider floats) values that float32, the dtype the package
     computes in, cannot hold (they would become Inf)."""
+    if _float32_ok(arr, True):
+        return
     if not np.all(np.isfinite(arr)):
         raise InputError(f"{name}: contains NaN or Inf; expected {expected}")
     if arr.dtype.kind == "f" and arr.dtype.itemsize > 4 and arr.size and np.abs(arr).max() > FLOAT32_MAX:
@@ -63,6 +66,21 @@ def check_float32_range(arr: np.ndarray, name: str, expected: str = "finite valu
 CHECK_BYTES_PER_PIXEL = 16
 """What validating an image costs per pixel (a float32 copy and the finiteness mask of
 up to 3 channels): a (broadcast) array whose check alone would not fit is refused."""
+
+
+def _float32_ok(arr: np.ndarray, allow_negative: bool) -> bool:
+    """True when ``arr`` is C-contiguous float32, finite and (unless ``allow_negative``) has
+    no sign bit set: :mod:`eri3d.core._check_kernels`. False means "ask numpy" (also for
+    other dtypes and layouts, and for ``-0.0``), not "invalid"."""
+    if not isinstance(arr, np.ndarray) or arr.dtype != np.float32 or not arr.flags.c_contiguous or not arr.size:
+        return False
+    mask = _check_kernels.SIGN_OFF if allow_negative else _check_kernels.ALL_BITS
+    return _check_kernels.max_bits(arr.reshape(-1).view(np.uint32), mask) < _check_kernels.BAD_BITS
+
+
+def all_finite(arr: np.ndarray) -> bool:
+    """``np.all(np.isfinite(arr))``, in one compiled pass for C-contiguous float32."""
+    return _float32_ok(arr, True) or bool(np.all(np.isfinite(arr)))
 
 
 def check_image(image, name: str, *, allow_negative: bool = False) -> np.ndarray:
@@ -77,6 +95,8 @@ def check_image(image, name: str, *, allow_negative: bool = False) -> np.ndarray
     if not (arr.ndim == 2 or (arr.ndim == 3 and arr.shape[2] == 3)) or min(arr.shape[:2], default=0) < 1:
         raise InputError(f"{name}: shape {arr.shape}; expected (H, W) or (H, W, 3)")
     check_memory(arr.shape[0] * arr.shape[1], CHECK_BYTES_PER_PIXEL, name, "checking the image")
+    if _float32_ok(arr, allow_negative):  # one compiled pass says the array is valid
+        return arr
     check_float32_range(arr, name, "finite linear light")
     if not allow_negative and arr.min() < 0:
         raise InputError(f"{name}: has negative values (min {arr.min():.3g}); expected linear light >= 0")

@@ -21,8 +21,8 @@ import cv2
 import numpy as np
 
 from ..errors import InputError
-from .checks import check_float32_range, check_image, check_mask
-from .color import luma
+from . import _filter_kernels as _kernels
+from .checks import all_finite, check_float32_range, check_image, check_mask
 
 NCC_WINDOW = 7
 FLAT_VARIANCE = 1e-6
@@ -47,8 +47,21 @@ def _check_window(window) -> int:
     return int(window)
 
 
-def _grey(image, name: str) -> np.ndarray:
-    return luma(check_image(image, name, allow_negative=True)).astype(np.float64)
+def _planes(image, name: str) -> np.ndarray:
+    """A checked linear image as (H, W, C) float32, C-contiguous (C = 1 for grey)."""
+    arr = check_image(image, name, allow_negative=True)
+    return np.ascontiguousarray(arr[..., None] if arr.ndim == 2 else arr)
+
+
+def _ncc(a, a_prime, window, flat_variance, *, weight: bool) -> np.ndarray:
+    window = _check_window(window)
+    x, y = _planes(a, "a"), _planes(a_prime, "a_prime")
+    if x.shape[:2] != y.shape[:2]:
+        raise InputError(f"a_prime: shape {np.shape(a_prime)} differs from a {np.shape(a)}; expected aligned images")
+    out = np.empty(x.shape[:2], np.float32)
+    block = max(32, 4 * window, -(-x.shape[0] // 8))  # rows per task: a few per thread, each well past its start-up
+    _kernels.ncc(x, y, window // 2, float(flat_variance), weight, block, out)
+    return out
 
 
 def normalized_cross_correlation(a, a_prime, *, window: int = NCC_WINDOW, flat_variance: float = FLAT_VARIANCE):
@@ -63,6 +76,9 @@ def normalized_cross_correlation(a, a_prime, *, window: int = NCC_WINDOW, flat_v
     up to an offset, ``c = 1``; if only one is, structure appeared or vanished with the
     expression, ``c = 0``.
 
+    Window means are OpenCV box filters of luma and its products (float64); the rest is
+    one compiled pass (:mod:`eri3d.core._filter_kernels`).
+
     Parameters
     ----------
     a, a_prime : (H, W) or (H, W, 3) float arrays, same shape, linear light.
@@ -72,20 +88,7 @@ def normalized_cross_correlation(a, a_prime, *, window: int = NCC_WINDOW, flat_v
     -------
     (H, W) float32 in [-1, 1].
     """
-    window = _check_window(window)
-    x, y = _grey(a, "a"), _grey(a_prime, "a_prime")
-    if x.shape != y.shape:
-        raise InputError(f"a_prime: shape {np.shape(a_prime)} differs from a {np.shape(a)}; expected aligned images")
-    mx, my = _box(x, window), _box(y, window)
-    vx = np.maximum(_box(x * x, window) - mx * mx, 0.0)
-    vy = np.maximum(_box(y * y, window) - my * my, 0.0)
-    cov = _box(x * y, window) - mx * my
-    flat_x, flat_y = vx < flat_variance, vy < flat_variance
-    both = ~flat_x & ~flat_y
-    c = np.zeros_like(x)
-    c[both] = cov[both] / np.sqrt(vx[both] * vy[both])
-    c[flat_x & flat_y] = 1.0
-    return np.clip(c, -1.0, 1.0).astype(np.float32)
+    return _ncc(a, a_prime, window, flat_variance, weight=False)
 
 
 def weight_map(a, a_prime, *, window: int = NCC_WINDOW, flat_variance: float = FLAT_VARIANCE) -> np.ndarray:
@@ -95,8 +98,7 @@ def weight_map(a, a_prime, *, window: int = NCC_WINDOW, flat_variance: float = F
     "expressional" as uncorrelated ones, so they get the maximum weight 1 rather than up
     to 2. Returns (H, W) float32; see :func:`normalized_cross_correlation`.
     """
-    c = normalized_cross_correlation(a, a_prime, window=window, flat_variance=flat_variance)
-    return (1.0 - np.clip(c, 0.0, 1.0)).astype(np.float32)
+    return _ncc(a, a_prime, window, flat_variance, weight=True)
 
 
 def box_widths(sigma: float, passes: int = BOX_PASSES) -> list[int]:
@@ -143,11 +145,13 @@ def _check_filter_args(ratio, weight, valid, levels, sigma_detail, sigma_smooth)
         raise InputError(f"ratio: dtype {r.dtype}; expected a real-valued (H, W) or (H, W, 3) ratio image")
     if w.dtype.kind not in "fiu":
         raise InputError(f"weight: dtype {w.dtype}; expected a real-valued (H, W) map in [0, 1]")
-    if r.ndim not in (2, 3) or not np.all(np.isfinite(r)):
+    if r.ndim not in (2, 3) or not all_finite(r):
         raise InputError(f"ratio: expected a finite (H, W) or (H, W, 3) ratio image, got shape {r.shape}")
-    check_float32_range(r, "ratio", "finite ratios")
-    r, w = r.astype(np.float32), w.astype(np.float64)
-    if w.shape != r.shape[:2] or not np.all((w >= 0) & (w <= 1)):
+    if r.dtype.itemsize > 4:  # float32 and narrower: finite is in range
+        check_float32_range(r, "ratio", "finite ratios")
+    r = r.astype(np.float32)
+    w = w if w.dtype in (np.float32, np.float64) else w.astype(np.float64)
+    if w.shape != r.shape[:2] or (w.size and not (w.min() >= 0 and w.max() <= 1)):
         rng = f", range [{w.min():.3g}, {w.max():.3g}]" if w.size and np.all(np.isfinite(w)) else ""
         raise InputError(f"weight: expected an (H, W) = {r.shape[:2]} map in [0, 1], got shape {w.shape}{rng}")
     v = check_mask(valid, r.shape, "valid", allow_empty=True)
@@ -211,21 +215,21 @@ def adaptive_filter(
     r, w, v = _check_filter_args(ratio, weight, valid, levels, sigma_detail, sigma_smooth)
     if not 0 < full_weight <= 1:
         raise InputError(f"full_weight: {full_weight}; expected a weight in (0, 1] such as 0.5")
-    vf = v.astype(np.float32)
-    rv = r * (vf if r.ndim == 2 else vf[..., None])
-    bins = np.minimum((w * (levels / full_weight)).astype(int), levels - 1)
-    out = np.ones_like(r)
+    planes = np.ascontiguousarray(r[..., None] if r.ndim == 2 else r)
+    hw = planes.shape[:2]
+    rv, vf, bins = np.empty_like(planes), np.empty(hw, np.float32), np.empty(hw, np.int32)
+    counts = np.zeros((hw[0], levels), np.int64)
+    _kernels.prepare_levels(planes, w, v, levels / full_weight, levels - 1, rv, vf, bins, counts)
+    counts = counts.sum(axis=0)
+    out = np.ones_like(planes)
     for j, sigma in enumerate(level_sigmas(levels, sigma_detail, sigma_smooth)):
-        sel = bins == j
-        if not sel.any():
+        if not counts[j]:
             continue
-        num, den = fast_gaussian(rv, sigma), fast_gaussian(vf, sigma)
-        if r.ndim == 3:
-            den = den[..., None]
-        smoothed = np.divide(num, den, out=np.ones_like(num), where=den > 1e-9)
-        out[sel] = smoothed[sel]
-    out[~v] = 1.0
-    return out.astype(np.float32)
+        num = fast_gaussian(rv[..., 0] if r.ndim == 2 else rv, sigma)
+        num = num[..., None] if num.ndim == 2 else num
+        _kernels.take_level(out, num, fast_gaussian(vf, sigma), bins, j)  # out = num / den on this level
+    _kernels.reset_invalid(out, v)
+    return out[..., 0] if r.ndim == 2 else out
 
 
 @dataclass(frozen=True)

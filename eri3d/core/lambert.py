@@ -90,7 +90,9 @@ def raster_irradiance(labels, origin, inverse, faces, vertices, normals, lights:
     :func:`eri3d.core.raster.rasterize_labels`; 0 where ``labels < 0``."""
     f, v, n = _mesh(faces, vertices, normals)
     lab, r, inv = _raster(labels, origin, inverse, len(f))
-    return _kernels.irradiance(lab, r, inv, f, v, n, *lights.args())
+    out = np.zeros(lab.shape + (3,))
+    _kernels.irradiance(lab, r, inv, f, v, n, *lights.args(), out)
+    return out
 
 
 def raster_ratio(
@@ -121,7 +123,9 @@ def raster_ratio(
     if vb.shape != va.shape:
         raise ValueError(f"num_mesh: {vb.shape[0]} vertices, den_mesh {va.shape[0]}; expected one topology")
     lab, r, inv = _raster(labels, origin, inverse, len(f))
-    out, valid = _kernels.ratio(
-        lab, r, inv, f, va, na, vb, nb, *lights.args(), bool(per_channel), float(dark), float(max_ratio)
+    out = np.ones(lab.shape + (3 if per_channel else 1,), np.float32)
+    valid = np.zeros(lab.shape, bool)
+    _kernels.ratio(
+        lab, r, inv, f, va, na, vb, nb, *lights.args(), bool(per_channel), float(dark), float(max_ratio), out, valid
     )
     return (out if per_channel else out[..., 0]), valid

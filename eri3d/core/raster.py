@@ -61,7 +61,8 @@ def barycentric_transforms(corners: np.ndarray):
         inv = np.stack([d, -b, -c, a], axis=1) / det[:, None]
         norm = np.maximum(np.abs(a) + np.abs(c), np.abs(b) + np.abs(d))
         inv_norm = np.maximum(np.abs(inv[:, 0]) + np.abs(inv[:, 2]), np.abs(inv[:, 1]) + np.abs(inv[:, 3]))
-        ok = (det != 0) & np.isfinite(inv).all(axis=1) & (1.0 / (norm * inv_norm) >= _RCOND_LIMIT)
+        fin = np.isfinite(inv)
+        ok = (det != 0) & fin[:, 0] & fin[:, 1] & fin[:, 2] & fin[:, 3] & (1.0 / (norm * inv_norm) >= _RCOND_LIMIT)
     inv[~ok] = 0.0
     return np.ascontiguousarray(r), np.ascontiguousarray(inv), ok
 
@@ -76,12 +77,13 @@ def _buckets(corners, shape, bytes_per_pixel: int):
     if pts.ndim != 3 or pts.shape[1:] != (3, 2):
         raise ValueError(f"corners: shape {pts.shape}; expected (T, 3, 2)")
     r, inv, ok = barycentric_transforms(pts)
-    finite = np.isfinite(pts).all(axis=(1, 2))
+    finite = np.isfinite(pts.reshape(-1, 6)).all(axis=1)
     ok &= finite
     safe = np.where(finite[:, None, None], pts, 0.0)
-    lo = np.maximum(np.ceil(safe.min(axis=1) - 1e-6), 0).astype(np.int64)  # (T, 2) x, y
-    hi = np.minimum(np.floor(safe.max(axis=1) + 1e-6), [w - 1, h - 1]).astype(np.int64)
-    ok &= (lo <= hi).all(axis=1)
+    c0, c1, c2 = safe[:, 0], safe[:, 1], safe[:, 2]  # corner by corner: reductions over axis 1 are slow
+    lo = np.maximum(np.ceil(np.minimum(np.minimum(c0, c1), c2) - 1e-6), 0).astype(np.int64)  # (T, 2) x, y
+    hi = np.minimum(np.floor(np.maximum(np.maximum(c0, c1), c2) + 1e-6), [w - 1, h - 1]).astype(np.int64)
+    ok &= (lo[:, 0] <= hi[:, 0]) & (lo[:, 1] <= hi[:, 1])
     ids = np.flatnonzero(ok)
     start, tri = _kernels.buckets(lo[:, 1], hi[:, 1], ids, h)  # counting sort: ascending index per row
     return h, w, start, tri, lo, hi, r, inv
@@ -117,16 +119,18 @@ def rasterize_labels(corners, shape, *, bytes_per_pixel: int = 4):
     the same arithmetic) gives any pixel's barycentrics, identical to :func:`rasterize`'s.
     ``bytes_per_pixel``: what the caller will hold per pixel, for the memory check."""
     h, w, start, tri, lo, hi, r, inv = _buckets(corners, shape, bytes_per_pixel)
-    return _kernels.rasterize(start, tri, lo, hi, r, inv, h, w), r, inv
+    labels = np.full((h, w), -1, np.int32)  # numpy's allocation: huge pages (eri3d.core._ratio_kernels)
+    _kernels.rasterize(start, tri, lo, hi, r, inv, labels)
+    return labels, r, inv
 
 
 def barycentrics_of(labels, r, inv) -> np.ndarray:
     """(H, W, 3) float64 barycentrics of every pixel centre in its triangle ``labels``
     (0 where ``labels < 0``), from the transforms of :func:`rasterize_labels`."""
-    return _kernels.barycentrics(
-        np.ascontiguousarray(labels, dtype=np.int32), np.ascontiguousarray(r, np.float64),
-        np.ascontiguousarray(inv, np.float64),
-    )  # fmt: skip
+    lab = np.ascontiguousarray(labels, dtype=np.int32)
+    bary = np.empty(lab.shape + (3,))
+    _kernels.barycentrics(lab, np.ascontiguousarray(r, np.float64), np.ascontiguousarray(inv, np.float64), bary)
+    return bary
 
 
 def coverage_count(corners, shape) -> np.ndarray:
@@ -148,6 +152,7 @@ def interpolate(labels, bary, faces, attribute, *, normalize: bool = False) -> n
     ``normalize`` each vector is scaled to unit length (zero vectors stay zero)."""
     attr = np.ascontiguousarray(attribute, dtype=np.float64)
     f = np.ascontiguousarray(faces, dtype=np.int64)
-    return _kernels.interpolate(
-        np.ascontiguousarray(labels, dtype=np.int32), np.ascontiguousarray(bary, np.float64), f, attr, bool(normalize)
-    )
+    lab = np.ascontiguousarray(labels, dtype=np.int32)
+    out = np.zeros(lab.shape + (attr.shape[1],))
+    _kernels.interpolate(lab, np.ascontiguousarray(bary, np.float64), f, attr, bool(normalize), out)
+    return out

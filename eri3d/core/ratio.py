@@ -42,9 +42,9 @@ from typing import Literal, NamedTuple
 import numpy as np
 
 from ..errors import InputError
+from . import _filter_kernels
 from . import _ratio_kernels as _kernels
 from .checks import FLOAT32_MAX, check_float32_range, check_image, check_memory
-from .color import luma
 
 Mode = Literal["luma", "yuv", "rgb", "single"]
 MODES = ("luma", "yuv", "rgb", "single")
@@ -73,13 +73,6 @@ def _channels(image: np.ndarray) -> int:
 def _check_mode(mode) -> None:
     if mode not in MODES:
         raise InputError(f"mode: {mode!r}; expected one of {', '.join(MODES)}")
-
-
-def _reduce(image: np.ndarray, mode: str) -> np.ndarray:
-    """The quantity whose ratio the mode takes: Y (luma, yuv), channel sum (single), or RGB."""
-    if image.ndim == 2 or mode == "rgb":
-        return image
-    return luma(image) if mode in _LUMA_MODES else image.sum(axis=2)
 
 
 def expression_ratio(
@@ -114,14 +107,12 @@ def expression_ratio(
         raise InputError(f"dark_threshold: {dark_threshold!r}; expected a positive linear value such as 1e-3")
     if not _is_number(max_ratio) or not 0 < max_ratio <= FLOAT32_MAX:
         raise InputError(f"max_ratio: {max_ratio!r}; expected a finite positive number such as 1e3")
-    num = _reduce(a_prime, mode).astype(np.float64)
-    den = _reduce(a, mode).astype(np.float64)
-    ok = den >= dark_threshold
-    valid = ok if ok.ndim == 2 else ok.all(axis=2)
-    ratio = np.divide(num, den, out=np.ones_like(num), where=ok)
-    ratio = np.clip(ratio, 0.0, max_ratio)
-    ratio[~valid] = 1.0
-    return ExpressionRatio(ratio.astype(np.float32), valid, mode)
+    kind = 0 if (a.ndim == 2 or mode in _LUMA_MODES) else (1 if mode == "single" else 2)
+    planes = [np.ascontiguousarray(x[..., None] if x.ndim == 2 else x) for x in (a, a_prime)]
+    ratio = np.empty(a.shape[:2] + (a.shape[2] if kind == 2 else 1,), np.float32)
+    valid = np.empty(a.shape[:2], bool)
+    _filter_kernels.ratio(*planes, kind, float(dark_threshold), float(max_ratio), ratio, valid)
+    return ExpressionRatio(ratio[..., 0] if kind != 2 else ratio, valid, mode)
 
 
 def _check_finite_ratio(r: np.ndarray) -> None:

@@ -82,12 +82,34 @@ def _border_anchors(shape: tuple[int, int]) -> np.ndarray:
     return np.array(pts)
 
 
+_LAST: dict = {}
+"""The last triangulation and pixel raster made (one of each, keyed by the destination
+points' bytes and the output shape): the warps of one mapping share their destination
+points (Steps 2-3 warp B, A and A' onto ``points_bg``), so they are made once. Entries are
+replaced whole, never mutated, so a reader sees a consistent pair."""
+
+
+def _delaunay(dst: np.ndarray) -> Delaunay:
+    key = (dst.shape, dst.tobytes())
+    last = _LAST.get("delaunay")
+    if last is None or last[0] != key:
+        last = _LAST["delaunay"] = (key, Delaunay(dst))
+    return last[1]
+
+
 def _triangle_of_pixels(tri: Delaunay, shape: tuple[int, int]) -> np.ndarray:
     """(H, W) int32 index of the Delaunay simplex containing each pixel centre, -1 outside:
     :func:`eri3d.core.raster.rasterize` (scipy's ``find_simplex`` test and tolerance, the
     test scikit-image uses; a pixel within the tolerance of a shared edge, where the
-    affine maps agree up to rounding, goes to the lowest index)."""
-    return rasterize(tri.points[tri.simplices], shape, barycentrics=False)
+    affine maps agree up to rounding, goes to the lowest index). Read-only: the last one
+    is shared with the next warp onto the same points and shape."""
+    key = (tri.points.tobytes(), tuple(shape))
+    last = _LAST.get("labels")
+    if last is None or last[0] != key:
+        labels = rasterize(tri.points[tri.simplices], shape, barycentrics=False)
+        labels.flags.writeable = False
+        last = _LAST["labels"] = (key, labels)
+    return last[1]
 
 
 def _coefficient_table(tri: Delaunay, src_all: np.ndarray) -> np.ndarray:
@@ -205,7 +227,8 @@ class PiecewiseAffineWarp:
             check_float32_range(arr, "image", "finite values")
         img = arr.astype(np.float32, copy=False)
         chans = np.ascontiguousarray(img[..., None] if img.ndim == 2 else img)
-        out = _kernels.sample(chans, self._labels, self._affine, float(cval), order)
+        out = np.empty(self.output_shape[:2] + (chans.shape[2],), np.float32)  # numpy's: huge pages
+        _kernels.sample(chans, self._labels, self._affine, float(cval), order, out)
         out = out[..., 0] if img.ndim == 2 else out
         return out >= 0.5 if is_mask else out
 
@@ -228,7 +251,7 @@ def _triangulate(src, dst, output_shape, input_shape, border):
     if len(dst) < 3:
         raise InputError(f"dst_points: {len(dst)} points cannot be triangulated; need at least 3 (or border=True)")
     try:
-        return src, dst, Delaunay(dst)
+        return src, dst, _delaunay(dst)
     except QhullError:
         raise InputError("dst_points: cannot triangulate; the points are collinear") from None
 
