@@ -266,3 +266,18 @@ def test_detail_eri_beats_geometry_only_in_the_wrinkle_region(case):
     for r in rows:
         assert r["psnr_eri"] > r["psnr_geometric"] + 1.0, r
         assert r["ssim_eri"] > r["ssim_geometric"], r
+
+
+def test_compiled_texture_lookup_is_the_numpy_bilinear_sample():
+    """sample_texture (compiled) returns sample_bilinear's clamped values to the bit, inside,
+    on and beyond the texture's edge, for RGB and grey textures."""
+    from eri3d.meshes._sampling import sample_bilinear
+    from eri3d.texture.sampling import sample_texture
+
+    rng = np.random.default_rng(4)
+    tex = rng.random((37, 53, 3)).astype(np.float32)
+    uv = np.vstack([rng.uniform(-0.1, 1.1, (500, 2)), [[0, 0], [1, 1], [0.5 / 53, 1 - 0.5 / 37]]])
+    np.testing.assert_array_equal(sample_texture(tex, uv), sample_bilinear(tex, uv))
+    np.testing.assert_array_equal(
+        sample_texture(tex[..., 1], uv.reshape(-1, 1, 2)), sample_bilinear(tex[..., 1], uv.reshape(-1, 1, 2))
+    )

@@ -397,6 +397,29 @@ def test_animate_writes_a_video_of_the_track_and_is_stable(tmp_path):
         assert row["psnr_eri_region"] > row["psnr_geometry_region"]
 
 
+def test_animate_panels_from_one_untextured_render_equal_textured_renders(renderer, model):
+    """animate renders the smooth surface once, untextured, and makes the geometry-only and
+    the wrinkle-map panels by sampling each albedo at the pixels' uv: the same pixels as a
+    render with that texture, to float32 rounding."""
+    from dataclasses import replace
+
+    from eri3d.app.animate_cmd import textured_panels
+    from eri3d.faces import skin_albedo
+    from eri3d.render import Scene, front_camera
+
+    albedo = skin_albedo("medium", size=256, model=model)
+    ratio = np.exp(np.random.default_rng(0).normal(0, 0.2, (256, 256))).astype(np.float32)
+    mesh = model.mesh("diego", "smile", wrinkles=False, subdivisions=1)
+    scene = Scene(front_camera(96), lights=wm.CANONICAL_RIG, ambient=wm.CANONICAL_AMBIENT)
+    shading = scene.render(renderer, mesh, albedo=False, passes=("uv", "depth"))
+    panels = textured_panels(shading, albedo, albedo * ratio[..., None])
+    for tex, panel in zip((albedo, albedo * ratio[..., None]), panels):
+        ref = scene.render(renderer, replace(mesh, texture=tex.astype(np.float32)))
+        np.testing.assert_array_equal(panel.mask, ref.mask)
+        np.testing.assert_allclose(panel.color, ref.color, rtol=2e-6, atol=1e-7)
+        assert panel.color[ref.mask].min() > 0
+
+
 def test_animate_refuses_a_track_without_timecode(tmp_path):
     from typer.testing import CliRunner
 

@@ -206,3 +206,17 @@ def test_wrinkles_are_visible_in_a_shaded_render(expression):
     both = a.mask & b.mask
     diff = np.abs(a.color - b.color)[both].max()
     assert diff > 0.08, f"{expression}: wrinkles change shading by at most {diff:.3f}"
+
+
+@pytest.mark.parametrize("age", [0.5, 0.8])
+def test_cached_wrinkle_terms_give_the_direct_heights_and_regions_to_the_bit(age):
+    """FaceModel keeps the weight-independent part of the wrinkles (windows, clearance,
+    profiles); per expression only the drives change, and the heights and regions equal
+    those computed from scratch, for every preset and a mix of all blendshapes."""
+    canonical, part = FM.canonical_positions(1), FM.welded_part(1)
+    terms = FM.wrinkle_terms(1, age)
+    mixes = [FM.expression_weights(e) for e in EXPRESSIONS] + [dict.fromkeys(FM.blendshape_names, 0.35)]
+    for weights in mixes:
+        np.testing.assert_array_equal(terms.displacement(weights), wrinkle_displacement(canonical, weights, part, age))
+        np.testing.assert_array_equal(terms.region(weights), wrinkle_region(canonical, weights))
+    assert FM.wrinkle_terms(1, age) is terms

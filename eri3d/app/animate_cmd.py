@@ -39,6 +39,7 @@ from ..io.images import to_uint8_srgb
 from ..io.outputs import OutputFolder
 from ..render.renderer import shared_renderer
 from ..render.scene import Scene, front_camera
+from ..texture.sampling import sample_texture
 from ..texture.wrinklemaps import CANONICAL_AMBIENT, CANONICAL_RIG, bake_wrinkle_maps, compose
 from .cli import app, guarded, say
 from .from_photo import psnr_or_none
@@ -75,6 +76,23 @@ def read_track(path: Path, names) -> tuple[list[str], list[dict]]:
     if not frames:
         raise InputError(f"TRACK: {path}: no frames")
     return times, frames
+
+
+def textured_panels(shading, *textures):
+    """Renders of one surface with each of ``textures`` ((N, N, 3) float32 linear albedo in
+    its UV layout) from one untextured render ``shading`` (a RenderResult with ``albedo=False``
+    and the ``uv`` and ``depth`` passes): colour = shading x the texture sampled bilinearly
+    at each covered pixel's uv, as the renderer's texture unit does (clamped to the edge;
+    they agree to float32 rounding, 4.4e-7 relative measured). Returns one RenderResult
+    per texture, with the shading's mask."""
+    covered = np.isfinite(shading.depth)
+    uv = shading.uv[covered].astype(np.float64)
+    out = []
+    for tex in textures:
+        color = np.zeros_like(shading.color)
+        color[covered] = shading.color[covered] * sample_texture(tex, uv)
+        out.append(replace(shading, color=color))
+    return out
 
 
 def animate_track(
@@ -130,13 +148,13 @@ def animate_track(
                     lip = float(step[maps.valid].max(initial=0.0))
                     worst_lip = max(worst_lip, lip / bound if bound > 0 else (0.0 if lip == 0 else np.inf))
                 prev_log, prev_s = logr, s
-                smooth = model.mesh(target, w, wrinkles=False, subdivisions=subdivisions, albedo=albedo)
-                eri = replace(smooth, texture=albedo * r[..., None])
+                smooth = model.mesh(target, w, wrinkles=False, subdivisions=subdivisions)
                 truth = model.mesh(target, w, wrinkles=True, subdivisions=subdivisions, albedo=albedo)
-                g = scene.render(renderer, smooth)
-                e = scene.render(renderer, eri)
+                # one render of the smooth surface serves two panels: albedo and albedo x R
+                g, e = textured_panels(scene.render(renderer, smooth, albedo=False, passes=("uv", "depth")),
+                                       albedo, albedo * r[..., None])  # fmt: skip
                 t = scene.render(renderer, truth, passes=("face_id", "bary"))
-                face = g.mask & e.mask & t.mask
+                face = g.mask & t.mask
                 region = face & pixel_region(region_vertices(model, w, subdivisions), truth.faces, t.face_id, t.bary)
                 gd, ed, td = g.display, e.display, t.display
                 rows.append(

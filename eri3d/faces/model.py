@@ -42,7 +42,7 @@ from ..geometry.subdivision import SubdividedTopology, loop_subdivide, vertex_no
 from ..io.assets import assets_dir
 from .landmarks import LANDMARK_NAMES, find_landmarks
 from .presets import EXPRESSIONS, IDENTITIES, check_name, compose_expressions
-from .wrinkles import DEFAULT_AGE, wrinkle_displacement
+from .wrinkles import DEFAULT_AGE, WrinkleTerms, wrinkle_terms
 
 DEFAULT_MACROS = {"gender": 0.5, "age": 0.5, "african": 1 / 3, "asian": 1 / 3, "caucasian": 1 / 3, "weight": 0.5}
 MACRO_RANGES = {
@@ -244,12 +244,7 @@ class FaceModel:
         welded_faces = lv.topology.weld[lv.topology.faces]
         normals = vertex_normals(pos, welded_faces)
         if wrinkles and weights:
-            h = wrinkle_displacement(
-                self.canonical_positions(subdivisions),
-                weights,
-                self.welded_part(subdivisions),
-                age=self.identity_age(identity),
-            )
+            h = self.wrinkle_terms(subdivisions, self.identity_age(identity)).displacement(weights)
             if np.any(h):
                 pos = pos + h[:, None] * normals
                 normals = vertex_normals(pos, welded_faces)
@@ -299,6 +294,12 @@ class FaceModel:
                 f"landmarks: mesh has {len(mesh.vertices)} vertices; expected a mesh made by this FaceModel"
             )
         return mesh.vertices[self.landmark_indices]
+
+    @lru_cache(maxsize=8)
+    def wrinkle_terms(self, subdivisions: int = 2, age: float = DEFAULT_AGE) -> WrinkleTerms:
+        """The weight-independent part of the wrinkles at a level and age (cached):
+        :func:`eri3d.faces.wrinkles.wrinkle_terms` of the canonical welded positions."""
+        return wrinkle_terms(self.canonical_positions(subdivisions), self.welded_part(subdivisions), age=float(age))
 
     @lru_cache(maxsize=4)
     def welded_part(self, subdivisions: int) -> np.ndarray:

@@ -22,10 +22,9 @@ def region_vertices(model: FaceModel, expression, subdivisions: int) -> np.ndarr
     """Bool (V,) over the split vertices of a level: inside a wrinkle region that
     ``expression`` drives, on skin."""
     weights = model.expression_weights(expression)
-    canonical = model.canonical_positions(subdivisions)
     lv = model.level(subdivisions)
     skin = lv.part == model.part_names.index("skin")
-    return wrinkle_region(canonical, weights)[lv.topology.weld] & skin
+    return model.wrinkle_terms(subdivisions).region(weights)[lv.topology.weld] & skin
 
 
 def expression_region_mask(model: FaceModel, expression, size: int = 1024, *, dilation: int = 2) -> np.ndarray:

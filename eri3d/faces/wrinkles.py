@@ -521,6 +521,59 @@ def _clearance(canonical: np.ndarray, part: np.ndarray, sel: np.ndarray) -> np.n
     return t * t * (3 - 2 * t)
 
 
+@dataclass(frozen=True, eq=False)
+class WrinkleTerms:
+    """The weight-independent part of :func:`wrinkle_displacement` on one set of canonical
+    points, for one age: per wrinkle of :data:`WRINKLES` (in that order) the points it can
+    move, its window, the clearance weight and the crease profile there, and the points
+    inside its region (:func:`wrinkle_region`). An expression then costs a weighted sum
+    over the driven wrinkles' points (:meth:`displacement`), not a window evaluation over
+    every point. Made by :func:`wrinkle_terms`; kept by :class:`~eri3d.faces.FaceModel`."""
+
+    n_points: int
+    depth_scale: float
+    terms: tuple  # per wrinkle: (sel (M,) int, win[sel], keep[sel], profile[sel])
+    inside: tuple  # per wrinkle: (N,) bool, window > 0
+
+    def displacement(self, weights: dict) -> np.ndarray:
+        """:func:`wrinkle_displacement` for ``weights``, to the bit (same terms, same order)."""
+        h = np.zeros(self.n_points)
+        for w, (sel, win, keep, prof) in zip(WRINKLES, self.terms):
+            a = w.drive(weights)
+            if a > 0 and len(sel):
+                h[sel] -= a * w.depth * self.depth_scale * win * keep * prof
+        return h
+
+    def region(self, weights: dict) -> np.ndarray:
+        """:func:`wrinkle_region` for ``weights``."""
+        out = np.zeros(self.n_points, bool)
+        for w, inside in zip(WRINKLES, self.inside):
+            if w.drive(weights) > 0:
+                out |= inside
+        return out
+
+
+def wrinkle_terms(canonical: np.ndarray, part: np.ndarray, age: float = DEFAULT_AGE) -> WrinkleTerms:
+    """The :class:`WrinkleTerms` of every wrinkle (arguments as :func:`wrinkle_displacement`).
+
+    The clearance weight is a function of each point alone (its distance to the nearest
+    non-skin point), so computing it once for every wrinkle's points gives what
+    :func:`wrinkle_displacement` computes for the driven ones."""
+    depth_scale, widen = age_scales(age)
+    skin = part == 0
+    wins = [w.window(canonical) for w in WRINKLES]
+    masked = [win * skin for win in wins]
+    any_sel = np.flatnonzero(np.logical_or.reduce([win > 0 for win in masked]))
+    keep = np.zeros(len(canonical))
+    if len(any_sel):
+        keep[any_sel] = _clearance(canonical, part, any_sel)
+    terms = []
+    for w, win in zip(WRINKLES, masked):
+        sel = np.flatnonzero(win * keep > 0)
+        terms.append((sel, win[sel], keep[sel], w.profile(canonical[sel], widen) if len(sel) else np.zeros(0)))
+    return WrinkleTerms(len(canonical), depth_scale, tuple(terms), tuple(win > 0 for win in wins))
+
+
 def wrinkle_displacement(
     canonical: np.ndarray, weights: dict, part: np.ndarray, age: float = DEFAULT_AGE
 ) -> np.ndarray:
@@ -534,6 +587,9 @@ def wrinkle_displacement(
     part : (W,) int              part index; only skin (0) wrinkles, and not within
         :data:`CLEARANCE` of another part.
     age : float in [0.5, 1]      the identity's age macro (:func:`age_scales`).
+
+    For many expressions on one head, :func:`wrinkle_terms` once and
+    :meth:`WrinkleTerms.displacement` per expression give the same heights.
     """
     h = np.zeros(len(canonical))
     depth_scale, widen = age_scales(age)

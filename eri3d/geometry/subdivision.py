@@ -20,6 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from ..core import _mesh_kernels
+
 
 @dataclass(frozen=True)
 class SubdividedTopology:
@@ -134,11 +136,13 @@ def loop_subdivide(faces: np.ndarray, weld: np.ndarray, levels: int) -> Subdivid
 
 
 def vertex_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Area-weighted unit vertex normals (V, 3) float64 of a (welded) triangle mesh."""
-    p = positions[faces]
-    fn = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
-    n = np.zeros_like(positions)
-    for k in range(3):
-        n += np.stack([np.bincount(faces[:, k], fn[:, j], len(positions)) for j in range(3)], axis=1)
-    norm = np.linalg.norm(n, axis=1, keepdims=True)
-    return n / np.where(norm > 0, norm, 1.0)
+    """Area-weighted unit vertex normals (V, 3) float64 of a (welded) triangle mesh: the
+    sum of the (unnormalised) normals of the faces at each vertex, made unit length.
+    One compiled pass (:mod:`eri3d.core._mesh_kernels`)."""
+    pos = np.ascontiguousarray(positions, dtype=np.float64)
+    f = np.ascontiguousarray(faces, dtype=np.int64)
+    if f.size and (f.min() < 0 or f.max() >= len(pos)):
+        raise ValueError(f"faces: vertex indices outside 0..{len(pos) - 1}")
+    out = np.zeros_like(pos)
+    _mesh_kernels.vertex_normals(pos, f.reshape(-1, 3), out)
+    return out

@@ -156,7 +156,8 @@ class WrinkleMaps:
 
 
 def _shading(mesh: TexturedMesh, uvmap: UVMap, lights, ambient) -> np.ndarray:
-    return bake_irradiance(mesh, uvmap, lights, ambient).sum(axis=-1)
+    e = bake_irradiance(mesh, uvmap, lights, ambient)
+    return e[..., 0] + e[..., 1] + e[..., 2]  # = e.sum(axis=-1) to the bit, without numpy's slow short-axis reduce
 
 
 def _log_ratio(num: np.ndarray, den: np.ndarray, covered: np.ndarray, dark: float = 1e-3):
