@@ -420,6 +420,82 @@ def test_animate_panels_from_one_untextured_render_equal_textured_renders(render
         assert panel.color[ref.mask].min() > 0
 
 
+def _preview(tmp_path, rows=(1, 9, 19)):
+    """``eri3d animate --preview`` of three rows of the sample track (neutral, smile, frown)."""
+    from typer.testing import CliRunner
+
+    from eri3d.app.cli import app
+    from eri3d.io.assets import assets_dir
+
+    track = tmp_path / "track.csv"
+    lines = (assets_dir() / "examples" / "sample_track.csv").read_text().splitlines()
+    track.write_text("\n".join([lines[0], *(lines[r] for r in rows)]) + "\n")
+    out = tmp_path / "preview"
+    args = ["animate", str(track), "--preview", "--target", "diego", "--out", str(out), "--fps", "4"]
+    res = CliRunner().invoke(app, [*args, "--texture-size", "256", "--subdivisions", "1"])
+    assert res.exit_code == 0, res.output
+    return track, out
+
+
+def test_animate_preview_writes_the_glb_and_a_page_that_carries_the_track(tmp_path, model):
+    """--preview renders no frames: a GLB with the morphs and maps, and the viewer page with
+    every frame's weights embedded (as read from the track)."""
+    import json
+    import re
+
+    from eri3d.app.animate_cmd import read_track
+
+    track, out = _preview(tmp_path)
+    assert sorted(p.name for p in out.iterdir()) == ["head.glb", "preview.html"]
+    assert (out / "head.glb").read_bytes()[:4] == b"glTF"
+    page = (out / "preview.html").read_text()
+    cfg = json.loads(re.search(r'<script type="application/json" id="wm-data">(.*?)</script>', page, re.S).group(1))
+    times, frames = read_track(track, model.blendshape_names)
+    got = cfg["track"]
+    assert got["fps"] == 4.0 and got["timecodes"] == times and len(got["weights"]) == 3
+    assert set(got["names"]) == {n for f in frames for n in f}
+    for f, row in zip(frames, got["weights"]):
+        assert row == pytest.approx([round(f.get(n, 0.0), 4) for n in got["names"]], abs=1e-12)
+
+
+@pytest.mark.slow
+def test_animate_preview_plays_the_track_in_the_browser(tmp_path, model):
+    """In headless Chromium the page plays the track (the frame shown advances on its own),
+    and a frame shown sets every morph to that frame's weight and creases where the maps do."""
+    import io
+
+    from PIL import Image
+
+    from eri3d.app import browser
+    from eri3d.app.animate_cmd import read_track
+
+    if browser.available():
+        pytest.skip(browser.available())
+    track, out = _preview(tmp_path)
+    _, frames = read_track(track, model.blendshape_names)
+    with browser.chromium() as d:
+        d.set_window_size(1000, 720)
+        d.get((out / "preview.html").resolve().as_uri())
+        browser.wait_for(d, "return window.wmReady === true && window.wmFrame >= 0")
+        seen = {d.execute_script("return window.wmFrame")}
+        browser.wait_for(d, f"return window.wmFrame !== {seen.pop()}")  # 4 frames/s: it moves on by itself
+        shots = []
+        for i in (0, 1):
+            d.execute_script(f"window.wmShowFrame({i})")
+            browser.wait_for(d, "return window.wmReady === true")
+            infl = d.execute_script(
+                "const m = window.wmMesh; const o = {};"
+                "for (const [n, i] of Object.entries(m.morphTargetDictionary)) o[n] = m.morphTargetInfluences[i];"
+                "return o;"
+            )
+            for name in model.blendshape_names:
+                assert infl[name] == pytest.approx(round(frames[i].get(name, 0.0), 4), abs=1e-6), (i, name)
+            shots.append(np.asarray(Image.open(io.BytesIO(d.get_screenshot_as_png())).convert("RGB")).astype(int))
+        assert browser.console_problems(d) == []
+        assert browser.external_requests(d) == []
+    assert np.abs(shots[1] - shots[0]).sum(-1).max() > 30  # the smile frame moves and creases the face
+
+
 def test_animate_refuses_a_track_without_timecode(tmp_path):
     from typer.testing import CliRunner
 

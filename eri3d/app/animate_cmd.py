@@ -23,6 +23,7 @@ from __future__ import annotations
 import csv
 import json
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 
@@ -133,8 +134,30 @@ def animate_track(
         video = folder.stage_dir() / "video.mp4"
         writer = iio.get_writer(video, fps=fps, codec="libx264", quality=8, macro_block_size=16, pixelformat="yuv420p")
         rows, prev_log, prev_s, worst_static, worst_lip, compose_s = [], None, None, 0.0, 0.0, 0.0
+
+        def finish(k, w, r, shading, t, truth):
+            """Panels, scores and the video frame of frame ``k``: run in a worker thread while
+            the main thread, which owns the GL context, renders the next frame."""
+            # one render of the smooth surface serves two panels: albedo and albedo x R
+            g, e = textured_panels(shading, albedo, albedo * r[..., None])
+            face = g.mask & t.mask
+            region = face & pixel_region(region_vertices(model, w, subdivisions), truth.faces, t.face_id, t.bary)
+            gd, ed, td = g.display, e.display, t.display
+            writer.append_data(to_uint8_srgb(np.concatenate([gd, ed, td], axis=1), linear=False))
+            return {
+                "frame": k,
+                "timecode": times[k],
+                "psnr_geometry_face": psnr_or_none(gd, td, face),
+                "psnr_eri_face": psnr_or_none(ed, td, face),
+                "psnr_geometry_region": psnr_or_none(gd, td, region),
+                "psnr_eri_region": psnr_or_none(ed, td, region),
+                "region_pixels": int(region.sum()),
+            }
+
         t1 = time.perf_counter()
+        pool = ThreadPoolExecutor(max_workers=1)  # one worker: frames finish in order
         try:
+            pending = None
             for k, w in enumerate(frames):
                 tc = time.perf_counter()
                 r = compose(maps, w, mode=mode)
@@ -150,26 +173,15 @@ def animate_track(
                 prev_log, prev_s = logr, s
                 smooth = model.mesh(target, w, wrinkles=False, subdivisions=subdivisions)
                 truth = model.mesh(target, w, wrinkles=True, subdivisions=subdivisions, albedo=albedo)
-                # one render of the smooth surface serves two panels: albedo and albedo x R
-                g, e = textured_panels(scene.render(renderer, smooth, albedo=False, passes=("uv", "depth")),
-                                       albedo, albedo * r[..., None])  # fmt: skip
+                shading = scene.render(renderer, smooth, albedo=False, passes=("uv", "depth"))
                 t = scene.render(renderer, truth, passes=("face_id", "bary"))
-                face = g.mask & t.mask
-                region = face & pixel_region(region_vertices(model, w, subdivisions), truth.faces, t.face_id, t.bary)
-                gd, ed, td = g.display, e.display, t.display
-                rows.append(
-                    {
-                        "frame": k,
-                        "timecode": times[k],
-                        "psnr_geometry_face": psnr_or_none(gd, td, face),
-                        "psnr_eri_face": psnr_or_none(ed, td, face),
-                        "psnr_geometry_region": psnr_or_none(gd, td, region),
-                        "psnr_eri_region": psnr_or_none(ed, td, region),
-                        "region_pixels": int(region.sum()),
-                    }
-                )
-                writer.append_data(to_uint8_srgb(np.concatenate([gd, ed, td], axis=1), linear=False))
+                if pending is not None:
+                    rows.append(pending.result())
+                pending = pool.submit(finish, k, w, r, shading, t, truth)
+            if pending is not None:
+                rows.append(pending.result())
         finally:
+            pool.shutdown(wait=True, cancel_futures=True)
             writer.close()
         render_s = time.perf_counter() - t1
         folder.adopt_staged()
@@ -200,6 +212,48 @@ def animate_track(
         raise
     folder.commit()
     return doc
+
+
+def preview_track(
+    track: Path,
+    target: str,
+    out: Path,
+    *,
+    texture_size: int = 1024,
+    subdivisions: int = 2,
+    mesh_subdivisions: int = 1,
+    fps: float = 12.0,
+    mode: str = "product",
+) -> list[str]:
+    """The track in the browser instead of rendered frames: ``head.glb`` (the face's 52
+    morph targets, albedo and wrinkle maps, :func:`eri3d.texture.wrinkle_export.encode_wrinkle_glb`)
+    and ``preview.html``, the wrinkle-map viewer (:mod:`eri3d.app.wrinkle_viewer`) with the
+    track embedded, playing it at ``fps``. Returns the names of the files written."""
+    from ..texture.wrinkle_export import encode_wrinkle_glb
+    from .wrinkle_viewer import wrinkle_viewer_html
+
+    if target not in IDENTITIES:
+        raise InputError(f"--target: unknown identity {target!r}; valid: {', '.join(IDENTITIES)}")
+    if not fps > 0:
+        raise InputError(f"--fps: {fps}; expected a positive frame rate")
+    if mode not in ("product", "saturating"):
+        raise InputError(f"--mode: {mode!r}; expected 'product' or 'saturating'")
+    model = load_face_model()
+    times, frames = read_track(track, model.blendshape_names)
+    folder = OutputFolder(out, last="preview.html")
+    try:
+        maps = bake_wrinkle_maps(model, target, size=texture_size, subdivisions=subdivisions)
+        albedo = skin_albedo(model.identity_tone(target), size=texture_size, model=model)
+        glb = encode_wrinkle_glb(model, maps, albedo=albedo, subdivisions=mesh_subdivisions, mode=mode)
+        folder.write_bytes("head.glb", glb)
+        page = wrinkle_viewer_html(
+            glb, title=f"eri3d animate: {Path(track).name} on {target}", track=(times, frames, fps)
+        )
+        folder.write_text("preview.html", page)
+    except BaseException:
+        folder.abort()
+        raise
+    return [p.name for p in folder.commit()]
 
 
 @app.command("animate")
@@ -247,11 +301,18 @@ def animate(
     subdivisions: int = typer.Option(2, "--subdivisions", help="Loop subdivision level of the meshes (0-3)."),
     fps: float = typer.Option(12.0, "--fps", help="Frame rate of the video (one track row per frame)."),
     mode: str = typer.Option("product", "--mode", help="Composition: 'product' or 'saturating'."),
+    preview: bool = typer.Option(
+        False,
+        "--preview",
+        help="With a TRACK: render no frames; write head.glb and preview.html, the browser viewer "
+        "playing the track (morphs and wrinkle maps at its weights, --fps).",
+    ),
 ) -> None:
     """Play a blendshape track, or the expression of a photo (--from-photo), on a face with
     composed ERI wrinkle maps. A track gives a video of geometry only | wrinkle maps |
-    ground truth with per-frame PSNR and ratio stability; a photo gives renders, the new
-    texture, the textured mesh (OBJ, GLB) and the weights it read."""
+    ground truth with per-frame PSNR and ratio stability (or, with --preview, a page that
+    plays it in the browser); a photo gives renders, the new texture, the textured mesh
+    (OBJ, GLB) and the weights it read."""
     if (track is None) == (from_photo is None):
         raise InputError("animate: give a TRACK.csv or --from-photo PHOTO (one of them)")
     if from_photo is None:
@@ -259,6 +320,8 @@ def animate(
                               ("--calibration", calibration)):  # fmt: skip
             if value is not None:
                 raise InputError(f"{option}: only with --from-photo")
+    elif preview:
+        raise InputError("--preview: only with a TRACK.csv (a photo's result is not a track)")
     else:
         from .from_photo import animate_photo, top_weights
 
@@ -278,6 +341,12 @@ def animate(
             f"eri3d animate: {from_photo.name} -> {Path(target).name}: {top_weights(doc['weights'])}{scored}; "
             f"wrote {len(doc['files'])} files to {Path(out).resolve()}"
         )
+        return
+    if preview:
+        written = preview_track(track, target, out, texture_size=texture_size, subdivisions=subdivisions, fps=fps,
+                                mode=mode)  # fmt: skip
+        say(f"eri3d animate --preview: {track.name} on {target}; open {(Path(out) / 'preview.html').resolve()} "
+            f"(wrote {len(written)} files)")  # fmt: skip
         return
     doc = animate_track(
         track, target, out, size=size, texture_size=texture_size, subdivisions=subdivisions, fps=fps, mode=mode

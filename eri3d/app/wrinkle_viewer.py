@@ -48,9 +48,23 @@ body { margin: 0; font: 13px/1.3 system-ui, sans-serif; display: flex; }
 """
 
 
-def wrinkle_viewer_html(glb: bytes, *, title: str = "eri3d wrinkle maps", sliders=SLIDERS) -> str:
-    """A self-contained HTML page (str) showing ``glb`` with blendshape sliders."""
+def wrinkle_viewer_html(glb: bytes, *, title: str = "eri3d wrinkle maps", sliders=SLIDERS, track=None) -> str:
+    """A self-contained HTML page (str) showing ``glb`` with blendshape sliders.
+
+    ``track``: optionally ``(timecodes, frames, fps)`` -- ``frames`` a list of
+    ``{blendshape: weight}`` (as :func:`eri3d.app.animate_cmd.read_track`) -- which the page
+    plays, looping, at ``fps`` frames per second: morph targets and wrinkle maps at each
+    frame's weights, drawn by the browser (``eri3d animate --preview``)."""
     cfg = {"glb": base64.b64encode(bytes(glb)).decode("ascii"), "sliders": list(sliders)}
+    if track is not None:
+        timecodes, frames, fps = track
+        names = sorted({n for f in frames for n in f})
+        cfg["track"] = {
+            "fps": float(fps),
+            "names": names,
+            "timecodes": [str(t) for t in timecodes],
+            "weights": [[round(float(f.get(n, 0.0)), 4) for n in names] for f in frames],
+        }
     js = (_WEB / "wrinkle_viewer.js").read_text(encoding="utf-8")
     return (
         "<!doctype html>\n<html><head><meta charset='utf-8'>"

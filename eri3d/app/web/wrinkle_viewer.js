@@ -2,7 +2,10 @@
 // and its ERI wrinkle maps driven live by the same sliders. Per fragment:
 //   albedo' = albedo * exp(sum_i s_i * logR_i),  logR decoded as extras.eri3d_wrinkle_maps says.
 // Exposes window.wmReady (first frame drawn), window.wmSet(name, weight) and window.wmMesh
-// (the loaded THREE.Mesh: its decoded morph attributes) for tests.
+// (the loaded THREE.Mesh: its decoded morph attributes) for tests. With cfg.track (eri3d
+// animate --preview) it plays a blendshape track, every name's weight set per frame at
+// cfg.track.fps, looping: window.wmFrame is the frame shown, window.wmPlay(bool) starts
+// and stops it, window.wmShowFrame(i) shows one frame (stopped).
 import * as THREE from 'three';
 import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
@@ -93,8 +96,36 @@ for (const b of cfg.sliders) {
 }
 document.getElementById('wm-on').addEventListener('change', (e) => { uniforms.wmOn.value = e.target.checked ? 1 : 0; });
 
+const track = cfg.track;
+let playing = !!track, trackStart = performance.now();
+window.wmFrame = -1;
+function showFrame(i) {
+  track.names.forEach((b, j) => {
+    weights[b] = track.weights[i][j];
+    const input = panel.querySelector(`input[data-b="${b}"]`);
+    if (input) { input.value = weights[b]; input.nextElementSibling.textContent = weights[b].toFixed(2); }
+  });
+  update();
+  window.wmFrame = i;
+  const out = document.getElementById('wm-frame');
+  out.textContent = `${i + 1}/${track.weights.length}`;
+  out.title = track.timecodes[i];
+}
+if (track) {
+  const row = document.createElement('label');
+  row.innerHTML = '<span>play track</span><input type="checkbox" id="wm-play" checked><output id="wm-frame"></output>';
+  panel.prepend(row);
+  window.wmPlay = (on) => { playing = on; document.getElementById('wm-play').checked = on; trackStart = performance.now() - Math.max(window.wmFrame, 0) * 1000 / track.fps; };
+  window.wmShowFrame = (i) => { window.wmPlay(false); showFrame(i); frames = 0; window.wmReady = false; };
+  document.getElementById('wm-play').addEventListener('change', (e) => window.wmPlay(e.target.checked));
+}
+
 let frames = 0;
 renderer.setAnimationLoop(() => {
+  if (track && playing) {
+    const i = Math.floor((performance.now() - trackStart) * track.fps / 1000) % track.weights.length;
+    if (i !== window.wmFrame) showFrame(i);
+  }
   renderer.render(scene, camera);
   if (++frames === 3) window.wmReady = true;
 });
