@@ -52,22 +52,33 @@ the outline: grazing points further out are hidden by their own cheek or chin in
 renders (measured at 256 px over the built-in identities and expressions)."""
 
 
-def _contour_vertex(p, normals, front, centre, angle, r_start):
+def _polar(p, front, centre):
+    """``(idx, r, phi)``: the ``front`` vertices' indices, radii and angles about ``centre``
+    (x, y) in the frontal projection, for :func:`_contour_vertex`'s rays (made once for all)."""
+    idx = np.flatnonzero(front)
+    v = p[idx, :2] - centre
+    return idx, np.linalg.norm(v, axis=1), np.arctan2(v[:, 1], v[:, 0])
+
+
+def _contour_vertex(p, normals, polar, angle, r_start):
     """The frontal occluding contour of the face along one ray of the frontal projection.
 
-    Walks outwards from ``centre`` (x, y) at ``angle`` (radians) in 2 mm steps of radius,
-    taking the front-most vertex of each step in a 3 degree wedge; past ``r_start`` it stops
-    where the surface turns away from the viewer (normal z < :data:`OUTLINE_NZ`: the side of
-    the head) or where the front-most surface drops back by more than 1 cm (the jaw over the
-    neck). Returns the last vertex before the stop.
+    Walks outwards from the centre of ``polar`` (:func:`_polar` of the front-facing skin) at
+    ``angle`` (radians) in 2 mm steps of radius, taking the front-most vertex of each step
+    in a 3 degree wedge; past ``r_start`` it stops where the surface turns away from the
+    viewer (normal z < :data:`OUTLINE_NZ`: the side of the head) or where the front-most
+    surface drops back by more than 1 cm (the jaw over the neck). Returns the last vertex
+    before the stop.
     """
-    v = p[:, :2] - centre
-    r, phi = np.linalg.norm(v, axis=1), np.arctan2(v[:, 1], v[:, 0])
-    wedge = np.flatnonzero(front & (np.abs(np.angle(np.exp(1j * (phi - angle)))) < np.radians(3.0)))
-    bins = np.floor(r[wedge] / 0.002).astype(int)
+    idx, radius, phi = polar
+    near = np.flatnonzero(np.abs((phi - angle + np.pi) % (2 * np.pi) - np.pi) < np.radians(3.5))  # a superset
+    inside = near[np.abs(np.angle(np.exp(1j * (phi[near] - angle)))) < np.radians(3.0)]  # the wedge test itself
+    wedge, rw = idx[inside], radius[inside]
+    r = dict(zip(wedge.tolist(), rw.tolist()))
+    bins = np.floor(rw / 0.002).astype(int)
     best = prev_z = None
     for b in np.unique(bins):
-        i = wedge[bins == b][np.argmax(p[wedge[bins == b], 2])]
+        i = int(wedge[bins == b][np.argmax(p[wedge[bins == b], 2])])
         if r[i] > r_start and (p[i, 2] < prev_z - 0.01 or normals[i, 2] < OUTLINE_NZ):
             break
         best, prev_z = i, p[i, 2]
@@ -90,9 +101,10 @@ def _jaw(model, top_y):
     normals = vertex_normals(p, lv.topology.weld[lv.topology.faces])
     skin = model.welded_part(2) == 0
     front = skin & (p[:, 2] > 0.0)
+    polar = _polar(p, front, np.array([0.0, -0.01]))
     trace = []
     for a in np.radians(np.arange(270.0, 420.0, 1.0)):
-        i = _contour_vertex(p, normals, front, np.array([0.0, -0.01]), a, r_start=0.035)
+        i = _contour_vertex(p, normals, polar, a, r_start=0.035)
         if i is None or p[i, 1] > top_y:
             break
         trace.append(i)
