@@ -154,7 +154,7 @@ def animate_track(
                 "region_pixels": int(region.sum()),
             }
 
-        t1 = time.perf_counter()
+        t1, c1 = time.perf_counter(), time.process_time()
         pool = ThreadPoolExecutor(max_workers=1)  # one worker: frames finish in order
         try:
             pending = None
@@ -183,7 +183,7 @@ def animate_track(
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
             writer.close()
-        render_s = time.perf_counter() - t1
+        render_s, render_cpu = time.perf_counter() - t1, time.process_time() - c1
         folder.adopt_staged()
         doc = {
             "track": str(track),
@@ -196,6 +196,7 @@ def animate_track(
             "subdivisions": subdivisions,
             "bake_seconds": bake_s,
             "render_fps": len(frames) / render_s,
+            "frame_cpu_seconds": render_cpu / len(frames),
             "compose_seconds_per_frame": compose_s / len(frames),
             "stability": {
                 "static_texels": int(static.sum()),

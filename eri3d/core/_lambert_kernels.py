@@ -70,8 +70,9 @@ def irradiance(
     ``r``, ``inv``: the triangles' barycentric transforms (:mod:`eri3d.core.raster`).
     ``to_light`` (L, 3) unit surface-to-light vectors of the directional lights and
     ``dir_rgb`` (L, 3) their ``intensity * color``; ``point_pos`` (P, 3), ``point_rgb``
-    (P, 3) the point lights; ``ambient`` (3,). Writes ``out`` (h, w, 3) float64, zeros
-    from the caller (numpy's allocation: huge pages, see :mod:`eri3d.core._ratio_kernels`)."""
+    (P, 3) the point lights; ``ambient`` (3,). Writes ``out`` (h, w, 3) float64 (or, when
+    it is (h, w, 1), the sum of the three channels), zeros from the caller (numpy's
+    allocation: huge pages, see :mod:`eri3d.core._ratio_kernels`)."""
     h, w = labels.shape
     want_p = point_pos.shape[0] > 0
     for y in prange(h):
@@ -81,9 +82,11 @@ def irradiance(
                 continue
             b0, b1, b2 = barycentric(t, x, y, r, inv)
             px, py, pz, nx, ny, nz = _surface(t, b0, b1, b2, faces, vertices, normals, want_p)
-            out[y, x, 0], out[y, x, 1], out[y, x, 2] = _irradiance(
-                px, py, pz, nx, ny, nz, to_light, dir_rgb, point_pos, point_rgb, ambient
-            )
+            e0, e1, e2 = _irradiance(px, py, pz, nx, ny, nz, to_light, dir_rgb, point_pos, point_rgb, ambient)
+            if out.shape[2] == 1:  # the channel sum, in the order of numpy's e.sum(axis=-1)
+                out[y, x, 0] = e0 + e1 + e2
+            else:
+                out[y, x, 0], out[y, x, 1], out[y, x, 2] = e0, e1, e2
 
 
 @njit(parallel=True, cache=True, nogil=True)

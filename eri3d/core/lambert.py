@@ -83,16 +83,19 @@ def _raster(labels, origin, inverse, n_faces: int):
     return lab, r, inv
 
 
-def raster_irradiance(labels, origin, inverse, faces, vertices, normals, lights: LightArrays) -> np.ndarray:
+def raster_irradiance(
+    labels, origin, inverse, faces, vertices, normals, lights: LightArrays, *, channel_sum: bool = False
+) -> np.ndarray:
     """(H, W, 3) float64 Lambert irradiance of the mesh (``faces`` (F, 3), ``vertices`` and
     ``normals`` (V, 3)) at every pixel of a raster: ``labels`` (H, W) int and the triangles'
     barycentric transforms ``origin`` (F, 2), ``inverse`` (F, 4) of
-    :func:`eri3d.core.raster.rasterize_labels`; 0 where ``labels < 0``."""
+    :func:`eri3d.core.raster.rasterize_labels`; 0 where ``labels < 0``. With
+    ``channel_sum``: (H, W), the sum of the three channels (``e.sum(axis=-1)`` to the bit)."""
     f, v, n = _mesh(faces, vertices, normals)
     lab, r, inv = _raster(labels, origin, inverse, len(f))
-    out = np.zeros(lab.shape + (3,))
+    out = np.zeros(lab.shape + (1 if channel_sum else 3,))
     _kernels.irradiance(lab, r, inv, f, v, n, *lights.args(), out)
-    return out
+    return out[..., 0] if channel_sum else out
 
 
 def raster_ratio(

@@ -44,11 +44,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..core.lambert import raster_irradiance
 from ..errors import InputError
 from ..faces.wrinkles import WRINKLES
 from ..geometry.mesh import TexturedMesh
 from ..render.lights import DirectionalLight, Light
-from .bake import bake_irradiance, lambert_irradiance
+from .bake import lambert_irradiance, light_arrays
 from .rasterize import UVMap, uv_rasterize
 
 __all__ = [
@@ -156,15 +157,20 @@ class WrinkleMaps:
 
 
 def _shading(mesh: TexturedMesh, uvmap: UVMap, lights, ambient) -> np.ndarray:
-    e = bake_irradiance(mesh, uvmap, lights, ambient)
-    return e[..., 0] + e[..., 1] + e[..., 2]  # = e.sum(axis=-1) to the bit, without numpy's slow short-axis reduce
+    """(N, N) float64: ``bake_irradiance(...).sum(axis=-1)``, summed in the bake's kernel."""
+    uvmap._check(mesh)
+    return raster_irradiance(
+        uvmap.face_id, uvmap.origin, uvmap.inverse, uvmap.faces, mesh.vertices, mesh.normals,
+        light_arrays(lights, ambient), channel_sum=True,
+    )  # fmt: skip
 
 
 def _log_ratio(num: np.ndarray, den: np.ndarray, covered: np.ndarray, dark: float = 1e-3):
     ok = covered & (den >= dark) & (num > 0)
-    out = np.zeros(num.shape, np.float64)
+    out, log_den = np.zeros(num.shape, np.float64), np.zeros(num.shape, np.float64)
     np.log(num, out=out, where=ok)
-    out[ok] -= np.log(den[ok])
+    np.log(den, out=log_den, where=ok)
+    np.subtract(out, log_den, out=out, where=ok)
     return out.astype(np.float32), ok
 
 
