@@ -1,7 +1,7 @@
 """Run every benchmark in scripts/ and print one table of ratios against baselines and goals.
 
 Each ``scripts/bench_*.py`` (bench_2d, bench_render, bench_texture, bench_wrinklemaps,
-bench_dataset, bench_usermesh, bench_autolandmarks, any later one) runs as a subprocess
+bench_dataset, bench_usermesh, bench_autolandmarks, bench_animate, any later one) runs as a subprocess
 with ``--json`` (and ``--repeats`` when given) and this checkout first on ``PYTHONPATH``;
 its JSON results (:mod:`benchlib`) become rows of one table: the value (a ratio against
 the baseline measured in the same run, or a plain measurement where there is none), the

@@ -5,9 +5,10 @@
    same 52 arrays (the faster of ``np.dot`` and an in-place ``acc += w_i * L_i`` loop).
    Goal <= 1.5x. Median of ``--repeats`` interleaved runs.
 2. ``eri3d animate`` at 512 px (level 2, 1024^2 maps) on the sample track's first
-   ``--frames`` frames: frames per second of the render loop (three renders and two
-   meshes per frame: geometry only, wrinkle maps, ground truth), the compose cost per
-   frame, and the one-off bake.
+   ``--frames`` frames: frames per second of the render loop (two renders and two meshes
+   per frame: the smooth surface, whose one render makes the geometry-only and the
+   wrinkle-map panels, and the ground truth), the compose cost per frame, and the one-off
+   bake. Not run by default: ``scripts/bench_animate.py`` measures animate for issue 20.
 3. The ``eri3d wrinklemaps`` GLB (diego, maps baked as the command does: 1024^2, level 2)
    at mesh levels ``--glb-levels``: bytes with sparse morph targets vs all dense, the
    fraction of vertices each target stores (POSITION changed, NORMAL changed, the union
@@ -141,7 +142,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5, help="repeats per timing (median); default 5")
     ap.add_argument("--frames", type=int, default=6)
-    ap.add_argument("--parts", default="compose,animate,glb", help="which of compose,animate,glb to run")
+    ap.add_argument("--parts", default="compose,glb", help="which of compose,animate,glb to run (default compose,glb)")
     ap.add_argument("--glb-levels", default="0,1,2", help="GLB mesh levels for part 3")
     ap.add_argument("--json", action="store_true", help="print the results as JSON on stdout (table on stderr)")
     args = ap.parse_args()
