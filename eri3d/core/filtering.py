@@ -5,12 +5,14 @@ The paper's remedy: per pixel, the normalised cross-correlation ``c`` of A and A
 window; weight ``1 - c``; then smooth the ERI little where the weight is high (A and A'
 differ: the expression's creases live there) and strongly where it is low.
 
-Cost. Every window sum is a box filter (``cv2.boxFilter``: running sums, O(1) per pixel
-whatever the window), and each Gaussian is approximated by three box filters (Wells
-1986; widths chosen as in Kovesi 2010 so the variance matches ``sigma**2`` to within
-the rounding of odd integer widths). So neither the NCC window nor the Gaussian sigma
-changes the cost; ``scripts/bench_2d.py`` measures it. Gaussians of sigma <= 2 px are
-exact (at most 13 taps, bounded cost), where boxes would be too coarse.
+Cost. Every window sum is a running sum, O(1) per pixel whatever the window: the NCC's
+five (luma, its square, the product) in one compiled pass that stores nothing of image
+size (:mod:`eri3d.core._filter_kernels`; it agrees with box filters of the same sums to
+one float32 ulp), and each Gaussian is approximated by three box filters
+(``cv2.boxFilter``; Wells 1986; widths chosen as in Kovesi 2010 so the variance matches
+``sigma**2`` to within the rounding of odd integer widths). So neither the NCC window nor
+the Gaussian sigma changes the cost; ``scripts/bench_2d.py`` measures it. Gaussians of
+sigma <= 2 px are exact (at most 13 taps, bounded cost), where boxes would be too coarse.
 """
 
 from __future__ import annotations

@@ -17,6 +17,12 @@ Visibility: Eq. (1) has no shadow term and neither has this bake by default. Wit
 against the mesh itself (trimesh's ray module; one ray per texel and light, offset along
 the normal by ``SHADOW_OFFSET``), so self-shadowing is included; the ambient term is never
 shadowed.
+
+Cost. Without shadows a bake is one compiled pass over the UV raster
+(:mod:`eri3d.core.lambert`): each texel's barycentrics, position, normal, both meshes'
+irradiance and their ratio in float64 registers, the float32 ratio written; it equals the
+array evaluation (:func:`lambert_irradiance` on the interpolated positions and normals)
+to the bit, and holds nothing of size (N, N, 3). ``scripts/bench_texture.py`` measures it.
 """
 
 from __future__ import annotations
