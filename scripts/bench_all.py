@@ -1,7 +1,7 @@
 """Run every benchmark in scripts/ and print one table of ratios against baselines and goals.
 
 Each ``scripts/bench_*.py`` (bench_2d, bench_render, bench_texture, bench_wrinklemaps,
-bench_dataset, bench_usermesh, bench_autolandmarks, any later one) runs as a subprocess
+bench_dataset, bench_usermesh, bench_autolandmarks, bench_animate, any later one) runs as a subprocess
 with ``--json`` (and ``--repeats`` when given) and this checkout first on ``PYTHONPATH``;
 its JSON results (:mod:`benchlib`) become rows of one table: the value (a ratio against
 the baseline measured in the same run, or a plain measurement where there is none), the
@@ -61,7 +61,8 @@ def table(runs: list[dict]) -> str:
     rows = []
     for r in runs:
         for e in r.get("results", []):
-            value = f"{e['value']:.2f}{e['unit']}" if e["unit"] == "x" else f"{e['value']:.2f} {e['unit']}"
+            v = f"{e['value']:.2f}" if e["value"] == 0 or abs(e["value"]) >= 0.01 else f"{e['value']:.1e}"
+            value = f"{v}{e['unit']}" if e["unit"] == "x" else f"{v} {e['unit']}".rstrip()
             met = "-" if e["met"] is None else ("yes" if e["met"] else "NO")
             rows.append((f"{r['script'].removesuffix('.py')}: {e['name']}", value, e["baseline"] or "-",
                          e["goal"] or "-", met))  # fmt: skip

@@ -33,7 +33,7 @@ from .. import __version__
 from ..errors import InputError
 from ..faces.presets import EXPRESSIONS, IDENTITIES
 from ..io.outputs import OutputFolder
-from .cli import app, detail, guarded, say
+from .commands import app, detail, guarded, say
 
 __all__ = ["ADDON_MODULE", "addon_zip", "map_mesh_file", "SOURCES", "MAPPABLE_EXPRESSIONS", "FRAMES", "USES"]
 

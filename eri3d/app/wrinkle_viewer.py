@@ -110,10 +110,15 @@ def grouped(names) -> list[tuple[str, list[str]]]:
     return rows + ([("other", other)] if other else [])
 
 
-def _sliders_html(names, creasing: set[str]) -> str:
+def _sliders_html(names, creasing: set[str], track: bool = False) -> str:
+    play = (
+        '<label><input type="checkbox" id="wm-play" checked> play track <output id="wm-frame"></output></label>'
+        if track
+        else ""
+    )
     parts = [
         '<div class="wm-top"><label><input type="checkbox" id="wm-on" checked> wrinkle maps</label>'
-        '<button type="button" id="wm-reset">reset</button></div>'
+        f'<button type="button" id="wm-reset">reset</button>{play}</div>'
     ]
     for group, members in grouped(names):
         rows = "".join(
@@ -133,13 +138,28 @@ def wrinkle_viewer_html(
     title: str = "eri3d wrinkle maps",
     back: tuple[str, str] | None = None,
     sliders=None,
+    track=None,
 ) -> str:
     """A self-contained HTML page (str) showing ``glb`` with a slider per blendshape
     (default: every morph target of the GLB, grouped by :data:`GROUPS`); ``back`` is an
-    optional (href, text) link shown under the heading (the report the page belongs to)."""
+    optional (href, text) link shown under the heading (the report the page belongs to).
+
+    ``track``: optionally ``(timecodes, frames, fps)`` -- ``frames`` a list of
+    ``{blendshape: weight}`` (as :func:`eri3d.app.animate_cmd.read_track`) -- which the page
+    plays, looping, at ``fps`` frames per second: morph targets and wrinkle maps at each
+    frame's weights, drawn by the browser (``eri3d animate --preview``)."""
     names, creasing = glb_names(glb)
     names = list(sliders) if sliders is not None else names
     cfg = {"glb": packed(glb), "encoding": "gzip+base64"}
+    if track is not None:
+        timecodes, frames, fps = track
+        played = sorted({n for f in frames for n in f})
+        cfg["track"] = {
+            "fps": float(fps),
+            "names": played,
+            "timecodes": [str(t) for t in timecodes],
+            "weights": [[round(float(f.get(n, 0.0)), 4) for n in played] for f in frames],
+        }
     js = (_WEB / "wrinkle_viewer.js").read_text(encoding="utf-8")
     link = f' <a href="{html.escape(back[0], quote=True)}">&larr; {html.escape(back[1])}</a>' if back else ""
     about = (
@@ -154,7 +174,7 @@ def wrinkle_viewer_html(
         f"<script>{_FAIL_JS % (LOAD_TIMEOUT_S, LOAD_TIMEOUT_S)}</script>\n{viewer_head_html()}"
         '</head><body data-state="loading">\n'
         f"<header><h1>{html.escape(title)}</h1>{about}</header>\n"
-        f'<div id="wm-main"><aside id="wm-sliders">{_sliders_html(names, creasing)}</aside>\n'
+        f'<div id="wm-main"><aside id="wm-sliders">{_sliders_html(names, creasing, track is not None)}</aside>\n'
         '<div id="wm-canvas"><p id="wm-status">loading the 3D view &hellip;</p></div></div>\n'
         "<noscript><p>The 3D view needs JavaScript.</p></noscript>\n"
         f'<script type="application/json" id="wm-data">{_script_json(cfg)}</script>\n'

@@ -6,6 +6,9 @@
 // For tests: window.wmReady (the last change is on screen), window.wmReadyMs (ms from
 // navigation start to the first picture), window.wmSet(name, weight), window.wmMesh (the
 // loaded THREE.Mesh: its decoded morph attributes).
+// With cfg.track (eri3d animate --preview) it plays a blendshape track, every name's
+// weight set per frame at cfg.track.fps, looping: window.wmFrame is the frame shown,
+// window.wmPlay(bool) starts and stops it, window.wmShowFrame(i) shows one frame (stopped).
 import * as THREE from 'three';
 import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
@@ -160,7 +163,42 @@ async function main() {
     update();
     draw();
   };
+  if (cfg.track) playTrack(cfg.track, weights, inputs, show, update, draw);
   resize();
+}
+
+function playTrack(track, weights, inputs, show, update, draw) {
+  const out = document.getElementById('wm-frame');
+  const box = document.getElementById('wm-play');
+  let playing = false, start = performance.now();
+  window.wmFrame = -1;
+  function showFrame(i) {
+    track.names.forEach((b, j) => {
+      weights[b] = track.weights[i][j];
+      const input = inputs.find((x) => x.dataset.b === b);
+      if (input) { input.value = weights[b]; show(input); }
+    });
+    update();
+    window.wmFrame = i;
+    out.textContent = `${i + 1}/${track.weights.length}`;
+    out.title = track.timecodes[i];
+    draw();
+  }
+  function tick() {
+    if (!playing) return;
+    const i = Math.floor((performance.now() - start) * track.fps / 1000) % track.weights.length;
+    if (i !== window.wmFrame) showFrame(i);
+    requestAnimationFrame(tick);
+  }
+  window.wmPlay = (on) => {
+    const was = playing;
+    playing = on; box.checked = on;
+    start = performance.now() - Math.max(window.wmFrame, 0) * 1000 / track.fps;
+    if (on && !was) requestAnimationFrame(tick);
+  };
+  window.wmShowFrame = (i) => { window.wmPlay(false); showFrame(i); };
+  box.addEventListener('change', () => window.wmPlay(box.checked));
+  window.wmPlay(true);
 }
 
 main().catch((e) => window.wmFail(e));
