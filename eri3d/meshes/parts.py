@@ -8,8 +8,8 @@ parts are left out of the fit and its bounds and move with what carries them
 
 1. **Pieces.** Connected pieces of the triangles, vertices joined where the file has one
    vertex (``join``: the OBJ ``v`` index of each loaded vertex, so UV seams do not cut)
-   or, without ``join`` (glTF splits its vertices at seams itself), where two vertices of
-   one material share a position. Parts that merely touch (lashes on a lid) stay apart.
+   and where two vertices of one material share a position (glTF, and exporters that
+   split ``v`` lines at seams). Parts that merely touch (lashes on a lid) stay apart.
 2. **Names.** A piece whose material (or group) names say what it is takes that role
    (:data:`ROLE_WORDS`, checked in order, case-insensitive): lashes, hair, brows, tear
    and occlusion shells -> ``follow``; eyes, iris, sclera, cornea, teeth, gums, tongue ->
@@ -112,18 +112,22 @@ def parse_part_overrides(text: str | None, name: str = "--parts") -> dict[str, s
 
 
 def _joined_pieces(vertices, faces, join, face_material) -> np.ndarray:
-    """(V,) piece label: triangles, plus one node per ``join`` id, plus one node per
-    (position, material) pair."""
+    """(V,) piece label: triangles, vertices of one ``join`` id, and vertices of one material
+    at one position (glTF and some OBJ exporters split vertices at UV seams into separate
+    ``v`` lines; so do meshes made in memory)."""
     v = np.asarray(vertices)
     f = np.asarray(faces, np.int64)
     n = len(v)
     vertex_material = np.full(n, -1, np.int64)
     if face_material is not None:
         vertex_material[f.reshape(-1)] = np.repeat(np.asarray(face_material, np.int64), 3)
-    key = np.c_[v, vertex_material] if join is None else np.asarray(join, np.int64)[:, None]
-    _, first, ids = np.unique(key, axis=0, return_index=True, return_inverse=True)
-    rep = first[ids.reshape(-1)]
-    return components(np.concatenate([f, np.c_[np.arange(n), rep, rep]]), n)
+    edges = [f]
+    keys = [np.c_[v, vertex_material]] + ([] if join is None else [np.asarray(join, np.int64)[:, None]])
+    for key in keys:
+        _, first, ids = np.unique(key, axis=0, return_index=True, return_inverse=True)
+        rep = first[ids.reshape(-1)]
+        edges.append(np.c_[np.arange(n), rep, rep])
+    return components(np.concatenate(edges), n)
 
 
 def _matches(names: list[str]) -> tuple[str, str] | None:
