@@ -191,7 +191,7 @@ def test_mirrored_points_of_b_give_a_warning_and_still_exit_0(tmp_path):
 def test_a_huge_image_is_refused_from_its_header_before_any_work(inputs, tmp_path, monkeypatch):
     """A 12000 x 12000 PNG (under Pillow's bomb limit) once ran minutes at 18.8 GB. With
     16 GB available it is refused at once, naming the file, the need and the override."""
-    monkeypatch.setattr("eri3d.app.cli.available_memory", lambda: 16 * 10**9)
+    monkeypatch.setattr("eri3d.app.map2d_cmd.available_memory", lambda: 16 * 10**9)
     inputs["b"] = png_header(tmp_path / "huge.png", 12000, 12000)
     result = CliRunner().invoke(app, argv(inputs, tmp_path / "out"))
     assert result.exit_code == 2
@@ -205,15 +205,15 @@ def test_inputs_are_refused_exactly_when_the_estimate_exceeds_available_memory(i
     """The refusal threshold is MAPPING_BYTES_PER_PIXEL x the largest input's pixels: just
     enough memory maps, a byte less is refused."""
     need = MAPPING_BYTES_PER_PIXEL * SIZE * SIZE
-    monkeypatch.setattr("eri3d.app.cli.available_memory", lambda: need - 1)
+    monkeypatch.setattr("eri3d.app.map2d_cmd.available_memory", lambda: need - 1)
     refused = CliRunner().invoke(app, argv(inputs, tmp_path / "out"))
     assert refused.exit_code == 2 and "--max-pixels 4096 to try anyway" in refused.output
-    monkeypatch.setattr("eri3d.app.cli.available_memory", lambda: need)
+    monkeypatch.setattr("eri3d.app.map2d_cmd.available_memory", lambda: need)
     assert CliRunner().invoke(app, argv(inputs, tmp_path / "out")).exit_code == 0
 
 
 def test_max_pixels_overrides_the_memory_check_both_ways(inputs, tmp_path, monkeypatch):
-    monkeypatch.setattr("eri3d.app.cli.available_memory", lambda: 1000)  # far too little
+    monkeypatch.setattr("eri3d.app.map2d_cmd.available_memory", lambda: 1000)  # far too little
     result = CliRunner().invoke(app, argv(inputs, tmp_path / "out", "--max-pixels", str(SIZE * SIZE)))
     assert result.exit_code == 0, result.output
     result = CliRunner().invoke(app, argv(inputs, tmp_path / "out2", "--max-pixels", "4095"))

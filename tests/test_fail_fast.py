@@ -24,7 +24,7 @@ _WORK = [  # (module, name): the first expensive step of each command
     ("eri3d.app.map3d", "map_builtin"),
     ("eri3d.app.map3d", "shared_renderer"),
     ("eri3d.meshes.unwrap", "prepare_user_mesh"),
-    ("eri3d.app.cli", "map_expression"),
+    ("eri3d.app.map2d_cmd", "map_expression"),
     ("eri3d.app.render_cmd", "shared_renderer"),
     ("eri3d.app.demo", "run_demo"),
     ("eri3d.validate.checks", "run_checks"),

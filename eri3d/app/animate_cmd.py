@@ -46,10 +46,9 @@ from ..render.scene import Scene, front_camera
 from ..texture.rasterize import MAX_SIZE as MAX_TEXTURE_SIZE
 from ..texture.sampling import sample_texture
 from ..texture.wrinklemaps import CANONICAL_AMBIENT, CANONICAL_RIG, bake_wrinkle_maps, compose
-from .commands import app, check_choice, check_range, guarded, say
+from .commands import MAX_RENDER_SIDE, check_choice, check_range, guarded, say
 from .from_photo import psnr_or_none
 from .progress import Progress
-from .render_cmd import MAX_RENDER_SIDE
 
 COMPOSE_MODES = ("product", "saturating")
 
@@ -286,7 +285,6 @@ def preview_track(
     return [p.name for p in folder.commit()]
 
 
-@app.command("animate")
 @guarded
 def animate(
     track: Path = typer.Argument(
@@ -391,7 +389,6 @@ def animate(
     )
 
 
-@app.command("wrinklemaps")
 @guarded
 def wrinklemaps(
     target: str = typer.Option("diego", "--target", help=f"The face to bake for: {', '.join(IDENTITIES)}."),

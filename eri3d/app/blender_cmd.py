@@ -15,7 +15,7 @@
 --landmarks FILE`` computes (:func:`eri3d.meshes.map_to_user_mesh` on the file, the ERI
 baked under :func:`~eri3d.render.scene.default_scene`'s lights), without its renders
 (so that it needs no OpenGL inside Blender), writing map3d's files with map3d's own writer
-(:func:`eri3d.app.map3d.write_user_outputs`: one texture per texture set and UDIM tile).
+(:func:`eri3d.app.outputs3d.write_user_outputs`: one texture per texture set and UDIM tile).
 """
 
 from __future__ import annotations
@@ -33,19 +33,12 @@ from .. import __version__
 from ..errors import InputError
 from ..faces.presets import EXPRESSIONS, IDENTITIES
 from ..io.outputs import OutputFolder
-from .commands import app, detail, guarded, say
+from .commands import detail, guarded, say
 
 __all__ = ["ADDON_MODULE", "addon_zip", "map_mesh_file", "SOURCES", "MAPPABLE_EXPRESSIONS", "FRAMES", "USES"]
 
-blender_app = typer.Typer(
-    name="blender",
-    help="eri3d in Blender: the wrinkle maps as a .blend (needs pip install 'eri3d[blender]'), and the add-on.",
-    no_args_is_help=True,
-    add_completion=False,
-    pretty_exceptions_enable=False,
-    rich_markup_mode=None,
-)
-app.add_typer(blender_app, name="blender")
+HELP = "eri3d in Blender: the wrinkle maps as a .blend (needs pip install 'eri3d[blender]'), and the add-on."
+"""``eri3d blender --help``'s text (the group is assembled in :mod:`eri3d.app.cli`)."""
 
 ADDON_MODULE = "eri3d_blender"
 """The add-on's module (folder) name inside the zip."""
@@ -77,7 +70,7 @@ def map_mesh_file(
     mesh_path : path-like          ``.obj``, ``.glb``, ``.gltf`` or ``.ply``.
     landmarks : path-like or "auto"  its iBUG-68 landmarks (``eri3d map3d --landmarks``).
     out : path-like                 output folder: what map3d writes for a mesh
-        (:func:`eri3d.app.map3d.write_user_outputs`: ``texture<suffix>.png`` per texture
+        (:func:`eri3d.app.outputs3d.write_user_outputs`: ``texture<suffix>.png`` per texture
         set and UDIM tile, ``texture_linear.npz``, ``eri...``, ``B_prime...``) and
         ``mapping.json`` (the fit and the texture files per material).
     source, expression, use, texture_size, subdivisions, frames : as ``eri3d map3d``'s options.
@@ -97,7 +90,7 @@ def map_mesh_file(
     from ..meshes.transfer import map_to_user_mesh
     from ..meshes.unwrap import prepare_user_mesh
     from ..render.scene import default_scene
-    from .map3d import auto_landmarks, read_target, write_user_outputs
+    from .outputs3d import auto_landmarks, read_target, write_user_outputs
 
     mesh_path = Path(mesh_path)
     for name, value, valid in (
@@ -203,7 +196,6 @@ def addon_zip() -> bytes:
     return buf.getvalue()
 
 
-@blender_app.command("addon")
 @guarded
 def addon(
     out: Path = typer.Option(
@@ -218,7 +210,6 @@ def addon(
     say(f"eri3d blender addon: wrote {written[0].resolve()}")
 
 
-@blender_app.command("wrinklemaps")
 @guarded
 def wrinklemaps(
     target: str = typer.Option("diego", "--target", help=f"The face to bake for: {', '.join(IDENTITIES)}."),

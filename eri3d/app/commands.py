@@ -1,16 +1,21 @@
-"""What every ``eri3d`` command shares: the command group :data:`app` the commands register
-on, :func:`guarded` (bad input -> one line and exit status 2, Ctrl-C -> 130), the verbosity
-(:func:`say`, :func:`detail`, :func:`warn`) and the option checks run before any work.
+"""What every ``eri3d`` command shares: :func:`guarded` (bad input -> one line and exit
+status 2, Ctrl-C -> 130), the verbosity (:func:`say`, :func:`detail`, :func:`warn`,
+:func:`show_table`), the option checks run before any work, and the pieces
+:mod:`eri3d.app.cli` assembles the command line from (:class:`OneLineUsageErrors`,
+:func:`global_options`).
 
-This module imports no command, so a command module (``map3d``, ``animate_cmd``, ...) and
-the library code it uses can be imported in any order; :mod:`eri3d.app.cli` imports them
-all, which registers them on :data:`app`.
+A command module (``map3d``, ``animate_cmd``, ...) imports this module, never
+:mod:`eri3d.app.cli`: it defines its command as a plain function wrapped by
+:func:`guarded`, and :mod:`eri3d.app.cli` registers it in its list of commands. This module
+imports no command, so command modules and the library code they use can be imported in
+any order.
 """
 
 from __future__ import annotations
 
 import functools
 import sys
+from enum import Enum
 
 import typer
 import typer.core
@@ -22,6 +27,10 @@ from ..errors import InputError, RenderingUnavailableError
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
 EXIT_UNAVAILABLE = 1
+
+MAX_RENDER_SIDE = 4096
+"""Largest framebuffer side of a command that renders (``--size`` times ``--supersample``): the float render targets
+take about 80 bytes per pixel, 1.3 GB at 4096 x 4096."""
 
 QUIET, NORMAL, VERBOSE = 0, 1, 2
 verbosity = NORMAL
@@ -61,7 +70,7 @@ _click_errors = (getattr(typer.core, "_click", None) or typer.core.click).except
 the click package."""
 
 
-class _OneLineUsageErrors(TyperGroup):
+class OneLineUsageErrors(TyperGroup):
     """The command group: a usage error (an unknown option, a value of the wrong type or out
     of range) ends with eri3d's one line, ``eri3d: error: <what> (see eri3d CMD --help)``
     and exit status 2, like bad input does, instead of click's usage block."""
@@ -88,25 +97,13 @@ class _OneLineUsageErrors(TyperGroup):
         sys.exit(code if isinstance(code, int) else 0)
 
 
-app = typer.Typer(
-    name="eri3d",
-    cls=_OneLineUsageErrors,
-    help="Expression ratio images (Liu, Shan, Zhang, SIGGRAPH 2001) in 2D and 3D.",
-    no_args_is_help=True,
-    add_completion=False,
-    pretty_exceptions_enable=False,
-    rich_markup_mode=None,
-)
-
-
 def _version(value: bool) -> None:
     if value:
         typer.echo(f"eri3d {__version__}")
         raise typer.Exit()
 
 
-@app.callback()
-def _main(
+def global_options(
     version: bool = typer.Option(
         False, "--version", callback=_version, is_eager=True, help="Print the version and exit."
     ),
@@ -159,3 +156,12 @@ def check_choice(option: str, value: str, choices) -> None:
     """Refuse (InputError naming ``option``) a ``value`` not in ``choices``."""
     if value not in choices:
         raise InputError(f"{option}: {value!r}; expected one of {', '.join(map(repr, choices))}")
+
+
+class RatioMode(str, Enum):
+    """``--mode`` of the 2D mapping (``map2d``, ``demo``): :func:`eri3d.image.mapping.map_expression`'s ``mode``."""
+
+    luma = "luma"
+    yuv = "yuv"
+    rgb = "rgb"
+    single = "single"

@@ -16,7 +16,7 @@ import typer
 
 from ..io.assets import example_dir
 from ..io.outputs import OutputFolder
-from .commands import app, guarded, say
+from .commands import guarded, say
 
 
 def example_files() -> list[Path]:
@@ -34,7 +34,6 @@ def try_commands(folder: Path) -> list[str]:
     ]
 
 
-@app.command("examples")
 @guarded
 def examples(
     out: Path = typer.Argument(Path("eri3d-examples"), help="Folder to copy the example inputs into (created)."),

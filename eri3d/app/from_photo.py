@@ -55,10 +55,17 @@ from ..render.scene import Scene, front_camera
 from ..texture.bake import TextureRatio
 from ..texture.rasterize import MAX_SIZE as MAX_TEXTURE_SIZE
 from ..texture.wrinklemaps import CANONICAL_AMBIENT, CANONICAL_RIG, bake_wrinkle_maps, compose, creasing_blendshapes
-from .commands import check_choice, check_range, detail
-from .map3d import AUTO, VIEWS, _write_common, auto_landmarks, read_target, renders_figure, write_user_outputs
+from .commands import MAX_RENDER_SIDE, check_choice, check_range, detail
+from .outputs3d import (
+    AUTO,
+    VIEWS,
+    auto_landmarks,
+    read_target,
+    renders_figure,
+    write_builtin_outputs,
+    write_user_outputs,
+)
 from .progress import Progress
-from .render_cmd import MAX_RENDER_SIDE
 
 MAX_PHOTO_PIXELS = 40_000_000
 """Photos larger than this are refused from their header (the detector works at 256 px)."""
@@ -235,7 +242,7 @@ def psnr_or_none(a, b, mask) -> float | None:
 
 
 @dataclass(frozen=True, eq=False)
-class _Result:  # what map3d's _write_common writes
+class _Result:  # what write_builtin_outputs writes
     texture: np.ndarray
     eri: TextureRatio
     mesh: TexturedMesh
@@ -372,7 +379,7 @@ def _onto_builtin(folder, model, expr, target, size, texture_size, subdivisions,
     ratio, active = wrinkle_ratio(model, target, w, size=texture_size, subdivisions=subdivisions, mode=mode)
     albedo = skin_albedo(model.identity_tone(target), size=texture_size, model=model)
     rows, picture, mesh = wrinkle_panels(model, target, w, albedo, ratio.ratio, size=size, subdivisions=subdivisions)
-    _write_common(folder, _Result(mesh.texture, ratio, mesh))
+    write_builtin_outputs(folder, _Result(mesh.texture, ratio, mesh))
     title = f"the photo's expression on {target}: composed wrinkle maps"
     renders = wrinkle_renders(picture, size)
     fig = renders_figure(

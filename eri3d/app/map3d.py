@@ -53,23 +53,17 @@ or where xatlas made a fresh one, and why.
 
 from __future__ import annotations
 
-import io
 import json
-import warnings
 from pathlib import Path
 
 import numpy as np
 import typer
 
-from ..core.ratio import ratio_to_display
-from ..errors import InputWarning
 from ..faces.model import load_face_model
 from ..faces.presets import EXPRESSIONS, IDENTITIES
 from ..faces.regions import pixel_region, region_vertices
-from ..io import figures
 from ..io.images import encode_png
-from ..io.meshfiles import MESH_FORMATS, read_mesh, write_glb, write_obj
-from ..io.meshwrite import write_like_source
+from ..io.meshfiles import MESH_FORMATS
 from ..io.outputs import OutputFolder
 from ..io.pointfiles import load_mesh_landmarks, load_model_side
 from ..render.renderer import shared_renderer
@@ -77,21 +71,22 @@ from ..render.scene import Scene, default_scene, front_camera
 from ..texture.builtin import map_builtin
 from ..texture.rasterize import MAX_SIZE as MAX_TEXTURE_SIZE
 from ..validate.scoring import compare_to_truth
-from .commands import app, check_range, detail, guarded, say, warn
+from .commands import MAX_RENDER_SIDE, check_range, detail, guarded, say
+from .outputs3d import (
+    AUTO,
+    VIEWS,
+    auto_landmarks,
+    read_target,
+    renders_figure,
+    tile_suffixes,
+    write_builtin_outputs,
+    write_user_outputs,
+)
 from .progress import Progress
-from .render_cmd import MAX_RENDER_SIDE
 
-VIEWS = {"front": 0.0, "three_quarter": 35.0}
 FRAMES = ("local", "global")
-AUTO = "auto"
 MODEL_SIDE_DETECTED = "the detector's points on the template (offsets cancelled)"
 MODEL_SIDE_VERTICES = "the model's landmark vertices"
-
-
-def _npz(**arrays) -> bytes:
-    buf = io.BytesIO()
-    np.savez(buf, **arrays)
-    return buf.getvalue()
 
 
 def _render_views(result, model, expression, size: int, subdivisions: int, supersample: int):
@@ -115,29 +110,6 @@ def _render_views(result, model, expression, size: int, subdivisions: int, super
     return rows, renders
 
 
-def renders_figure(result, renders: dict, *, title: str, user_mesh: bool = False, kind_titles=None, eri_title=None):
-    """``renders.png``: the ERI and B's new texture in UV (cropped to the face: the built-in
-    layout's face chart, or where a user's ratio departs from 1) beside the titled front and
-    3/4 renders (:func:`eri3d.app.report.texture_figure`)."""
-    from ..core.color import linear_to_srgb
-    from .report import KIND_TITLES, ratio_box, texture_figure
-
-    eri = result.eri.ratio
-    kw = {"box": ratio_box(eri, result.eri.valid), "covered": result.eri.valid} if user_mesh else {}
-    kw["kind_titles"] = kind_titles or KIND_TITLES
-    lit = "lit texture" if getattr(result, "unlit", False) else "albedo"
-    return texture_figure(
-        eri,
-        linear_to_srgb(np.clip(result.texture, 0.0, 1.0)),
-        renders,
-        title=title,
-        eri_title=eri_title or ("ERI" if getattr(result, "unlit", False) else "detail ERI") + " (UV, face)",
-        texture_title=f"B's {lit} × ERI (UV)",
-        **kw,
-    ).image
-
-
-@app.command("map3d")
 @guarded
 def map3d(
     source: str = typer.Option(
@@ -318,7 +290,7 @@ def map3d(
             )
             detail(f"mapped {source}'s {expression} onto {target} ({use}, {texture_size}^2 texture); writing files")
             progress.begin("writing the texture, the ERI and the meshes")
-            _write_common(folder, result)
+            write_builtin_outputs(folder, result)
             detail(f"rendering the front and 3/4 views at {size} px")
             progress.begin(f"rendering the front and 3/4 views at {size} px")
             rows, renders = _render_views(result, model, expression, size, subdivisions, supersample=3)
@@ -336,78 +308,6 @@ def map3d(
         f"PSNR {front['psnr_geometric']:.2f} dB geometry only -> {front['psnr_eri']:.2f} dB with the ERI; "
         f"wrote {len(written)} files to {Path(out).resolve()}"
     )
-
-
-def _write_common(folder: OutputFolder, result) -> None:
-    folder.write_png("texture.png", result.texture, bits=16)
-    folder.write_bytes("texture_linear.npz", _npz(texture=result.texture))
-    folder.write_png("eri.png", ratio_to_display(result.eri.ratio), linear=False)
-    folder.write_bytes("eri.npz", _npz(ratio=result.eri.ratio, valid=result.eri.valid))
-    write_obj(folder.stage_dir() / "B_prime.obj", result.mesh, texture_bits=8)
-    write_glb(folder.stage_dir() / "B_prime.glb", result.mesh)
-    folder.adopt_staged()
-
-
-def tile_suffixes(user) -> list[str]:
-    """Per block of ``user``'s atlas, the suffix of its output files (module docstring):
-    ``<label>.<tile>`` for a UDIM layout, ``<label>`` otherwise ("" for one plain texture)."""
-    layout = user.layout
-    return [layout.groups[b.set].label + (f".{b.tile}" if layout.udim else "") for b in layout.blocks]
-
-
-def write_user_outputs(folder: OutputFolder, result) -> None:
-    """The texture, ERI and B' files of a user's mesh, in the file's own layout and tiles."""
-    user = result.user
-    layout = user.layout
-    names = tile_suffixes(user)
-    textures = layout.split(result.texture)
-    ratios, valids = layout.split(result.eri.ratio), layout.split(result.eri.valid)
-    for suffix, tex, ratio in zip(names, textures, ratios):
-        folder.write_png(f"texture{suffix}.png", tex, bits=16)
-        folder.write_png(f"eri{suffix}.png", ratio_to_display(ratio), linear=False)
-    folder.write_bytes("texture_linear.npz", _npz(**{f"texture{n}": t for n, t in zip(names, textures)}))
-    arrays = {f"ratio{n}": r for n, r in zip(names, ratios)} | {f"valid{n}": v for n, v in zip(names, valids)}
-    folder.write_bytes("eri.npz", _npz(**arrays))
-    stage = folder.stage_dir()
-    positions = user.file_positions(result.mesh.vertices)
-    kwargs = {"corner_uv": user.corner_uv(), "textures": user.tile_textures(result.texture)}
-    write_like_source(stage / "B_prime.obj", user.source, positions, texture_bits=8, **kwargs)
-    write_like_source(stage / "B_prime.glb", user.source, positions, **kwargs)
-    source = user.source.source
-    if source is not None and source.suffix.lower() == ".ply" and len(layout.blocks) == 1:
-        write_like_source(stage / "B_prime.ply", user.source, positions, texture_bits=8, **kwargs)
-    folder.adopt_staged()
-
-
-def read_target(target: Path):
-    """``read_mesh(target)``, its warnings (a missing MTL or texture) shown on the command line."""
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", InputWarning)
-        data = read_mesh(target)
-    for w in caught:
-        if issubclass(w.category, InputWarning):
-            warn(str(w.message))
-        else:
-            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-    return data
-
-
-def auto_landmarks(folder: OutputFolder, model, mesh, target: Path):
-    """Find ``mesh``'s landmarks on a front render, with the model side detected the same
-    way (offsets cancelled); stage ``landmarks_auto.json`` and ``.png``. Returns (the
-    :class:`~eri3d.meshes.autolandmarks.MeshLandmarks`, its landmarks, the model side's
-    (68, 3) points)."""
-    from ..meshes.autolandmarks import detect_mesh_landmarks, model_landmarks
-
-    detail(f"finding the landmarks of {target.name} on a front render")
-    found = detect_mesh_landmarks(mesh, name=str(target))
-    model_side = model_landmarks(model)
-    folder.write_text("landmarks_auto.json", found.to_json(model_side))
-    kept, dropped = int(found.kept.sum()), int((~found.kept).sum())
-    caption = f"{target.name}: {kept} landmarks kept (green), {dropped} dropped (red)"
-    picture = figures.grid([[figures.Panel(found.picture(), caption)]])
-    folder.write_bytes("landmarks_auto.png", encode_png(picture.image))
-    return found, found.landmarks, model_side.points
 
 
 def _write_fit_diagnostics(folder: OutputFolder, user, reg) -> None:

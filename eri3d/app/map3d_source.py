@@ -2,7 +2,7 @@
 A_prime.obj``, or ``--source-rig DIR|rig.glb --weights ...``): the pipeline of
 :mod:`eri3d.meshes.source`, onto a mesh or a built-in ``--target``.
 
-Writes what a mesh ``--target`` run writes (:func:`eri3d.app.map3d.write_user_outputs`:
+Writes what a mesh ``--target`` run writes (:func:`eri3d.app.outputs3d.write_user_outputs`:
 textures and ERI per tile, ``B_prime.obj`` in the file's own layout, ``B_prime.glb``),
 ``renders.png`` (front and 3/4: geometry only | with the ERI) and ``scores.json`` with the
 source, the geometry and ERI kinds used, and the fits of A and B when they went through
@@ -29,7 +29,7 @@ from ..io.pointfiles import load_mesh_landmarks, load_model_side
 from ..render.renderer import shared_renderer
 from ..render.scene import Scene, default_scene, front_camera
 from .commands import detail
-from .map3d import VIEWS, read_target, write_user_outputs
+from .outputs3d import VIEWS, read_target, write_user_outputs
 
 GEOMETRIES = ("auto", "direct", "model", "none")
 

@@ -41,15 +41,12 @@ from ..io.meshfiles import MeshData, read_mesh, welded_normals
 from ..io.outputs import OutputFolder
 from ..render.renderer import shared_renderer
 from ..render.scene import DEFAULT_AMBIENT, DEFAULT_LIGHTS, Scene, framing_camera, front_camera, lights_from_dict
-from .commands import app, detail, guarded, say, warn
+from .commands import MAX_RENDER_SIDE, detail, guarded, say, warn
 
 __all__ = ["textured_mesh", "read_lights", "RENDER_FILES", "MAX_RENDER_SIDE", "MAX_LIGHTS_FILE_BYTES"]
 
 RENDER_PASSES = ("uv", "normal", "depth", "face_id", "bary")
 RENDER_FILES = ("render.png", "render.exr", "render.npz", "render.json")
-MAX_RENDER_SIDE = 4096
-"""Largest framebuffer side (``--size`` times ``--supersample``): the float render targets
-take about 80 bytes per pixel, 1.3 GB at 4096 x 4096."""
 MAX_LIGHTS_FILE_BYTES = 1 << 20
 
 
@@ -113,7 +110,6 @@ def _npz(**arrays) -> bytes:
     return buf.getvalue()
 
 
-@app.command("render")
 @guarded
 def render(
     mesh_file: Path | None = typer.Argument(

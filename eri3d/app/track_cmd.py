@@ -51,7 +51,7 @@ from ..errors import InputError
 from ..faces.driver import DEFAULT_DRIVER, load_driver_calibration, weights_from_scores
 from ..faces.model import load_face_model
 from ..io.images import check_writable, read_image, write_text
-from .commands import app, guarded, say, warn
+from .commands import guarded, say, warn
 from .from_photo import MAX_PHOTO_PIXELS
 from .progress import Progress
 
@@ -229,7 +229,6 @@ def track_video(
     }
 
 
-@app.command("track")
 @guarded
 def track(
     video: str = typer.Argument(

@@ -18,13 +18,12 @@ from pathlib import Path
 import typer
 
 from ..io.outputs import OutputFolder
-from .commands import app, guarded, show_table
+from .commands import guarded, show_table
 from .progress import Progress
 
 EXIT_FAILED = 1
 
 
-@app.command("validate")
 @guarded
 def validate(
     quick: bool = typer.Option(False, "--quick", help="Small renders and sweeps (about a minute; the test setting)."),
