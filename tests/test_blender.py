@@ -145,7 +145,7 @@ def test_without_bpy_the_command_says_how_to_install_it(tmp_path, monkeypatch):
 
 
 def test_validate_check_is_skipped_without_bpy():
-    from eri3d.validate.blender_check import check_blender
+    from eri3d.validate.checks.blender import check_blender
 
     res = check_blender(None, backend=(lambda: False, None, None))
     assert res.passed is None and "pip install 'eri3d[blender]'" in res.skipped
@@ -300,8 +300,8 @@ def test_mouth_smile_left_deepens_the_left_nasolabial_fold_only(blend, model, re
 @needs_bpy
 @pytest.mark.slow
 def test_validate_check_passes_and_fails_without_the_maps():
-    from eri3d.validate.blender_check import _backend, check_blender
     from eri3d.validate.checks import Context, Settings
+    from eri3d.validate.checks.blender import _backend, check_blender
 
     ctx = Context(replace(Settings.quick(), blender_spp=8))
     good = check_blender(ctx)

@@ -229,6 +229,7 @@ def test_gain_plot_is_readable_and_its_legend_covers_no_bar():
 
 
 def test_validation_plots_are_readable_and_their_legends_cover_no_data():
+    from eri3d.validate.checks import Plot
     from eri3d.validate.report import plot_figure
 
     lines = {
@@ -254,7 +255,7 @@ def test_validation_plots_are_readable_and_their_legends_cover_no_data():
         "bars": {f"method {k}": [0.01 * (k + 1), 0.02] for k in range(6)},
     }
     for spec in (lines, bars):
-        assert_plot_readable(plot_figure(spec))
+        assert_plot_readable(plot_figure(Plot(**{k: v for k, v in spec.items() if k != "kind"})))
 
 
 def dataset_rows(n_per_label):

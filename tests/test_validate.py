@@ -50,7 +50,7 @@ def test_check_passes_on_the_quick_setting(results, name):
     assert r.criteria and r.skipped is None
     bad = [(c.what, c.measured, c.op, c.limit) for c in r.criteria if c.passed is False]
     assert r.passed, bad
-    assert all(np.isfinite(c.measured) for c in r.criteria if c.op != "info")
+    assert all(np.isfinite(c.measured) for c in r.criteria if c.passed is not None)
 
 
 def test_exact_checks_are_tight_not_loose(results):
@@ -141,7 +141,7 @@ def test_colour_fails_with_a_swapped_light(ctx):
 
 def test_colour_fails_when_one_light_is_tinted(ctx):
     """'One light colour' with the fill light slightly bluer: the channel ERIs differ."""
-    base = checks._default_render(ctx)
+    base = checks.default_render(ctx)
 
     def tinted(mesh, scene, albedo=True):
         key, fill = scene.lights
@@ -176,7 +176,7 @@ def test_pbr_check_fails_when_the_renderer_is_lambert(ctx):
     """If 'PBR' were Lambert with 8-bit output, its departure would be the quantisation floor."""
 
     def lambert_8bit(mesh, scene, albedo=True):
-        return checks._quantised_lambert(ctx.render(mesh, scene, albedo=albedo).color)
+        return checks.quantised_lambert(ctx.render(mesh, scene, albedo=albedo).color)
 
     assert failed(checks.check_pbr(ctx, render=lambert_8bit), "PBR albedo dependence")
 
@@ -280,7 +280,7 @@ def test_report_json_table_and_plots(results):
     assert all(c["status"] == "pass" for c in doc["checks"])
     assert results_table(rs).row_count == sum(len(r.criteria) for r in rs)
     specs = [spec for r in rs for spec in r.plots]
-    assert {"fig13_pose", "sec32_light_direction", "pbr_departure"} <= {s["name"] for s in specs}
+    assert {"fig13_pose", "sec32_light_direction", "pbr_departure"} <= {s.name for s in specs}
     png = plot_png(specs[0])
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
 
@@ -373,7 +373,7 @@ def test_eq1_fails_when_a_few_pixels_are_wrong(tiny):
 
 
 def test_eq5_image_fails_when_albedo_leaks_into_a_few_pixels(tiny):
-    base = checks._default_render(tiny)
+    base = checks.default_render(tiny)
 
     def leaky(mesh, scene, albedo=True):
         img = base(mesh, scene, albedo)
@@ -468,7 +468,7 @@ def test_pose_limitation_fails_when_the_head_turns_without_its_shading(tiny):
     from eri3d.texture.bake import bake_irradiance
 
     def unturned(mesh, uvmap, lights, ambient, shadows=False):
-        rot = checks._rotation_y(-_yaw_of(tiny, mesh))
+        rot = checks.rotation_y(-_yaw_of(tiny, mesh))
         back = replace(mesh, vertices=mesh.vertices @ rot.T, normals=mesh.normals @ rot.T)
         return bake_irradiance(back, uvmap, lights, ambient, shadows=shadows)
 
@@ -479,7 +479,7 @@ def test_pose_image_gain_fails_when_the_mapping_drops_the_ratio(tiny):
     from eri3d.image.mapping import map_expression
 
     def warp_only(*args):
-        m = map_expression(*args, **checks._MAPPING)
+        m = map_expression(*args, **checks.MAPPING)
         return replace(m, b_prime=m.b_geometric)
 
     assert failed(checks.check_pose(tiny, mapping=warp_only), "image space: rank correlation of the ERI's gain")
@@ -489,7 +489,7 @@ def test_pose_image_error_ratio_fails_when_yaw_0_is_the_worst(tiny):
     from eri3d.image.mapping import map_expression
 
     def bad_at_0(a, ap, b, *points):
-        m = map_expression(a, ap, b, *points, **checks._MAPPING)
+        m = map_expression(a, ap, b, *points, **checks.MAPPING)
         return replace(m, b_prime=np.zeros_like(m.b_prime)) if np.array_equal(a, b) else m
 
     assert failed(checks.check_pose(tiny, mapping=bad_at_0), "image space, yaw")
@@ -500,7 +500,7 @@ def _one_colour(scene):
 
 
 def test_colour_one_light_fails_when_a_few_pixels_differ_per_channel(tiny):
-    base = checks._default_render(tiny)
+    base = checks.default_render(tiny)
 
     def patched(mesh, scene, albedo=True):
         img = base(mesh, scene, albedo)
@@ -510,7 +510,7 @@ def test_colour_one_light_fails_when_a_few_pixels_differ_per_channel(tiny):
 
 
 def test_colour_coloured_fails_when_the_renderer_is_grey(tiny):
-    base = checks._default_render(tiny)
+    base = checks.default_render(tiny)
 
     def grey(mesh, scene, albedo=True):
         img = base(mesh, scene, albedo)
@@ -520,7 +520,7 @@ def test_colour_coloured_fails_when_the_renderer_is_grey(tiny):
 
 
 def test_colour_per_channel_fails_when_a_few_truth_pixels_differ(tiny):
-    base = checks._default_render(tiny)
+    base = checks.default_render(tiny)
     rho_b = tiny.albedo("dark", seed=7)
 
     def patched(mesh, scene, albedo=True):
@@ -531,7 +531,7 @@ def test_colour_per_channel_fails_when_a_few_truth_pixels_differ(tiny):
 
 
 def test_light_scaling_fails_when_a_few_pixels_do_not_scale(tiny):
-    base = checks._default_render(tiny)
+    base = checks.default_render(tiny)
 
     def patched(mesh, scene, albedo=True):
         img = base(mesh, scene, albedo)
@@ -544,7 +544,7 @@ def test_light_turn_fails_when_one_angle_does_not_turn_the_light(tiny):
     middle = tiny.settings.light_angles[1]
 
     def stuck(scene, deg):
-        return scene if deg == middle else checks._turn_key(scene, deg)
+        return scene if deg == middle else checks.turn_key(scene, deg)
 
     assert failed(checks.check_light_changes(tiny, turn=stuck), "key turned")
 
@@ -595,7 +595,7 @@ def test_pbr_fails_when_one_expression_renders_as_lambert(tiny):
         if _is_pinned(tiny, mesh):
             state["lambert"] = mesh.normals is frown.normals
         if state["lambert"]:
-            return checks._quantised_lambert(tiny.render(mesh, scene, albedo=albedo).color)
+            return checks.quantised_lambert(tiny.render(mesh, scene, albedo=albedo).color)
         return tiny.render(mesh, scene, albedo=albedo, shading="pbr").linear
 
     assert failed(checks.check_pbr(tiny, render=half_lambert), "PBR albedo dependence")

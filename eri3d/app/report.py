@@ -356,7 +356,7 @@ def _validation_html(results, pngs: dict[str, bytes]) -> str:
                     "equation": r.equation if i == 0 else "",
                     "measured": c.what,
                     "value": f"{c.measured:.3g}",
-                    "expected": "(reported)" if c.op == "info" else f"{c.op} {c.limit:.3g}",
+                    "expected": "(reported)" if c.passed is None else f"{c.op} {c.limit:.3g}",
                     "status": {True: "pass", False: "FAIL", None: "info"}[c.passed],
                 }
             )
@@ -558,7 +558,7 @@ def write_report(result: DemoResult, folder: OutputFolder) -> Path:
 
         for r in result.validation:
             for spec in r.plots:
-                pngs[f"validate_{spec['name']}.png"] = plot_png(spec)
+                pngs[f"validate_{spec.name}.png"] = plot_png(spec)
     for name, data in pngs.items():
         folder.write_bytes(name, data)
     rows = scores_table(result.image)

@@ -53,7 +53,7 @@ def validate(
         written = {}
         for r in results:
             for spec in r.plots:
-                name = f"{spec['name']}.png"
+                name = f"{spec.name}.png"
                 folder.write_bytes(name, plot_png(spec))
                 written.setdefault(r.key, []).append(name)
         folder.write_text("validation.json", results_json(results, settings=settings, plots=written))

@@ -1,8 +1,10 @@
 """Validation: the paper's equations checked against renders, and the scoring of results
 against rendered ground truth.
 
-* :mod:`~eri3d.validate.checks` -- one function per named check (``eri3d validate``), each
-  returning a :class:`~eri3d.validate.checks.CheckResult` (criteria, figures, plot data);
+* :mod:`~eri3d.validate.checks` -- one module per named check (``eri3d validate``), each
+  returning a :class:`~eri3d.validate.checks.CheckResult` (criteria, info lines, figures,
+  :class:`~eri3d.validate.checks.Plot` data), Blender's Cycles among them
+  (:mod:`~eri3d.validate.checks.blender`);
 * :mod:`~eri3d.validate.analytic` -- closed-form Lambert scenes (tilted plane, sphere);
 * :mod:`~eri3d.validate.shadows` -- exact Lambert renders with ray-cast self-shadowing;
 * :mod:`~eri3d.validate.reference` -- Mitsuba 3 as an independent renderer (optional extra);

@@ -4,11 +4,8 @@
 * :func:`results_table` -- one row per criterion: check, equation, what is measured, the
   measured figure, the tolerance or expectation, its reason, pass/fail.
 * :func:`results_json` -- everything measured (criteria, figures, plot data), JSON text.
-* :func:`plot_png` -- one PNG (bytes) per plot spec, drawn with matplotlib's Agg backend
-  (:func:`plot_figure`: the figure itself).
-  Specs are dicts: ``name``, ``title``, ``xlabel``, ``ylabel``, and either ``x`` with
-  ``lines`` (label -> y values; ``logx``/``logy``, ``annotate`` point labels) or
-  ``kind="bars"`` with ``groups`` and ``bars`` (label -> one value per group).
+* :func:`plot_png` -- one PNG (bytes) per :class:`~eri3d.validate.checks.Plot`, drawn with
+  matplotlib's Agg backend (:func:`plot_figure`: the figure itself).
 """
 
 from __future__ import annotations
@@ -18,7 +15,7 @@ import math
 
 import numpy as np
 
-from .checks import CheckResult
+from .checks import CheckResult, Info, Plot
 
 __all__ = ["results_table", "results_json", "plot_png", "plot_figure", "summary"]
 
@@ -58,7 +55,7 @@ def results_table(results: list[CheckResult]):
             )
             continue
         for i, c in enumerate(r.criteria):
-            expect = "-" if c.op == "info" else f"{c.op} {_fmt(c.limit)}"
+            expect = "-" if isinstance(c, Info) else f"{c.op} {_fmt(c.limit)}"
             table.add_row(
                 escape(r.title) if i == 0 else "",
                 escape(r.equation) if i == 0 else "",
@@ -107,9 +104,9 @@ def results_json(results: list[CheckResult], *, settings=None, plots: dict | Non
                 "status": r.status,
                 "skipped": r.skipped,
                 "seconds": r.seconds,
-                "criteria": [{**asdict(c), "passed": c.passed} for c in r.criteria],
+                "criteria": [c.as_dict() for c in r.criteria],
                 "figures": r.figures,
-                "plot_data": r.plots,
+                "plot_data": [p.as_dict() for p in r.plots],
                 "plot_files": (plots or {}).get(r.key, []),
             }
             for r in results
@@ -118,15 +115,15 @@ def results_json(results: list[CheckResult], *, settings=None, plots: dict | Non
     return json.dumps(_jsonable(doc), indent=2) + "\n"
 
 
-def plot_png(spec: dict) -> bytes:
-    """One plot spec (see the module docstring) as PNG bytes (matplotlib, Agg backend)."""
+def plot_png(spec: Plot) -> bytes:
+    """One plot as PNG bytes (matplotlib, Agg backend)."""
     from ..io.figures import plot_png as png
 
     return png(plot_figure(spec))
 
 
-def plot_figure(spec: dict):
-    """One plot spec as a drawn matplotlib figure: text sized for display
+def plot_figure(spec: Plot):
+    """One plot as a drawn matplotlib figure: text sized for display
     (:func:`eri3d.io.figures.plot_rc`), the legend below the axes, where it covers no data."""
     import matplotlib
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -134,15 +131,15 @@ def plot_figure(spec: dict):
 
     from ..io.figures import plot_rc
 
-    bars = spec.get("kind") == "bars"
+    bars = spec.kind == "bars"
     width_px, dpi = (1000 if bars else 860), 100
-    n = len(spec["bars"] if bars else spec["lines"])
+    n = len(spec.bars if bars else spec.lines)
     with matplotlib.rc_context(plot_rc(width_px, dpi)):
         fig = Figure(figsize=(width_px / dpi, 4.6 + 0.3 * ((n + 1) // 2)), dpi=dpi, layout="constrained")
         FigureCanvasAgg(fig)
         ax = fig.add_subplot()
         if bars:
-            groups, bars_ = spec["groups"], spec["bars"]
+            groups, bars_ = spec.groups, spec.bars
             width = 0.8 / max(len(bars_), 1)
             x = np.arange(len(groups))
             for i, (label, values) in enumerate(bars_.items()):
@@ -150,24 +147,24 @@ def plot_figure(spec: dict):
                 ax.bar(x + (i - (len(bars_) - 1) / 2) * width, vals, width, label=label)
             ax.set_xticks(x, groups)
         else:
-            x = spec["x"]
-            for label, ys in spec["lines"].items():
+            x = spec.x
+            for label, ys in spec.lines.items():
                 style = "--" if ("p90" in label or "p99" in label) else "-"
                 if "geometry only" in label or "baseline" in label:
                     style = ":"
                 kw = {"color": "0.5", "marker": None, "lw": 1.0} if "sqrt" in label else {"marker": "o", "ms": 4}
                 ax.plot(x, ys, ":" if "sqrt" in label else style, label=label, **kw)
-            if spec.get("annotate"):
-                first = next(iter(spec["lines"].values()))
-                for xi, yi, text in zip(x, first, spec["annotate"]):
+            if spec.annotate:
+                first = next(iter(spec.lines.values()))
+                for xi, yi, text in zip(x, first, spec.annotate):
                     ax.annotate(text, (xi, yi), textcoords="offset points", xytext=(3, 5), color="0.35")
-            if spec.get("logx"):
+            if spec.logx:
                 ax.set_xscale("log", base=2)
-        if spec.get("logy"):
+        if spec.logy:
             ax.set_yscale("log")
-        ax.set_title(spec.get("title", spec["name"]))
-        ax.set_xlabel(spec.get("xlabel", ""))
-        ax.set_ylabel(spec.get("ylabel", ""))
+        ax.set_title(spec.title or spec.name)
+        ax.set_xlabel(spec.xlabel)
+        ax.set_ylabel(spec.ylabel)
         ax.grid(True, alpha=0.3, which="both")
         fig.legend(loc="outside lower center", ncol=2, frameon=False)
         fig.canvas.draw()  # makes every tick label at the sizes above

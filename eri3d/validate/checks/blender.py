@@ -25,6 +25,12 @@ Per preset (the maps' person, their baking rig seen by :func:`~eri3d.render.scen
 PSNR is on sRGB-encoded floats (data range 1) over the face: pixels eri3d's mask keeps
 (no silhouette) that Cycles covers fully. *Crease pixels*: the preset's wrinkle region
 where the composed ratio differs from 1 by at least :data:`~eri3d.validate.checks.CHANGED`.
+
+Criteria: PSNR over the face against eri3d's own render >= :data:`PSNR_TARGET` (worst
+preset); crease pixels, the same model term by term, within :data:`NOISE_FACTOR` of Cycles'
+noise; the node tree's ratio at pixel centres within :data:`NODE_RATIO_TOL`; info: eri3d's
+own render against the noise, the shadows' share, the ``.blend``'s size and Cycles' time.
+Plots: ``blender_psnr`` (bars). Skipped without ``bpy``.
 """
 
 from __future__ import annotations
@@ -37,14 +43,15 @@ from pathlib import Path
 import numpy as np
 from scipy.ndimage import map_coordinates
 
-from ..core.color import linear_to_srgb
-from ..core.metrics import masked_psnr
-from ..faces.regions import pixel_region, region_vertices
-from ..geometry.mesh import TexturedMesh
-from ..io.images import encode_png, read_image
-from ..render.scene import Scene, front_camera
-from ..texture.wrinklemaps import CANONICAL_AMBIENT, CANONICAL_RIG, bake_wrinkle_maps, compose
-from .checks import CHANGED, CheckResult, Context, Criterion
+from ...core.color import linear_to_srgb
+from ...core.metrics import masked_psnr
+from ...faces.regions import pixel_region, region_vertices
+from ...geometry.mesh import TexturedMesh
+from ...io.images import encode_png, read_image
+from ...render.scene import Scene, front_camera
+from ...texture.wrinklemaps import CANONICAL_AMBIENT, CANONICAL_RIG, bake_wrinkle_maps, compose
+from .base import CHANGED, CheckResult, Criterion, Info, Plot
+from .context import Context
 
 __all__ = ["check_blender", "PSNR_TARGET", "NOISE_FACTOR", "NODE_RATIO_TOL", "model_render"]
 
@@ -124,9 +131,9 @@ def _rms(x) -> float:
 
 
 def _backend():
-    from ..blender import blender_available
-    from ..blender.build import write_wrinkle_blend
-    from ..blender.cycles import render_blend
+    from ...blender import blender_available
+    from ...blender.build import write_wrinkle_blend
+    from ...blender.cycles import render_blend
 
     return blender_available, write_wrinkle_blend, render_blend
 
@@ -146,7 +153,7 @@ def _renders(render, path, weights, scene, spp: int) -> dict:
 def _preset_row(ctx: Context, scene: Scene, maps, albedo, head, person: str, weights, cycles: dict, k: int) -> dict:
     """Every figure of one preset: eri3d's own render and the same model term by term
     against the Cycles renders ``cycles`` (:func:`_renders`)."""
-    from ..blender.convert import angle_weighted_normals
+    from ...blender.convert import angle_weighted_normals
 
     model, sub = ctx.model, ctx.settings.subdivisions
     smooth = model.mesh(person, weights, wrinkles=False, subdivisions=sub)
@@ -194,8 +201,8 @@ def _preset_row(ctx: Context, scene: Scene, maps, albedo, head, person: str, wei
 def check_blender(ctx: Context, *, backend=None) -> CheckResult:
     """Cycles (``bpy``) against eri3d on the wrinkle maps' ``.blend`` (module docstring).
     ``backend``: ``(available, write_wrinkle_blend, render_blend)``, replaceable by a test."""
-    from ..blender import INSTALL_HINT
-    from ..blender.convert import head_mesh
+    from ...blender import INSTALL_HINT
+    from ...blender.convert import head_mesh
 
     res = CheckResult(
         "blender",
@@ -250,7 +257,7 @@ def _worst(rows: dict, key: str, pick=max) -> float:
     return float(pick(r[key] for r in rows.values()))
 
 
-def _plot(rows: dict, person: str, size: int, spp: int) -> dict:
+def _plot(rows: dict, person: str, size: int, spp: int) -> Plot:
     presets = list(rows)
     series = {
         "eri3d's own render": "PSNR face, eri3d's own render (dB)",
@@ -258,17 +265,16 @@ def _plot(rows: dict, person: str, size: int, spp: int) -> dict:
         "Cycles' noise alone": "PSNR face, Cycles' noise alone (dB)",
         "with Cycles' shadows": "PSNR face with Cycles' shadows (dB)",
     }
-    return {
-        "name": "blender_psnr",
-        "kind": "bars",
-        "title": f"Cycles vs eri3d, {person}, {size} px, {spp} spp per lamp",
-        "ylabel": "PSNR over the face (dB, sRGB)",
-        "groups": presets,
-        "bars": {label: [rows[p][key] for p in presets] for label, key in series.items()},
-    }
+    return Plot(
+        name="blender_psnr",
+        title=f"Cycles vs eri3d, {person}, {size} px, {spp} spp per lamp",
+        ylabel="PSNR over the face (dB, sRGB)",
+        groups=presets,
+        bars={label: [rows[p][key] for p in presets] for label, key in series.items()},
+    )
 
 
-def _criteria(rows: dict, info, n_maps: int, s) -> list[Criterion]:
+def _criteria(rows: dict, info, n_maps: int, s) -> list[Criterion | Info]:
     return [
         Criterion(
             f"PSNR over the face, Cycles vs eri3d's own render, worst of {len(rows)} presets (dB)",
@@ -291,33 +297,25 @@ def _criteria(rows: dict, info, n_maps: int, s) -> list[Criterion]:
             NODE_RATIO_TOL,
             "Cycles with the maps / without them is exp(sum_i w_i log R_i) with the shape keys' weights",
         ),
-        Criterion(
+        Info(
             "crease pixels, eri3d's own render: RMS difference / Cycles' RMS noise (worst preset)",
             _worst(rows, "crease RMS rel. difference / noise, eri3d's own render"),
-            "info",
-            0.0,
             "adds the two conventions: normals weighted by area (eri3d) or angle (Blender); one product "
             "texture sampled (eri3d) or each map sampled and multiplied (the node tree)",
         ),
-        Criterion(
+        Info(
             "shadows' share of the squared difference to eri3d (worst preset)",
             _worst(rows, "shadows' share of the squared difference"),
-            "info",
-            0.0,
             "eri3d renders no shadows; Cycles' shadows and ambient occlusion, reported",
         ),
-        Criterion(
+        Info(
             ".blend size (MB)",
             info.bytes / 1e6,
-            "info",
-            0.0,
             f"{info.vertices} vertices, 53 shape keys, {n_maps} maps at {s.texture_size}^2, zstd-compressed",
         ),
-        Criterion(
+        Info(
             "Cycles seconds per render (all lamps, worst preset)",
             _worst(rows, "Cycles seconds per render"),
-            "info",
-            0.0,
             f"{s.blender_size}^2 px, {s.blender_spp} spp per lamp, CPU",
         ),
     ]
