@@ -91,3 +91,35 @@ print("\\n".join(failed))
     assert out.returncode == 0, out.stderr
     first, *failed = out.stdout.strip().splitlines()
     assert int(first.split()[0]) > 50 and not failed, "\n".join(failed)
+
+
+def test_commands_are_leaves_and_the_cli_lists_them():
+    """No module of eri3d.app imports the CLI (eri3d.app.cli) but the entry points; importing
+    a command module registers nothing (it needs no CLI to exist), and eri3d --help lists
+    exactly cli.COMMANDS and the blender group, in that order."""
+    import ast
+
+    app_dir = ROOT / "eri3d" / "app"
+    importers = []
+    for path in sorted(app_dir.glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                names = [a.name for a in node.names]
+                if node.module == "cli" or (node.module is None and "cli" in names) or node.module == "eri3d.app.cli":
+                    importers.append(path.name)
+    assert importers == [], importers
+    code = "import sys, eri3d.app.map3d, eri3d.app.animate_cmd; print('eri3d.app.cli' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert out.stdout.strip() == "False", out.stdout + out.stderr
+
+    from eri3d.app import cli
+
+    group = typer_group(cli.app)
+    assert list(group.commands) == [name for name, _ in cli.COMMANDS] + ["blender"]
+    assert list(group.commands["blender"].commands) == [name for name, _ in cli.BLENDER_COMMANDS]
+
+
+def typer_group(app):
+    import typer.main
+
+    return typer.main.get_command(app)

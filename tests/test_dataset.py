@@ -422,13 +422,15 @@ def test_a_kill_during_the_final_writes_leaves_temporaries_only_inside_tmp(refer
 def test_write_atomically_keeps_the_old_bytes_when_killed_mid_write(tmp_path, monkeypatch):
     target = tmp_path / layout.CARD
     target.write_bytes(b"old card")
-    real = layout._write_durably
+    from eri3d.io import atomic
 
-    def torn(path, data):  # half the bytes reach the disk, then the process dies
-        real(path, data[: len(data) // 2])
+    real = atomic.write_durably
+
+    def torn(path, data, **kwargs):  # half the bytes reach the disk, then the process dies
+        real(path, data[: len(data) // 2], **kwargs)
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(layout, "_write_durably", torn)
+    monkeypatch.setattr(atomic, "write_durably", torn)
     with pytest.raises(KeyboardInterrupt):
         layout.write_atomically(target, b"the new card, longer")
     assert target.read_bytes() == b"old card"

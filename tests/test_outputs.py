@@ -180,3 +180,33 @@ def test_an_os_error_names_the_file_not_its_temporary(tmp_path, monkeypatch):
         images.write_text(tmp_path / "report.json", "{}")
     assert (info.value.errno, info.value.filename) == (errno.ENOSPC, str(tmp_path / "report.json"))
     assert list(tmp_path.iterdir()) == []  # and no temporary file is left
+
+
+def test_every_output_file_and_its_folder_are_fsynced(tmp_path, monkeypatch):
+    """One writer for everything (eri3d.io.atomic): the image writers and OutputFolder
+    fsync each file before its rename and the folder after it."""
+    from pathlib import Path
+
+    from eri3d.io import images
+
+    if not Path("/proc/self/fd").is_dir():  # pragma: no cover - Linux only
+        pytest.skip("needs /proc/self/fd to name the synced files")
+    synced, real = [], os.fsync
+
+    def recording(fd):
+        synced.append(os.readlink(f"/proc/self/fd/{fd}"))
+        real(fd)
+
+    monkeypatch.setattr(os, "fsync", recording)
+    images.write_text(tmp_path / "alone.json", "{}")
+    assert any(Path(p).name.startswith(".alone.json.") for p in synced)  # the file, before its rename
+    assert synced[-1] == str(tmp_path)  # the folder, after it
+    synced.clear()
+    folder = OutputFolder(tmp_path / "out")
+    folder.write_text("a.txt", "a")
+    folder.write_png("b.png", np.zeros((4, 4, 3), np.float32))
+    staged = {Path(p).name for p in synced}
+    assert any(n.startswith(".a.txt.") for n in staged) and any(n.startswith(".b.png.") for n in staged)
+    folder.commit()
+    assert synced[-1] == str(tmp_path / "out")
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["a.txt", "b.png"]

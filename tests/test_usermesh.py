@@ -308,3 +308,20 @@ def test_map3d_takes_a_mesh_target_with_landmarks(tmp_path, model):
         ["map3d", "--target", str(mesh_path), "--out", str(tmp_path / "x")],
     )
     assert missing.exit_code == 2 and "--landmarks" in missing.output
+
+
+def test_fitted_surface_of_an_unmoved_template_is_the_models_own_surface(model):
+    """register_to_model's step 4 alone: the fit's base-vertex motion carried to the
+    subdivided level. No motion gives the model's neutral surface exactly; a uniform 1 mm
+    shift moves every vertex of the level by 1 mm (subdivision weights sum to 1) and is a
+    deformation of 1 mm RMS."""
+    from eri3d.meshes.register import deformation_rms_mm, fitted_surface, template_for_fit
+
+    tpl = template_for_fit(model, "default", 1)
+    still = fitted_surface(model, tpl, tpl.base)
+    np.testing.assert_array_equal(still, model.mesh("default", "neutral", wrinkles=False, subdivisions=1).vertices)
+    shift = np.array([0.001, -0.0005, 0.0002])
+    moved = fitted_surface(model, tpl, tpl.base + shift)
+    np.testing.assert_allclose(moved - still, np.broadcast_to(shift, still.shape), rtol=0, atol=1e-15)
+    assert deformation_rms_mm(tpl, tpl.base) == 0.0
+    assert deformation_rms_mm(tpl, tpl.base + shift) == pytest.approx(1000 * np.linalg.norm(shift), rel=1e-12)

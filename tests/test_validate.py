@@ -627,3 +627,33 @@ def test_cli_validate_exits_1_when_any_check_fails_not_only_all(tmp_path, monkey
     assert res.exit_code == 1 and "1 passed, 1 failed" in res.output
     monkeypatch.setitem(checks.CHECKS, "eq5_reflectance", fake("eq5_reflectance", True))
     assert CliRunner().invoke(app, args).exit_code == 0
+
+
+def test_plots_and_info_lines_are_typed_and_keep_the_json_records():
+    """Plot checks its series against its x (or groups); Info makes no claim (passed None)
+    and a Criterion no longer takes op "info"; both write validation.json's records."""
+    from eri3d.validate.checks import CheckResult, Criterion, Info, Plot
+
+    with pytest.raises(ValueError, match="3 values for 2 points"):
+        Plot(name="p", title="t", ylabel="y", x=[0, 1], lines={"median": [1, 2, 3]})
+    with pytest.raises(ValueError, match="one of them"):
+        Plot(name="p", title="t", ylabel="y", x=[0], lines={"a": [1]}, groups=["g"], bars={"b": [1]})
+    with pytest.raises(ValueError, match="op 'info'"):
+        Criterion("c", 1.0, "info", 0.0, "r")
+    line = Plot(name="p", title="t", xlabel="x", ylabel="y", x=[1, 2], lines={"a": [3, 4]}, logx=True, logy=True)
+    assert line.as_dict() == {
+        "name": "p", "title": "t", "xlabel": "x", "ylabel": "y", "x": [1, 2], "lines": {"a": [3, 4]},
+        "logx": True, "logy": True,
+    }  # fmt: skip
+    bars = Plot(name="b", title="t", ylabel="y", groups=["g", "h"], bars={"a": [1, 2]})
+    assert bars.kind == "bars" and list(bars.as_dict()) == ["name", "kind", "title", "ylabel", "groups", "bars"]
+    info = Info("reported", float("nan"), "no claim")
+    assert info.passed is None
+    assert info.as_dict() == {
+        "what": "reported", "measured": info.measured, "op": "info", "limit": 0.0, "reason": "no claim",
+        "passed": None,
+    }  # fmt: skip
+    res = CheckResult("k", "k", "x", [Criterion("c", 0.1, "<=", 0.5, "r"), info])
+    assert res.passed is True and res.criterion("rep") is info
+    res.criteria.append(Criterion("d", float("nan"), "<=", 0.5, "r"))
+    assert res.passed is False

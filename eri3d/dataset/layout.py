@@ -55,6 +55,7 @@ import numpy as np
 from .. import __version__
 from ..core.ratio import ratio_to_display
 from ..errors import InputError
+from ..io import atomic
 from ..io.images import encode_png
 
 FORMAT = 1
@@ -153,49 +154,13 @@ def file_sha256(path: Path) -> str:
 # --- durable writes -------------------------------------------------------------------------
 
 
-class _naming:
-    """Re-raise an OS error (disk full, no permission) naming ``path``: the message a user
-    sees is ``<path>: No space left on device``, never an unnamed error or a temporary file."""
-
-    def __init__(self, path: Path):
-        self.path = path
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, exc_type, exc, tb):
-        if exc_type is not None and issubclass(exc_type, OSError) and exc.filename is None:
-            raise OSError(exc.errno, exc.strerror or str(exc), str(self.path)) from None
-        return False
-
-
-def _fsync_dir(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def _write_durably(path: Path, data: bytes) -> None:
-    with _naming(path), open(path, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-
-
 def write_atomically(path: Path, data: bytes) -> None:
     """Write ``path`` (a file at the top of a set) so that it holds the old or the new
-    bytes, never a mix: a temporary file in the set's ``.tmp/``, fsync, rename, fsync of
-    the folder. A run killed meanwhile leaves the temporary only inside ``.tmp/``."""
+    bytes, never a mix (:func:`eri3d.io.atomic.atomic_write`: fsync, rename, fsync of the
+    folder), the temporary file in the set's ``.tmp/``: a run killed meanwhile leaves it
+    only there."""
     path = Path(path)
-    tmp_root = path.parent / TMP
-    tmp_root.mkdir(exist_ok=True)
-    tmp = tmp_root / f"{path.name}.{os.getpid()}.tmp"
-    _write_durably(tmp, data)
-    with _naming(path):
-        os.replace(tmp, path)
-        _fsync_dir(path.parent)
+    atomic.atomic_write(path, data, scratch=path.parent / TMP)
 
 
 _counter = iter(range(1 << 62))
@@ -211,9 +176,9 @@ def write_sample(root: Path, index: int, files: dict[str, bytes]) -> list[dict]:
     stage.mkdir()
     entries = []
     for name, data in files.items():
-        _write_durably(stage / name, data)
+        atomic.write_durably(stage / name, data)
         entries.append({"path": f"{sample_folder(index)}/{name}", "sha256": sha256(data), "bytes": len(data)})
-    _fsync_dir(stage)
+    atomic.fsync_dir(stage)
     (root / SAMPLES).mkdir(exist_ok=True)
     final = root / sample_folder(index)
     if final.exists():  # a stale or corrupt copy: move it aside (a folder cannot be renamed over a full one)
@@ -221,7 +186,7 @@ def write_sample(root: Path, index: int, files: dict[str, bytes]) -> list[dict]:
         os.rename(final, stale)
         shutil.rmtree(stale, ignore_errors=True)
     os.rename(stage, final)
-    _fsync_dir(root / SAMPLES)
+    atomic.fsync_dir(root / SAMPLES)
     return entries
 
 
@@ -248,7 +213,7 @@ def record_line(record: dict) -> str:
 def append_record(root: Path, record: dict) -> None:
     """Append one record to the manifest: one ``write`` with ``O_APPEND``, then fsync."""
     path = Path(root) / MANIFEST
-    with _naming(path):
+    with atomic.named_os_errors(path):
         fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
         try:
             os.write(fd, record_line(record).encode())

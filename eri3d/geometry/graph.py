@@ -14,6 +14,7 @@ from scipy.sparse.csgraph import connected_components
 
 __all__ = [
     "edges",
+    "edge_adjacency",
     "adjacency",
     "components",
     "face_components",
@@ -31,11 +32,17 @@ def edges(faces) -> np.ndarray:
     return np.unique(np.sort(e, axis=1), axis=0)
 
 
-def adjacency(faces, n_vertices: int) -> sp.csr_matrix:
-    """(V, V) symmetric 0/1 vertex adjacency (csr, float64) through the triangles' edges."""
-    e = edges(faces)
+def edge_adjacency(pairs, n_vertices: int) -> sp.csr_matrix:
+    """(V, V) symmetric vertex adjacency (csr, float64) of the undirected edges ``pairs``
+    (E, 2) int: 1 for each edge given once (a pair given twice counts twice)."""
+    e = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
     rows, cols = np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]]
     return sp.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(int(n_vertices), int(n_vertices)))
+
+
+def adjacency(faces, n_vertices: int) -> sp.csr_matrix:
+    """(V, V) symmetric 0/1 vertex adjacency (csr, float64) through the triangles' edges."""
+    return edge_adjacency(edges(faces), n_vertices)
 
 
 def components(faces, n_vertices: int, *, join=None) -> np.ndarray:

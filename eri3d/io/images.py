@@ -23,6 +23,7 @@ from PIL import Image, UnidentifiedImageError
 from ..core.checks import available_memory  # noqa: F401  (re-exported: the CLI's memory check)
 from ..core.color import linear_to_srgb, srgb_to_linear
 from ..errors import InputError
+from .atomic import atomic_write
 
 
 def image_shape(path) -> tuple[int, int]:
@@ -125,35 +126,8 @@ def read_image(path, *, linear: bool = True, max_pixels: int | None = None) -> n
     return srgb_to_linear(arr) if linear else arr
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def _atomic_write(path: Path, data: bytes, protect=()) -> Path:
-    """Write ``data`` to ``path`` through a temporary file in its folder and a rename. An
-    OS error (no permission, disk full) is raised naming ``path``, not the temporary file."""
-    path = Path(path)
-    resolved = path.resolve()
-    for p in protect:
-        if Path(p).resolve() == resolved:
-            raise InputError(f"{path}: refusing to overwrite an input file; choose another output path")
-    tmp = None
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp creates 0600; give the usual permissions
-        os.replace(tmp, path)
-    except BaseException as exc:
-        if tmp is not None and os.path.exists(tmp):
-            os.unlink(tmp)
-        if isinstance(exc, OSError):
-            raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
-        raise
-    return path
+_atomic_write = atomic_write
+"""The writer's old name here (:func:`eri3d.io.atomic.atomic_write`)."""
 
 
 def check_writable(path, option: str) -> None:
@@ -232,9 +206,9 @@ def _read_png16(path: Path) -> np.ndarray:
 def write_png(path, image, *, linear: bool = True, bits: int = 8, protect=()) -> Path:
     """Write an image as PNG (:func:`encode_png`), atomically. ``protect`` lists paths that
     must not be overwritten (the inputs)."""
-    return _atomic_write(Path(path), encode_png(image, linear=linear, bits=bits), protect)
+    return atomic_write(Path(path), encode_png(image, linear=linear, bits=bits), protect)
 
 
 def write_text(path, text: str, *, protect=()) -> Path:
     """Write a UTF-8 text file atomically (reports, JSON, CSV, HTML)."""
-    return _atomic_write(Path(path), text.encode("utf-8"), protect)
+    return atomic_write(Path(path), text.encode("utf-8"), protect)

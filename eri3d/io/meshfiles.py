@@ -78,7 +78,8 @@ import numpy as np
 from ..core.checks import available_memory, check_triangles
 from ..core.color import linear_to_srgb, srgb_to_linear
 from ..errors import InputError, InputWarning
-from .images import _atomic_write, encode_png, read_image, to_uint8_srgb
+from .atomic import atomic_write
+from .images import encode_png, read_image, to_uint8_srgb
 from .obj import parse_obj
 
 __all__ = [
@@ -663,7 +664,8 @@ def _read_ply(path: Path, data: bytes, fmt: str) -> MeshData:
     raw = _ply_elements(path, data)
     mesh = _ply_polygons(path, raw) if raw is not None else None
     if mesh is None:  # trimesh's own view (it triangulates, and may reorder, polygons)
-        mesh = _combine(path, _load_parts(path, data, fmt, skip_materials=True), srgb_colors=True)
+        parts = _load_parts(path, data, fmt, skip_materials=True)
+        mesh = _combine(path, parts, srgb_colors=True, normals=_ply_has_normals(header))
         mesh["materials"], mesh["face_material"], mesh["groups"], mesh["face_group"] = (), None, (), None
     mesh["textures"] = ()
     if texture_files:
@@ -890,7 +892,7 @@ def _read_gltf(path: Path, data: bytes, fmt: str) -> MeshData:
             if isinstance(uri, str) and not uri.startswith("data:"):
                 _inside(path, unquote(uri), f"glTF {kind[:-1]} uri")
     parts = _load_parts(path, data, fmt, resolver=_FolderResolver(path))
-    mesh = _combine(path, parts, srgb_colors=False)
+    mesh = _combine(path, parts, srgb_colors=False, normals=_gltf_has_normals(tree))
     if not mesh["textures"] and _gltf_has_texture(tree):
         raise InputError(f"{path}: its material has a baseColorTexture that could not be decoded or has no TEXCOORD_0")
     return _finish(path, mesh)
@@ -952,9 +954,39 @@ def _load_parts(path: Path, data, fmt: str, **kwargs) -> list:
     return [(g, t, n) for g, t, n in pairs if isinstance(g, trimesh.Trimesh) and len(g.faces)]
 
 
-def _combine(path: Path, parts: list, *, srgb_colors: bool) -> dict:
+def _ply_has_normals(header: str) -> bool:
+    """Whether a PLY header's ``vertex`` element has ``nx``, ``ny`` and ``nz`` properties
+    (what trimesh's reader takes as vertex normals)."""
+    element = re.search(r"^element\s+vertex\b(.*?)(?=^element\b|\Z)", header, flags=re.M | re.S)
+    names = (
+        set(re.findall(r"^property\s+(?:list\s+)?\S+\s+(\S+)\s*$", element.group(1), flags=re.M)) if element else set()
+    )
+    return {"nx", "ny", "nz"} <= names
+
+
+_GLTF_TRIANGLE_MODES = (4, 5, 6)
+"""glTF primitive modes of triangles: TRIANGLES (the default), TRIANGLE_STRIP, TRIANGLE_FAN."""
+
+
+def _gltf_has_normals(tree: dict) -> bool:
+    """Whether every triangle primitive of a glTF JSON ``tree`` has a ``NORMAL`` attribute
+    (what trimesh's reader takes as vertex normals); False without triangle primitives."""
+    meshes = tree.get("meshes")
+    prims = [
+        p
+        for m in (meshes if isinstance(meshes, list) else [])
+        if isinstance(m, dict) and isinstance(m.get("primitives"), list)
+        for p in m["primitives"]
+        if isinstance(p, dict) and p.get("mode", 4) in _GLTF_TRIANGLE_MODES
+    ]
+    return bool(prims) and all(isinstance(p.get("attributes"), dict) and "NORMAL" in p["attributes"] for p in prims)
+
+
+def _combine(path: Path, parts: list, *, srgb_colors: bool, normals: bool) -> dict:
     """Concatenate trimesh parts into plain arrays, checking faces index their own part;
-    one material per distinct trimesh material, one group per part."""
+    one material per distinct trimesh material, one group per part. ``normals``: the file
+    gives vertex normals (read from its header, not from trimesh's private cache), which
+    trimesh's ``vertex_normals`` then returns as loaded."""
     if not parts:
         raise InputError(f"{path}: no faces (a point cloud or an empty scene); expected a triangle mesh")
     vs, fs, uvs, ns, cols, images, mats, part_names = [], [], [], [], [], [], [], []
@@ -965,8 +997,7 @@ def _combine(path: Path, parts: list, *, srgb_colors: bool) -> dict:
         if f.min() < 0 or f.max() >= len(v):
             bad = f.max() if f.max() >= len(v) else f.min()
             raise InputError(f"{path}: a face uses vertex index {bad}, outside the {len(v)} vertices (0..{len(v) - 1})")
-        n = g._cache.cache.get("vertex_normals")  # present only if the file had normals
-        n = None if n is None else np.array(n, dtype=np.float64).reshape(-1, 3)
+        n = np.array(g.vertex_normals, dtype=np.float64).reshape(-1, 3) if normals else None
         if not np.allclose(transform, np.eye(4)):
             v = v @ transform[:3, :3].T + transform[:3, 3]
             if n is not None:
@@ -1235,12 +1266,12 @@ def write_obj(dest, mesh, *, name: str | None = None, texture_bits: int = 8, pro
     )
     if m.texture is not None:
         png = encode_png(m.texture, bits=texture_bits)
-        _atomic_write(png_path, png, protect)
+        atomic_write(png_path, png, protect)
     if m.uv is not None:
         mtl = [f"# eri3d: Kd 1 (the texture is the albedo)\nnewmtl {stem}", "Ka 0 0 0", "Kd 1 1 1", "Ks 0 0 0"]
         mtl += ["illum 1"] + ([f"map_Kd {png_path.name}"] if m.texture is not None else [])
-        _atomic_write(mtl_path, ("\n".join(mtl) + "\n").encode(), protect)
-    return _atomic_write(obj_path, text.encode("utf-8"), protect)
+        atomic_write(mtl_path, ("\n".join(mtl) + "\n").encode(), protect)
+    return atomic_write(obj_path, text.encode("utf-8"), protect)
 
 
 def _rgba8(colors: np.ndarray, *, srgb: bool) -> np.ndarray:
@@ -1283,7 +1314,7 @@ def write_glb(path, mesh, *, protect=()) -> Path:
     if path.suffix.lower() != ".glb":
         raise InputError(f"{path}: expected a .glb path")
     _check_protect([path], protect)
-    return _atomic_write(path, encode_glb(mesh), protect)
+    return atomic_write(path, encode_glb(mesh), protect)
 
 
 def write_ply(path, mesh, *, protect=()) -> Path:
@@ -1308,7 +1339,7 @@ def write_ply(path, mesh, *, protect=()) -> Path:
     normals = m.normals if m.normals is not None else welded_normals(m.vertices, m.faces)
     colors = None if m.vertex_colors is None else _rgba8(m.vertex_colors, srgb=True)
     tm = trimesh.Trimesh(m.vertices, m.faces, vertex_normals=normals, vertex_colors=colors, process=False)
-    return _atomic_write(path, tm.export(file_type="ply", vertex_normal=True), protect)
+    return atomic_write(path, tm.export(file_type="ply", vertex_normal=True), protect)
 
 
 def write_mesh(path, mesh, *, protect=(), **options) -> Path:

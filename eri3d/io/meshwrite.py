@@ -56,7 +56,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from .images import _atomic_write, encode_png, to_uint8_srgb
+from .atomic import atomic_write
+from .images import encode_png, to_uint8_srgb
 from .meshfiles import (
     ANY_TILE,
     UDIM_TOKEN,
@@ -257,7 +258,7 @@ def _write_textures(folder: Path, stem: str, textures, bits: int, protect, mater
         for tile, img in s.images.items():
             if files[tile] not in done:  # sets may share images (a set's material-less faces)
                 done.add(files[tile])
-                written.append(_atomic_write(folder / files[tile], encode_png(img, bits=bits), protect))
+                written.append(atomic_write(folder / files[tile], encode_png(img, bits=bits), protect))
         for m in s.materials or (None,):
             tiles = [t for t in material_tiles.get(m, []) if t in files]
             refs[m] = files[tiles[0]] if len(tiles) == 1 else ref
@@ -417,8 +418,8 @@ def _obj_like_source(dest, stem, source, pos, corner_uv, textures, bits, protect
             at = int(data_lines.min()) if len(data_lines) else 0
             inserts[at] = f"mtllib {mtl_path.name}\n".encode() + inserts.get(at, b"")
         mtl = _mtl_text(source, folder, refs, fresh)
-        written.append(_atomic_write(mtl_path, mtl.encode("utf-8"), protect))
-    written.append(_atomic_write(dest, obj.rewrite(repl, inserts), protect))
+        written.append(atomic_write(mtl_path, mtl.encode("utf-8"), protect))
+    written.append(atomic_write(dest, obj.rewrite(repl, inserts), protect))
     return written
 
 
@@ -564,8 +565,8 @@ def _obj_rebuilt(dest, stem, source, pos, corner_uv, textures, bits, protect) ->
                 parts.append(s)
             lines.append("f " + " ".join(parts))
     if textures:
-        written.append(_atomic_write(mtl_path, _mtl_text(source, folder, refs, fresh).encode("utf-8"), protect))
-    written.append(_atomic_write(dest, ("\n".join(lines) + "\n").encode("utf-8"), protect))
+        written.append(atomic_write(mtl_path, _mtl_text(source, folder, refs, fresh).encode("utf-8"), protect))
+    written.append(atomic_write(dest, ("\n".join(lines) + "\n").encode("utf-8"), protect))
     return written
 
 
@@ -593,7 +594,7 @@ def _glb(dest, stem, source, pos, corner_uv, textures, protect) -> list[Path]:
         )
         patched = _glb_patched(dest, stem, source, pos, corner_uv, textures, protect) if unchanged_uv else None
         if patched is not None:
-            return [_atomic_write(dest, patched, protect)]
+            return [atomic_write(dest, patched, protect)]
     f = source.faces
     vertex_pos = pos[source.file_vertex]
     normals = _loaded_normals(source, pos)
@@ -633,7 +634,7 @@ def _glb(dest, stem, source, pos, corner_uv, textures, protect) -> list[Path]:
         gname = source.groups[g] if g >= 0 and source.groups else stem
         meshes.setdefault(gname, []).append(prim)
     data = builder.finish(meshes)
-    return [_atomic_write(dest, data, protect)]
+    return [atomic_write(dest, data, protect)]
 
 
 class _GlbBuilder:
@@ -732,7 +733,7 @@ def _ply(dest, stem, source, pos, corner_uv, textures, bits, protect) -> list[Pa
             raise InputError(f"{dest}: PLY names one texture file; this mesh has {len(images)} (write .obj or .glb)")
         texture_name = f"{stem}.png"
         _check_protect([dest.parent / texture_name], protect)
-        written.append(_atomic_write(dest.parent / texture_name, encode_png(images[0], bits=bits), protect))
+        written.append(atomic_write(dest.parent / texture_name, encode_png(images[0], bits=bits), protect))
     fv = source.file_vertex
     first = source.first_copy()
     normals = file_normals(source, pos)
@@ -791,7 +792,7 @@ def _ply(dest, stem, source, pos, corner_uv, textures, bits, protect) -> list[Pa
         body += struct.pack(f"<B{len(row)}i", len(row), *row)
         if face_uv:
             body += struct.pack(f"<B{len(face_uv[i])}f", len(face_uv[i]), *face_uv[i])
-    written.append(_atomic_write(dest, bytes(body), protect))
+    written.append(atomic_write(dest, bytes(body), protect))
     return written
 
 

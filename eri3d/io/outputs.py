@@ -29,7 +29,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from .images import _atomic_write, encode_png
+from .atomic import atomic_write, fsync_dir
+from .images import encode_png
 
 __all__ = ["OutputFolder"]
 
@@ -102,7 +103,7 @@ class OutputFolder:
 
     def write_bytes(self, name: str, data: bytes) -> Path:
         """Stage ``data`` as ``name``; returns the final path (valid after :meth:`commit`)."""
-        _atomic_write(self._target(name), data)
+        atomic_write(self._target(name), data)
         return self.path / name
 
     def write_text(self, name: str, text: str) -> Path:
@@ -139,6 +140,8 @@ class OutputFolder:
         for name in order:
             os.replace(self._stage / name, self.path / name)
             done.append(self.path / name)
+        if done:
+            fsync_dir(self.path)  # the renames reach the disk (each file was fsync'ed when staged)
         shutil.rmtree(self._stage, ignore_errors=True)
         return done
 

@@ -90,6 +90,8 @@ __all__ = [
     "template_for_fit",
     "fit_template",
     "carry_template_parts",
+    "fitted_surface",
+    "deformation_rms_mm",
     "dense_map",
     "FitResidual",
     "PartResidual",
@@ -922,6 +924,23 @@ def _skin_target(mesh: TexturedMesh, skin: np.ndarray, user: np.ndarray) -> Targ
     return Targets(positions, welded[area > 1e-14])
 
 
+def fitted_surface(model: FaceModel, template: Template, moved: np.ndarray) -> np.ndarray:
+    """Step 4: the fitted model's vertices (V, 3) at level ``template.level`` (split at the
+    UV seams as that level's vertices are): the base vertices' motion by the fit
+    (``moved - template.base``, (W0, 3)) subdivided by the level's position matrix and added
+    to the template's own surface there, so that an unmoved template gives that surface."""
+    topology = model.level(template.level).topology
+    welded = topology.position_matrix @ template.base
+    return (welded + topology.position_matrix @ (moved - template.base))[topology.weld]
+
+
+def deformation_rms_mm(template: Template, moved: np.ndarray) -> float:
+    """RMS motion (mm) of the template's fitted base vertices beyond the similarity:
+    ``moved`` (W0, 3) against ``template.base``, model frame in metres."""
+    d = (moved - template.base)[template.fitted_vertices]
+    return 1000.0 * float(np.sqrt(np.mean(np.sum(d**2, axis=1))))
+
+
 def register_to_model(
     model: FaceModel,
     mesh: TexturedMesh,
@@ -1007,12 +1026,9 @@ def register_to_model(
         steps=steps,
         model_side=model_side,
     )
-    lv = model.level(subdivisions)
-    welded_s = lv.topology.position_matrix @ tpl.base
-    fitted = (welded_s + lv.topology.position_matrix @ (moved - tpl.base))[lv.topology.weld]
+    fitted = fitted_surface(model, tpl, moved)
     vmap = dense_map(model, fitted, user, parts, normals=sim.unrotate(mesh.normals))
-    fit_faces = tpl.fitted_faces
-    flipped = _flipped_fraction(tpl.base[tpl.fitted_vertices], moved[tpl.fitted_vertices], fit_faces)
+    flipped = _flipped_fraction(tpl.base[tpl.fitted_vertices], moved[tpl.fitted_vertices], tpl.fitted_faces)
     residual = fit_residual(
         model,
         tpl,
@@ -1021,15 +1037,13 @@ def register_to_model(
         user,
         landmark_rms_mm=landmark_rms,
         flipped=flipped,
-        deformation_rms_mm=1000.0
-        * float(np.sqrt(np.mean(np.sum((moved - tpl.base)[tpl.fitted_vertices] ** 2, axis=1)))),
+        deformation_rms_mm=deformation_rms_mm(tpl, moved),
         face_material=face_material,
         material_names=material_names,
         faces=mesh.faces,
     )
-    reg = Registration(
-        sim, int(subdivisions), lv.topology.faces, fitted, vmap, residual, template, pairs, weights, parts
-    )
+    faces = model.level(subdivisions).topology.faces
+    reg = Registration(sim, int(subdivisions), faces, fitted, vmap, residual, template, pairs, weights, parts)
     if check:
         check_fit(reg)
     return reg

@@ -12,12 +12,11 @@ islands are at least ``2^L`` texels apart.
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
 from scipy import ndimage
-from scipy.sparse.csgraph import connected_components
 
 from ..core.checks import check_memory
 from ..errors import InputError
+from ..geometry.graph import face_components
 from .rasterize import UVMap
 
 __all__ = ["island_of_faces", "island_map", "fill_gutters", "mip_level"]
@@ -25,14 +24,8 @@ __all__ = ["island_of_faces", "island_map", "fill_gutters", "mip_level"]
 
 def island_of_faces(faces: np.ndarray) -> np.ndarray:
     """(F,) int64 island index of each triangle: connected components of the triangles
-    through shared (split, i.e. UV) vertices."""
-    f = np.asarray(faces, dtype=np.int64)
-    n = int(f.max()) + 1 if f.size else 0
-    rows = np.r_[f[:, 0], f[:, 1], f[:, 2]]
-    cols = np.r_[f[:, 1], f[:, 2], f[:, 0]]
-    graph = sp.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
-    _, vertex_island = connected_components(graph, directed=False)
-    return vertex_island[f[:, 0]].astype(np.int64)
+    through shared (split, i.e. UV) vertices (:func:`eri3d.geometry.graph.face_components`)."""
+    return face_components(faces)
 
 
 def island_map(uvmap: UVMap) -> np.ndarray:

@@ -28,6 +28,7 @@ from ..errors import InputError
 from ..faces.albedo import skin_albedo
 from ..faces.model import FaceModel
 from ..faces.regions import pixel_region, region_vertices
+from ..geometry import graph
 from ..geometry.mesh import TexturedMesh
 from ..io.meshfiles import MeshData, welded_normals
 from ..meshes._sampling import sample_bilinear
@@ -141,17 +142,11 @@ def _relax(v: np.ndarray, f: np.ndarray, step: float, rng) -> np.ndarray:
     boundary vertices move along the boundary, towards their two boundary neighbours.
     Then every interior vertex slides by a random tangent offset of a twentieth of the
     mean edge length (regular patches the relaxation leaves in place move too)."""
-    import scipy.sparse as sp
-
     n = len(v)
-    e = np.unique(np.sort(np.r_[f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]], axis=1), axis=0, return_counts=True)
-    edges, count = e
-    boundary = edges[count == 1]
+    edges, boundary = graph.edges(f), graph.boundary_edges(f)
 
     def centroid_step(pairs):
-        a = sp.coo_matrix(
-            (np.ones(2 * len(pairs)), (np.r_[pairs[:, 0], pairs[:, 1]], np.r_[pairs[:, 1], pairs[:, 0]])), shape=(n, n)
-        ).tocsr()
+        a = graph.edge_adjacency(pairs, n)
         deg = np.asarray(a.sum(axis=1)).ravel()
         return (a @ v) / np.maximum(deg, 1)[:, None] - v, deg > 0
 
