@@ -69,7 +69,7 @@ def test_importing_eri3d_does_not_start_opengl():
 
 def test_every_module_imports_first():
     """Each module of the package can be the first one imported (no import cycle that only
-    an import order hides: ``scripts/photo_example.py`` importing ``eri3d.app.from_photo``
+    an import order hides: ``scripts/readme/photo_example.py`` importing ``eri3d.app.from_photo``
     first died with a circular ImportError). One fresh interpreter, the eri3d modules
     dropped from ``sys.modules`` before each import."""
     code = """

@@ -43,7 +43,7 @@ NO_EXTRA = "the landmarks extra is not installed (pip install 'eri3d[landmarks]'
 TEX = 256
 
 # Kept points against the model's own landmarks, lit front render at 512 px: measured
-# (scripts/bench_autolandmarks.py) median 3.3-4.7 mm, p95 8.2-9.6 mm, max 9.6-13.1 mm
+# (scripts/bench/bench_autolandmarks.py) median 3.3-4.7 mm, p95 8.2-9.6 mm, max 9.6-13.1 mm
 # over diego, amara, erik, priya and diego remeshed. The error is mostly the two schemes'
 # definitions, not the lift: MediaPipe's brow points run along the brow's upper edge
 # (4.5-7.8 mm median from the model's brow curve on every head), its eyelid points sit
@@ -307,7 +307,7 @@ def test_model_side_detection_is_deterministic_and_near_the_model_landmarks(extr
 
 
 # Registration of diego (level 1) from its automatic landmarks, measured by
-# scripts/bench_autolandmarks.py: landmark RMS after the similarity 4.33 mm paired with the
+# scripts/bench/bench_autolandmarks.py: landmark RMS after the similarity 4.33 mm paired with the
 # model's landmark vertices, 2.01 mm paired with the detector's points on the template
 # (2.3-3.2 mm less over the four heads measured), residual RMS 0.43 -> 0.36 mm. Bound: the
 # cancelled pairing is at least 1.5 mm closer and its residual no worse.

@@ -2,7 +2,7 @@
 
 :class:`eri3d.faces.driver.DriverCalibration` is an affine map per blendshape, clipped to
 [0, 1], fitted by ridge regression with mirror-shared coefficients on renders of the
-built-in faces (``scripts/fit_driver_calibration.py``; its samples, scores and true weights,
+built-in faces (``scripts/build/fit_driver_calibration.py``; its samples, scores and true weights,
 are stored in ``tests/data/driver_calibration_samples.json.gz``). Claims tested: the fit
 recovers an affine map exactly; the shipped file loads, covers every blendshape, is mirror
 symmetric and is exactly what the script fits from the stored samples; applying it is
@@ -36,7 +36,7 @@ NO_EXTRA = "the landmarks extra is not installed (pip install 'eri3d[landmarks]'
 
 def _fit_script():
     spec = importlib.util.spec_from_file_location(
-        "fit_driver_calibration", ROOT / "scripts" / "fit_driver_calibration.py"
+        "fit_driver_calibration", ROOT / "scripts" / "build" / "fit_driver_calibration.py"
     )
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)

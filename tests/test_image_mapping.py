@@ -488,7 +488,7 @@ def test_a_pixel_covered_99_5_percent_is_off_the_face():
 @pytest.mark.slow
 def test_peak_memory_per_pixel_is_within_the_constant_inputs_are_refused_by():
     """``MAPPING_BYTES_PER_PIXEL`` (what ``eri3d map2d`` refuses too-large inputs by) bounds
-    the measured peak memory of a 1-megapixel mapping (``scripts/bench_2d.py``, part 4, in
+    the measured peak memory of a 1-megapixel mapping (``scripts/bench/bench_2d.py``, part 4, in
     a fresh process), and is not so loose that it refuses what would fit by far."""
     import os
     import subprocess
@@ -497,7 +497,7 @@ def test_peak_memory_per_pixel_is_within_the_constant_inputs_are_refused_by():
 
     root = Path(__file__).resolve().parents[1]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(root), os.environ.get("PYTHONPATH", "")])}
-    cmd = [sys.executable, str(root / "scripts" / "bench_2d.py"), "--memory-child", "1000"]
+    cmd = [sys.executable, str(root / "scripts" / "bench" / "bench_2d.py"), "--memory-child", "1000"]
     peak = int(subprocess.run(cmd, check=True, capture_output=True, text=True, env=env).stdout.split()[-1])
     per_pixel = peak / 1e6
     assert 0.5 * MAPPING_BYTES_PER_PIXEL < per_pixel <= MAPPING_BYTES_PER_PIXEL, f"{per_pixel:.0f} bytes/pixel"

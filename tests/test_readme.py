@@ -1,6 +1,6 @@
 """README.md's commands cannot drift: every ``eri3d`` line of its ``bash`` blocks parses
 with the real command line in each of its variants, every script it names runs its
-``--help``, every file it names exists (``scripts/readme_commands.py``; CI also runs the
+``--help``, every file it names exists (``scripts/readme/readme_commands.py``; CI also runs the
 commands themselves from the wheel, ``.ci/wheel-check``). And the shipped examples reach
 a wheel user through ``eri3d examples``."""
 
@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location("readme_commands", ROOT / "scripts" / "readme_commands.py")
+    spec = importlib.util.spec_from_file_location("readme_commands", ROOT / "scripts" / "readme" / "readme_commands.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module

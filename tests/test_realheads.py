@@ -265,7 +265,7 @@ def test_rigid_parts_stay_rigid_and_lashes_ride_on_the_lids(model, person):
 def test_transferred_presets_point_where_the_kits_own_expressions_do(model, person):
     """Direction of the transferred displacement against the kit's own shapes in its
     expression region (median cosine). The amplitude is the two rigs' own (MakeHuman's
-    faceunits move less than ICT's: scripts/bench_realheads.py reports the table)."""
+    faceunits move less than ICT's: scripts/bench/bench_realheads.py reports the table)."""
     from eri3d.faces.presets import EXPRESSIONS
 
     data, user, reg = person

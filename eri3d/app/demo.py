@@ -22,7 +22,7 @@ each case's weights against the wrinkled mesh, and driven by a real photo
 
 The image-space ERI mode defaults to ``"luma"`` (the Y ratio applied to R, G and B, reading
 (ii) of Section 3.2; under the demo's white lights it equals ``"single"`` in the wrinkle
-regions, ``scripts/ratio_modes.py`` compares the modes). Scores are computed on
+regions, ``scripts/studies/ratio_modes.py`` compares the modes). Scores are computed on
 display-encoded images in [0, 1]: exact-Lambert renders (linear float, 3x supersampled)
 clipped and sRGB-encoded; pyrender's PBR renders its own 8-bit gamma-2.2 output. The mappings run in linear light.
 """

@@ -8,7 +8,7 @@ makes them the model's weights with ``--driver`` (:data:`eri3d.faces.driver.DRIV
 learned map of the scores, or ``--calibration FILE``), ``raw`` (the scores as weights) or
 ``neutral`` (referenced to a neutral photo of the same person, ``--neutral``: the paper's
 A next to A'; implied by ``--neutral``). Which is best is measured in
-``scripts/photo_driver_study.md``; ``weights.json`` records the driver used. The target's
+``scripts/studies/photo_driver_study.md``; ``weights.json`` records the driver used. The target's
 smooth expression at those
 weights gets its creases from the composed wrinkle maps
 (:func:`eri3d.texture.wrinklemaps.compose`), rendered under the maps' baking rig

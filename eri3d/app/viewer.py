@@ -18,7 +18,7 @@ The canvas keeps 4:3 and fits the window's height (heading, controls and hint in
 the whole face is in view once the viewer is scrolled to.
 
 The vendored files are the unmodified ones of the npm package ``three@0.170.0``
-(``scripts/vendor_three.py`` fetches them with ``npm pack`` and checks the hashes in
+(``scripts/build/vendor_three.py`` fetches them with ``npm pack`` and checks the hashes in
 ``eri3d/app/web/vendor/three-0.170.0/SHA256SUMS``); three.js's MIT licence travels inside
 the page (:func:`viewer_head_html` puts it in a comment), so nothing is copied beside it.
 

@@ -1,6 +1,6 @@
 """Compiled Step 5 of :mod:`eri3d.core.ratio` (numba, cached on disk): ``B' = R * B`` in
 one pass over memory that also checks every input value, so applying an ERI costs about
-what a bare multiply does (``scripts/bench_texture.py`` measures it).
+what a bare multiply does (``scripts/bench/bench_texture.py`` measures it).
 
 The check is branch-free: a float32 is negative, infinite or NaN exactly when its bit
 pattern, read as an unsigned integer, is at least ``0x7F800000`` (sign bit, or an

@@ -11,7 +11,7 @@ size (:mod:`eri3d.core._filter_kernels`; it agrees with box filters of the same 
 one float32 ulp), and each Gaussian is approximated by three box filters
 (``cv2.boxFilter``; Wells 1986; widths chosen as in Kovesi 2010 so the variance matches
 ``sigma**2`` to within the rounding of odd integer widths). So neither the NCC window nor
-the Gaussian sigma changes the cost; ``scripts/bench_2d.py`` measures it. Gaussians of
+the Gaussian sigma changes the cost; ``scripts/bench/bench_2d.py`` measures it. Gaussians of
 sigma <= 2 px are exact (at most 13 taps, bounded cost), where boxes would be too coarse.
 """
 

@@ -27,7 +27,7 @@ readings, which differ only in how the one Y ratio ``R_Y = Y(A') / Y(A)`` is app
   the three per-channel ratios are equal, and equal to this one (and to ``R_Y``).
 
 ``"luma"`` and ``"yuv"`` compute the same ratio array; the mode recorded in the
-:class:`ExpressionRatio` says how it is applied. ``scripts/ratio_modes.py`` scores every
+:class:`ExpressionRatio` says how it is applied. ``scripts/studies/ratio_modes.py`` scores every
 mode against rendered ground truth.
 
 Ratios are float32 with a boolean validity mask: a pixel is invalid where a denominator

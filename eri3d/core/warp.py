@@ -41,7 +41,7 @@ Bilinear sampling (``order=1``) is exact, in float32: samples beyond the input's
 ``mode='constant'`` (scipy's ``'grid-constant'``). Inside the hull our result agrees with
 scikit-image's ``warp(..., order=1, mode='constant', preserve_range=True)`` to
 ``|diff| <= 1e-5`` on images with values in [0, 1] (float32 rounding only; the tests and
-``scripts/bench_2d.py`` measure it), and :meth:`PiecewiseAffineWarp.source_coordinates`
+``scripts/bench/bench_2d.py`` measure it), and :meth:`PiecewiseAffineWarp.source_coordinates`
 agrees with scikit-image's transform to 1e-9 px. ``order=0`` takes the nearest input pixel.
 
 Speed
@@ -51,7 +51,7 @@ Everything that depends only on the points and the output shape is done once, in
 :func:`_triangle_of_pixels`) and each triangle's affine map. A call is then one compiled
 pass over the output (:func:`eri3d.core._warp_kernels.sample`: affine map, then bilinear
 sample of every channel), parallel over rows. numba compiles the two kernels once per
-machine (cached on disk). ``scripts/bench_2d.py`` measures the speed against
+machine (cached on disk). ``scripts/bench/bench_2d.py`` measures the speed against
 scikit-image in the same run.
 """
 

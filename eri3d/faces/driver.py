@@ -5,7 +5,7 @@ ARKit / Live Link Face capture) reports 52 ARKit-named *scores* in [0, 1]. They 
 the model's weights: the tracker's rig is not the model's, and its scores are not 0 on a
 neutral face (on renders of the built-in neutral faces MediaPipe reports eyeSquint and
 browInnerUp up to 0.6; it never reports cheekSquint on a smile, and under-reports browDown,
-mouthFrown and eyeWide; ``scripts/photo_driver_study.py`` measures it). This module turns
+mouthFrown and eyeWide; ``scripts/studies/photo_driver_study.py`` measures it). This module turns
 scores into weights of :class:`~eri3d.faces.model.FaceModel` (pure functions on dicts), by
 one of three :data:`DRIVERS`:
 
@@ -18,13 +18,13 @@ one of three :data:`DRIVERS`:
   so the neutral photo maps to weight 0 and a score of 1 stays 1;
 * ``calibrated``: a learned affine map of all 52 scores per weight, clipped to [0, 1]
   (:class:`DriverCalibration`; the shipped one, :func:`load_driver_calibration`, is fitted
-  by ``scripts/fit_driver_calibration.py`` on renders of the built-in faces whose weights
+  by ``scripts/build/fit_driver_calibration.py`` on renders of the built-in faces whose weights
   are known, each also mirrored). It can, for instance, give cheekSquint from mouthSmile.
 
 Weights below ``floor`` after that are set to 0 (a dead zone against tracker noise).
 
-Which helps is measured, not assumed (``scripts/photo_driver_study.py``, renders of built-in
-faces as photos, table in ``scripts/photo_driver_study.md``): on identities left out of its
+Which helps is measured, not assumed (``scripts/studies/photo_driver_study.py``, renders of built-in
+faces as photos, table in ``scripts/studies/photo_driver_study.md``): on identities left out of its
 fit the calibration drives the wrinkle maps best, ahead of the raw scores, which beat the
 neutral reference (the tracker's responses are not additive: an expression's scores of
 blendshapes also active at rest are not the resting score plus the expression's own) and a
@@ -141,7 +141,7 @@ DRIVERS = ("raw", "neutral", "calibrated")
 
 DEFAULT_DRIVER = "calibrated"
 """The driver without a neutral photo: the one measured best on identities left out of the
-calibration's fit (``scripts/photo_driver_study.md``)."""
+calibration's fit (``scripts/studies/photo_driver_study.md``)."""
 
 CALIBRATION_FORMAT = "eri3d-driver-calibration"
 CALIBRATION_VERSION = 1
@@ -254,7 +254,8 @@ class DriverCalibration:
 
         def bad(where: str, what: str) -> InputError:
             return InputError(f"{name}: {where}: {what}; expected an {CALIBRATION_FORMAT} version "
-                              f"{CALIBRATION_VERSION} file (as scripts/fit_driver_calibration.py writes)")  # fmt: skip
+                              f"{CALIBRATION_VERSION} file "
+                              "(as scripts/build/fit_driver_calibration.py writes)")  # fmt: skip
 
         if not isinstance(doc, Mapping):
             raise bad("document", f"a {type(doc).__name__}, not a JSON object")
@@ -314,6 +315,6 @@ def load_driver_calibration(path=None, *, names: Sequence[str] | None = None) ->
     if names is not None and (gone := cal.missing(names)):
         raise InputError(
             f"{p}: no coefficients for {', '.join(gone[:5])}{' ...' if len(gone) > 5 else ''}; "
-            "expected one row per model blendshape (refit with scripts/fit_driver_calibration.py)"
+            "expected one row per model blendshape (refit with scripts/build/fit_driver_calibration.py)"
         )
     return cal

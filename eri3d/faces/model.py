@@ -1,6 +1,6 @@
 """Face model: MakeHuman heads (CC0) with named identities, ARKit expressions and wrinkles.
 
-The data are read from ``assets/face_model.npz`` (built by ``scripts/build_assets.py``;
+The data are read from ``assets/face_model.npz`` (built by ``scripts/build/build_assets.py``;
 override the directory with the environment variable ``ERI3D_ASSETS``). Nothing is
 downloaded at run time.
 

@@ -49,7 +49,7 @@ Motion = Literal["raw", "similarity"]
 VALID_WARPED = 0.999  # a warped pixel is valid when valid inputs carry this much of its weight
 MAPPING_BYTES_PER_PIXEL = 200
 """Peak memory of :func:`map_expression` (filter and face masks on) per pixel of its
-largest image, RGB: an upper bound of what ``scripts/bench_2d.py`` (part 4) measures,
+largest image, RGB: an upper bound of what ``scripts/bench/bench_2d.py`` (part 4) measures,
 with a margin. Used by :func:`mapping_memory` to refuse inputs that cannot fit."""
 
 

@@ -43,7 +43,7 @@ def assets_dir(path=None) -> Path:
     if missing:
         raise InputError(
             f"assets directory {str(p)!r} has no {' or '.join(missing)}; "
-            f"reinstall eri3d, run scripts/build_assets.py, or set {ASSETS_ENV}"
+            f"reinstall eri3d, run scripts/build/build_assets.py, or set {ASSETS_ENV}"
         )
     return p
 

@@ -525,7 +525,7 @@ def _material_images(path: Path, ref: str, what: str, tiles) -> tuple[dict, str]
 
 
 OBJ_BYTES_PER_BYTE = 8
-"""Peak memory of reading an OBJ per byte of its text, with a margin (scripts/bench_meshio.py
+"""Peak memory of reading an OBJ per byte of its text, with a margin (scripts/bench/bench_meshio.py
 measured a 2.2 GB peak for 394 MB of v/vt/vn text and 5M triangles: 5.2 bytes per byte
 above the imports)."""
 

@@ -18,7 +18,7 @@ curve that slides over the surface as the view changes, and its pixel shows what
 surface lies in front: the cheek, the neck, the outer lip. Those points are dropped
 (:data:`CONTOUR_POINTS`), as is any other point whose pixel is off the mesh, next to the
 background, or sees the surface at a grazing angle (:data:`MIN_FACING`). What was
-measured for each group is in ``scripts/bench_autolandmarks.py``'s output (README, User
+measured for each group is in ``scripts/bench/bench_autolandmarks.py``'s output (README, User
 meshes); the kept points are what :func:`~eri3d.meshes.register.landmark_pairs` takes
 as a dict ``{iBUG name: (x, y, z)}``.
 

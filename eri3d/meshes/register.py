@@ -153,7 +153,7 @@ NICP_STEPS = (
 weight, normal weight, iterations) on the template scaled to a unit bounding-box diagonal:
 stiffness falling as in Amberg et al.; the landmarks let go before the last step, so the
 final shape is the surface's (measured on ICT FaceKit heads and the built-in identities,
-scripts/bench_usermesh.py and scripts/bench_realheads.py)."""
+scripts/bench/bench_usermesh.py and scripts/bench/bench_realheads.py)."""
 
 
 # --- similarity -------------------------------------------------------------------------

@@ -22,7 +22,7 @@ Cost. Without shadows a bake is one compiled pass over the UV raster
 (:mod:`eri3d.core.lambert`): each texel's barycentrics, position, normal, both meshes'
 irradiance and their ratio in float64 registers, the float32 ratio written; it equals the
 array evaluation (:func:`lambert_irradiance` on the interpolated positions and normals)
-to the bit, and holds nothing of size (N, N, 3). ``scripts/bench_texture.py`` measures it.
+to the bit, and holds nothing of size (N, N, 3). ``scripts/bench/bench_texture.py`` measures it.
 """
 
 from __future__ import annotations
