@@ -5,6 +5,7 @@ commands themselves from the wheel, ``.ci/wheel-check``). And the shipped exampl
 a wheel user through ``eri3d examples``."""
 
 import importlib.util
+import sys
 from pathlib import Path
 
 from typer.testing import CliRunner
@@ -63,3 +64,42 @@ def test_eri3d_examples_copies_the_shipped_inputs(tmp_path):
     for name in shipped:
         assert (out / name).read_bytes() == (ROOT / "assets" / "examples" / name).read_bytes()
     assert f"eri3d animate {out / 'sample_track.csv'}" in result.output
+
+
+def _blocks():
+    spec = importlib.util.spec_from_file_location("readme_blocks", ROOT / "scripts" / "readme" / "blocks.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["readme_blocks"] = module  # its dataclass looks its module up
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_readme_headlines_are_those_of_their_measurement_files():
+    """Each headline in the README is a copy of the one beside its measured table
+    (scripts/readme/blocks.py); a table regenerated without copying its headline fails here."""
+    assert _blocks().problems() == []
+
+
+def test_the_staleness_check_catches_an_edited_headline_and_a_missing_block(tmp_path):
+    blocks = _blocks()
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    stale = tmp_path / "README.md"
+    stale.write_text(text.replace("<!-- demo-headline:start -->\n", "<!-- demo-headline:start -->\nedited "))
+    assert any("demo headline differs" in p for p in blocks.problems(stale))
+    gone = tmp_path / "gone.md"
+    gone.write_text(text.replace("<!-- photo-headline:start -->", "").replace("<!-- photo-headline:end -->", ""))
+    assert any("no photo-headline block" in p for p in blocks.problems(gone))
+    extra = tmp_path / "extra.md"
+    extra.write_text(text + "\n<!-- nosuch-headline:start -->\nx\n<!-- nosuch-headline:end -->\n")
+    assert any("'nosuch' is not a block" in p for p in blocks.problems(extra))
+    # copying repairs the edited one
+    blocks.copy_headlines(stale)
+    assert blocks.problems(stale) == []
+
+
+def test_replace_block_appends_then_rewrites(tmp_path):
+    blocks = _blocks()
+    f = tmp_path / "t.md"
+    blocks.replace_block(f, "x", "one")
+    blocks.replace_block(f, "x", "two")
+    assert f.read_text().count("<!-- x:start -->") == 1 and blocks.find_block(f.read_text(), "x") == "two"

@@ -24,6 +24,7 @@ import argparse
 import json
 import os
 import re
+import resource
 import subprocess
 import sys
 import tempfile
@@ -46,7 +47,6 @@ from eri3d.app.cli import main
 main()
 """
 """Runs the CLI and prints its process's peak resident memory (KiB) on exit."""
-START, END = "<!-- realheads:start -->", "<!-- realheads:end -->"
 
 
 def ict_names(arkit: str, names: list[str]) -> list[str]:
@@ -92,9 +92,10 @@ def run_map3d(head: Path, landmarks: str, preset: str, out: Path, quick: bool) -
         argv += ["--texture-size", "512", "--size", "256"]
     code = PEAK_WRAPPER.format(argv=argv)
     load = os.getloadavg()[0]
-    t = time.perf_counter()
+    t, before = time.perf_counter(), resource.getrusage(resource.RUSAGE_CHILDREN)
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
-    wall = time.perf_counter() - t
+    wall, after = time.perf_counter() - t, resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     peak = [int(x.split("=")[1]) for x in proc.stderr.splitlines() if x.startswith("PEAK_KIB=")]
     row = {
         "head": head.stem,
@@ -102,6 +103,7 @@ def run_map3d(head: Path, landmarks: str, preset: str, out: Path, quick: bool) -
         "preset": preset,
         "ok": proc.returncode == 0,
         "wall_s": wall,
+        "cpu_s": cpu,
         "peak_gb": (peak[-1] if peak else 0) / 2**20,
         "load": load,
     }
@@ -183,6 +185,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--kit", type=Path, default=ROOT.parent / "shared" / "data" / "ict-facekit")
     ap.add_argument("--sampled", type=int, default=3)
+    ap.add_argument("--heads", type=int, default=0, help="only the first N heads (0: all)")
     ap.add_argument("--auto", type=int, default=2, help="heads also run with --landmarks auto")
     ap.add_argument("--presets", default=",".join(PRESETS))
     ap.add_argument("--quick", action="store_true", help="texture 512, renders 256 px")
@@ -201,6 +204,8 @@ def main() -> None:
             json.dumps(json.loads((args.kit / "vertex_indices.json").read_text())["idx_to_landmark_verts"])
         )
         all_heads = heads(args.kit, args.sampled, work)
+        if args.heads:
+            all_heads = all_heads[: args.heads]
         runs = []
         for head in all_heads:
             for preset in presets:
@@ -217,6 +222,9 @@ def main() -> None:
         benchlib.record("ICT map3d skin residual, worst RMS", max(r["rms_mm"] for r in ok), unit="mm", goal="<= 1.0")
         benchlib.record("ICT map3d flipped faces, worst", max(r["flipped"] for r in ok), unit="fraction", goal="<= 0")
         benchlib.record("ICT map3d wall time, worst", max(r["wall_s"] for r in ok), unit="s", goal="<= 120")
+        benchlib.record(
+            "ICT map3d CPU time, worst", max(r["cpu_s"] for r in ok), unit="s", goal="(2 cores: wall >= CPU / 2)"
+        )
         benchlib.record("ICT map3d peak memory, worst", max(r["peak_gb"] for r in ok), unit="GB", goal="<= 4")
     run_cols = [
         ("head", "head", "s"),
@@ -228,6 +236,7 @@ def main() -> None:
         ("flipped", "flipped", ".4f"),
         ("deformation_rms_mm", "bend RMS (mm)", ".1f"),
         ("wall_s", "wall (s)", ".0f"),
+        ("cpu_s", "CPU (s)", ".0f"),
         ("peak_gb", "peak (GB)", ".2f"),
         ("load", "load", ".1f"),
     ]
@@ -247,9 +256,36 @@ def main() -> None:
     )
     print(text)
     if args.write:
-        doc = args.write.read_text() if args.write.exists() else f"# Real heads\n\n{START}\n{END}\n"
-        a, b = doc.index(START) + len(START), doc.index(END)
-        args.write.write_text(doc[:a] + "\n" + text + doc[b:])
+        sys.path.insert(0, str(ROOT / "scripts" / "readme"))
+        from blocks import replace_block
+
+        replace_block(args.write, "realheads-headline", headline(runs, compare))
+        replace_block(args.write, "realheads", text)
+
+
+def headline(runs: list[dict], compare: list[dict]) -> str:
+    """The README's paragraph on the runs and the comparison with the kit's shapes."""
+    ok = [r for r in runs if r["ok"]]
+    out = (
+        f"ICT FaceKit heads as shipped (eyes, teeth, lashes, UDIM tiles, centimetres): `eri3d map3d --target` "
+        f"succeeds on {len(ok)} of {len(runs)} runs"
+    )
+    if ok:
+        rms = [r["rms_mm"] for r in ok]
+        out += (
+            f", skin residual {min(rms):.2f}-{max(rms):.2f} mm RMS, {max(r['flipped'] for r in ok):.0%} faces flipped, "
+            f"at most {max(r['peak_gb'] for r in ok):.1f} GB and {max(r['cpu_s'] for r in ok):.0f} s of CPU per run"
+        )
+    by = {}
+    for r in compare:
+        by.setdefault(r["preset"], []).append(r)
+    if by:
+        parts = [
+            f"{p} cosine {np.median([r['cosine'] for r in v]):.2f}, magnitude {np.median([r['ratio'] for r in v]):.2f}"
+            for p, v in by.items()
+        ]
+        out += "; eri3d's presets against the kit's own shapes (median over people): " + "; ".join(parts)
+    return out + "."
 
 
 if __name__ == "__main__":

@@ -5,14 +5,14 @@
 Runs ``eri3d demo`` (default settings) into a temporary folder, writes the smile figures
 (image space and texture space, at most twice the README column wide), the gain plot and
 screenshots of the report's 3D viewer and of the wrinkle-map page (headless Chromium) to
-``assets/readme/``, and rewrites the README between the markers
-``<!-- demo:start -->`` and ``<!-- demo:end -->``. Nothing in that block is typed by hand.
+``assets/readme/``, and rewrites the tables and their headline in ``scripts/readme/demo.md``
+(``scripts/readme/blocks.py`` copies the headline into the README). Nothing in them is typed
+by hand.
 """
 
 from __future__ import annotations
 
 import json
-import re
 import sys
 import tempfile
 from pathlib import Path
@@ -30,10 +30,12 @@ from eri3d.app.cli import app  # noqa: E402
 from eri3d.app.demo import DemoSettings  # noqa: E402
 from eri3d.app.report import markdown_headline, markdown_table  # noqa: E402
 from eri3d.io.figures import DISPLAY_WIDTH  # noqa: E402
-from eri3d.io.images import write_png, write_text  # noqa: E402
+from eri3d.io.images import write_png  # noqa: E402
+
+sys.path.insert(0, str(ROOT / "scripts" / "readme"))
+from blocks import replace_block  # noqa: E402
 
 FIGURES = ("smile_lambert.png", "smile_texture.png")
-START, END = "<!-- demo:start -->", "<!-- demo:end -->"
 
 
 def _for_readme(path: Path) -> np.ndarray:
@@ -62,6 +64,26 @@ def _wrinkle_page_shot(driver, page: Path) -> np.ndarray:
         driver.execute_script("window.wmSet(arguments[0], arguments[1])", name, float(w))
     browser.wait_for(driver, "return window.wmReady === true")
     return np.asarray(Image.open(io.BytesIO(driver.get_screenshot_as_png())).convert("RGB"))
+
+
+def demo_headline(rows: list[dict], s) -> str:
+    """The README's one paragraph on the demo's headline table (ranges over its cases)."""
+
+    def span(key: str, fmt: str = ".2f") -> str:
+        values = [r[key] for r in rows]
+        return f"{min(values):{fmt}}-{max(values):{fmt}}"
+
+    both = all(
+        r["texture: ERI"] > r["texture: geometry only"] and r["image: ERI"] > r["image: warp only"] for r in rows
+    )
+    return (
+        f"`eri3d demo`, {s.identity_a}'s expressions on {s.identity_b}, exact Lambert, front view, PSNR in each "
+        f"expression's wrinkle region ({len(rows)} cases): texture space with the ERI **{span('texture: ERI')} dB** "
+        f"against {span('texture: geometry only')} dB for geometry alone (SSIM {span('SSIM texture: ERI')} against "
+        f"{span('SSIM texture: geometry only')}); image space (the paper's Steps 1-5) with the ERI "
+        f"{span('image: ERI')} dB against {span('image: warp only')} dB for the warp alone."
+        + (" The ERI wins in every case, in both spaces." if both else "")
+    )
 
 
 def _relighting_table(rows: list[dict]) -> str:
@@ -134,32 +156,15 @@ def main() -> None:
         else:
             print(f"viewer screenshot not updated: {reason}")
     s = DemoSettings()
-    block = "\n".join(
+    tables = "\n".join(
         [
-            START,
-            f"![smile in image space](assets/readme/{FIGURES[0]})",
-            "",
-            f"*Image space, the paper's Steps 1-5: smile of {s.identity_a} mapped onto {s.identity_b}, exact Lambert, "
-            f"{s.size} px renders cropped to the faces. Top: A, A', the NCC weight 1 - c, the ERI (grey = 1, log "
-            "scale); bottom: B, B_g (warp only), B' with the ERI, ground truth.*",
-            "",
-            f"![smile in texture space](assets/readme/{FIGURES[1]})",
-            "",
-            "*Texture space (Section 6): the detail ERI in UV (the face's chart; inset: the whole layout) and B's "
-            "albedo times it, beside front and 3/4 views: geometry only, with the ERI, ground truth.*",
-            "",
-            "![the report's 3D viewer](assets/readme/viewer.png)",
-            "",
-            "*The report's 3D viewer (three.js, offline), B' with the ERI; a toggle switches to geometry only "
-            "and to the ground truth.*",
-            "",
             "PSNR (dB) and SSIM against the ground truth **in each expression's wrinkle region** (exact Lambert, "
             "front view; best in bold). *image*: Steps 1-5, warp only = B_g. *texture*: use (b), the detail ERI "
             "multiplied into B's albedo on B's smooth expression; geometry only = without it.",
             "",
             markdown_headline(doc["headline"]),
             "",
-            "![PSNR gain per expression](assets/readme/gain.png)",
+            "![PSNR gain per expression](../../assets/readme/gain.png)",
             "",
             "The paper's lighting limitation (Section 7): A, A' lit by L1, B and its truth by L2. An ERI from L1 "
             "is wrong under L2; in texture space it can be baked again under L2 (wrinkle region):",
@@ -174,16 +179,12 @@ def main() -> None:
             "Image space, both shading models, wrinkle region:",
             "",
             markdown_table(doc["image_space"], "expression"),
-            END,
         ]
     )
-    readme = ROOT / "README.md"
-    text = readme.read_text()
-    if START not in text or END not in text:
-        raise SystemExit(f"{readme}: markers {START} / {END} not found")
-    text = re.sub(re.escape(START) + ".*?" + re.escape(END), lambda _: block, text, flags=re.S)
-    write_text(readme, text)
-    print(f"updated {readme} and assets/readme/")
+    out = ROOT / "scripts" / "readme" / "demo.md"
+    replace_block(out, "demo-headline", demo_headline(doc["headline"], s))
+    replace_block(out, "demo", tables)
+    print(f"updated {out} and assets/readme/; python scripts/readme/blocks.py copies the headline into the README")
 
 
 if __name__ == "__main__":

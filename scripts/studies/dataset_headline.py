@@ -5,14 +5,14 @@
 Makes (or completes: it resumes) a ground-truth set with ``eri3d dataset`` at the default
 config, scores it with ``eri3d dataset --score`` (PSNR/SSIM of B_g, B' by the image-space
 ERI and B' by the texture-space ERI, per expression, face and wrinkle regions, means with
-95% confidence intervals) and rewrites the README between ``<!-- dataset:start -->`` and
-``<!-- dataset:end -->``. Nothing in that block is typed by hand.
+95% confidence intervals) and rewrites the table and its headline in
+``scripts/studies/dataset_headline.md`` (``scripts/readme/blocks.py`` copies the headline
+into the README). Nothing in them is typed by hand.
 """
 
 from __future__ import annotations
 
 import argparse
-import re
 import sys
 from pathlib import Path
 
@@ -21,10 +21,11 @@ from typer.testing import CliRunner
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-from eri3d.app.cli import app  # noqa: E402
-from eri3d.io.images import write_text  # noqa: E402
+sys.path.insert(0, str(ROOT / "scripts" / "readme"))
 
-START, END = "<!-- dataset:start -->", "<!-- dataset:end -->"
+from blocks import replace_block  # noqa: E402
+
+from eri3d.app.cli import app  # noqa: E402
 
 
 def main() -> None:
@@ -55,29 +56,35 @@ def main() -> None:
     if score.exit_code != 0:
         raise SystemExit(score.output)
     table = (args.out / "scores" / "summary.md").read_text().strip()
-    block = "\n".join(
-        [
-            START,
-            f"`python scripts/studies/dataset_headline.py`: {args.n} samples of `eri3d dataset --seed {args.seed}` "
-            "at the default "
-            "config (random identity blends, skin tones, presets and random ARKit weights, lights, camera and pose; "
-            "exact Lambert), scored by `eri3d dataset --score`. PSNR in dB and SSIM against the true B', "
-            "mean ± 95% confidence interval over the samples. B_g and the image-space ERI work on the images alone "
-            "(Steps 1-5); B' by the texture-space ERI is rendered on B's true smooth expression with the detail ERI, "
-            "baked under B's lights, in its albedo, so its gain over B_g includes the 3D geometry that the 2D warp "
-            "only approximates (the ERI's own share in texture space is the demo's geometry-only vs ERI column "
-            "above).",
-            "",
-            table,
-            END,
-        ]
+    about = (
+        f"`python scripts/studies/dataset_headline.py`: {args.n} samples of `eri3d dataset --seed {args.seed}` "
+        "at the default "
+        "config (random identity blends, skin tones, presets and random ARKit weights, lights, camera and pose; "
+        "exact Lambert), scored by `eri3d dataset --score`. PSNR in dB and SSIM against the true B', "
+        "mean ± 95% confidence interval over the samples. B_g and the image-space ERI work on the images alone "
+        "(Steps 1-5); B' by the texture-space ERI is rendered on B's true smooth expression with the detail ERI, "
+        "baked under B's lights, in its albedo, so its gain over B_g includes the 3D geometry that the 2D warp "
+        "only approximates (the ERI's own share in texture space is the demo's geometry-only vs ERI column)."
     )
-    readme = ROOT / "README.md"
-    text = readme.read_text()
-    if START not in text or END not in text:
-        raise SystemExit(f"{readme}: markers {START} / {END} not found")
-    write_text(readme, re.sub(re.escape(START) + ".*?" + re.escape(END), lambda _: block, text, flags=re.S))
-    print(f"updated {readme}")
+    rows = {tuple(c.strip() for c in line.strip("|").split("|")[:3]): line for line in table.splitlines()}
+    head = [c.strip() for c in table.splitlines()[0].strip("|").split("|")]
+
+    def cell(expression, region, column):
+        line = next(v for k, v in rows.items() if k[:2] == (expression, region))
+        return [c.strip() for c in line.strip("|").split("|")][head.index(column)]
+
+    headline = (
+        f"{args.n} generated samples (`eri3d dataset --seed {args.seed}`: random identity blends, skin tones, "
+        "expressions, lights, camera and pose), PSNR against the true B' in the wrinkle regions, mean ± 95% CI over "
+        f"{cell('all', 'wrinkles', 'n')} samples: the image-space ERI gains "
+        f"**{cell('all', 'wrinkles', 'PSNR gain image ERI')} dB** over the warp alone, the texture-space ERI "
+        f"**{cell('all', 'wrinkles', 'PSNR gain texture ERI')} dB** (over the whole face "
+        f"{cell('all', 'face', 'PSNR gain image ERI')} and {cell('all', 'face', 'PSNR gain texture ERI')} dB)."
+    )
+    out = ROOT / "scripts" / "studies" / "dataset_headline.md"
+    replace_block(out, "dataset-headline", headline)
+    replace_block(out, "dataset", about + "\n\n" + table)
+    print(f"updated {out}; python scripts/readme/blocks.py copies its headline into the README")
 
 
 if __name__ == "__main__":

@@ -24,15 +24,15 @@ Printed per driver (mean over A x expression, n = persons x expressions):
   ``oracle`` row composes at the true ``w``.
 
 Run: ``python scripts/studies/photo_driver_study.py [--persons erik,margaret,tunde] [--target diego]
-[--size 512] [--json FILE] [--markdown FILE] [--readme]`` (``--readme``: rewrite the
-README's block between ``<!-- photo:start -->`` and ``<!-- photo:end -->``).
+[--size 512] [--json FILE] [--markdown FILE]`` (``--markdown``: rewrite the table's block and
+its headline in that file, ``scripts/studies/photo_driver_study.md``; ``scripts/readme/blocks.py``
+copies the headline into the README).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import re
 import sys
 from pathlib import Path
 
@@ -46,7 +46,6 @@ from eri3d.faces.driver import weights_from_scores  # noqa: E402
 from eri3d.faces.model import load_face_model  # noqa: E402
 from eri3d.faces.presets import EXPRESSIONS  # noqa: E402
 from eri3d.io.detect import FaceLandmarker  # noqa: E402
-from eri3d.io.images import write_text  # noqa: E402
 from eri3d.render.renderer import shared_renderer  # noqa: E402
 from eri3d.render.scene import default_scene  # noqa: E402
 from eri3d.texture.bake import bake_irradiance  # noqa: E402
@@ -83,7 +82,6 @@ def main(argv=None) -> int:
     )
     ap.add_argument("--json", type=Path)
     ap.add_argument("--markdown", type=Path)
-    ap.add_argument("--readme", action="store_true", help="also rewrite the README block <!-- photo:start/end -->")
     args = ap.parse_args(argv)
     model = load_face_model()
     names = model.blendshape_names
@@ -184,15 +182,19 @@ def main(argv=None) -> int:
     text = "\n".join(lines)
     print(text)
     if args.markdown:
-        args.markdown.write_text(text + "\n")
-    if args.readme:
-        readme = ROOT / "README.md"
-        start, end = "<!-- photo:start -->", "<!-- photo:end -->"
-        doc = readme.read_text()
-        if start not in doc or end not in doc:
-            raise SystemExit(f"{readme}: markers {start} / {end} not found")
-        block = f"{start}\n{text}\n{end}"
-        write_text(readme, re.sub(re.escape(start) + ".*?" + re.escape(end), lambda _: block, doc, flags=re.S))
+        sys.path.insert(0, str(ROOT / "scripts" / "readme"))
+        from blocks import replace_block
+
+        held, raw = summary[HELD_OUT], summary["raw"]
+        headline = (
+            f"A photo's expression onto {args.target} ({len(rows)} renders of built-in faces used as photos, true "
+            "weights known), shading PSNR in the wrinkle regions: the calibrated driver's wrinkle maps reach "
+            f"**{held['maps']:.2f} dB** ({held['maps'] - held['geometry']:+.2f} over geometry alone; raw scores "
+            f"{raw['maps']:.2f}, {raw['maps'] - raw['geometry']:+.2f}; the true weights {oracle:.2f}), with the "
+            "photo's person left out of the calibration."
+        )
+        replace_block(args.markdown, "photo-headline", headline)
+        replace_block(args.markdown, "photo", text)
     if args.json:
         args.json.write_text(json.dumps({"summary": summary, "oracle": oracle, "rows": rows}, indent=2) + "\n")
     return 0
