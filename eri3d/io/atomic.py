@@ -49,7 +49,7 @@ def write_durably(path, data: bytes, *, fd: int | None = None) -> None:
     """Write ``data`` to ``path`` (created or truncated; or to the open descriptor ``fd`` of
     it, which is closed), flushed and fsync'ed before it returns; not atomic by itself
     (:func:`atomic_write` is)."""
-    with named_os_errors(path), (open(path, "wb") if fd is None else os.fdopen(fd, "wb")) as fh:
+    with named_os_errors(path), open(path, "wb") if fd is None else os.fdopen(fd, "wb") as fh:
         fh.write(data)
         fh.flush()
         os.fsync(fh.fileno())

@@ -52,7 +52,7 @@ class Settings:
     mitsuba_spp: tuple[int, ...] = (4, 16, 64, 256)
     mitsuba_supersample: int = 7  # eri3d's box filter for the comparison with Mitsuba's
     mitsuba_center: bool = True  # also the pixel-centre comparison (no Monte Carlo noise)
-    blender_size: int = 256  # Cycles vs eri3d (eri3d.validate.blender_check)
+    blender_size: int = 256  # Cycles vs eri3d (eri3d.validate.checks.blender)
     blender_spp: int = 32  # Cycles samples per pixel, per lamp
     blender_supersample: int = 7
     blender_presets: tuple[str, ...] = ("smile", "sad", "frown", "raised_eyebrows", "thinking", "surprise")
