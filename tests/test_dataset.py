@@ -545,14 +545,16 @@ def test_resume_takes_the_last_record_of_an_index_and_checks_its_generator(refer
 def test_disk_full_names_the_file_and_a_failed_first_run_leaves_no_folder(cfg, tmp_path, monkeypatch):
     import errno
 
-    real = layout.open if hasattr(layout, "open") else open
+    from eri3d.io import atomic  # the one writer the dataset writes through
+
+    real = open
 
     def full_on_npz(path, mode="r", *args, **kwargs):  # the disk fills up while the first sample is written
         if Path(path).name == "arrays.npz" and "w" in mode:
             raise OSError(errno.ENOSPC, "No space left on device")
         return real(path, mode, *args, **kwargs)
 
-    monkeypatch.setattr(layout, "open", full_on_npz, raising=False)
+    monkeypatch.setattr(atomic, "open", full_on_npz, raising=False)
     (tmp_path / "tiny.json").write_text(json.dumps(TINY))
     out = tmp_path / "set"
     result = CliRunner().invoke(

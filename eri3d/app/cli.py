@@ -9,8 +9,9 @@ list them all, in the order ``eri3d --help`` shows them; :func:`build_app` regis
 To add a command, write such a function and add it to the list. The command modules import
 :mod:`eri3d.app.commands`, never this module.
 
-Exit codes: 0 success, 2 bad input (or a usage error), 130 interrupted, 1 when the
-machine cannot do it (no OpenGL for a command that renders).
+Exit codes (:data:`EXIT_BAD_INPUT`, :data:`EXIT_INTERRUPTED`, :data:`EXIT_UNAVAILABLE`): 0
+success, 2 bad input (or a usage error), 130 interrupted, 1 when the machine cannot do it
+(no OpenGL for a command that renders).
 
 Verbosity is global: ``eri3d --quiet CMD`` prints only warnings and errors (on stderr),
 ``eri3d --verbose CMD`` adds what each step does (on stderr); commands print through
@@ -34,9 +35,18 @@ from . import (
     track_cmd,
     validate_cmd,
 )
-from .commands import OneLineUsageErrors, global_options
+from .commands import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_UNAVAILABLE, OneLineUsageErrors, global_options
 
-__all__ = ["COMMANDS", "BLENDER_COMMANDS", "build_app", "app", "main"]
+__all__ = [
+    "COMMANDS",
+    "BLENDER_COMMANDS",
+    "build_app",
+    "app",
+    "main",
+    "EXIT_BAD_INPUT",
+    "EXIT_INTERRUPTED",
+    "EXIT_UNAVAILABLE",
+]
 
 COMMANDS = (
     ("map2d", map2d_cmd.map2d),

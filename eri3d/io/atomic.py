@@ -65,9 +65,12 @@ def atomic_write(path, data: bytes, protect=(), *, scratch=None) -> Path:
     """Write ``data`` to ``path`` atomically and durably (module docstring); returns ``path``.
 
     ``protect``: input files never to overwrite (InputError naming ``path``). ``scratch``:
-    the folder of the temporary file (default ``path``'s own folder; it must be on the same
-    file system), created if missing. The file gets the usual permissions (0666 less the
-    umask). A failure or an interrupt removes the temporary file.
+    the folder of the temporary file (default ``path``'s own folder, where it is hidden:
+    ``.<name>.<random>.tmp``; it must be on the same file system), created if missing. The
+    file gets the usual permissions (0666 less the umask). A failure or an interrupt removes
+    the temporary file next to the target; one in ``scratch`` (``<name>.<random>.tmp``) is
+    left to that folder's owner, as a killed process leaves it (the dataset empties its
+    ``.tmp/``).
     """
     path = Path(path)
     resolved = path.resolve()
@@ -79,14 +82,15 @@ def atomic_write(path, data: bytes, protect=(), *, scratch=None) -> Path:
         path.parent.mkdir(parents=True, exist_ok=True)
         folder = path.parent if scratch is None else Path(scratch)
         folder.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{path.name}.", suffix=".tmp")
+        prefix = f".{path.name}." if scratch is None else f"{path.name}."
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=prefix, suffix=".tmp")
         write_durably(tmp, data, fd=fd)
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp creates 0600
         os.replace(tmp, path)
         tmp = None
         fsync_dir(path.parent)
     except BaseException as exc:
-        if tmp is not None and os.path.exists(tmp):
+        if tmp is not None and scratch is None and os.path.exists(tmp):
             os.unlink(tmp)
         if isinstance(exc, OSError):
             raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
