@@ -285,6 +285,7 @@ def map_source_expression(
     part_overrides=None,
     model_landmarks=None,
     source_model_landmarks=None,
+    registrations: tuple[Registration, Registration] | None = None,
 ) -> SourceMappingResult:
     """Map the user's A -> A' onto B (see the module docstring).
 
@@ -305,6 +306,12 @@ def map_source_expression(
     texture_size, subdivisions, frames, part_overrides, model_landmarks, source_model_landmarks
         As :func:`eri3d.meshes.transfer.map_to_user_mesh` (``model_landmarks``: the model
         side for detected landmarks, B's and A's).
+    registrations : (Registration or None, Registration or None), optional
+        A's and B's fits to the model, used instead of registering (None: register): from
+        an earlier call on the same A (neutral) and B with the same options
+        (``result.source_registration``, ``result.registration``; several expressions of
+        one pair), or B's exact fit when B is a built-in identity
+        (:func:`eri3d.meshes.transfer.builtin_registration`).
     """
     if use not in ("shaded", "appearance"):
         raise InputError(f"use: {use!r}; expected 'shaded' or 'appearance'")
@@ -329,22 +336,31 @@ def map_source_expression(
     reg_a = reg_b = None
     through_model = geometry == "model" or not shared  # the ERI needs the model to reach B
     if through_model:
-        reg_a = register_user_mesh(
-            model,
-            a_user,
-            source_landmarks,
-            subdivisions=subdivisions,
-            model_landmarks=source_model_landmarks,
-            part_overrides=part_overrides,
-        )
-        reg_b = register_user_mesh(
-            model,
-            b_user,
-            landmarks,
-            subdivisions=subdivisions,
-            model_landmarks=model_landmarks,
-            part_overrides=part_overrides,
-        )
+        reg_a, reg_b = registrations if registrations is not None else (None, None)
+        for r, u, who in ((reg_a, a_user, "A"), (reg_b, b_user, "B")):
+            if r is not None and (r.subdivisions != subdivisions or len(r.vertex_map.face) != len(u.mesh.vertices)):
+                raise InputError(
+                    f"registrations: {who}'s fit is not of this {who} at subdivisions {subdivisions} (expected an "
+                    "earlier model-geometry result's source_registration / registration, or None)"
+                )
+        if reg_a is None:
+            reg_a = register_user_mesh(
+                model,
+                a_user,
+                source_landmarks,
+                subdivisions=subdivisions,
+                model_landmarks=source_model_landmarks,
+                part_overrides=part_overrides,
+            )
+        if reg_b is None:
+            reg_b = register_user_mesh(
+                model,
+                b_user,
+                landmarks,
+                subdivisions=subdivisions,
+                model_landmarks=model_landmarks,
+                part_overrides=part_overrides,
+            )
         sim_a, sim_b = reg_a.similarity, reg_b.similarity
     else:
         sim_b = fit_landmarks(

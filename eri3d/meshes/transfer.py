@@ -59,6 +59,7 @@ __all__ = [
     "UserMappingResult",
     "map_to_user_mesh",
     "register_user_mesh",
+    "builtin_registration",
 ]
 
 Frames = Literal["local", "global"]
@@ -508,3 +509,43 @@ def map_to_user_mesh(
     b_prime = TexturedMesh(moved, b.faces, b.uv, welded_normals(moved, b.faces))
     new = user.fill_gutters(apply_texture_ratio(b.texture, eri))
     return UserMappingResult(eri, new, b_prime.with_texture(new), b_prime.with_texture(b.texture), user, reg, use)
+
+
+def builtin_registration(model: FaceModel, identity: str, user: UserMesh, subdivisions: int) -> Registration:
+    """The exact fit of a built-in identity's own mesh, for a target that *is* one
+    (``map3d --target diego`` with a user's source): ``user`` prepared from
+    :func:`eri3d.app.map3d_source.builtin_as_mesh`'s mesh (the file's vertex ``i`` is the
+    model's split vertex ``i`` at ``subdivisions``). The model fitted to it is the
+    identity's neutral itself, each vertex maps onto its own position (the corner of one of
+    its triangles) and the similarity is the identity: registering the model to its own
+    mesh by landmarks and ICP would only add the fit's tangential slip.
+
+    Raises
+    ------
+    InputError
+        ``user``'s positions are not the identity's at that level.
+    """
+    from .register import FitResidual, Similarity, SurfaceMap
+
+    s = int(subdivisions)
+    neutral = model.mesh(identity, "neutral", subdivisions=s, wrinkles=False)
+    data = user.source
+    if data.n_file_vertices != len(neutral.vertices) or not np.allclose(
+        data.vertices, neutral.vertices[data.file_vertex], rtol=0.0, atol=1e-9
+    ):
+        raise InputError(
+            f"{data.source or 'target'}: not the built-in {identity!r} at subdivisions {s} "
+            f"({data.n_file_vertices} vertices against {len(neutral.vertices)})"
+        )
+    faces = neutral.faces
+    face_of = np.zeros(len(neutral.vertices), np.int64)
+    corner = np.zeros(len(neutral.vertices), np.int64)
+    for k in range(3):
+        face_of[faces[:, k]] = np.arange(len(faces))
+        corner[faces[:, k]] = k
+    v = data.file_vertex[user.source_vertex]
+    bary = np.zeros((len(v), 3))
+    bary[np.arange(len(v)), corner[v]] = 1.0
+    vmap = SurfaceMap(face_of[v], bary, np.zeros(len(v)))
+    zero = FitResidual(0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0)
+    return Registration(Similarity(1.0, np.eye(3), np.zeros(3)), s, faces, neutral.vertices, vmap, zero, identity)
