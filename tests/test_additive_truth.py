@@ -49,6 +49,8 @@ def test_additive_delta_reads_the_kits_split_shapes():
         additive_delta(names, deltas, {"mouthFrownLeft": 0.5})
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_ground_truth_study_runs_on_the_kits_pieces(people):
     a, b = people
     e = np.load(ICT / "expressions.npz")

@@ -244,3 +244,18 @@ def test_map3d_takes_a_users_pair_and_a_rig(model, ict_rig, tmp_path):
         app, ["map3d", "--source", str(ict_rig / "neutral.obj"), "--target", "diego", "--out", str(tmp_path / "x")]
     )
     assert bad.exit_code == 2 and "--source-expression" in bad.output
+
+
+def test_a_builtin_target_gets_its_exact_fit(model):
+    """builtin_registration: every vertex of a built-in target maps onto its own position on
+    the identity's own mesh (no fit, no slip); another mesh is refused."""
+    from eri3d.meshes.source import builtin_as_mesh
+    from eri3d.meshes.transfer import builtin_registration
+
+    data, _ = builtin_as_mesh(model, "diego", 1, 32)
+    user = prepare_user_mesh(data, 32)
+    reg = builtin_registration(model, "diego", user, 1)
+    np.testing.assert_allclose(reg.vertex_map.interpolate(reg.faces, reg.fitted), user.mesh.vertices, atol=1e-12)
+    assert reg.vertex_map.mapped.all() and reg.similarity.scale == 1.0
+    with pytest.raises(InputError, match="not the built-in 'erik'"):
+        builtin_registration(model, "erik", user, 1)

@@ -23,25 +23,15 @@ from ..faces.model import load_face_model
 from ..faces.presets import EXPRESSIONS, IDENTITIES
 from ..geometry.mesh import TexturedMesh
 from ..io.images import to_uint8_srgb
-from ..io.meshfiles import MeshData
 from ..io.outputs import OutputFolder
 from ..io.pointfiles import load_mesh_landmarks, load_model_side
+from ..meshes.source import builtin_as_mesh
 from ..render.renderer import shared_renderer
 from ..render.scene import Scene, default_scene, front_camera
 from .commands import detail
 from .map3d import VIEWS, read_target, write_user_outputs
 
 GEOMETRIES = ("auto", "direct", "model", "none")
-
-
-def builtin_as_mesh(model, identity: str, subdivisions: int, texture_size: int) -> tuple[MeshData, np.ndarray]:
-    """A built-in identity as a user's mesh would come (metres, its albedo as the texture,
-    file order = the model's vertices) and its 68 landmark indices."""
-    from ..faces.albedo import skin_albedo
-
-    albedo = skin_albedo(model.identity_tone(identity), seed=1, size=texture_size, model=model)  # map_builtin's B
-    mesh = model.mesh(identity, "neutral", subdivisions=subdivisions, wrinkles=False, albedo=albedo)
-    return MeshData(mesh.vertices, mesh.faces, uv=mesh.uv, normals=mesh.normals, texture=albedo), model.landmark_indices
 
 
 def _load_source(source, source_expression, source_rig, weights, expression):

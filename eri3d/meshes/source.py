@@ -68,6 +68,7 @@ __all__ = [
     "SourceMappingResult",
     "map_source_expression",
     "map_mesh_expression",
+    "builtin_as_mesh",
 ]
 
 Geometry = Literal["auto", "direct", "model", "none"]
@@ -477,3 +478,13 @@ def map_mesh_expression(
         source_landmarks=source_landmarks,
         **options,
     )
+
+
+def builtin_as_mesh(model, identity: str, subdivisions: int, texture_size: int) -> tuple[MeshData, np.ndarray]:
+    """A built-in identity as a user's mesh would come (metres, its albedo as the texture,
+    file order = the model's vertices) and its 68 landmark indices."""
+    from ..faces.albedo import skin_albedo
+
+    albedo = skin_albedo(model.identity_tone(identity), seed=1, size=texture_size, model=model)  # map_builtin's B
+    mesh = model.mesh(identity, "neutral", subdivisions=subdivisions, wrinkles=False, albedo=albedo)
+    return MeshData(mesh.vertices, mesh.faces, uv=mesh.uv, normals=mesh.normals, texture=albedo), model.landmark_indices

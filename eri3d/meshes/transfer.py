@@ -514,7 +514,7 @@ def map_to_user_mesh(
 def builtin_registration(model: FaceModel, identity: str, user: UserMesh, subdivisions: int) -> Registration:
     """The exact fit of a built-in identity's own mesh, for a target that *is* one
     (``map3d --target diego`` with a user's source): ``user`` prepared from
-    :func:`eri3d.app.map3d_source.builtin_as_mesh`'s mesh (the file's vertex ``i`` is the
+    :func:`eri3d.meshes.source.builtin_as_mesh`'s mesh (the file's vertex ``i`` is the
     model's split vertex ``i`` at ``subdivisions``). The model fitted to it is the
     identity's neutral itself, each vertex maps onto its own position (the corner of one of
     its triangles) and the similarity is the identity: registering the model to its own
