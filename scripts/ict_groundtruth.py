@@ -146,13 +146,20 @@ def main() -> None:
     ap.add_argument("--figure", type=Path, help="write one pair's renders here (PNG)")
     ap.add_argument("--write", type=Path, help="replace the block between the markers in this markdown file")
     ap.add_argument("--rows", type=Path, help="also write every score row here (JSON)")
+    ap.add_argument(
+        "--from-rows", type=Path, nargs="+", help="tables from rows written by earlier runs (e.g. one per pair)"
+    )
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     if args.json:
         benchlib.json_mode("ict_groundtruth")
     t = time.perf_counter()
-    rows, images = run(args)
-    if args.figure:
+    if args.from_rows:
+        rows, images = [r for p in args.from_rows for r in json.loads(p.read_text())], {}
+        args.pairs = ",".join(dict.fromkeys(r["pair"].replace(" -> ", ":") for r in rows))
+    else:
+        rows, images = run(args)
+    if args.figure and images:
         figure(images, args.figure)
     if args.rows:
         args.rows.write_text(json.dumps(rows, indent=1, default=float) + "\n")
@@ -160,7 +167,7 @@ def main() -> None:
     text = (
         f"One run of `python scripts/ict_groundtruth.py` ({time.strftime('%Y-%m-%d')}; {n} pairs of the kit's "
         f"sampled people ({args.pairs.replace(',', ', ')}), texture {args.texture_size} per tile, renders "
-        f"{args.size} px, model level {args.subdivisions}, {time.perf_counter() - t:.0f} s). Mean over the pairs "
+        f"{args.size} px, model level {args.subdivisions}). Mean over the pairs "
         "of PSNR in dB, first image -> second (SSIM in brackets), front view:\n\n"
         "Expression region (face vertices the delta moves by more than 0.5 mm):\n\n"
         + mean_table(rows, "expression")

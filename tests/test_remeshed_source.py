@@ -54,7 +54,10 @@ def test_remeshed_files_reach_the_builtin_path_when_as_fit_is_true(setup):
     assert files >= builtin - TOLERANCE_DB
 
 
-@pytest.mark.xfail(strict=True, reason="A's registration slip (about 1 mm tangential) costs about 3 dB here")
+SLIP = "A's registration slip (about 1 mm tangential) costs about 4 dB here (scripts/remeshed_source.py)"
+
+
+@pytest.mark.xfail(strict=True, reason=SLIP)
 def test_remeshed_files_as_map3d_runs_them_within_half_a_db_of_the_builtin_path(setup):
     model, head, paths, scene, renderer = setup
     rows, result = score_remeshed_source(model, head, paths, "diego", "smile", scene, renderer, texture_size=TEXTURE)
