@@ -2,7 +2,7 @@
 additive deltas, so B's true expression is B + the delta that moves A.
 
 Runs the study's core (:func:`eri3d.validate.additive_truth.score_additive_pair`, what
-``scripts/ict_groundtruth.py`` runs on the kit) on the kit's pieces in tests/data/ict at
+``scripts/studies/ict_groundtruth.py`` runs on the kit) on the kit's pieces in tests/data/ict at
 a tiny size: the kit's mean head as A, a sampled person as B, the kit's own smile.
 """
 

@@ -3,7 +3,7 @@
 built-in path (``map3d --source erik --expression smile --target diego``), issue 23 item 4.
 
 Front render, expression region, PSNR with the ERI against B's true wrinkled expression.
-``scripts/remeshed_source.py`` prints every variant; here the two that bound it:
+``scripts/studies/remeshed_source.py`` prints every variant; here the two that bound it:
 
 * the oracle (A's true correspondence, B's exact fit, global frames): everything the
   files' path does but A's registration -- export, read-back, A's atlas, the ERI baked
@@ -54,7 +54,7 @@ def test_remeshed_files_reach_the_builtin_path_when_as_fit_is_true(setup):
     assert files >= builtin - TOLERANCE_DB
 
 
-SLIP = "A's registration slip (about 1 mm tangential) costs about 4 dB here (scripts/remeshed_source.py)"
+SLIP = "A's registration slip (about 1 mm tangential) costs about 4 dB here (scripts/studies/remeshed_source.py)"
 
 
 @pytest.mark.xfail(strict=True, reason=SLIP)
