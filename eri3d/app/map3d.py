@@ -141,10 +141,20 @@ def renders_figure(result, renders: dict, *, title: str, user_mesh: bool = False
 @guarded
 def map3d(
     source: str = typer.Option(
-        "erik",
+        None,
         "--source",
-        help=f"Person A, whose expression is mapped: {', '.join(IDENTITIES)}, or a mesh file of A's neutral "
-        "face (with --source-expression).",
+        show_default=False,
+        help=f"Person A, whose expression is mapped: {', '.join(IDENTITIES)} (default erik), or a mesh file of "
+        "A's neutral face (with --source-expression); with --source-photos, the built-in identity fitted to the "
+        "photos (default: the best one).",
+    ),
+    source_photos: tuple[Path, Path] = typer.Option(
+        None,
+        "--source-photos",
+        show_default=False,
+        help="Two photos of one person, neutral (A) and with the expression (A'), one camera and size: the face "
+        "model is fitted to them (needs pip install 'eri3d[landmarks]'), both are projected into its UV and "
+        "their ratio goes onto the target's texture.",
     ),
     source_expression: str = typer.Option(
         None, "--source-expression", help="A' for a mesh --source: the same person with the expression, same topology."
@@ -222,6 +232,45 @@ def map3d(
     from ..errors import InputError
 
     user_mesh = Path(target).suffix.lower() in MESH_FORMATS
+    if source_photos is not None:
+        from ..meshes.parts import parse_part_overrides
+        from .map3d_photos import check_photo_options, map_photo_source
+
+        identity, photo_geometry = check_photo_options(
+            source=source,
+            source_expression=source_expression,
+            source_rig=source_rig,
+            weights=weights,
+            source_landmarks=source_landmarks,
+            geometry=geometry,
+            use=use,
+        )
+        if frames is not None and frames not in FRAMES:
+            raise InputError(f"--frames: {frames!r}; expected 'local' or 'global'")
+        check_range("--size", size, 64, MAX_RENDER_SIDE // 3, "pixels (renders are supersampled 3x)")
+        check_range("--texture-size", texture_size, 8, MAX_TEXTURE_SIZE, "texels")
+        check_range("--subdivisions", subdivisions, 0, 3)
+        if not user_mesh and target not in IDENTITIES:
+            raise InputError(
+                f"--target: unknown identity {target!r}; valid: {', '.join(IDENTITIES)}, or a mesh file "
+                f"({', '.join(MESH_FORMATS)})"
+            )
+        map_photo_source(
+            photos=source_photos,
+            source=identity,
+            target=target,
+            landmarks=landmarks,
+            out=out,
+            use=use,
+            geometry=photo_geometry,
+            frames=frames or "local",
+            texture_size=texture_size,
+            size=size,
+            subdivisions=subdivisions,
+            part_overrides=parse_part_overrides(parts),
+        )
+        return
+    source = source or "erik"
     user_source = source_rig is not None or Path(source).suffix.lower() in MESH_FORMATS
     if user_source:
         from ..meshes.parts import parse_part_overrides

@@ -19,8 +19,9 @@ re-posing of the camera (the head may move between the photos).
 **Steps 2-4 in UV** (:func:`photo_ratio`). Each photo is projected into the model's UV
 layout through its fitted mesh (A: neutral, A': the fitted expression, both without
 wrinkles) and camera (:func:`eri3d.texture.project.project_to_uv`: backward lookup, depth
-test against the fitted mesh's own depth render): texel (u, v) is the same surface point
-in both, which is Step 3's alignment. R = A'(u, v) / A(u, v) (channel sums: the lights of
+test against the fitted mesh's own depth render), inside the hull of its detected points:
+texel (u, v) is the same surface point in both, which is Step 3's alignment, refined by
+dense optical flow in UV (:func:`align_in_uv`). R = A'(u, v) / A(u, v) (channel sums: the lights of
 a photo pair are one colour, Section 3.1) where both photos see the skin texel, then the
 Section 4 filter island by island (:func:`eri3d.texture.filtering.filter_texture_ratio`).
 
@@ -213,12 +214,13 @@ def _solve_pose(points3d, xy, depth_xyz, width, height, yfov_deg, guess=None):
 class PhotoFit:
     """The model fitted to one photo: ``camera`` (model frame, metres), ``weights`` (ARKit
     weights; ``{}`` for A), ``mesh`` the fitted surface without wrinkles, ``rms_px`` the
-    points' reprojection RMS (pixels)."""
+    points' reprojection RMS (pixels), ``points_xy`` (478, 2) the detected points (px)."""
 
     camera: Camera
     weights: dict
     mesh: TexturedMesh
     rms_px: float
+    points_xy: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
@@ -315,7 +317,7 @@ def fit_photo_pair(
         )
     mesh_a = model.mesh(best, "neutral", subdivisions=subdivisions, wrinkles=False)
     cam_a = posed_camera(*poses[best], width, height, yfov_deg)
-    fit_a = PhotoFit(cam_a, {}, mesh_a, rms[best])
+    fit_a = PhotoFit(cam_a, {}, mesh_a, rms[best], detection_a.mesh[:, :2])
 
     x0 = points.on(mesh_a)
     # Step 2's difference vector: A's model points as A's camera sees them, moved by the
@@ -343,7 +345,7 @@ def fit_photo_pair(
     cam_p = posed_camera(r, t, width, height, yfov_deg)
     weights = {n: float(v) for n, v in zip(bnames, w) if v > 1e-3}
     mesh_p = model.mesh(best, weights, subdivisions=subdivisions, wrinkles=False) if weights else mesh_a
-    return PhotoPairFit(fit_a, PhotoFit(cam_p, weights, mesh_p, e), best, rms, points)
+    return PhotoPairFit(fit_a, PhotoFit(cam_p, weights, mesh_p, e, detection_a_prime.mesh[:, :2]), best, rms, points)
 
 
 @dataclass(frozen=True, eq=False)
@@ -361,11 +363,55 @@ class PhotoRatio:
     model_ratio: TextureRatio | None
 
 
-def _view(renderer, fit: PhotoFit, photo: np.ndarray) -> View:
+def face_hull(xy: np.ndarray, shape) -> np.ndarray:
+    """(H, W) bool: the convex hull of the detected points ``xy`` (478, 2) px, the face
+    MediaPipe outlines (forehead to chin, cheek to cheek)."""
+    from scipy.spatial import ConvexHull
+    from skimage.draw import polygon
+
+    hull = xy[ConvexHull(xy).vertices]
+    mask = np.zeros(shape, bool)
+    rr, cc = polygon(hull[:, 1], hull[:, 0], shape)
+    mask[rr, cc] = True
+    return mask
+
+
+def _view(renderer, fit: PhotoFit, photo: np.ndarray, face: np.ndarray) -> View:
     scene = Scene(fit.camera, lights=(), ambient=(1.0, 1.0, 1.0))
     res = scene.render(renderer, fit.mesh, passes=("depth",))
     rgb = np.repeat(photo[..., None], 3, axis=2) if photo.ndim == 2 else photo
-    return View(fit.camera, rgb.astype(np.float32), res.depth, res.mask)
+    return View(fit.camera, rgb.astype(np.float32), res.depth, res.mask & face)
+
+
+FLOW = {"pyr_scale": 0.5, "levels": 3, "winsize": 9, "iterations": 3, "poly_n": 5, "poly_sigma": 1.1, "flags": 0}
+"""OpenCV Farneback settings of :func:`align_in_uv` (texels; a 9-texel window)."""
+
+
+def align_in_uv(pa: Projection, pp: Projection) -> Projection:
+    """A''s projection resampled onto A's by dense optical flow in UV (OpenCV's Farneback
+    on the sRGB luma of both, gutters and unseen texels filled from their nearest seen
+    one): Step 3's alignment refined where the fitted surfaces put one skin feature (a
+    brow hair, a lip edge) at texels a little apart. Texels whose flowed source is not
+    seen in A' are left unseen."""
+    import cv2
+
+    from ..core.color import linear_to_srgb
+    from ..texture.gutters import fill_gutters
+
+    def luma8(p: Projection) -> np.ndarray:
+        y = fill_gutters(p.texture.mean(axis=-1), p.seen)
+        return np.clip(np.rint(255 * linear_to_srgb(np.clip(y, 0.0, 1.0))), 0, 255).astype(np.uint8)
+
+    if not pa.seen.any() or not pp.seen.any():
+        return pp
+    flow = cv2.calcOpticalFlowFarneback(luma8(pa), luma8(pp), None, **FLOW)
+    h, w = pa.seen.shape
+    gx, gy = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
+    mx, my = gx + flow[..., 0], gy + flow[..., 1]
+    texture = cv2.remap(fill_gutters(pp.texture, pp.seen), mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    seen = cv2.remap(pp.seen.astype(np.float32), mx, my, cv2.INTER_LINEAR) > 0.999
+    texture[~seen] = 0.0
+    return Projection(texture.astype(np.float32), pp.weight, seen, pp.views)
 
 
 def photo_ratio(
@@ -379,12 +425,14 @@ def photo_ratio(
     scene: Scene | None = None,
     renderer=None,
     filtering: bool = True,
+    flow: bool = True,
 ) -> PhotoRatio:
     """Steps 2-4 in the model's UV (module docstring).
 
     ``photo_a``, ``photo_a_prime``: (H, W[, 3]) float32 linear, the sizes of the fit's
     cameras; ``uvmap`` a UV raster of the model's level (:func:`eri3d.texture.rasterize.uv_rasterize`);
-    ``scene``: the lights divided out for ``geometry="model"``.
+    ``scene``: the lights divided out for ``geometry="model"``; ``flow``: align A' to A
+    in UV (:func:`align_in_uv`) before the ratio; ``filtering``: the Section 4 filter.
     """
     from ..render.renderer import shared_renderer
 
@@ -392,8 +440,12 @@ def photo_ratio(
         raise InputError(f"geometry: {geometry!r}; expected 'none' or 'model' for photos")
     cam = fit.a.camera
     renderer = renderer or shared_renderer(cam.width, cam.height)
-    pa = project_to_uv(uvmap, fit.a.mesh, [_view(renderer, fit.a, photo_a)])
-    pp = project_to_uv(uvmap, fit.a_prime.mesh, [_view(renderer, fit.a_prime, photo_a_prime)])
+    shape = photo_a.shape[:2]
+    pa = project_to_uv(uvmap, fit.a.mesh, [_view(renderer, fit.a, photo_a, face_hull(fit.a.points_xy, shape))])
+    face_p = face_hull(fit.a_prime.points_xy, shape)
+    pp = project_to_uv(uvmap, fit.a_prime.mesh, [_view(renderer, fit.a_prime, photo_a_prime, face_p)])
+    if flow:
+        pp = align_in_uv(pa, pp)
     size = uvmap.coverage.shape[0]
     _, part = model.texel_map(size)
     skin = pa.seen & pp.seen & (part == 0)
@@ -514,6 +566,8 @@ def map_photo_expression(
     if geometry not in ("none", "model"):
         raise InputError(f"geometry: {geometry!r}; expected 'none' or 'model' for a photo pair")
     check_photo_pair(photo_a, photo_a_prime, names)
+    if np.array_equal(photo_a, photo_a_prime):
+        raise InputError(f"{names[1]}: identical to {names[0]}; expected the same person with an expression")
     det_a, det_p = detections if detections is not None else detect_pair(photo_a, photo_a_prime, names)
     h, w = photo_a.shape[:2]
     fit = fit_photo_pair(
