@@ -49,6 +49,9 @@ from eri3d.render import default_scene
 from eri3d.texture.builtin import map_builtin
 from eri3d.validate.groundtruth import Person, Studio
 
+VARIANTS = [("none", False), ("model", False), ("model", True)]
+"""(geometry, UV optical flow) of the photo runs."""
+
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -79,12 +82,13 @@ def main(argv=None) -> int:
             def shot(mesh):
                 return scene.render(studio.renderer, mesh, supersample=3)
 
-            for geometry in ("none", "model"):
+            for geometry, flow in VARIANTS:
                 res = map_photo_expression(
                     model, a.linear, ap.linear, args.target, scene, detections=(found_a, found_p), geometry=geometry,
-                    texture_size=args.texture_size, subdivisions=args.subdivisions,
+                    texture_size=args.texture_size, subdivisions=args.subdivisions, flow=flow,
                 )  # fmt: skip
-                shots[f"photos, geometry {geometry}"] = shot(res.mesh)
+                name = f"photos, geometry {geometry}" + (", UV flow" if flow else "")
+                shots[name] = shot(res.mesh)
                 if geometry == "model":
                     shots["geometry only (fitted weights)"] = shot(res.geometry_only)
                     fit = res.fit
@@ -92,13 +96,14 @@ def main(argv=None) -> int:
                 model, args.source, expr, args.target, scene, texture_size=args.texture_size,
                 subdivisions=args.subdivisions,
             )  # fmt: skip
+            shots["B neutral (no change)"] = shot(studio.mesh(B, "neutral", wrinkles=False))
             shots["(a) geometry only (true expression)"] = shot(builtin.geometry_only)
             shots["(b) texture space, built-in (ceiling)"] = shot(builtin.mesh)
             m2 = map_expression(a.linear, ap.linear, b.linear, found_a.points, found_p.points, found_b.points)
             face = truth.mask
             disp = {k: v.display for k, v in shots.items()}
             disp["(c) map2d, image space"] = linear_to_srgb(np.clip(m2.b_prime, 0, 1))
-            for k, v in shots.items():
+            for v in shots.values():
                 face = face & v.mask
             region = face & truth.region
             inside = region_vertices(model, expr, args.subdivisions)
@@ -109,7 +114,8 @@ def main(argv=None) -> int:
                 "expression": expr,
                 "identity_fitted": fit.identity,
                 "points_rms_px": [round(fit.a.rms_px, 2), round(fit.a_prime.rms_px, 2)],
-                "weights_fitted": {k: round(v, 2) for k, v in sorted(fit.a_prime.weights.items(), key=lambda kv: -kv[1])},
+                "weights_fitted": dict(sorted(((k, round(v, 2)) for k, v in fit.a_prime.weights.items()),
+                                              key=lambda kv: -kv[1])),
                 "weights_true": model.expression_weights(expr),
                 "a_prime_vertex_error_mm": {"fitted": float(np.sqrt(np.mean(err**2))),
                                             "neutral": float(np.sqrt(np.mean(still**2)))},
@@ -125,9 +131,11 @@ def main(argv=None) -> int:
                 },
             }  # fmt: skip
             rows.append(row)
-            print(f"\n== {args.source} -> {args.target}, {expr}: fitted {fit.identity}, points RMS "
-                  f"{row['points_rms_px']} px, A' vertex error {row['a_prime_vertex_error_mm']['fitted']:.2f} mm "
-                  f"(neutral {row['a_prime_vertex_error_mm']['neutral']:.2f} mm), region {row['region_pixels']} px")
+            print(
+                f"\n== {args.source} -> {args.target}, {expr}: fitted {fit.identity}, points RMS "
+                f"{row['points_rms_px']} px, A' vertex error {row['a_prime_vertex_error_mm']['fitted']:.2f} mm "
+                f"(neutral {row['a_prime_vertex_error_mm']['neutral']:.2f} mm), region {row['region_pixels']} px"
+            )
             print(f"   weights fitted: {row['weights_fitted']}")
             print(f"   {'':42s} {'PSNR reg':>9s} {'SSIM reg':>9s} {'PSNR face':>10s} {'SSIM face':>10s}")
             for k, s in row["scores"].items():

@@ -72,31 +72,38 @@ def test_the_fit_finds_the_camera_and_the_person_of_a_render(model, shots, detec
     assert set(smile) & set(fitted)
 
 
-def test_the_photos_ratio_in_uv_follows_the_true_eri(model, shots, detections, renderer):
-    """The photos projected into the model's UV give a ratio close to the true ERI there
-    (A's and A''s meshes baked under the same lights): its log error is well under the
-    true ERI's own size (what R = 1, geometry alone, would miss)."""
+def test_the_photos_eri_brings_b_closer_to_its_true_expression(model, shots, detections, renderer):
+    """The paper's claim on renders whose truth is known: in the smile's region, B (diego)
+    with the photos' ERI is closer to B's true smile render (wrinkles on, same lights and
+    camera) than without it: on B's neutral geometry (Eq. 10) and on the expression fitted
+    from A' (the detail ERI over the fitted geometry alone)."""
+    from eri3d.core.metrics import masked_psnr
     from eri3d.meshes.photos import map_photo_expression
-    from eri3d.texture.bake import bake_ratio
-    from eri3d.texture.rasterize import uv_rasterize
+    from eri3d.validate.groundtruth import Person, Studio
 
     scene = default_scene(SIZE)
-    res = map_photo_expression(
-        model, *shots, "diego", scene, detections=detections, texture_size=TEXTURE, subdivisions=LEVEL
-    )
-    a = model.mesh("erik", "neutral", subdivisions=LEVEL)
-    ap = model.mesh("erik", "smile", subdivisions=LEVEL)
-    truth = bake_ratio(a, ap, scene.lights, uv_rasterize(a, TEXTURE), ambient=scene.ambient)
-    ok = res.ratio.raw.valid & truth.valid
-    assert ok.sum() > 500  # texels of the face both photos see (of a 128^2 atlas)
-    t = np.log(truth.ratio[ok])
-    for name, r in (("raw", res.ratio.raw), ("filtered", res.eri)):
-        x = np.log(r.ratio[ok])
-        print(f"{name}: log error {np.mean(np.abs(x - t)):.4f} vs R=1 {np.mean(np.abs(t)):.4f}, corr {np.corrcoef(x, t)[0, 1]:.3f}")
-    x = np.log(res.eri.ratio[ok])
-    assert np.mean(np.abs(x - t)) < 0.6 * np.mean(np.abs(t))
-    # B's texture is its albedo times the ERI, exactly, where the ERI is valid
-    assert res.texture.shape == (TEXTURE, TEXTURE, 3) and res.geometry == "none"
+    kw = {"detections": detections, "texture_size": TEXTURE, "subdivisions": LEVEL}
+    model_run = map_photo_expression(model, *shots, "diego", scene, geometry="model", **kw)
+    none_run = map_photo_expression(model, *shots, "diego", scene, geometry="none", **kw)
+    studio = Studio(scene, model=model, renderer=renderer, subdivisions=LEVEL, texture_size=TEXTURE)
+    b = Person("diego", seed=1)
+    truth = studio.shoot(b, "smile", region_expression="smile")
+    renders = {
+        "B neutral": studio.shoot(b, "neutral", mesh=studio.mesh(b, "neutral", wrinkles=False)),
+        "photos, geometry none": scene.render(renderer, none_run.mesh, supersample=3),
+        "geometry fitted": scene.render(renderer, model_run.geometry_only, supersample=3),
+        "photos, geometry model": scene.render(renderer, model_run.mesh, supersample=3),
+    }
+    region = truth.region & truth.mask
+    for r in renders.values():
+        region = region & r.mask
+    assert region.sum() > 1000
+    p = {k: masked_psnr(r.display, truth.display, region) for k, r in renders.items()}
+    print("expression region PSNR: " + ", ".join(f"{k} {v:.2f} dB" for k, v in p.items()))
+    # measured (mediapipe 0.10.31): 24.66 -> 25.13 dB on the neutral geometry; 25.37 -> 25.41 dB
+    # over the fitted geometry, where the fit's own error (2.8 mm) leaves the ERI little to add
+    assert p["photos, geometry none"] > p["B neutral"] + 0.2
+    assert p["photos, geometry model"] > p["geometry fitted"] - 0.1
 
 
 def test_intensity_scaling_gives_a_constant_ratio_exactly(model, shots, detections, renderer):

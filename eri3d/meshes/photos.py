@@ -20,10 +20,12 @@ re-posing of the camera (the head may move between the photos).
 layout through its fitted mesh (A: neutral, A': the fitted expression, both without
 wrinkles) and camera (:func:`eri3d.texture.project.project_to_uv`: backward lookup, depth
 test against the fitted mesh's own depth render), inside the hull of its detected points:
-texel (u, v) is the same surface point in both, which is Step 3's alignment, refined by
-dense optical flow in UV (:func:`align_in_uv`). R = A'(u, v) / A(u, v) (channel sums: the lights of
-a photo pair are one colour, Section 3.1) where both photos see the skin texel, then the
-Section 4 filter island by island (:func:`eri3d.texture.filtering.filter_texture_ratio`).
+texel (u, v) is the same surface point in both, which is Step 3's alignment (optionally
+refined by dense optical flow in UV, :func:`align_in_uv`; off by default: on renders with
+known truth it lowered the expression region's PSNR, ``scripts/photo_pair_study.py``).
+R = A'(u, v) / A(u, v) (channel sums: the lights of a photo pair are one colour, Section
+3.1) where both photos see the skin texel, then the Section 4 filter island by island
+(:func:`eri3d.texture.filtering.filter_texture_ratio`).
 
 **Geometry** (``geometry``): ``"none"`` (default: a photo pair gives no expression
 geometry one can trust; B keeps its neutral shape and R carries the whole shading change)
@@ -425,7 +427,7 @@ def photo_ratio(
     scene: Scene | None = None,
     renderer=None,
     filtering: bool = True,
-    flow: bool = True,
+    flow: bool = False,
 ) -> PhotoRatio:
     """Steps 2-4 in the model's UV (module docstring).
 
@@ -536,6 +538,7 @@ def map_photo_expression(
     yfov_deg: float = PHOTO_YFOV_DEG,
     identity: str | None = None,
     names=("A", "A'"),
+    flow: bool = False,
     **map_options,
 ) -> PhotoMappingResult:
     """Map the expression of photos A -> A' onto B (module docstring).
@@ -551,6 +554,7 @@ def map_photo_expression(
     detections : (FaceDetection, FaceDetection), optional
         A's and A''s, if already made (else detected here).
     geometry : {"none", "model"}, use : {"shaded", "appearance"}
+    flow : align A' to A in UV by optical flow (:func:`align_in_uv`)
     map_options
         For a mesh B: passed to :func:`~eri3d.meshes.map_to_user_mesh` (frames,
         part_overrides, model_landmarks, ...).
@@ -574,7 +578,7 @@ def map_photo_expression(
         model, det_a, det_p, (w, h), identity=identity, yfov_deg=yfov_deg, subdivisions=subdivisions, names=names
     )
     uvmap = uv_rasterize(fit.a.mesh, texture_size)
-    pr = photo_ratio(model, photo_a, photo_a_prime, fit, uvmap, geometry=geometry, scene=scene)
+    pr = photo_ratio(model, photo_a, photo_a_prime, fit, uvmap, geometry=geometry, scene=scene, flow=flow)
     expression = fit.a_prime.weights if geometry == "model" and fit.a_prime.weights else "neutral"
     if isinstance(target, str):
         albedo = skin_albedo(model.identity_tone(target), seed=1, size=texture_size, model=model)
@@ -583,9 +587,7 @@ def map_photo_expression(
         tex = albedo if use == "shaded" else albedo * bake_irradiance(b, uvmap, scene.lights, scene.ambient)
         tex = fill_gutters(np.asarray(tex, np.float32), cov)
         new = fill_gutters(apply_texture_ratio(tex, pr.eri), cov)
-        return PhotoMappingResult(
-            pr.eri, new, b.with_texture(new), b.with_texture(tex), fit, pr, geometry, use
-        )
+        return PhotoMappingResult(pr.eri, new, b.with_texture(new), b.with_texture(tex), fit, pr, geometry, use)
     from .transfer import map_to_user_mesh
 
     res = map_to_user_mesh(
