@@ -12,9 +12,11 @@ a perspective camera of ``yfov_deg`` (focal length ``H / (2 tan(yfov / 2))``, pr
 point at the image centre) posed by OpenCV's ``solvePnP`` on the points, started from the
 rotation of a 3D similarity onto MediaPipe's points with their depth (``x``, ``y`` pixels,
 ``z`` times the width: MediaPipe's relative depth); the identity whose points reproject
-best wins. A''s expression: bounded Gauss-Newton on the model's ARKit weights in [0, 1]
-(``scipy.optimize.lsq_linear``) against A''s points under A's camera, alternating with a
-re-posing of the camera (the head may move between the photos).
+best wins. A''s expression (``driver``): by default MediaPipe's 52 blendshape scores of A'
+referenced to A's (:func:`eri3d.faces.driver.weights_from_scores` with ``neutral``: the
+pair's own neutral, nothing learned), or the shipped calibration of the scores, or a
+bounded Gauss-Newton fit of the weights to Step 2's point motion; then A''s camera is
+re-posed on A's model points moved by that motion (the head may move between the photos).
 
 **Steps 2-4 in UV** (:func:`photo_ratio`). Each photo is projected into the model's UV
 layout through its fitted mesh (A: neutral, A': the fitted expression, both without
@@ -22,7 +24,7 @@ wrinkles) and camera (:func:`eri3d.texture.project.project_to_uv`: backward look
 test against the fitted mesh's own depth render), inside the hull of its detected points:
 texel (u, v) is the same surface point in both, which is Step 3's alignment (optionally
 refined by dense optical flow in UV, :func:`align_in_uv`; off by default: on renders with
-known truth it lowered the expression region's PSNR, ``scripts/photo_pair_study.py``).
+known truth it lowered the expression region's PSNR, ``scripts/studies/photo_pair_study.py``).
 R = A'(u, v) / A(u, v) (channel sums: the lights of a photo pair are one colour, Section
 3.1) where both photos see the skin texel, then the Section 4 filter island by island
 (:func:`eri3d.texture.filtering.filter_texture_ratio`).
@@ -81,6 +83,8 @@ onto the surface is unstable (the jaw contour)."""
 WEIGHT_RIDGE = 50.0
 """Ridge on the expression weights (pixels^2 per unit weight^2): keeps blendshapes the
 points cannot see (tongue, cheek puff) at 0."""
+DRIVERS = ("neutral", "calibrated", "points")
+"""How A''s weights are found (:func:`fit_photo_pair`)."""
 UNSEEN_BLENDSHAPES = ("eyeLook", "cheekPuff", "tongue")
 """Blendshapes the fit leaves at 0: the skin points cannot see the eyeballs turn, and a
 puffed cheek or the tongue move no detected point reliably."""
@@ -282,6 +286,7 @@ def fit_photo_pair(
     subdivisions: int = 2,
     points: ModelPoints | None = None,
     names=("A", "A'"),
+    driver: str = "neutral",
 ) -> PhotoPairFit:
     """Fit the model to photos A and A' (module docstring).
 
@@ -291,14 +296,20 @@ def fit_photo_pair(
     size : (width, height) of both photos, pixels.
     identity : a built-in identity to use instead of choosing the best.
     yfov_deg : the photos' vertical field of view, degrees.
+    driver : {"neutral", "calibrated", "points"}
+        A''s weights: MediaPipe's blendshape scores of A' referenced to A's
+        (:func:`eri3d.faces.driver.weights_from_scores` with ``neutral``, the default),
+        the shipped calibration of the scores, or fitted to the points' motion
+        (:func:`_fit_weights`). Which is closer is measured in
+        ``scripts/studies/photo_pair_study.py``.
 
     Raises
     ------
     FitError
         No identity reproduces A's points within :data:`MAX_POINT_RMS` of the face's size.
     """
-    from scipy.optimize import lsq_linear
-
+    if driver not in DRIVERS:
+        raise InputError(f"driver: {driver!r}; expected one of {', '.join(DRIVERS)}")
     width, height = size
     points = points or model_photo_points(model, subdivisions=subdivisions)
     sel = points.index
@@ -326,28 +337,49 @@ def fit_photo_pair(
     # detected motion A -> A' (the detector's and the identity's offsets cancel)
     target = _project_jac(cam_a, x0)[0] + (xy_p - xy_a)
     bnames, basis = _blendshape_points(model, best, points)
-    w = np.zeros(len(bnames))
     pose = poses[best]
-    e = rms[best]
-    for _ in range(FIT_ITERATIONS):
-        x = x0 + np.einsum("b,bkd->kd", w, basis)
-        r, t, e = _solve_pose(x, target, None, width, height, yfov_deg, guess=pose)
-        pose = (r, t)
-        cam = posed_camera(r, t, width, height, yfov_deg)
-        uv, jac = _project_jac(cam, x)
-        a = np.einsum("kij,bkj->kib", jac, basis).reshape(-1, len(bnames))  # (2K, B)
-        res = (target - uv).reshape(-1)
-        lam = np.sqrt(WEIGHT_RIDGE)
-        a_aug = np.vstack([a, lam * np.eye(len(bnames))])
-        b_aug = np.r_[res, -lam * w]
-        step = lsq_linear(a_aug, b_aug, bounds=(-w, 1.0 - w), method="bvls").x
-        w = np.clip(w + step, 0.0, 1.0)
+    if driver == "points":
+        w = _fit_weights(basis, x0, target, pose, (width, height), yfov_deg)
+    else:
+        from ..faces.driver import load_driver_calibration, weights_from_scores
+
+        cal = load_driver_calibration(None, names=model.blendshape_names) if driver == "calibrated" else None
+        neutral = detection_a.blendshapes if driver == "neutral" else None
+        scores = weights_from_scores(
+            detection_a_prime.blendshapes, model.blendshape_names, neutral=neutral, calibration=cal
+        )
+        w = np.array([scores.get(n, 0.0) for n in bnames])
     x = x0 + np.einsum("b,bkd->kd", w, basis)
     r, t, e = _solve_pose(x, target, None, width, height, yfov_deg, guess=pose)
     cam_p = posed_camera(r, t, width, height, yfov_deg)
     weights = {n: float(v) for n, v in zip(bnames, w) if v > 1e-3}
     mesh_p = model.mesh(best, weights, subdivisions=subdivisions, wrinkles=False) if weights else mesh_a
     return PhotoPairFit(fit_a, PhotoFit(cam_p, weights, mesh_p, e, detection_a_prime.mesh[:, :2]), best, rms, points)
+
+
+def _fit_weights(basis, x0, target, pose, size, yfov_deg) -> np.ndarray:
+    """Weights (B,) in [0, 1] whose points, re-posed, best reproduce ``target`` (K, 2) px:
+    bounded Gauss-Newton (``lsq_linear``) with the ridge :data:`WEIGHT_RIDGE`, alternating
+    with the camera's pose."""
+    from scipy.optimize import lsq_linear
+
+    width, height = size
+    n = len(basis)
+    w = np.zeros(n)
+    for _ in range(FIT_ITERATIONS):
+        x = x0 + np.einsum("b,bkd->kd", w, basis)
+        r, t, _ = _solve_pose(x, target, None, width, height, yfov_deg, guess=pose)
+        pose = (r, t)
+        cam = posed_camera(r, t, width, height, yfov_deg)
+        uv, jac = _project_jac(cam, x)
+        a = np.einsum("kij,bkj->kib", jac, basis).reshape(-1, n)  # (2K, B)
+        res = (target - uv).reshape(-1)
+        lam = np.sqrt(WEIGHT_RIDGE)
+        a_aug = np.vstack([a, lam * np.eye(n)])
+        b_aug = np.r_[res, -lam * w]
+        step = lsq_linear(a_aug, b_aug, bounds=(-w, 1.0 - w), method="bvls").x
+        w = np.clip(w + step, 0.0, 1.0)
+    return w
 
 
 @dataclass(frozen=True, eq=False)
@@ -539,6 +571,7 @@ def map_photo_expression(
     identity: str | None = None,
     names=("A", "A'"),
     flow: bool = False,
+    driver: str = "neutral",
     **map_options,
 ) -> PhotoMappingResult:
     """Map the expression of photos A -> A' onto B (module docstring).
@@ -555,6 +588,7 @@ def map_photo_expression(
         A's and A''s, if already made (else detected here).
     geometry : {"none", "model"}, use : {"shaded", "appearance"}
     flow : align A' to A in UV by optical flow (:func:`align_in_uv`)
+    driver : how A''s weights are found (:func:`fit_photo_pair`)
     map_options
         For a mesh B: passed to :func:`~eri3d.meshes.map_to_user_mesh` (frames,
         part_overrides, model_landmarks, ...).
@@ -575,8 +609,9 @@ def map_photo_expression(
     det_a, det_p = detections if detections is not None else detect_pair(photo_a, photo_a_prime, names)
     h, w = photo_a.shape[:2]
     fit = fit_photo_pair(
-        model, det_a, det_p, (w, h), identity=identity, yfov_deg=yfov_deg, subdivisions=subdivisions, names=names
-    )
+        model, det_a, det_p, (w, h), identity=identity, yfov_deg=yfov_deg, subdivisions=subdivisions, names=names,
+        driver=driver,
+    )  # fmt: skip
     uvmap = uv_rasterize(fit.a.mesh, texture_size)
     pr = photo_ratio(model, photo_a, photo_a_prime, fit, uvmap, geometry=geometry, scene=scene, flow=flow)
     expression = fit.a_prime.weights if geometry == "model" and fit.a_prime.weights else "neutral"

@@ -1,6 +1,6 @@
 """Photo pairs onto a mesh, measured where the truth is known (issue 23, item 3).
 
-    python scripts/photo_pair_study.py [--size 384] [--texture-size 512] [--expressions smile,frown]
+    python scripts/studies/photo_pair_study.py [--size 384] [--texture-size 512] [--expressions smile,frown]
 
 Needs the landmarks extra and OpenGL. Renders built-in person A (``--source``, default
 erik) neutral and with each expression under the demo's scene (Lambert, 3x supersampled)
@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from eri3d.core.color import linear_to_srgb
@@ -49,8 +49,9 @@ from eri3d.render import default_scene
 from eri3d.texture.builtin import map_builtin
 from eri3d.validate.groundtruth import Person, Studio
 
-VARIANTS = [("none", False), ("model", False), ("model", True)]
-"""(geometry, UV optical flow) of the photo runs."""
+VARIANTS = [("none", False, "neutral"), ("model", False, "neutral"), ("model", True, "neutral"),
+            ("model", False, "points"), ("model", False, "calibrated")]  # fmt: skip
+"""(geometry, UV optical flow, driver of A''s weights) of the photo runs."""
 
 
 def main(argv=None) -> int:
@@ -77,21 +78,22 @@ def main(argv=None) -> int:
             ap = studio.shoot(A, expr)
             truth = studio.shoot(B, expr, region_expression=expr)
             found_p = det.detect(ap.linear)
-            shots = {}
+            shots, fits = {}, {}
 
             def shot(mesh):
                 return scene.render(studio.renderer, mesh, supersample=3)
 
-            for geometry, flow in VARIANTS:
+            for geometry, flow, driver in VARIANTS:
                 res = map_photo_expression(
                     model, a.linear, ap.linear, args.target, scene, detections=(found_a, found_p), geometry=geometry,
-                    texture_size=args.texture_size, subdivisions=args.subdivisions, flow=flow,
+                    texture_size=args.texture_size, subdivisions=args.subdivisions, flow=flow, driver=driver,
                 )  # fmt: skip
                 name = f"photos, geometry {geometry}" + (", UV flow" if flow else "")
+                name += f", {driver}" if driver != "neutral" else ""
                 shots[name] = shot(res.mesh)
-                if geometry == "model":
-                    shots["geometry only (fitted weights)"] = shot(res.geometry_only)
-                    fit = res.fit
+                if geometry == "model" and not flow:
+                    shots[f"geometry only (weights: {driver})"] = shot(res.geometry_only)
+                    fits[driver] = res.fit
             builtin = map_builtin(
                 model, args.source, expr, args.target, scene, texture_size=args.texture_size,
                 subdivisions=args.subdivisions,
@@ -108,17 +110,21 @@ def main(argv=None) -> int:
             region = face & truth.region
             inside = region_vertices(model, expr, args.subdivisions)
             true_smooth = model.mesh(args.source, expr, subdivisions=args.subdivisions, wrinkles=False)
-            err = 1000 * np.linalg.norm(fit.a_prime.mesh.vertices - true_smooth.vertices, axis=1)[inside]
-            still = 1000 * np.linalg.norm(fit.a.mesh.vertices - true_smooth.vertices, axis=1)[inside]
+            fit = fits["neutral"]
+
+            def vertex_rms(mesh):
+                d = 1000 * np.linalg.norm(mesh.vertices - true_smooth.vertices, axis=1)[inside]
+                return float(np.sqrt(np.mean(d**2)))
+
+            errors = {k: vertex_rms(f.a_prime.mesh) for k, f in fits.items()} | {"neutral A": vertex_rms(fit.a.mesh)}
             row = {
                 "expression": expr,
                 "identity_fitted": fit.identity,
                 "points_rms_px": [round(fit.a.rms_px, 2), round(fit.a_prime.rms_px, 2)],
-                "weights_fitted": dict(sorted(((k, round(v, 2)) for k, v in fit.a_prime.weights.items()),
-                                              key=lambda kv: -kv[1])),
+                "weights_fitted": {d: dict(sorted(((k, round(v, 2)) for k, v in f.a_prime.weights.items()),
+                                                  key=lambda kv: -kv[1])) for d, f in fits.items()},
                 "weights_true": model.expression_weights(expr),
-                "a_prime_vertex_error_mm": {"fitted": float(np.sqrt(np.mean(err**2))),
-                                            "neutral": float(np.sqrt(np.mean(still**2)))},
+                "a_prime_vertex_error_mm": errors,
                 "region_pixels": int(region.sum()),
                 "scores": {
                     k: {
@@ -133,13 +139,15 @@ def main(argv=None) -> int:
             rows.append(row)
             print(
                 f"\n== {args.source} -> {args.target}, {expr}: fitted {fit.identity}, points RMS "
-                f"{row['points_rms_px']} px, A' vertex error {row['a_prime_vertex_error_mm']['fitted']:.2f} mm "
-                f"(neutral {row['a_prime_vertex_error_mm']['neutral']:.2f} mm), region {row['region_pixels']} px"
+                f"{row['points_rms_px']} px, region {row['region_pixels']} px"
             )
-            print(f"   weights fitted: {row['weights_fitted']}")
-            print(f"   {'':42s} {'PSNR reg':>9s} {'SSIM reg':>9s} {'PSNR face':>10s} {'SSIM face':>10s}")
+            print("   A' vertex RMS (mm, the expression's region) by driver: "
+                  + ", ".join(f"{k} {v:.2f}" for k, v in errors.items()))  # fmt: skip
+            for d, wf in row["weights_fitted"].items():
+                print(f"   weights ({d}): {dict(list(wf.items())[:8])}")
+            print(f"   {'':52s} {'PSNR reg':>9s} {'SSIM reg':>9s} {'PSNR face':>10s} {'SSIM face':>10s}")
             for k, s in row["scores"].items():
-                print(f"   {k:42s} {s['psnr_region']:9.2f} {s['ssim_region']:9.4f} {s['psnr_face']:10.2f} "
+                print(f"   {k:52s} {s['psnr_region']:9.2f} {s['ssim_region']:9.4f} {s['psnr_face']:10.2f} "
                       f"{s['ssim_face']:10.4f}")  # fmt: skip
     print(f"\n{time.perf_counter() - t0:.0f} s; size {args.size} px, texture {args.texture_size}, "
           f"subdivisions {args.subdivisions}")  # fmt: skip
