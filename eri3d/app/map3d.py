@@ -182,7 +182,7 @@ def map3d(
         "--geometry",
         help="For a mesh or rig source: how B gets A's motion: 'direct' (vertex by vertex, A and B of one "
         "topology), 'model' (through the face model), 'none' (B stays neutral, the ERI carries the shading "
-        "change), 'auto' (direct when the topologies match, else model).",
+        "change), 'auto' (direct when the topologies match, else model; model for --source-photos).",
     ),
     expression: str = typer.Option("smile", "--expression", help=f"A's expression: {', '.join(EXPRESSIONS)}."),
     target: str = typer.Option(

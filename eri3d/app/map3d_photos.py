@@ -78,11 +78,11 @@ def check_photo_options(
             f"--source: {source!r} with --source-photos; expected a built-in identity to fit to the photos "
             f"({', '.join(IDENTITIES)}), or none (the best one is chosen); a mesh of A is not supported yet"
         )
-    geometry = "none" if geometry == "auto" else geometry
+    geometry = "model" if geometry == "auto" else geometry
     if geometry not in PHOTO_GEOMETRIES:
         raise InputError(
-            f"--geometry: {geometry!r} with --source-photos; expected 'none' (B stays neutral, the default) or "
-            "'model' (B gets the expression fitted from A')"
+            f"--geometry: {geometry!r} with --source-photos; expected 'model' (B gets the expression fitted from "
+            "A', the default) or 'none' (B stays neutral)"
         )
     if use not in ("shaded", "appearance"):
         raise InputError(f"--use: {use!r}; expected 'shaded' or 'appearance'")

@@ -29,12 +29,13 @@ R = A'(u, v) / A(u, v) (channel sums: the lights of a photo pair are one colour,
 3.1) where both photos see the skin texel, then the Section 4 filter island by island
 (:func:`eri3d.texture.filtering.filter_texture_ratio`).
 
-**Geometry** (``geometry``): ``"none"`` (default: a photo pair gives no expression
-geometry one can trust; B keeps its neutral shape and R carries the whole shading change)
-or ``"model"`` (B gets the fitted weights' smooth expression, and R is divided by the
-fitted meshes' own Lambert ratio under ``scene``'s lights, which that geometry already
-shows: what remains is the detail the model lacks). The second assumes the photos were lit
-like ``scene``; renders whose lights are known satisfy it, real photos only roughly.
+**Geometry** (``geometry``): ``"model"`` (the default: B gets the fitted weights' smooth
+expression, and R is divided by the fitted meshes' own Lambert ratio under ``scene``'s
+lights, which that geometry already shows: what remains is the detail the model lacks)
+or ``"none"`` (B keeps its neutral shape and R carries the whole shading change). The
+first assumes the photos were lit like ``scene``; renders whose lights are known satisfy
+it, real photos only roughly. On renders with known truth the first scored higher in the
+expression's region (``scripts/studies/photo_pair_study.py``).
 
 Step 5 (B' = R B) is :func:`eri3d.texture.mapping.apply_texture_ratio` in the model's UV
 (built-in B) or, for a user's mesh, the ratio carried through the model's registration
@@ -455,7 +456,7 @@ def photo_ratio(
     fit: PhotoPairFit,
     uvmap: UVMap,
     *,
-    geometry: str = "none",
+    geometry: str = "model",
     scene: Scene | None = None,
     renderer=None,
     filtering: bool = True,
@@ -563,7 +564,7 @@ def map_photo_expression(
     *,
     landmarks=None,
     detections=None,
-    geometry: str = "none",
+    geometry: str = "model",
     use: str = "shaded",
     texture_size: int = 1024,
     subdivisions: int = 2,
