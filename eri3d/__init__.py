@@ -36,6 +36,7 @@ from .faces import EXPRESSIONS, IDENTITIES, FaceModel, load_face_model, skin_alb
 from .geometry import Camera, TexturedMesh, look_at
 from .image import MappingResult, map_expression, map_with_ratio, precompute_ratio
 from .io import detect_landmarks, load_points, read_image, save_points, write_png
+from .meshes.photos import map_photo_pair
 from .meshes.source import map_mesh_expression
 from .render import DirectionalLight, PointLight, Renderer, RenderResult, Scene, default_scene, shared_renderer
 
@@ -56,6 +57,7 @@ __all__ = [
     "precompute_ratio",
     "MappingResult",
     "map_mesh_expression",
+    "map_photo_pair",
     "FaceModel",
     "load_face_model",
     "EXPRESSIONS",

@@ -110,12 +110,14 @@ def test_the_photo_pairs_expression_brings_b_closer_to_its_truth(model, shots, d
 
 def test_intensity_scaling_gives_a_constant_ratio_exactly(model, shots, detections, renderer):
     """Section 3.2: A' = 1.5 A (one fit for both, so the same surface) gives R = 1.5 at every
-    valid texel, before and after the Section 4 filter, to float32 precision."""
-    from eri3d.meshes.photos import map_photo_expression
+    valid texel, before and after the Section 4 filter, to float32 precision; and B's new
+    texture is 1.5 times its albedo there (Eq. 10), through the one-call API."""
+    import eri3d
+    from eri3d.faces.albedo import skin_albedo
 
     a = shots[0]
-    res = map_photo_expression(
-        model, a, 1.5 * a, "diego", default_scene(SIZE), detections=(detections[0], detections[0]),
+    res = eri3d.map_photo_pair(
+        a, 1.5 * a, "diego", scene=default_scene(SIZE), model=model, detections=(detections[0], detections[0]),
         texture_size=TEXTURE, subdivisions=LEVEL,
     )  # fmt: skip
     assert res.fit.a_prime.weights == {}
@@ -123,6 +125,8 @@ def test_intensity_scaling_gives_a_constant_ratio_exactly(model, shots, detectio
         assert r.valid.sum() > 500
         np.testing.assert_allclose(r.ratio[r.valid], 1.5, rtol=1e-5)
         assert np.all(r.ratio[~r.valid] == 1.0)
+    albedo = skin_albedo(model.identity_tone("diego"), seed=1, size=TEXTURE, model=model)
+    np.testing.assert_allclose(res.texture[res.eri.valid], 1.5 * albedo[res.eri.valid], rtol=1e-5)
 
 
 def _cli(args):

@@ -71,6 +71,9 @@ __all__ = [
     "fit_photo_pair",
     "photo_ratio",
     "posed_camera",
+    "PhotoMappingResult",
+    "map_photo_expression",
+    "map_photo_pair",
 ]
 
 PHOTO_YFOV_DEG = 20.0
@@ -642,3 +645,36 @@ def map_photo_expression(
     return PhotoMappingResult(
         res.eri, res.texture, res.mesh, res.geometry_only, fit, pr, geometry, use, res.user, res.registration
     )
+
+
+def map_photo_pair(
+    photo_a, photo_a_prime, target, *, landmarks=None, scene: Scene | None = None, model: FaceModel | None = None,
+    **options,
+) -> PhotoMappingResult:  # fmt: skip
+    """The expression of two photos onto B in one call (the Python side of ``eri3d map3d
+    --source-photos A.png A_prime.png --target B``).
+
+    ``photo_a``, ``photo_a_prime``: paths or (H, W[, 3]) float32 linear arrays of one size;
+    ``target``: a built-in identity, a mesh path or :class:`~eri3d.io.meshfiles.MeshData`
+    (with ``landmarks``, as :func:`eri3d.meshes.map_to_user_mesh` takes them); ``scene``
+    defaults to :func:`eri3d.render.default_scene`; ``options`` go to
+    :func:`map_photo_expression`.
+    """
+    from ..faces.model import load_face_model
+    from ..io.images import read_image
+    from ..io.meshfiles import read_mesh
+    from ..render.scene import default_scene
+
+    def as_photo(x):
+        return x if isinstance(x, np.ndarray) else read_image(x)
+
+    if not isinstance(target, str) or target not in IDENTITIES:
+        target = target if not isinstance(target, (str, bytes)) and hasattr(target, "vertices") else read_mesh(target)
+        if landmarks is None:
+            raise InputError("landmarks: a mesh target needs its landmarks to register the face model")
+    a, a_prime = as_photo(photo_a), as_photo(photo_a_prime)
+    names = tuple(str(p) if not isinstance(p, np.ndarray) else n for p, n in ((photo_a, "A"), (photo_a_prime, "A'")))
+    return map_photo_expression(
+        model or load_face_model(), a, a_prime, target, scene or default_scene(), landmarks=landmarks, names=names,
+        **options,
+    )  # fmt: skip
