@@ -41,6 +41,7 @@ from ..faces.regions import pixel_region, region_vertices
 from ..io import figures
 from ..io.images import to_uint8_srgb
 from ..io.outputs import OutputFolder
+from ..meshes.rig_maps import DEFAULT_SMOOTHING as RIG_SMOOTHING
 from ..render.renderer import shared_renderer
 from ..render.scene import Scene, front_camera
 from ..texture.rasterize import MAX_SIZE as MAX_TEXTURE_SIZE
@@ -286,6 +287,28 @@ def preview_track(
     return [p.name for p in folder.commit()]
 
 
+def _animate_rig(track, rig, out, *, preview, size, texture_size, kind, smoothing, fps, mode) -> None:
+    """``animate TRACK --rig``: :mod:`eri3d.app.rig_animate`."""
+    from .rig_animate import rig_animate_track, rig_preview_track
+
+    check_choice("--mode", mode, COMPOSE_MODES)
+    if preview:
+        written = rig_preview_track(track, rig, out, texture_size=texture_size, kind=kind, smoothing=smoothing,
+                                    fps=fps, mode=mode)  # fmt: skip
+        say(f"eri3d animate --preview: {track.name} on {rig.name}; open {(Path(out) / 'preview.html').resolve()} "
+            f"(wrote {len(written)} files)")  # fmt: skip
+        return
+    doc = rig_animate_track(track, rig, out, size=size, texture_size=texture_size, kind=kind, smoothing=smoothing,
+                            fps=fps)  # fmt: skip
+    rows = [r for r in doc["per_frame"] if r["psnr_baseline_moving"] is not None and r["psnr_maps_moving"] is not None]
+    base = np.mean([r["psnr_baseline_moving"] for r in rows]) if rows else float("nan")
+    maps = np.mean([r["psnr_maps_moving"] for r in rows]) if rows else float("nan")
+    say(
+        f"eri3d animate: {doc['frames']} frames on {rig.name} ({kind} maps); moving part: PSNR {base:.2f} dB "
+        f"{doc['columns'][0]} -> {maps:.2f} dB with maps, against the full shapes; wrote {Path(out).resolve()}"
+    )
+
+
 @app.command("animate")
 @guarded
 def animate(
@@ -337,6 +360,21 @@ def animate(
         help="With a TRACK: render no frames; write head.glb and preview.html, the browser viewer "
         "playing the track (morphs and wrinkle maps at its weights, --fps).",
     ),
+    rig: Path = typer.Option(
+        None,
+        "--rig",
+        help="With a TRACK: play it on your own rig (a folder of ARKit-named shapes with neutral.obj, or a "
+        ".glb with morph targets) instead of --target, with maps baked in the rig's own UVs.",
+    ),
+    maps_kind: str = typer.Option(
+        "detail",
+        "--maps",
+        help="With --rig: 'detail' (smoothed morphs x detail maps) or 'full' (full morphs, "
+        "maps of the whole shading change, unlit).",
+    ),
+    smoothing: float = typer.Option(
+        RIG_SMOOTHING, "--smoothing", help="With --rig --maps detail: the morphs' low-pass width in mean edge lengths."
+    ),
 ) -> None:
     """Play a blendshape track, or the expression of a photo (--from-photo), on a face with
     composed ERI wrinkle maps. A track gives a video of geometry only | wrinkle maps |
@@ -345,6 +383,12 @@ def animate(
     (OBJ, GLB) and the weights it read."""
     if (track is None) == (from_photo is None):
         raise InputError("animate: give a TRACK.csv or --from-photo PHOTO (one of them)")
+    if rig is not None:
+        if from_photo is not None:
+            raise InputError("--rig: only with a TRACK.csv for now (--from-photo plays on built-in faces and meshes)")
+        _animate_rig(track, rig, out, preview=preview, size=size, texture_size=texture_size, kind=maps_kind,
+                     smoothing=smoothing, fps=fps, mode=mode)  # fmt: skip
+        return
     if from_photo is None:
         for option, value in (("--neutral", neutral), ("--landmarks", landmarks), ("--driver", driver),
                               ("--calibration", calibration)):  # fmt: skip
@@ -400,6 +444,22 @@ def wrinklemaps(
     subdivisions: int = typer.Option(2, "--subdivisions", help="Mesh level of the bake (0-3)."),
     mesh_subdivisions: int = typer.Option(1, "--mesh-subdivisions", help="Mesh level of the GLB (0-3)."),
     mode: str = typer.Option("product", "--mode", help="Composition the GLB's recipe names: product|saturating."),
+    rig: Path = typer.Option(
+        None,
+        "--rig",
+        help="Bake your own rig instead of --target: a folder of ARKit-named shapes with neutral.obj, or a .glb "
+        "with morph targets; maps in the rig's own UVs (UDIM tiles kept), rig.glb with its morphs.",
+    ),
+    maps_kind: str = typer.Option(
+        "detail",
+        "--maps",
+        help="With --rig: 'detail' (smoothed morphs x detail maps, lit) or 'full' (full "
+        "morphs, maps of the whole shading change, unlit).",
+    ),
+    smoothing: float = typer.Option(
+        RIG_SMOOTHING, "--smoothing", help="With --rig --maps detail: the morphs' low-pass width in mean edge lengths."
+    ),
+    size: int = typer.Option(256, "--size", help="With --rig: size of the front renders that score the maps."),
 ) -> None:
     """Bake a face's per-blendshape ERI wrinkle maps and export them for engines:
     ``head.glb`` (52 named morph targets, albedo, packed maps in extras), ``blend.json``
@@ -409,6 +469,18 @@ def wrinklemaps(
     from ..texture.wrinkle_export import blend_description, encode_log_maps, encode_wrinkle_glb
     from .wrinkle_viewer import wrinkle_viewer_html
 
+    if rig is not None:
+        from .rig_animate import rig_wrinklemaps
+
+        check_choice("--mode", mode, COMPOSE_MODES)
+        check_range("--size", size, 16, 2048, "pixels")
+        doc = rig_wrinklemaps(rig, out, texture_size=texture_size, kind=maps_kind, smoothing=smoothing, mode=mode,
+                              size=size)  # fmt: skip
+        typer.echo(
+            f"eri3d wrinklemaps: {len(doc['carried'])} {maps_kind} maps of {rig.name} on {len(doc['tiles'])} tiles; "
+            f"wrote {out.resolve()}"
+        )
+        return
     if target not in IDENTITIES:
         raise InputError(f"--target: unknown identity {target!r}; valid: {', '.join(IDENTITIES)}")
     check_options(mode=mode, texture_size=texture_size, subdivisions=subdivisions)

@@ -26,47 +26,69 @@ async function main() {
   const gltf = await new GLTFLoader().parseAsync(await inflate(cfg.glb, cfg.encoding), '');
   const desc = (gltf.parser.json.extras || {}).eri3d_wrinkle_maps;
   if (!desc) throw new Error('the model carries no wrinkle maps (extras.eri3d_wrinkle_maps)');
-  let mesh = null;
-  gltf.scene.traverse((o) => { if (o.isMesh && !mesh) mesh = o; });
+  const meshes = [];
+  gltf.scene.traverse((o) => { if (o.isMesh) meshes.push(o); });
+  if (!meshes.length) throw new Error('the model holds no mesh');
+  const mesh = meshes[0];
   window.wmMesh = mesh;
-  const texIdx = [...new Set(desc.maps.map((m) => m.gltf_texture))].sort((a, b) => a - b);
-  const wrinkleTex = await Promise.all(texIdx.map((i) => gltf.parser.getDependency('texture', i)));
-  for (const t of wrinkleTex) { t.colorSpace = THREE.NoColorSpace; t.needsUpdate = true; }
-  const nSlots = wrinkleTex.length * 3;
+  window.wmMeshes = meshes;
+  // a rig's GLB (eri3d.meshes.rig_export) has one primitive per UDIM tile, each with its own
+  // maps (desc.tiles, matched by material name); the built-in GLB has one set (desc.maps)
+  const tileOf = {};
+  for (const t of desc.tiles || []) tileOf[t.material] = t;
+  const unlit = desc.use === 'appearance';
+  const nSlots = Math.ceil(desc.maps.length / 3) * 3;
   const exps = new Float32Array(nSlots);
   const slotOf = {};
-  desc.maps.forEach((m) => {
-    const slot = texIdx.indexOf(m.gltf_texture) * 3 + 'rgb'.indexOf(m.channel);
-    (slotOf[m.blendshape] = slotOf[m.blendshape] || []).push({ slot, gain: m.gain });
+  desc.maps.forEach((m, i) => {
+    (slotOf[m.blendshape] = slotOf[m.blendshape] || []).push({ slot: i, gain: m.gain });
   });
-  const mat = new THREE.MeshLambertMaterial({ map: mesh.material.map });
-  const uniforms = { wmS: { value: exps }, wmOn: { value: 1.0 } };
-  wrinkleTex.forEach((t, k) => { uniforms['wm' + k] = { value: t }; });
-  mat.onBeforeCompile = (shader) => {
-    Object.assign(shader.uniforms, uniforms);
-    let decl = `uniform float wmS[${nSlots}];\nuniform float wmOn;\n`;
-    let body = 'float wmLog = 0.0; vec3 wmT;\n';
-    wrinkleTex.forEach((t, k) => {
-      decl += `uniform sampler2D wm${k};\n`;
-      body += `wmT = (texture2D(wm${k}, vMapUv).rgb * 255.0 - 128.0) / 127.0;\n`
-        + `wmT = sign(wmT) * wmT * wmT * ${desc.decode.log_range.toFixed(6)};\n`
-        + `wmLog += dot(wmT, vec3(wmS[${3 * k}], wmS[${3 * k + 1}], wmS[${3 * k + 2}]));\n`;
-    });
-    shader.fragmentShader = decl + shader.fragmentShader.replace(
-      '#include <map_fragment>', `#include <map_fragment>\n${body}diffuseColor.rgb *= mix(1.0, exp(wmLog), wmOn);\n`);
-  };
-  mesh.material = mat;
+  const shared = { wmS: { value: exps }, wmOn: { value: 1.0 } };
+  async function wrinkleMaterial(o) {
+    const maps = (tileOf[o.material.name] || {}).maps || desc.maps;
+    const texIdx = [...new Set(maps.map((m) => m.gltf_texture))].sort((a, b) => a - b);
+    const wrinkleTex = await Promise.all(texIdx.map((i) => gltf.parser.getDependency('texture', i)));
+    for (const t of wrinkleTex) { t.colorSpace = THREE.NoColorSpace; t.needsUpdate = true; }
+    const Material = unlit ? THREE.MeshBasicMaterial : THREE.MeshLambertMaterial;
+    const mat = new Material({ map: o.material.map, name: o.material.name });
+    const uniforms = Object.assign({}, shared);
+    wrinkleTex.forEach((t, k) => { uniforms['wm' + k] = { value: t }; });
+    mat.onBeforeCompile = (shader) => {
+      Object.assign(shader.uniforms, uniforms);
+      let decl = `uniform float wmS[${nSlots}];\nuniform float wmOn;\n`;
+      let body = 'float wmLog = 0.0; vec3 wmT;\n';
+      maps.forEach((m, i) => {   // map i of this tile: texture texIdx.indexOf(...), its channel
+        if (i % 3) return;
+        const k = texIdx.indexOf(m.gltf_texture);
+        decl += `uniform sampler2D wm${k};\n`;
+        body += `wmT = (texture2D(wm${k}, vMapUv).rgb * 255.0 - 128.0) / 127.0;\n`
+          + `wmT = sign(wmT) * wmT * wmT * ${desc.decode.log_range.toFixed(6)};\n`
+          + `wmLog += dot(wmT, vec3(wmS[${i}], wmS[${i + 1}], wmS[${i + 2}]));\n`;
+      });
+      shader.fragmentShader = decl + shader.fragmentShader.replace(
+        '#include <map_fragment>', `#include <map_fragment>\n${body}diffuseColor.rgb *= mix(1.0, exp(wmLog), wmOn);\n`);
+    };
+    // three.js defines vMapUv only with a map: a white 1x1 stands in for a rig without colour
+    if (!mat.map) {
+      mat.map = new THREE.DataTexture(new Uint8Array([255, 255, 255, 255]), 1, 1);
+      mat.map.needsUpdate = true;
+      mat.map.wrapS = mat.map.wrapT = THREE.RepeatWrapping;
+    }
+    o.material = mat;
+  }
+  await Promise.all(meshes.map(wrinkleMaterial));
+  const uniforms = shared;
 
   const names = mesh.geometry.userData.targetNames || gltf.parser.json.meshes[0].extras.targetNames;
   const dict = {};
   names.forEach((n, i) => { dict[n] = i; });
-  mesh.morphTargetDictionary = dict;
+  for (const o of meshes) o.morphTargetDictionary = dict;
   const weights = {};
 
   function update() {
     exps.fill(0);
     for (const [b, w] of Object.entries(weights)) {
-      if (dict[b] !== undefined) mesh.morphTargetInfluences[dict[b]] = w;
+      if (dict[b] !== undefined) for (const o of meshes) o.morphTargetInfluences[dict[b]] = w;
       for (const { slot, gain } of slotOf[b] || []) {
         exps[slot] = desc.mode === 'saturating' ? Math.min(1, gain * w) : w;
       }
