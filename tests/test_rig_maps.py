@@ -178,6 +178,7 @@ def test_glb_maps_decode_to_the_baked_maps_within_the_packing_step(detail):
 
 
 @pytest.mark.gl
+@pytest.mark.slow
 def test_wrinklemaps_and_animate_run_on_a_rig_end_to_end(rig_dir, tmp_path):
     from typer.testing import CliRunner
 
@@ -254,3 +255,57 @@ def test_bad_rigs_get_one_line_errors_naming_the_file(rig_dir, tmp_path):
     fails(["animate", str(track), "--rig", str(bad), "--out", out, "--texture-size", "64"], str(track), "drive none")
     fails(["wrinklemaps", "--rig", str(bad), "--maps", "detail", "--smoothing", "0", "--out", out], "--smoothing")
     assert not (tmp_path / "o").exists()
+
+
+_MORPHS_JS = """
+const out = [];
+for (const m of window.wmMeshes) {
+  const a = m.geometry.morphAttributes.position;
+  out.push([m.material.name, m.geometry.attributes.position.count, a.length,
+            Array.from(a[0].array.slice(0, 6))]);
+}
+return out;
+"""
+
+
+@pytest.mark.slow
+def test_the_viewer_drives_every_tiles_morphs_and_maps(detail, tmp_path):
+    """In headless Chromium the rig's page loads one mesh per tile, each with the rig's
+    morphs; a slider moves them and the maps change the shading (off: the smooth morph only)."""
+    import io
+
+    from PIL import Image
+
+    from eri3d.app import browser
+    from eri3d.app.wrinkle_viewer import wrinkle_viewer_html
+
+    if browser.available():
+        pytest.skip(browser.available())
+    glb = encode_rig_glb(detail)
+    page = tmp_path / "viewer.html"
+    page.write_text(wrinkle_viewer_html(glb, title="rig"))
+    layout, faces = detail.user.layout, detail.user.mesh.faces
+    with browser.chromium() as d:
+        d.set_window_size(900, 640)
+        d.get(page.resolve().as_uri())
+        browser.wait_for(d, "return window.wmReady === true")
+
+        def shot():
+            browser.wait_for(d, "return window.wmReady === true")
+            return np.asarray(Image.open(io.BytesIO(d.get_screenshot_as_png())).convert("RGB")).astype(int)
+
+        meshes = d.execute_script(_MORPHS_JS)
+        neutral = shot()
+        d.execute_script("window.wmSet('jawOpen', 1.0)")
+        jaw = shot()
+        d.execute_script("document.getElementById('wm-on').click(); window.wmSet('jawOpen', 1.0)")
+        no_maps = shot()
+        assert browser.console_problems(d) == []
+        assert browser.external_requests(d) == []
+    assert [m[0] for m in meshes] == ["1001", "1005", "1006", "1007", "M_ScleraLeft.1001"]
+    for j, (_name, count, targets, first) in enumerate(meshes):
+        verts = np.unique(faces[layout.face_block == j])
+        assert count == len(verts) and targets == len(detail.names)
+        assert np.array_equal(np.float32(first), detail.morphs[0][verts[:2]].reshape(-1))
+    assert np.abs(jaw - neutral).sum(-1).max() > 30  # the morph moves the face
+    assert np.abs(jaw - no_maps).sum(-1).max() > 12  # the maps add the shading the smooth morph lacks
