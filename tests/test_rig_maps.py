@@ -309,3 +309,35 @@ def test_the_viewer_drives_every_tiles_morphs_and_maps(detail, tmp_path):
         assert np.array_equal(np.float32(first), detail.morphs[0][verts[:2]].reshape(-1))
     assert np.abs(jaw - neutral).sum(-1).max() > 30  # the morph moves the face
     assert np.abs(jaw - no_maps).sum(-1).max() > 12  # the maps add the shading the smooth morph lacks
+
+
+@pytest.mark.slow
+@pytest.mark.gl
+def test_a_smiling_photo_drives_the_rig(rig_dir, tmp_path, renderer):
+    """``animate --from-photo PHOTO --neutral N --rig DIR``: MediaPipe's scores of a render
+    of erik smiling become the rig's shape weights (both halves of the smile)."""
+    pytest.importorskip("mediapipe", reason="needs the 'landmarks' extra")
+    from typer.testing import CliRunner
+
+    from eri3d.app.cli import app
+    from eri3d.faces.albedo import skin_albedo
+    from eri3d.faces.model import load_face_model
+    from eri3d.io.images import write_png
+    from eri3d.render.scene import default_scene
+
+    model = load_face_model()
+    scene = default_scene(256)
+    albedo = skin_albedo(model.identity_tone("erik"), size=512, model=model)
+    photos = {}
+    for e in ("smile", "neutral"):
+        image = scene.render(renderer, model.mesh("erik", e, subdivisions=2, albedo=albedo)).linear
+        photos[e] = write_png(tmp_path / f"erik_{e}.png", image)
+    out = tmp_path / "photo"
+    args = ["animate", "--from-photo", str(photos["smile"]), "--neutral", str(photos["neutral"]), "--rig",
+            str(rig_dir), "--out", str(out), "--size", "96", "--texture-size", "64"]  # fmt: skip
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    assert {p.name for p in out.iterdir()} == {"renders.png", "detection.png", "weights.json", "scores.json"}
+    doc = json.loads((out / "scores.json").read_text())
+    assert doc["shape_weights"]["mouthSmile_L"] > 0.6  # the photo's smile, on the rig's own shape
+    assert doc["texture"]["psnr_maps"] > doc["texture"]["psnr_baseline"]

@@ -385,7 +385,25 @@ def animate(
         raise InputError("animate: give a TRACK.csv or --from-photo PHOTO (one of them)")
     if rig is not None:
         if from_photo is not None:
-            raise InputError("--rig: only with a TRACK.csv for now (--from-photo plays on built-in faces and meshes)")
+            if preview:
+                raise InputError("--preview: only with a TRACK.csv (a photo's result is not a track)")
+            if landmarks is not None:
+                raise InputError("--landmarks: not with --rig (the rig needs no registration)")
+            from .rig_animate import rig_photo
+
+            doc = rig_photo(from_photo, rig, out, neutral=neutral, driver=driver, calibration=calibration,
+                            floor=floor, size=size, texture_size=texture_size, kind=maps_kind,
+                            smoothing=smoothing)  # fmt: skip
+            r = doc["render"]
+            say(f"eri3d animate: {from_photo.name} -> {rig.name} ({len(doc['shape_weights'])} shapes); moving part: "
+                f"PSNR {r['psnr_baseline_moving'] or float('nan'):.2f} dB {doc['columns'][0]} -> "
+                f"{r['psnr_maps_moving'] or float('nan'):.2f} dB with maps; wrote {len(doc['files'])} files to "
+                f"{Path(out).resolve()}")  # fmt: skip
+            return
+        for option, value in (("--neutral", neutral), ("--landmarks", landmarks), ("--driver", driver),
+                              ("--calibration", calibration)):  # fmt: skip
+            if value is not None:
+                raise InputError(f"{option}: only with --from-photo")
         _animate_rig(track, rig, out, preview=preview, size=size, texture_size=texture_size, kind=maps_kind,
                      smoothing=smoothing, fps=fps, mode=mode)  # fmt: skip
         return

@@ -281,3 +281,62 @@ def rig_preview_track(
         folder.abort()
         raise
     return [p.name for p in folder.commit()]
+
+
+def rig_photo(
+    photo: Path, rig_path, out: Path, *, neutral: Path | None = None, driver: str | None = None,
+    calibration: Path | None = None, floor: float = 0.0, size: int = 512, texture_size: int = 1024,
+    kind: str = "detail", smoothing: float = 3.0,
+) -> dict:  # fmt: skip
+    """``animate --from-photo PHOTO --rig``: the photo's 52 blendshape scores (MediaPipe, the
+    ``landmarks`` extra) as the rig's weights; writes ``renders.png`` (the three panels of
+    :data:`COLUMNS`), ``detection.png``, ``weights.json`` (ARKit and shape weights) and
+    ``scores.json``; returns the scores document."""
+    from ..faces.model import load_face_model
+    from .from_photo import detection_figure, read_photo_expression, resolve_driver
+
+    check_range("--size", size, 64, 2048, "pixels")
+    if not 0.0 <= floor < 1.0:
+        raise InputError(f"--floor: {floor}; expected a weight in [0, 1)")
+    check_rig_options(kind=kind, smoothing=smoothing, texture_size=texture_size)
+    resolve_driver(driver, neutral, calibration)
+    rig = _load(rig_path)
+    inputs = [Path(photo)] + ([Path(neutral)] if neutral else []) + ([Path(calibration)] if calibration else [])
+    folder = OutputFolder(
+        out, last="scores.json", protect=inputs + ([Path(rig_path)] if Path(rig_path).is_file() else [])
+    )
+    progress = Progress("animate", total=2).start()
+    try:
+        progress.begin(f"reading the expression of {Path(photo).name}")
+        expr = read_photo_expression(
+            photo, neutral, load_face_model(), floor=floor, driver=driver, calibration=calibration
+        )
+        w = shape_weights(rig, expr.weights)
+        if not w:
+            raise InputError(
+                f"--from-photo: {photo}: its weights drive none of the shapes of {rig_path} (read: "
+                f"{', '.join(sorted(expr.weights)[:6]) or 'none above the floor'})"
+            )
+        progress.begin(f"baking the maps of {Path(rig_path).name} and rendering")
+        rm = bake_rig_maps(rig, texture_size=texture_size, kind=kind, smoothing=smoothing)
+        panels, scores = RigRenderer(rm, size).panels(w)
+        strip = figures.title_strip(3 * size, COLUMNS[kind]).image
+        folder.write_bytes("detection.png", encode_png(detection_figure(expr)))
+        picture = to_uint8_srgb(np.concatenate(panels, axis=1), linear=False)
+        folder.write_bytes("renders.png", encode_png(np.concatenate([strip, picture], axis=0)))
+        folder.write_text(
+            "weights.json",
+            json.dumps({"photo": str(photo), "driver": expr.driver, "weights": expr.weights, "shape_weights": w,
+                        "scores": expr.scores}, indent=2) + "\n",
+        )  # fmt: skip
+        doc = {"photo": str(photo), "rig": str(rig_path), "kind": kind, "smoothing_edges": rm.smoothing,
+               "columns": list(COLUMNS[kind]), "shape_weights": w, "render": scores,
+               "texture": texture_scores(rm, w)}  # fmt: skip
+        folder.write_text("scores.json", json.dumps(doc, indent=2) + "\n")
+        progress.stop()
+    except BaseException:
+        progress.stop(finished=False)
+        folder.abort()
+        raise
+    doc["files"] = [p.name for p in folder.commit()]
+    return doc
