@@ -16,8 +16,9 @@ already produces must not be in the map again. Two kinds (``kind``):
 * ``"detail"`` (default): the exported morph is the shape's low-frequency part
   ``s(d_i)``, the displacement diffused over the surface (:func:`smooth_deltas`: the heat
   equation ``(M - t L) s = M d`` with libigl's cotangent Laplacian ``L`` and Voronoi mass
-  ``M``, one implicit step of ``t = sigma^2 / 2``, ``sigma = smoothing`` x the mean edge
-  length: a Gaussian of width ``sigma`` in the limit). The map is the shading the smooth
+  ``M``: one backward-Euler step of the heat equation over ``t = sigma^2 / 2``, ``sigma =
+  smoothing`` x the mean edge length, whose kernel (screened Poisson, not a Gaussian) has a
+  width of about ``sigma``). The map is the shading the smooth
   morph lacks, the detail ERI of use (b) of :mod:`eri3d.texture.mapping`::
 
       log R_i = log E(neutral + d_i) - log E(neutral + s(d_i))
