@@ -1,5 +1,5 @@
 """What a rig's maps carry, measured on ICT FaceKit's full head and its 53 shapes
-(issue 23, item 2): ``python scripts/rig_maps_study.py [--texture-size 512] [--size 384]``.
+(issue 23, item 2): ``python scripts/studies/rig_maps_study.py [--texture-size 512] [--size 384]``.
 
 Reads /work/shared/data/ict-facekit (a study may; tests use tests/data/ict). For both kinds
 of maps (:mod:`eri3d.meshes.rig_maps`: ``detail`` over smoothed morphs, ``full`` for unlit
