@@ -335,7 +335,7 @@ def tiny(renderer):
     return Context(replace(Settings.quick(), size=64, texture_size=128, random_textures=1), renderer=renderer)
 
 
-@pytest.mark.parametrize("name", [n for n in checks.CHECKS if n != "mitsuba"])
+@pytest.mark.parametrize("name", [n for n in checks.CHECKS if n not in OWN_TESTS])
 def test_every_check_passes_unbroken_on_the_tiny_setting(tiny, name):
     r = checks.CHECKS[name](tiny)
     assert r.passed, [(c.what, c.measured, c.op, c.limit) for c in r.criteria if c.passed is False]
