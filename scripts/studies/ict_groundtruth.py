@@ -134,11 +134,9 @@ def headline(rows: list[dict], pairs: int) -> str:
         gain = [np.mean([r["psnr_eri"] - r["psnr_geometric"] for r in sel if r["case"] == e]) for e in EXPRESSIONS]
         parts.append(f"{what} {min(geo):.1f}-{max(geo):.1f} dB, the ERI {min(gain):+.1f} to {max(gain):+.1f} dB")
     return (
-        f"ICT FaceKit people ({pairs} pairs of the kit's sampled people; smile, frown, sad and raised brows from the "
-        "kit's own shapes) against B + the same delta under the same lights, expression region, mean PSNR per "
-        "expression: " + "; ".join(parts) + ". A's delta carried exactly (shared topology) is the truth by "
-        "construction: the ceiling, not a result. ICT's shapes are smooth, so this measures the ERI's large-scale "
-        "shading change, not creases."
+        f"{pairs} pairs of ICT people, the kit's smile, frown, sad and raised brows, expression region, PSNR against "
+        "B + A's delta: " + "; ".join(parts) + ". ICT's shapes are smooth: this is the ERI's large-scale shading "
+        "change, not creases (A's delta carried exactly is the truth by construction, a ceiling, not a result)."
     )
 
 
