@@ -12,6 +12,8 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
+from ..core.rows import unique_rows
+
 __all__ = [
     "edges",
     "adjacency",
@@ -26,9 +28,23 @@ __all__ = [
 
 def edges(faces) -> np.ndarray:
     """(E, 2) int64 unique undirected edges of the triangles, each as (low, high)."""
-    f = np.asarray(faces, dtype=np.int64)
-    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
-    return np.unique(np.sort(e, axis=1), axis=0)
+    unique, _ = _edge_keys(faces)
+    return unique
+
+
+def _edge_keys(faces) -> tuple[np.ndarray, np.ndarray]:
+    """The unique undirected edges (E, 2) int64 (low, high) in lexicographic order and how
+    many triangle sides each is, through one int64 key per edge (a 1-D sort, several times
+    faster than ``np.unique(..., axis=0)`` on the rows; the same result)."""
+    f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    if f.size == 0:
+        return np.zeros((0, 2), np.int64), np.zeros(0, np.int64)
+    a = np.concatenate([f[:, 0], f[:, 1], f[:, 2]])
+    b = np.concatenate([f[:, 1], f[:, 2], f[:, 0]])
+    low, high = np.minimum(a, b), np.maximum(a, b)
+    n = np.int64(high.max()) + 1
+    keys, count = np.unique(low * n + high, return_counts=True)
+    return np.stack([keys // n, keys % n], axis=1), count
 
 
 def adjacency(faces, n_vertices: int) -> sp.csr_matrix:
@@ -64,9 +80,7 @@ def face_components(faces) -> np.ndarray:
 
 def boundary_edges(faces) -> np.ndarray:
     """(B, 2) int64 edges used by exactly one triangle (the mesh's open borders)."""
-    f = np.asarray(faces, dtype=np.int64)
-    e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
-    unique, count = np.unique(e, axis=0, return_counts=True)
+    unique, count = _edge_keys(faces)
     return unique[count == 1]
 
 
@@ -79,7 +93,7 @@ def boundary_vertices(faces, n_vertices: int) -> np.ndarray:
 
 def weld_by_position(vertices) -> np.ndarray:
     """(V,) int64 one id per distinct position (exact float equality)."""
-    _, ids = np.unique(np.asarray(vertices), axis=0, return_inverse=True)
+    _, ids = unique_rows(np.asarray(vertices), return_inverse=True)
     return ids.reshape(-1).astype(np.int64)
 
 

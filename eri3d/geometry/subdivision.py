@@ -21,6 +21,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..core import _mesh_kernels
+from ..core.rows import unique_rows
 
 
 @dataclass(frozen=True)
@@ -44,7 +45,7 @@ class SubdividedTopology:
 def _edges(faces: np.ndarray):
     """Unique sorted edges (E, 2) and, per face corner-edge (F, 3), the edge index."""
     e = np.sort(np.stack([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]], axis=1), axis=2)
-    unique, inverse = np.unique(e.reshape(-1, 2), axis=0, return_inverse=True)
+    unique, inverse = unique_rows(e.reshape(-1, 2), return_inverse=True)
     return unique, inverse.reshape(-1, 3)
 
 

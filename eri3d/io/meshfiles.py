@@ -77,6 +77,7 @@ import numpy as np
 
 from ..core.checks import available_memory, check_triangles
 from ..core.color import linear_to_srgb, srgb_to_linear
+from ..core.rows import unique_rows
 from ..errors import InputError, InputWarning
 from .images import _atomic_write, encode_png, read_image, to_uint8_srgb
 from .obj import parse_obj
@@ -604,7 +605,7 @@ def _corner_vertices(cv, cvt, cvn, nv: int, nvt: int, nvn: int):
     a, b = nvt + 2, nvn + 1  # vt + 1 in 0..nvt (0: none), vn + 1 in 0..nvn
     if nv * a * b >= 2**62:  # keys would overflow: sort the rows
         rows = np.stack([cv, -1 if cvt is None else cvt, -1 if cvn is None else cvn], axis=1)
-        uniq, inverse = np.unique(rows, axis=0, return_inverse=True)
+        uniq, inverse = unique_rows(rows, return_inverse=True)
         return uniq[:, 0], (None if cvt is None else uniq[:, 1]), (None if cvn is None else uniq[:, 2]), inverse
     key = (cv * a + (0 if cvt is None else cvt + 1)) * b + (0 if cvn is None else cvn + 1)
     first = np.full(nv, -1, np.int64)
@@ -821,7 +822,7 @@ def _ply_polygons(path: Path, raw: dict) -> dict | None:
             break
     if per_face is not None and np.array_equal(per_face[0], 2 * sizes):
         corner_uv = per_face[1].astype(np.float64).reshape(-1, 2)
-        _, uv_id = np.unique(corner_uv, axis=0, return_inverse=True)
+        _, uv_id = unique_rows(corner_uv, return_inverse=True)
         _, first_c, inverse = np.unique(
             corner_v * (int(uv_id.max()) + 1) + uv_id.reshape(-1), return_index=True, return_inverse=True
         )
@@ -1156,7 +1157,7 @@ def welded_normals(vertices, faces) -> np.ndarray:
     no face uses (or only zero-area ones) gets ``(0, 0, 1)``."""
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
-    _, weld = np.unique(v, axis=0, return_inverse=True)
+    _, weld = unique_rows(v, return_inverse=True)
     weld = weld.reshape(-1)
     face_n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])  # length = 2 x area
     acc = np.zeros((weld.max() + 1, 3))

@@ -55,6 +55,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.rows import unique_rows
 from ..errors import InputError
 from .images import _atomic_write, encode_png, to_uint8_srgb
 from .meshfiles import (
@@ -442,14 +443,13 @@ def _obj_new_uvs(obj, corners, polygon, corner_uv, redo_tri, repl, inserts) -> N
     # vt values: per corner for whole polygons, per triangle corner where a seam cuts one
     whole = redo_poly[poly_ok[redo_poly]]
     cut = redo_poly[~poly_ok[redo_poly]]
-    rows_whole = (
-        np.concatenate([np.arange(obj.poly_start[p], obj.poly_start[p + 1]) for p in whole])
-        if len(whole)
-        else np.zeros(0, np.int64)
-    )
+    start = np.asarray(obj.poly_start, np.int64)
+    counts = start[whole + 1] - start[whole]
+    ends = np.cumsum(counts)
+    rows_whole = np.repeat(start[whole] - (ends - counts), counts) + np.arange(int(ends[-1]) if len(ends) else 0)
     cut_tris = tris[np.isin(polygon[tris], cut)]
     table = np.concatenate([uv_of_corner[rows_whole], corner_uv[cut_tris].reshape(-1, 2)])
-    uniq, inv = np.unique(table, axis=0, return_inverse=True)
+    uniq, inv = unique_rows(table, return_inverse=True)
     inv = inv.reshape(-1)
     base = len(obj.vt)
     vt_of_corner = np.full(len(obj.corner_v), -1, np.int64)
@@ -464,9 +464,16 @@ def _obj_new_uvs(obj, corners, polygon, corner_uv, redo_tri, repl, inserts) -> N
         return f"{v}/{vt + 1}"
 
     f_lines = obj.lines["f"]
-    for p in whole.tolist():
-        cs = range(int(obj.poly_start[p]), int(obj.poly_start[p + 1]))
-        repl[int(f_lines[p])] = ("f " + " ".join(corner_text(c, int(vt_of_corner[c])) for c in cs)).encode()
+    # the whole polygons' f lines, their corners' texts made in one pass over flat lists
+    v_text = (np.asarray(obj.corner_v)[rows_whole] + 1).tolist()
+    vt_text = (vt_of_corner[rows_whole] + 1).tolist()
+    if cvn is None:
+        texts = [f"{v}/{t}" for v, t in zip(v_text, vt_text)]
+    else:
+        vn_text = (np.asarray(cvn)[rows_whole] + 1).tolist()
+        texts = [f"{v}/{t}/{n}" if n > 0 else f"{v}/{t}" for v, t, n in zip(v_text, vt_text, vn_text)]
+    for p, end, count in zip(f_lines[whole].tolist(), ends.tolist(), counts.tolist()):
+        repl[int(p)] = ("f " + " ".join(texts[end - count : end])).encode()
     by_poly: dict = {}
     for t, vts in zip(cut_tris.tolist(), vt_of_cut.tolist()):
         by_poly.setdefault(int(polygon[t]), []).append(
@@ -526,7 +533,7 @@ def _obj_rebuilt(dest, stem, source, pos, corner_uv, textures, bits, protect) ->
     lines += [t.decode() for t in format_floats(np.nan_to_num(pos), "v ")]
     uv_index = None
     if corner_uv is not None:
-        uniq, inv = np.unique(corner_uv.reshape(-1, 2), axis=0, return_inverse=True)
+        uniq, inv = unique_rows(corner_uv.reshape(-1, 2), return_inverse=True)
         uv_index = inv.reshape(-1, 3)
         lines += [t.decode() for t in format_floats(uniq, "vt ")]
     normals = None
@@ -610,7 +617,7 @@ def _glb(dest, stem, source, pos, corner_uv, textures, protect) -> list[Path]:
                 image_of[(m, t)] = img
     group = source.face_group
     key = np.stack([np.maximum(group, -1), source.face_material, number], axis=1)
-    combos, which = np.unique(key, axis=0, return_inverse=True)
+    combos, which = unique_rows(key, return_inverse=True)
     which = which.reshape(-1)
     builder = _GlbBuilder()
     meshes: dict = {}
@@ -619,7 +626,7 @@ def _glb(dest, stem, source, pos, corner_uv, textures, protect) -> list[Path]:
         corner_keys = f[tris].reshape(-1)
         if corner_uv is not None:
             cu = corner_uv[tris].reshape(-1, 2)
-            _, idx, inv = np.unique(np.c_[corner_keys, cu], axis=0, return_index=True, return_inverse=True)
+            _, idx, inv = unique_rows(np.c_[corner_keys, cu], return_index=True, return_inverse=True)
         else:
             cu = None
             _, idx, inv = np.unique(corner_keys, return_index=True, return_inverse=True)

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core.rows import unique_rows
 from ..errors import InputError
 from ..geometry.closest import SurfaceQuery
 from ..geometry.graph import components
@@ -124,7 +125,7 @@ def _joined_pieces(vertices, faces, join, face_material) -> np.ndarray:
     edges = [f]
     keys = [np.c_[v, vertex_material]] + ([] if join is None else [np.asarray(join, np.int64)[:, None]])
     for key in keys:
-        _, first, ids = np.unique(key, axis=0, return_index=True, return_inverse=True)
+        _, first, ids = unique_rows(key, return_index=True, return_inverse=True)
         rep = first[ids.reshape(-1)]
         edges.append(np.c_[np.arange(n), rep, rep])
     return components(np.concatenate(edges), n)

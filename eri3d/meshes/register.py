@@ -63,6 +63,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..core.points import IBUG68_GROUPS, IBUG68_MIRROR, IBUG68_NAMES
+from ..core.rows import unique_rows
 from ..errors import FitError, InputError
 from ..faces.model import FaceModel
 from ..geometry.closest import SurfaceQuery
@@ -596,7 +597,7 @@ def face_parts(model: FaceModel, subdivisions: int) -> np.ndarray:
 def mesh_pieces(faces, n_vertices: int, vertices=None) -> np.ndarray:
     """(V,) connected-piece label of each vertex (vertices at one position joined when
     ``vertices`` is given, so UV seams do not cut pieces)."""
-    join = None if vertices is None else np.unique(np.asarray(vertices), axis=0, return_inverse=True)[1].reshape(-1)
+    join = None if vertices is None else unique_rows(np.asarray(vertices), return_inverse=True)[1].reshape(-1)
     return components(faces, n_vertices, join=join)
 
 
@@ -913,7 +914,7 @@ def _skin_target(mesh: TexturedMesh, skin: np.ndarray, user: np.ndarray) -> Targ
     """The user's skin in the model frame, welded by position (so UV seams are no border),
     zero-area triangles dropped (they have no normal)."""
     f = mesh.faces[skin[mesh.faces].all(axis=1)]
-    positions, inverse = np.unique(user, axis=0, return_inverse=True)
+    positions, inverse = unique_rows(user, return_inverse=True)
     welded = inverse.reshape(-1)[f]
     tri = positions[welded]
     area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)

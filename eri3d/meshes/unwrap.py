@@ -34,6 +34,7 @@ from typing import Literal
 import numpy as np
 
 from ..core.raster import coverage_count
+from ..core.rows import unique_rows
 from ..errors import InputError
 from ..geometry.mesh import TexturedMesh
 from ..io.meshfiles import ANY_TILE, MeshData, TextureSet, welded_normals
@@ -216,7 +217,7 @@ class UserMesh:
 
 def _position_groups(vertices: np.ndarray):
     """(unique positions (P, 3), position id of each vertex (V,), first vertex of each position (P,))."""
-    unique, inverse = np.unique(vertices, axis=0, return_inverse=True)
+    unique, inverse = unique_rows(vertices, return_inverse=True)
     inverse = inverse.reshape(-1)
     first = np.empty(len(unique), np.int64)
     first[inverse[::-1]] = np.arange(len(vertices))[::-1]
