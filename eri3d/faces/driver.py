@@ -38,6 +38,7 @@ raise, also some brow lowering the photo does not show).
 
 from __future__ import annotations
 
+import functools
 import json
 import re
 from collections.abc import Mapping, Sequence
@@ -66,19 +67,29 @@ def check_scores(scores, name: str, names: Sequence[str]) -> dict[str, float]:
     score outside [0, 1]."""
     if not isinstance(scores, Mapping):
         raise InputError(f"{name}: {type(scores).__name__}; expected a mapping {{blendshape name: score in [0, 1]}}")
-    lower = {n.lower(): n for n in names}
+    exact, lower = _name_lookup(tuple(names))
     out: dict[str, float] = {}
     for key, value in scores.items():
-        model_name = lower.get(str(key).lower())
+        model_name = key if key in exact else lower.get(str(key).lower())
         if model_name is None:
             continue
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        if type(value) is not float and (isinstance(value, bool) or not isinstance(value, _NUMBERS)):
             raise InputError(f"{name}[{key!r}]: {value!r}; expected a number in [0, 1]")
         v = float(value)
-        if not (np.isfinite(v) and -1e-6 <= v <= 1 + 1e-6):
+        if not -1e-6 <= v <= 1 + 1e-6:  # NaN and infinities fail this too
             raise InputError(f"{name}[{key!r}]: {v}; expected a score in [0, 1]")
-        out[model_name] = min(1.0, max(0.0, v))
+        out[model_name] = 1.0 if v > 1.0 else (0.0 if v <= 0.0 else v)
     return out
+
+
+_NUMBERS = (int, float, np.floating, np.integer)
+
+
+@functools.lru_cache(maxsize=16)
+def _name_lookup(names: tuple) -> tuple[frozenset, dict]:
+    """The model's names as a set, and lower-cased name -> name (check_scores runs per
+    sample: a calibration fit calls it tens of thousands of times)."""
+    return frozenset(n for n in names if isinstance(n, str)), {n.lower(): n for n in names}
 
 
 def weights_from_scores(
