@@ -26,9 +26,17 @@ print(h.hexdigest())
 
 @pytest.mark.gl
 def test_renders_albedo_and_mapping_are_byte_identical_across_processes():
-    digests = [
-        subprocess.run([sys.executable, "-c", SCRIPT], cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    # two fresh interpreters at once (each is mostly imports and compilation: on two cores
+    # this halves the test's time; they share nothing but the numba cache)
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", SCRIPT], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        )
         for _ in range(2)
     ]
+    outputs = [p.communicate() for p in procs]
+    for p, (_, err) in zip(procs, outputs):
+        assert p.returncode == 0, err
+    digests = [out for out, _ in outputs]
     assert len(digests[0].strip()) == 64
     assert digests[0] == digests[1]

@@ -11,6 +11,7 @@ from skimage import color as skcolor
 from skimage import exposure as skexposure
 
 from ..errors import InputError
+from . import _color_kernels
 from .checks import check_image, check_mask, check_rgb
 
 
@@ -23,8 +24,18 @@ def srgb_to_linear(srgb) -> np.ndarray:
 def linear_to_srgb(linear) -> np.ndarray:
     """Linear light in [0, 1] -> sRGB-encoded values, float32, same shape (no clipping)."""
     x = np.asarray(linear, dtype=np.float32)
-    xp = np.maximum(x, 0.0)
-    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * xp ** (1.0 / 2.4) - 0.055).astype(np.float32)
+    if x.size < COMPILED_FROM:
+        xp = np.maximum(x, 0.0)
+        return np.where(x <= 0.0031308, 12.92 * x, 1.055 * xp ** (1.0 / 2.4) - 0.055).astype(np.float32)
+    flat = np.ascontiguousarray(x).reshape(-1)
+    out = np.empty_like(flat)
+    _color_kernels.encode(flat, out)
+    return out.reshape(x.shape)
+
+
+COMPILED_FROM = 4096
+"""Values from which :func:`linear_to_srgb` runs its compiled pass
+(:mod:`eri3d.core._color_kernels`); numpy below (no call overhead on small arrays)."""
 
 
 # --- YUV (Section 3.2) -----------------------------------------------------------------
