@@ -24,9 +24,6 @@ __all__ = ["landmarks_picture", "residual_picture"]
 PART_COLOURS = {"skin": (0.85, 0.72, 0.62), "rigid": (0.30, 0.55, 0.95), "follow": (0.95, 0.75, 0.15)}
 """Display (sRGB) colours of the parts' roles; unmapped skin is drawn grey."""
 UNMAPPED = (0.55, 0.55, 0.55)
-DIAGNOSTIC_SUPERSAMPLE = 2
-"""Supersampling of the diagnostic renders (colour-coded pictures: 2 smooths their edges
-as well as 3 does, at 4/9 of the pixels; the figures' size is unchanged)."""
 
 
 def _lookup_mesh(vertices, faces, u, table_srgb: np.ndarray) -> TexturedMesh:
@@ -41,7 +38,7 @@ def _render(renderer, mesh: TexturedMesh, size: int, *, lit: bool) -> np.ndarray
     scene = Scene(
         framing_camera(mesh.vertices, size), DEFAULT_LIGHTS if lit else (), DEFAULT_AMBIENT if lit else (1, 1, 1)
     )
-    return scene.render(renderer, mesh, supersample=DIAGNOSTIC_SUPERSAMPLE).display
+    return scene.render(renderer, mesh, supersample=3).display
 
 
 def landmarks_picture(renderer, mesh: TexturedMesh, points, size: int = 768) -> np.ndarray:
