@@ -422,13 +422,15 @@ def test_a_kill_during_the_final_writes_leaves_temporaries_only_inside_tmp(refer
 def test_write_atomically_keeps_the_old_bytes_when_killed_mid_write(tmp_path, monkeypatch):
     target = tmp_path / layout.CARD
     target.write_bytes(b"old card")
-    real = layout._write_durably
+    from eri3d.io import atomic
 
-    def torn(path, data):  # half the bytes reach the disk, then the process dies
-        real(path, data[: len(data) // 2])
+    real = atomic.write_durably
+
+    def torn(path, data, **kwargs):  # half the bytes reach the disk, then the process dies
+        real(path, data[: len(data) // 2], **kwargs)
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(layout, "_write_durably", torn)
+    monkeypatch.setattr(atomic, "write_durably", torn)
     with pytest.raises(KeyboardInterrupt):
         layout.write_atomically(target, b"the new card, longer")
     assert target.read_bytes() == b"old card"
@@ -543,14 +545,16 @@ def test_resume_takes_the_last_record_of_an_index_and_checks_its_generator(refer
 def test_disk_full_names_the_file_and_a_failed_first_run_leaves_no_folder(cfg, tmp_path, monkeypatch):
     import errno
 
-    real = layout.open if hasattr(layout, "open") else open
+    from eri3d.io import atomic  # the one writer the dataset writes through
+
+    real = open
 
     def full_on_npz(path, mode="r", *args, **kwargs):  # the disk fills up while the first sample is written
         if Path(path).name == "arrays.npz" and "w" in mode:
             raise OSError(errno.ENOSPC, "No space left on device")
         return real(path, mode, *args, **kwargs)
 
-    monkeypatch.setattr(layout, "open", full_on_npz, raising=False)
+    monkeypatch.setattr(atomic, "open", full_on_npz, raising=False)
     (tmp_path / "tiny.json").write_text(json.dumps(TINY))
     out = tmp_path / "set"
     result = CliRunner().invoke(

@@ -41,15 +41,15 @@ from ..faces.regions import pixel_region, region_vertices
 from ..io import figures
 from ..io.images import to_uint8_srgb
 from ..io.outputs import OutputFolder
+from ..meshes.rig_maps import DEFAULT_SMOOTHING as RIG_SMOOTHING
 from ..render.renderer import shared_renderer
 from ..render.scene import Scene, front_camera
 from ..texture.rasterize import MAX_SIZE as MAX_TEXTURE_SIZE
 from ..texture.sampling import sample_texture
 from ..texture.wrinklemaps import CANONICAL_AMBIENT, CANONICAL_RIG, bake_wrinkle_maps, compose
-from .commands import app, check_choice, check_range, guarded, say
+from .commands import MAX_RENDER_SIDE, check_choice, check_range, guarded, say
 from .from_photo import psnr_or_none
 from .progress import Progress
-from .render_cmd import MAX_RENDER_SIDE
 
 COMPOSE_MODES = ("product", "saturating")
 
@@ -286,7 +286,28 @@ def preview_track(
     return [p.name for p in folder.commit()]
 
 
-@app.command("animate")
+def _animate_rig(track, rig, out, *, preview, size, texture_size, kind, smoothing, fps, mode) -> None:
+    """``animate TRACK --rig``: :mod:`eri3d.app.rig_animate`."""
+    from .rig_animate import rig_animate_track, rig_preview_track
+
+    check_choice("--mode", mode, COMPOSE_MODES)
+    if preview:
+        written = rig_preview_track(track, rig, out, texture_size=texture_size, kind=kind, smoothing=smoothing,
+                                    fps=fps, mode=mode)  # fmt: skip
+        say(f"eri3d animate --preview: {track.name} on {rig.name}; open {(Path(out) / 'preview.html').resolve()} "
+            f"(wrote {len(written)} files)")  # fmt: skip
+        return
+    doc = rig_animate_track(track, rig, out, size=size, texture_size=texture_size, kind=kind, smoothing=smoothing,
+                            fps=fps)  # fmt: skip
+    rows = [r for r in doc["per_frame"] if r["psnr_baseline_moving"] is not None and r["psnr_maps_moving"] is not None]
+    base = np.mean([r["psnr_baseline_moving"] for r in rows]) if rows else float("nan")
+    maps = np.mean([r["psnr_maps_moving"] for r in rows]) if rows else float("nan")
+    say(
+        f"eri3d animate: {doc['frames']} frames on {rig.name} ({kind} maps); moving part: PSNR {base:.2f} dB "
+        f"{doc['columns'][0]} -> {maps:.2f} dB with maps, against the full shapes; wrote {Path(out).resolve()}"
+    )
+
+
 @guarded
 def animate(
     track: Path = typer.Argument(
@@ -337,6 +358,21 @@ def animate(
         help="With a TRACK: render no frames; write head.glb and preview.html, the browser viewer "
         "playing the track (morphs and wrinkle maps at its weights, --fps).",
     ),
+    rig: Path = typer.Option(
+        None,
+        "--rig",
+        help="With a TRACK: play it on your own rig (a folder of ARKit-named shapes with neutral.obj, or a "
+        ".glb with morph targets) instead of --target, with maps baked in the rig's own UVs.",
+    ),
+    maps_kind: str = typer.Option(
+        "detail",
+        "--maps",
+        help="With --rig: 'detail' (smoothed morphs x detail maps) or 'full' (full morphs, "
+        "maps of the whole shading change, unlit).",
+    ),
+    smoothing: float = typer.Option(
+        RIG_SMOOTHING, "--smoothing", help="With --rig --maps detail: the morphs' low-pass width in mean edge lengths."
+    ),
 ) -> None:
     """Play a blendshape track, or the expression of a photo (--from-photo), on a face with
     composed ERI wrinkle maps. A track gives a video of geometry only | wrinkle maps |
@@ -345,6 +381,30 @@ def animate(
     (OBJ, GLB) and the weights it read."""
     if (track is None) == (from_photo is None):
         raise InputError("animate: give a TRACK.csv or --from-photo PHOTO (one of them)")
+    if rig is not None:
+        if from_photo is not None:
+            if preview:
+                raise InputError("--preview: only with a TRACK.csv (a photo's result is not a track)")
+            if landmarks is not None:
+                raise InputError("--landmarks: not with --rig (the rig needs no registration)")
+            from .rig_animate import rig_photo
+
+            doc = rig_photo(from_photo, rig, out, neutral=neutral, driver=driver, calibration=calibration,
+                            floor=floor, size=size, texture_size=texture_size, kind=maps_kind,
+                            smoothing=smoothing)  # fmt: skip
+            r = doc["render"]
+            say(f"eri3d animate: {from_photo.name} -> {rig.name} ({len(doc['shape_weights'])} shapes); moving part: "
+                f"PSNR {r['psnr_baseline_moving'] or float('nan'):.2f} dB {doc['columns'][0]} -> "
+                f"{r['psnr_maps_moving'] or float('nan'):.2f} dB with maps; wrote {len(doc['files'])} files to "
+                f"{Path(out).resolve()}")  # fmt: skip
+            return
+        for option, value in (("--neutral", neutral), ("--landmarks", landmarks), ("--driver", driver),
+                              ("--calibration", calibration)):  # fmt: skip
+            if value is not None:
+                raise InputError(f"{option}: only with --from-photo")
+        _animate_rig(track, rig, out, preview=preview, size=size, texture_size=texture_size, kind=maps_kind,
+                     smoothing=smoothing, fps=fps, mode=mode)  # fmt: skip
+        return
     if from_photo is None:
         for option, value in (("--neutral", neutral), ("--landmarks", landmarks), ("--driver", driver),
                               ("--calibration", calibration)):  # fmt: skip
@@ -391,7 +451,6 @@ def animate(
     )
 
 
-@app.command("wrinklemaps")
 @guarded
 def wrinklemaps(
     target: str = typer.Option("diego", "--target", help=f"The face to bake for: {', '.join(IDENTITIES)}."),
@@ -400,6 +459,22 @@ def wrinklemaps(
     subdivisions: int = typer.Option(2, "--subdivisions", help="Mesh level of the bake (0-3)."),
     mesh_subdivisions: int = typer.Option(1, "--mesh-subdivisions", help="Mesh level of the GLB (0-3)."),
     mode: str = typer.Option("product", "--mode", help="Composition the GLB's recipe names: product|saturating."),
+    rig: Path = typer.Option(
+        None,
+        "--rig",
+        help="Bake your own rig instead of --target: a folder of ARKit-named shapes with neutral.obj, or a .glb "
+        "with morph targets; maps in the rig's own UVs (UDIM tiles kept), rig.glb with its morphs.",
+    ),
+    maps_kind: str = typer.Option(
+        "detail",
+        "--maps",
+        help="With --rig: 'detail' (smoothed morphs x detail maps, lit) or 'full' (full "
+        "morphs, maps of the whole shading change, unlit).",
+    ),
+    smoothing: float = typer.Option(
+        RIG_SMOOTHING, "--smoothing", help="With --rig --maps detail: the morphs' low-pass width in mean edge lengths."
+    ),
+    size: int = typer.Option(256, "--size", help="With --rig: size of the front renders that score the maps."),
 ) -> None:
     """Bake a face's per-blendshape ERI wrinkle maps and export them for engines:
     ``head.glb`` (52 named morph targets, albedo, packed maps in extras), ``blend.json``
@@ -409,6 +484,18 @@ def wrinklemaps(
     from ..texture.wrinkle_export import blend_description, encode_log_maps, encode_wrinkle_glb
     from .wrinkle_viewer import wrinkle_viewer_html
 
+    if rig is not None:
+        from .rig_animate import rig_wrinklemaps
+
+        check_choice("--mode", mode, COMPOSE_MODES)
+        check_range("--size", size, 16, 2048, "pixels")
+        doc = rig_wrinklemaps(rig, out, texture_size=texture_size, kind=maps_kind, smoothing=smoothing, mode=mode,
+                              size=size)  # fmt: skip
+        typer.echo(
+            f"eri3d wrinklemaps: {len(doc['carried'])} {maps_kind} maps of {rig.name} on {len(doc['tiles'])} tiles; "
+            f"wrote {out.resolve()}"
+        )
+        return
     if target not in IDENTITIES:
         raise InputError(f"--target: unknown identity {target!r}; valid: {', '.join(IDENTITIES)}")
     check_options(mode=mode, texture_size=texture_size, subdivisions=subdivisions)

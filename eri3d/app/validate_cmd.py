@@ -18,13 +18,12 @@ from pathlib import Path
 import typer
 
 from ..io.outputs import OutputFolder
-from .commands import app, guarded, show_table
+from .commands import guarded, show_table
 from .progress import Progress
 
 EXIT_FAILED = 1
 
 
-@app.command("validate")
 @guarded
 def validate(
     quick: bool = typer.Option(False, "--quick", help="Small renders and sweeps (about a minute; the test setting)."),
@@ -54,7 +53,7 @@ def validate(
         written = {}
         for r in results:
             for spec in r.plots:
-                name = f"{spec['name']}.png"
+                name = f"{spec.name}.png"
                 folder.write_bytes(name, plot_png(spec))
                 written.setdefault(r.key, []).append(name)
         folder.write_text("validation.json", results_json(results, settings=settings, plots=written))

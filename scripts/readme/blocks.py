@@ -61,6 +61,14 @@ BLOCKS = (
         "python scripts/bench/bench_realheads.py --presets smile --auto 12 --write scripts/bench/bench_realheads.md",
     ),
     Block("usermesh", "scripts/bench/bench_usermesh.md", "python scripts/bench/bench_usermesh.py", None),
+    Block(
+        "ictgroundtruth",
+        "scripts/studies/ict_groundtruth.md",
+        "python scripts/studies/ict_groundtruth.py",
+        "python scripts/studies/ict_groundtruth.py --figure assets/readme/ict_groundtruth.png "
+        "--write scripts/studies/ict_groundtruth.md",
+    ),
+    Block("remeshedsource", "scripts/studies/remeshed_source.md", "python scripts/studies/remeshed_source.py", None),
     Block("validate", "scripts/readme/validation.md", "eri3d validate", None),
     Block("blender", "scripts/readme/validation.md", "eri3d validate --only blender", None),
     Block("bench", "scripts/bench/bench_all.md", "python scripts/bench/bench_all.py", None),
