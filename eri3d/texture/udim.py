@@ -20,7 +20,7 @@ their own. :func:`plan_tiles` decides, per material, whether its UVs are usable:
 triangle inside one tile of a valid UDIM number, and no texels covered twice (more than
 :data:`OVERLAP_TOLERANCE` of the covered texels) within the material or its set. Materials
 whose UVs are not usable (none or zero area for more than :data:`NO_UV_FRACTION` of their
-triangles, straddling tiles, overlapping) are re-unwrapped together
+surface, straddling tiles, overlapping) are re-unwrapped together
 into one more set (``unwrapped``), one tile.
 
 Blocks are separate regions of the atlas: :meth:`TileLayout.regions` labels them, so
@@ -49,8 +49,10 @@ CHECK_SIZE = 1024
 """Largest raster (texels per tile side) the overlap checks use."""
 
 NO_UV_FRACTION = 0.01
-"""A material more of whose triangles than this have zero UV area (no ``vt``, all at one
-point) has no usable UVs."""
+"""A material more of whose surface than this (3D area, or triangle count without areas)
+lies on triangles of zero UV area (no ``vt``, all at one point) has no usable UVs. By area,
+because an atlas may collapse slivers: xatlas leaves 187 of 15,999 triangles of a remeshed
+head (1.2 %) at zero UV area, holding a small share of its surface."""
 
 
 def tile_of_number(tile: int) -> tuple[int, int]:
@@ -222,9 +224,12 @@ def plan_tiles(
         coverage: dict = {}  # (material, tile) -> counts
         cross = local[:, 1] - local[:, 0], local[:, 2] - local[:, 0]
         flat = np.abs(cross[0][:, 0] * cross[1][:, 1] - cross[0][:, 1] * cross[1][:, 0]) <= 1e-14
+        weight = np.ones(len(f)) if areas is None else np.asarray(areas, dtype=np.float64)
         for m in mats:
             mine = fm == m
-            if flat[mine].mean() > NO_UV_FRACTION:
+            # by 3D area when known: an atlas's slivers collapsed to zero UV area hold little of the surface
+            share = weight[mine & flat].sum() / max(weight[mine].sum(), 1e-300)
+            if share > NO_UV_FRACTION:
                 problems[m] = (
                     f"no UVs ({int(flat[mine].sum())} of its {int(mine.sum())} triangles have none or zero UV area)"
                 )
