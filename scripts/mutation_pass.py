@@ -49,6 +49,38 @@ T_DS = (
 )
 T_VAL = "tests/test_validate.py -k tiny_or_few_or_fails_or_exits_or_exit_status"
 T_TEX = "tests/test_texture.py -k not_renders_agree_and_not_projection_and_not_more_views_and_not_detail_eri"
+U = "tests/test_usermesh.py::test_"
+R = "tests/test_realheads.py::test_"
+T_REG = (
+    f"{U}similarity_from_points_is_exact {U}registration_recovers_a_rigid_and_scale_transform_of_a_builtin_head "
+    f"{U}bad_landmarks_and_meshes_raise_clear_errors {R}landmarks_in_other_units_or_mirrored_are_refused_before_the_fit "
+    f"{R}a_landmark_index_of_an_unused_vertex_is_refused"
+)
+T_NICP = f"{R}nicp_does_not_drag_the_template_into_a_hole_of_the_target {R}nicp_lets_go_of_pairs_that_would_turn_triangles_over"
+T_PARTS = f"{R}parts_by_name_and_by_shape {R}ict_head_registers_within_a_millimetre_with_its_parts_told_apart"
+T_TRANSFER = f"{U}transfer_onto_the_template_itself_reproduces_its_expression {R}rigid_parts_stay_rigid_and_lashes_ride_on_the_lids"
+S = "tests/test_sources.py::test_"
+T_SOURCE = (
+    f"{S}a_equals_b_gives_a_primes_shading_in_texture_space_exactly {S}shaded_direct_geometry_needs_no_eri_and_moves_b_by_as_motion "
+    f"{S}bad_sources_get_one_line_errors_naming_the_file"
+)
+T_GEOM = f"{T_NICP} {U}registration_recovers_a_rigid_and_scale_transform_of_a_builtin_head"
+T_RIG = (
+    f"{S}arkit_names_and_weights {S}bad_sources_get_one_line_errors_naming_the_file {S}a_rig_folder_gives_its_shapes_at_arkit_weights "
+    f"{S}a_glb_rig_is_read_from_its_morph_targets"
+)
+F = "tests/test_meshfiles.py::test_"
+T_OBJ = (
+    f"{F}obj_reader_parses_every_corner_form_negative_indices_ngons_groups_and_colours {F}obj_numbers_are_read_exactly "
+    f"{F}obj_reader_splits_seams_keeps_v_order_and_face_order {F}rewriting_an_obj_keeps_its_text_and_moves_only_the_v_lines "
+    f"{F}new_uvs_rewrite_vt_and_f_lines_of_those_polygons_only {F}obj_round_trip_of_the_builtin_face_keeps_geometry_uvs_and_texture"
+)
+T_WRITE = (
+    f"{F}rewriting_an_obj_keeps_its_text_and_moves_only_the_v_lines {F}vn_lines_turn_with_the_surface "
+    f"{F}new_uvs_rewrite_vt_and_f_lines_of_those_polygons_only {F}glb_and_ply_written_like_their_source_keep_order_polygons_and_tiles "
+    f"{F}glb_and_ply_keep_their_vertex_order_and_ply_its_polygons {F}obj_round_trip_of_the_builtin_face_keeps_geometry_uvs_and_texture"
+)
+T_UDIM = "tests/test_udim.py"
 
 # fmt: off
 MUTANTS = [
@@ -138,7 +170,7 @@ MUTANTS = [
     M("dataset", "eri3d/dataset/verify.py", "    if record == expected:\n        return []", "    return []", T_DS,
       "verify: records not compared with the generator's"),
     M("dataset", "eri3d/dataset/verify.py", "    if layout.run_in_progress(root):", "    if False:", T_DS, "verify during a run: 'unfinished'"),
-    M("dataset", "eri3d/dataset/verify.py", "            elif name not in layout.TOP_LEVEL:", "            elif False:", T_DS, "verify: stray top-level files not seen"),
+    M("dataset", "eri3d/dataset/verify.py", "        elif name not in layout.TOP_LEVEL:", "        elif False:", T_DS, "verify: stray top-level files not seen"),
     M("dataset", "eri3d/dataset/run.py", "        for rel in layout.unlisted_files(root, record) if record is not None else ():", "        for rel in ():",
       T_DS, "resume keeps extra files in samples"),
     M("dataset", "eri3d/dataset/run.py", "and _as_generated(record, config):", "and True:", T_DS, "resume keeps an edited record"),
@@ -180,6 +212,147 @@ MUTANTS = [
       "PBR: least expression -> most"),
     M("validate", "eri3d/validate/checks.py", "    shadow_fraction = float(occluded(a, scene)[mask].mean())", "    shadow_fraction = 1.0", T_VAL,
       "shadows: occurrence claimed"),
+    # --- meshes: registration, parts, non-rigid ICP, transfer, the user's own source --------------------
+    M("meshes", "eri3d/meshes/register.py", "    sign = np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vt)) or 1.0])\n    rotation = u @ sign @ vt",
+      "    sign = np.eye(3)\n    rotation = u @ sign @ vt", T_REG, "Umeyama without the reflection guard: a mirrored mesh registers as a reflection"),
+    M("meshes", "eri3d/meshes/register.py", "            if not 0 <= i < len(v):", "            if not 0 <= i <= len(v):", T_REG,
+      "landmark index bound < len -> <= len"),
+    M("meshes", "eri3d/meshes/register.py", "    if r.rms_mm > MAX_RMS_MM or r.p95_mm > MAX_P95_MM:", "    if r.rms_mm > MAX_RMS_MM and r.p95_mm > MAX_P95_MM:",
+      T_REG, "the residual bound: rms or p95 -> and"),
+    M("meshes", "eri3d/meshes/register.py", "    if r.deformation_rms_mm > MAX_DEFORMATION_RMS_MM:", "    if False:", T_REG,
+      "the deformation bound not checked"),
+    M("meshes", "eri3d/meshes/register.py", "    if r.flipped > MAX_FLIPPED:", "    if False:", T_REG, "the flipped-faces bound not checked"),
+    M("meshes", "eri3d/meshes/register.py", "        new = base * np.where(u < 1.0, (1.0 - u**2) ** 2, 0.0)", "        new = base * np.ones_like(u)",
+      T_REG, "robust similarity: no Tukey reweighting (an outlier bends the fit)"),
+    M("meshes", "eri3d/meshes/register.py", "    face = np.where(d_mm <= max_distance_mm, face, -1).astype(np.int64)", "    face = face.astype(np.int64)",
+      T_REG, "dense map: far vertices not unmapped"),
+    M("meshes", "eri3d/meshes/register.py", "    if np.mean(far) <= 0.25:\n        return", "    if True:\n        return", T_REG,
+      "landmark points off the surface accepted"),
+    M("meshes", "eri3d/meshes/register.py", "    return float(np.mean(np.einsum(\"ij,ij->i\", a[ok], b[ok]) < 0))",
+      "    return float(np.mean(np.einsum(\"ij,ij->i\", a[ok], b[ok]) > 0))", T_REG, "flipped fraction counts the unturned faces"),
+    M("meshes", "eri3d/meshes/register.py", "            wrong = np.flatnonzero((want == part) & (face_part[np.maximum(face, 0)] != part))",
+      "            wrong = np.zeros(0, np.int64)", T_REG, "surface_map: points not kept to their part"),
+    M("meshes", "eri3d/meshes/transfer.py", "    ok_points = eri.valid[row, col]", "    ok_points = ~eri.valid[row, col]", T_TRANSFER,
+      "resample_ratio: the validity row inverted"),
+    M("meshes", "eri3d/meshes/transfer.py", "    sign = np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vt)) or 1.0])\n    rot = u @ sign @ vt",
+      "    sign = np.eye(3)\n    rot = u @ sign @ vt", T_TRANSFER, "rigid parts' Kabsch without the reflection guard"),
+    M("meshes", "eri3d/meshes/transfer.py", "    return (x - ma) @ rot.T + mb", "    return (x - ma) @ rot + mb", T_TRANSFER,
+      "rigid parts' Kabsch: rotation transposed"),
+    M("meshes", "eri3d/meshes/transfer.py", "            a, b = p[src], p[src] + model_motion[src]", "            a, b = p[src], out[src]", T_TRANSFER,
+      "rigid parts follow the (zero) skin motion instead of the model's"),
+    M("meshes", "eri3d/meshes/transfer.py", "        out[follow] = anchor1 + np.einsum(\"mij,mj->mi\", np.transpose(r1, (0, 2, 1)), offset)",
+      "        out[follow] = anchor1 + (p[follow] - hit.point)", T_TRANSFER, "follow parts: the offset not turned with the skin"),
+    M("meshes", "eri3d/meshes/transfer.py", "        anchor1 = np.einsum(\"mk,mkc->mc\", hit.bary, tri1)", "        anchor1 = np.einsum(\"mk,mkc->mc\", hit.bary, tri0)",
+      T_TRANSFER, "follow parts anchored on the neutral skin"),
+    M("meshes", "eri3d/meshes/transfer.py", "    if loose.any() and (skin & mapped).any():", "    if False:", T_TRANSFER,
+      "unmapped skin does not move (no harmonic fill)"),
+    M("meshes", "eri3d/meshes/transfer.py", "        cov = uvmap.coverage & reg.parts.skin[user.faces].all(axis=1)[np.maximum(uvmap.face_id, 0)]",
+      "        cov = uvmap.coverage", T_TRANSFER, "texel_map: eyes, teeth and lashes carry the ERI"),
+    M("meshes", "eri3d/meshes/nicp.py", "                if not guard_flips or not turned.any():", "                if True:", T_NICP,
+      "non-rigid ICP: the flip guard off"),
+    M("meshes", "eri3d/meshes/nicp.py", "                weight &= ~on_border", "                pass", T_NICP, "non-rigid ICP: border pairs kept"),
+    M("meshes", "eri3d/meshes/nicp.py", "opposite = np.sort(np.stack([f[:, [1, 2]], f[:, [2, 0]], f[:, [0, 1]]], axis=1), axis=2)",
+      "opposite = np.sort(np.stack([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]], axis=1), axis=2)", T_NICP,
+      "non-rigid ICP: border edge k not the one opposite corner k"),
+    M("meshes", "eri3d/meshes/nicp.py", "            weight = act & (hit.distance / scale <= thr)", "            weight = act & (hit.distance >= 0)", T_NICP,
+      "non-rigid ICP: the distance threshold ignored"),
+    M("meshes", "eri3d/meshes/nicp.py", "                weight *= np.clip(np.einsum(\"ij,ij->i\", sn, tn), 0.0, 1.0) ** step.normal_weight",
+      "                weight *= np.abs(np.einsum(\"ij,ij->i\", sn, tn)) ** step.normal_weight", T_NICP,
+      "non-rigid ICP: back-facing pairs take a data term"),
+    M("meshes", "eri3d/meshes/parts.py", '    ("follow", r"lash|hair|brow|fur|lacrimal|tear|occlusion|blend|meniscus|caruncle|shell|fluid"),\n    ("rigid", r"eye|iris|sclera|cornea|pupil|teeth|tooth|gum|tongue"),',
+      '    ("rigid", r"eye|iris|sclera|cornea|pupil|teeth|tooth|gum|tongue"),\n    ("follow", r"lash|hair|brow|fur|lacrimal|tear|occlusion|blend|meniscus|caruncle|shell|fluid"),',
+      T_PARTS, "parts: role words checked rigid first (EyeLashes -> rigid)"),
+    M("meshes", "eri3d/meshes/parts.py", "            if re.search(pattern, nm.lower()):", "            if re.search(pattern, nm):", T_PARTS,
+      "parts: names matched case-sensitively"),
+    M("meshes", "eri3d/meshes/parts.py", '        seed, seed_why = int(np.argmax(votes)), f"holds', '        seed, seed_why = int(np.argmax(piece_area)), f"holds',
+      T_PARTS, "parts: the skin is the largest piece even with landmarks"),
+    M("meshes", "eri3d/meshes/parts.py", "            if role[p] is None and skin_materials & set(np.unique(fm[face_piece == p]).tolist()):",
+      "            if False:", T_PARTS, "parts: pieces sharing the skin's material not skin"),
+    M("meshes", "eri3d/meshes/parts.py", "            if on_skin >= SHELL:", "            if on_skin <= SHELL:", T_PARTS, "parts: shell test inverted"),
+    M("meshes", "eri3d/meshes/parts.py", '            role[p], why[p] = r, f"override {key}={r}"', '            why[p] = f"override {key}={r}"', T_PARTS,
+      "parts: overrides change only the reason"),
+    M("meshes", "eri3d/meshes/parts.py", "    keys = [np.c_[v, vertex_material]] + ([] if join is None else [np.asarray(join, np.int64)[:, None]])",
+      "    keys = [] if join is None else [np.asarray(join, np.int64)[:, None]]", T_PARTS,
+      "parts: vertices at one position not joined (split seams cut pieces)"),
+    M("meshes", "eri3d/meshes/source.py", "    valid = ratio.valid & ~far", "    valid = ratio.valid", T_SOURCE,
+      "source: the trust mask (carried geometry misses A') dropped"),
+    M("meshes", "eri3d/meshes/source.py", "    far = a_user.uvmap.interpolate(gap[:, None])[..., 0] > CARRY_TOLERANCE_MM",
+      "    far = a_user.uvmap.interpolate(gap[:, None])[..., 0] > 1000 * CARRY_TOLERANCE_MM", T_SOURCE,
+      "source: the trust tolerance in metres instead of mm"),
+    M("meshes", "eri3d/meshes/source.py", "        b_moved = b.vertices + offset[b_user.source.file_vertex[b_user.source_vertex]]",
+      "        b_moved = b.vertices + offset[b_user.source_vertex]", T_SOURCE, "source: direct geometry indexed by loaded vertex, not file vertex"),
+    M("meshes", "eri3d/meshes/source.py", "    expression = file_pos[a.file_vertex]", "    expression = a_prime.vertices", T_SOURCE,
+      "source: A' taken in its own loaded order"),
+    M("meshes", "eri3d/meshes/source.py", '        geometry = "direct" if shared else "model"', '        geometry = "model"', T_SOURCE,
+      "source: auto never picks direct geometry"),
+    M("meshes", "eri3d/meshes/source.py", "    if np.abs(d).max(initial=0.0) <= NO_MOTION * size:", "    if False:", T_SOURCE,
+      "source: an A' identical to A accepted"),
+    # --- geometry: closest points and mesh graphs ----------------------------------------------------
+    M("geometry", "eri3d/geometry/closest.py", "    return np.where(s > 0, bary / np.where(s > 0, s, 1.0), [1.0, 0.0, 0.0])", "    return bary",
+      T_GEOM, "barycentrics clipped but not renormalised"),
+    M("geometry", "eri3d/geometry/closest.py", "    bary = np.clip(np.stack([1.0 - b1 - b2, b1, b2], axis=1), 0.0, None)",
+      "    bary = np.stack([1.0 - b1 - b2, b1, b2], axis=1)", T_GEOM, "barycentrics not clipped to the triangle"),
+    M("geometry", "eri3d/geometry/closest.py", "np.sqrt(np.maximum(np.asarray(d2, dtype=np.float64).reshape(-1), 0.0))",
+      "np.maximum(np.asarray(d2, dtype=np.float64).reshape(-1), 0.0)", T_GEOM, "closest: squared distances reported"),
+    M("geometry", "eri3d/geometry/graph.py", "    return unique[count == 1]", "    return unique[count <= 2]", T_GEOM, "boundary edges: every edge"),
+    M("geometry", "eri3d/geometry/graph.py", "    ids = np.arange(int(n_vertices)) if join is None else np.unique(np.asarray(join), return_inverse=True)[1]",
+      "    ids = np.arange(int(n_vertices))", T_GEOM, "components: join ignored"),
+    M("geometry", "eri3d/geometry/graph.py", "    rows, cols = np.r_[g[:, 0], g[:, 1]], np.r_[g[:, 1], g[:, 2]]",
+      "    rows, cols = g[:, 0], g[:, 1]", T_GEOM, "components: only each triangle's first edge joins"),
+    # --- io: rigs, OBJ, writing like the source, UDIM numbers --------------------------------------------
+    M("io", "eri3d/io/rigs.py", '    sided = base + ("Left" if side == "L" else "Right")', '    sided = base + ("Right" if side == "L" else "Left")', T_RIG,
+      "rigs: _L read as Right"),
+    M("io", "eri3d/io/rigs.py", "    if base in ARKIT_NAMES:\n        return base, side", '    if base in ARKIT_NAMES:\n        return base, ""', T_RIG,
+      "rigs: an unsided blendshape's halves lose their side"),
+    M("io", "eri3d/io/rigs.py", "        if not (np.isfinite(w) and 0.0 <= w <= 1.0):", "        if not np.isfinite(w):", T_RIG,
+      "rigs: weights outside [0, 1] accepted"),
+    M("io", "eri3d/io/rigs.py", "            out[rows.reshape(-1).astype(np.int64)] = vals", "            out[: len(vals)] = vals", T_RIG,
+      "rigs: sparse accessor values written at the first rows"),
+    M("io", "eri3d/io/rigs.py", "        d = np.concatenate(parts) @ linear.T", "        d = np.concatenate(parts)", T_RIG,
+      "rigs: morph targets not moved by the node's transform"),
+    M("io", "eri3d/io/rigs.py", "                out += w * self.deltas[shape]", "                out += self.deltas[shape]", T_RIG,
+      "rigs: weights ignored"),
+    M("io", "eri3d/io/rigs.py", "        and np.array_equal(a.file_vertex[a.faces], b.file_vertex[b.faces])\n", "\n", T_RIG,
+      "rigs: same_topology ignores the triangles"),
+    M("io", "eri3d/io/obj.py", "            resolved[neg] = np.searchsorted(lines[kind], corner_line[neg]) + idx[neg]",
+      "            resolved[neg] = len(lines[kind]) + idx[neg]", T_OBJ, "OBJ: negative indices counted from the file's end"),
+    M("io", "eri3d/io/obj.py", "        return np.stack([first, first + i, first + i + 1], axis=1), polygon",
+      "        return np.stack([first, first + i + 1, first + i], axis=1), polygon", T_OBJ, "OBJ: fans wound backwards"),
+    M("io", "eri3d/io/obj.py", "    which = np.searchsorted(np.asarray(stmt_lines), poly_lines) - 1", "    which = np.searchsorted(np.asarray(stmt_lines), poly_lines)",
+      T_OBJ, "OBJ: a face takes the next usemtl/g, not the one in force"),
+    M("io", "eri3d/io/obj.py", '        vt[:, 1] = np.where(vt_counts >= 2, vt_rows[:, 1], 0.0)  # "vt u": v = 0', "        vt[:, 1] = vt_rows[:, 1]",
+      T_OBJ, "OBJ: 'vt u' gives v = NaN"),
+    M("io", "eri3d/io/obj.py", '    line = prefix + " ".join(["%r"] * arr.shape[1]) + "\\n"', '    line = prefix + " ".join(["%.6g"] * arr.shape[1]) + "\\n"',
+      T_OBJ, "OBJ: written floats rounded to 6 digits"),
+    M("io", "eri3d/io/obj.py", "                if end > start and text[end - 1] == 13:  # keep a \\\\r\\\\n line ending\n                    out.append(b\"\\r\")",
+      "                if False:\n                    pass", T_OBJ, "OBJ rewrite: CRLF line endings lost"),
+    M("io", "eri3d/io/meshwrite.py", "            repl[line] += b\" \" + b\" \".join(tokens[4:])", "            pass", T_WRITE,
+      "write like source: w / colour numbers of v lines dropped"),
+    M("io", "eri3d/io/meshwrite.py", "            turned = np.einsum(\"nij,nj->ni\", rot[cv[moved]], obj.vn[cvn[moved]])", "            turned = obj.vn[cvn[moved]]",
+      T_WRITE, "write like source: vn lines not turned"),
+    M("io", "eri3d/io/meshwrite.py", "        if b - a == 1 or cont[a + 1 : b].all():", "        if b - a == 1:", T_WRITE,
+      "rebuilt OBJ: quads written as triangles"),
+    M("io", "eri3d/io/meshwrite.py", "                s = str(int(fv[vtx]) + 1)", "                s = str(vtx + 1)", T_WRITE,
+      "rebuilt OBJ: faces index loaded vertices, not the file's"),
+    M("io", "eri3d/io/meshwrite.py", '        names = {t: f"{stem}{label}.png" if t == ANY_TILE else f"{stem}{label}.{t}.png" for t in s.images}',
+      '        names = {t: f"{stem}{label}.png" if t == ANY_TILE else f"{stem}{label}_{t}.png" for t in s.images}', T_UDIM,
+      "texture files: _1001 instead of .1001"),
+    M("io", "eri3d/io/meshwrite.py", "            refs[m] = files[tiles[0]] if len(tiles) == 1 else ref", "            refs[m] = ref", T_UDIM,
+      "MTL: a one-tile material names the <UDIM> set"),
+    M("io", "eri3d/io/meshfiles.py", "    return np.where(ok, 1001 + k + 10 * m, -1)", "    return np.where(ok, 1001 + 10 * k + m, -1)", T_UDIM,
+      "UDIM number: u and v swapped"),
+    M("io", "eri3d/io/meshfiles.py", "    straddles = ((local < -TILE_SLACK) | (local > 1 + TILE_SLACK)).any(axis=(1, 2))",
+      "    straddles = (local > 1 + TILE_SLACK).any(axis=(1, 2))", T_UDIM, "tiles: straddling below a tile not seen"),
+    # --- texture: UDIM tiles -----------------------------------------------------------------------------
+    M("texture", "eri3d/texture/udim.py", "    return (int(tile) - 1001) % 10, (int(tile) - 1001) // 10", "    return (int(tile) - 1001) // 10, (int(tile) - 1001) % 10",
+      T_UDIM, "UDIM tile offset: k and m swapped"),
+    M("texture", "eri3d/texture/udim.py", "offset = np.array([[b.col / n, (n - b.row - s) / n] for b in self.blocks]",
+      "offset = np.array([[b.col / n, b.row / n] for b in self.blocks]", T_UDIM, "atlas block offset: v from the top"),
+    M("texture", "eri3d/texture/udim.py", "        return (uv - km[block]) * scale[block][..., None] + offset[block]", "        return uv * scale[block][..., None] + offset[block]",
+      T_UDIM, "to_atlas: the tile's offset not removed"),
+    M("texture", "eri3d/texture/udim.py", "                if frac > OVERLAP_TOLERANCE:\n                    problems[m] = f\"overlapping UVs ({100 * frac:.1f}% of the covered texels covered twice)\"",
+      "                if False:\n                    pass", T_UDIM, "plan_tiles: overlapping UVs within a material kept"),
+    M("texture", "eri3d/texture/udim.py", "            if straddles[mine].any():", "            if False:", T_UDIM, "plan_tiles: straddling UVs kept"),
 ]
 # fmt: on
 
@@ -194,23 +367,37 @@ def _copy(dst: Path) -> None:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--only", default="", help="Run the mutants whose package, file or description contains this.")
+    ap.add_argument(
+        "--only",
+        action="append",
+        default=[],
+        help="Run the mutants whose package, file or description contains this (repeat for any of several).",
+    )
+    ap.add_argument(
+        "--no-baseline", action="store_true", help="Skip running each test selection once on the unmutated copy."
+    )
     ap.add_argument("--list", action="store_true", help="List the mutants and exit.")
     ap.add_argument(
         "--timeout", type=float, default=3600.0, help="Seconds per mutant before it counts as killed (hang)."
     )
     args = ap.parse_args(argv)
-    chosen = [m for m in MUTANTS if args.only in f"{m.package} {m.path} {m.what}"]
+    chosen = [m for m in MUTANTS if not args.only or any(o in f"{m.package} {m.path} {m.what}" for o in args.only)]
     if args.list:
         for m in chosen:
-            print(f"{m.package:9} {m.path:36} {m.what}")
+            hits = (ROOT / m.path).read_text().count(m.old)
+            flag = "" if hits == 1 else f"  [does not apply: {hits} matches]"
+            print(f"{m.package:9} {m.path:36} {m.what}{flag}")
         return 0
     work = Path(tempfile.mkdtemp(prefix="eri3d-mutants-"))
     _copy(work)
     env = {**os.environ, "PYTHONPATH": str(work), "PYOPENGL_PLATFORM": "egl"}
     tally: dict[str, list[int]] = {}
     try:
+        broken = set() if args.no_baseline else _baseline(chosen, work, env, args.timeout)
         for k, m in enumerate(chosen, 1):
+            if m.tests in broken:
+                print(f"[{k}/{len(chosen)}] {m.package}: NOT COUNTED (its tests fail unmutated): {m.what}", flush=True)
+                continue
             path = work / m.path
             original = path.read_text()
             hits = original.count(m.old)
@@ -218,25 +405,9 @@ def main(argv=None) -> int:
                 print(f"[{k}/{len(chosen)}] {m.package}: NOT APPLICABLE ({hits} matches): {m.what}", flush=True)
                 continue
             path.write_text(original.replace(m.old, m.new))
-            cmd = [
-                "nice",
-                "-n",
-                "10",
-                sys.executable,
-                "-m",
-                "pytest",
-                "-x",
-                "-q",
-                "-p",
-                "no:cacheprovider",
-                *_split(m.tests),
-            ]
             t0 = time.perf_counter()
             try:
-                r = subprocess.run(cmd, cwd=work, env=env, capture_output=True, text=True, timeout=args.timeout)
-                killed, how = r.returncode != 0, (r.stdout.strip().splitlines() or [""])[-1]
-            except subprocess.TimeoutExpired:
-                killed, how = True, "timed out"
+                killed, how = _run_tests(m.tests, work, env, args.timeout)
             finally:
                 path.write_text(original)
             tally.setdefault(m.package, [0, 0])
@@ -255,6 +426,30 @@ def main(argv=None) -> int:
     killed, tried = sum(v[0] for v in tally.values()), sum(v[1] for v in tally.values())
     print(f"{'all':10} {killed:3d} / {tried:<3d} ({100 * killed / max(tried, 1):.0f} %)")
     return 0
+
+
+def _run_tests(tests: tuple[str, ...], work: Path, env: dict, timeout: float) -> tuple[bool, str]:
+    """(whether the tests failed, pytest's last line) in the scratch copy ``work``."""
+    cmd = ["nice", "-n", "15", sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *_split(tests)]
+    try:
+        r = subprocess.run(cmd, cwd=work, env=env, capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return True, "timed out"
+    return r.returncode != 0, (r.stdout.strip().splitlines() or [""])[-1]
+
+
+def _baseline(chosen: list[Mutant], work: Path, env: dict, timeout: float) -> set[tuple[str, ...]]:
+    """Every test selection once on the unmutated copy; the ones that fail (a mutant
+    cannot be killed by tests that fail anyway)."""
+    broken = set()
+    for tests in dict.fromkeys(m.tests for m in chosen):
+        t0 = time.perf_counter()
+        failed, how = _run_tests(tests, work, env, timeout)
+        state = "FAILS UNMUTATED" if failed else "passes"
+        print(f"[baseline] {state} ({time.perf_counter() - t0:.0f} s) {' '.join(tests)[:100]} -- {how}", flush=True)
+        if failed:
+            broken.add(tests)
+    return broken
 
 
 def _split(tests: tuple[str, ...]) -> list[str]:
