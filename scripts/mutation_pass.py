@@ -16,11 +16,14 @@ from __future__ import annotations
 
 import argparse
 import os
+import queue
 import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -35,6 +38,7 @@ class Mutant:
     new: str
     tests: tuple[str, ...]
     what: str
+    pins: tuple[str, ...] = ()
 
 
 def M(package, path, old, new, tests, what):  # noqa: N802 - a table row
@@ -57,8 +61,8 @@ T_REG = (
     f"{R}a_landmark_index_of_an_unused_vertex_is_refused"
 )
 T_NICP = f"{R}nicp_does_not_drag_the_template_into_a_hole_of_the_target {R}nicp_lets_go_of_pairs_that_would_turn_triangles_over"
-T_PARTS = f"{R}parts_by_name_and_by_shape {R}ict_head_registers_within_a_millimetre_with_its_parts_told_apart"
-T_TRANSFER = f"{U}transfer_onto_the_template_itself_reproduces_its_expression {R}rigid_parts_stay_rigid_and_lashes_ride_on_the_lids"
+T_PARTS = f"{R}parts_by_name_and_by_shape"
+T_TRANSFER = f"{U}transfer_onto_the_template_itself_reproduces_its_expression"
 S = "tests/test_sources.py::test_"
 T_SOURCE = (
     f"{S}a_equals_b_gives_a_primes_shading_in_texture_space_exactly {S}shaded_direct_geometry_needs_no_eri_and_moves_b_by_as_motion "
@@ -356,6 +360,53 @@ MUTANTS = [
 ]
 # fmt: on
 
+C = "tests/test_meshcore.py::test_"
+PINS = {
+    "Umeyama without the reflection guard: a mirrored mesh registers as a reflection": "the_similarity_of_mirrored_points_is_a_rotation_not_a_reflection",
+    "landmark index bound < len -> <= len": "a_landmark_index_one_past_the_last_vertex_is_refused_by_name",
+    "the residual bound: rms or p95 -> and": "each_fit_bound_alone_refuses_the_fit",
+    "the deformation bound not checked": "each_fit_bound_alone_refuses_the_fit",
+    "the flipped-faces bound not checked": "each_fit_bound_alone_refuses_the_fit",
+    "robust similarity: no Tukey reweighting (an outlier bends the fit)": "an_outlier_landmark_gets_no_weight_and_does_not_bend_the_similarity",
+    "dense map: far vertices not unmapped": "the_dense_map_leaves_far_points_unmapped_and_keeps_points_to_their_part",
+    "surface_map: points not kept to their part": "the_dense_map_leaves_far_points_unmapped_and_keeps_points_to_their_part",
+    "resample_ratio: the validity row inverted": "resampled_ratio_is_valid_exactly_where_the_model_texel_is",
+    "rigid parts' Kabsch without the reflection guard": "rigid_fit_recovers_a_rotation_and_never_mirrors",
+    "rigid parts' Kabsch: rotation transposed": "rigid_fit_recovers_a_rotation_and_never_mirrors",
+    "rigid parts follow the (zero) skin motion instead of the model's": "skin_rigid_and_follow_parts_move_by_their_rules",
+    "follow parts: the offset not turned with the skin": "skin_rigid_and_follow_parts_move_by_their_rules",
+    "follow parts anchored on the neutral skin": "skin_rigid_and_follow_parts_move_by_their_rules",
+    "unmapped skin does not move (no harmonic fill)": "skin_rigid_and_follow_parts_move_by_their_rules",
+    "non-rigid ICP: border edge k not the one opposite corner k": "the_border_flag_of_a_triangle_edge_is_the_edge_opposite_that_corner",
+    "non-rigid ICP: the distance threshold ignored": "the_fit_gives_no_data_term_to_pairs_beyond_the_distance_threshold",
+    "parts: names matched case-sensitively": "parts_share_the_skins_material_and_names_are_read_in_any_case",
+    "parts: the skin is the largest piece even with landmarks": "the_skin_is_the_piece_holding_the_landmarks_not_the_largest",
+    "parts: pieces sharing the skin's material not skin": "parts_share_the_skins_material_and_names_are_read_in_any_case",
+    "parts: vertices at one position not joined (split seams cut pieces)": "vertices_of_one_material_at_one_position_are_one_piece",
+    "source: the trust mask (carried geometry misses A') dropped": "the_detail_eri_is_not_trusted_where_the_carried_geometry_misses_a_prime",
+    "source: the trust tolerance in metres instead of mm": "the_detail_eri_is_not_trusted_where_the_carried_geometry_misses_a_prime",
+    "source: A' taken in its own loaded order": "a_pair_source_reads_a_prime_through_the_files_own_vertex_indices",
+    "barycentrics clipped but not renormalised": "barycentrics_are_clipped_to_the_triangle_and_sum_to_one",
+    "barycentrics not clipped to the triangle": "barycentrics_are_clipped_to_the_triangle_and_sum_to_one",
+    "closest: squared distances reported": "closest_points_and_distances_on_a_triangle",
+    "boundary edges: every edge": "borders_and_pieces_of_small_meshes",
+    "components: join ignored": "borders_and_pieces_of_small_meshes",
+    "components: only each triangle's first edge joins": "borders_and_pieces_of_small_meshes",
+    "rigs: sparse accessor values written at the first rows": "a_sparse_morph_target_under_a_turned_scaled_node_is_read_in_the_meshs_frame",
+    "rigs: morph targets not moved by the node's transform": "a_sparse_morph_target_under_a_turned_scaled_node_is_read_in_the_meshs_frame",
+    "rigs: weights ignored": "a_sparse_morph_target_under_a_turned_scaled_node_is_read_in_the_meshs_frame",
+    "rigs: same_topology ignores the triangles": "same_topology_compares_the_triangles_not_only_their_counts",
+    "OBJ rewrite: CRLF line endings lost": "rewriting_a_crlf_obj_keeps_its_line_endings",
+}
+"""Mutants (by description) and the test written for each when the module's tests did not
+kill it (tests/test_meshcore.py): run after the module's tests, to give the rate after."""
+_unknown = set(PINS) - {m.what for m in MUTANTS}
+assert not _unknown, _unknown
+MUTANTS = [
+    Mutant(m.package, m.path, m.old, m.new, m.tests, m.what, (C + PINS[m.what],)) if m.what in PINS else m
+    for m in MUTANTS
+]
+
 
 def _copy(dst: Path) -> None:
     ignore = shutil.ignore_patterns("__pycache__", ".git", "*.egg-info", "build", ".pytest_cache")
@@ -373,10 +424,12 @@ def main(argv=None) -> int:
         default=[],
         help="Run the mutants whose package, file or description contains this (repeat for any of several).",
     )
+    ap.add_argument("--before", action="store_true", help="Do not run the pin tests (the rate before them).")
     ap.add_argument(
         "--no-baseline", action="store_true", help="Skip running each test selection once on the unmutated copy."
     )
     ap.add_argument("--list", action="store_true", help="List the mutants and exit.")
+    ap.add_argument("--jobs", type=int, default=1, help="Mutants run at once, each in its own scratch copy.")
     ap.add_argument(
         "--timeout", type=float, default=3600.0, help="Seconds per mutant before it counts as killed (hang)."
     )
@@ -388,43 +441,67 @@ def main(argv=None) -> int:
             flag = "" if hits == 1 else f"  [does not apply: {hits} matches]"
             print(f"{m.package:9} {m.path:36} {m.what}{flag}")
         return 0
-    work = Path(tempfile.mkdtemp(prefix="eri3d-mutants-"))
-    _copy(work)
-    env = {**os.environ, "PYTHONPATH": str(work), "PYOPENGL_PLATFORM": "egl"}
     tally: dict[str, list[int]] = {}
-    try:
-        broken = set() if args.no_baseline else _baseline(chosen, work, env, args.timeout)
-        for k, m in enumerate(chosen, 1):
+    copies: queue.Queue = queue.Queue()
+    made = []
+    for _ in range(max(1, args.jobs)):
+        work = Path(tempfile.mkdtemp(prefix="eri3d-mutants-"))
+        made.append(work)
+        _copy(work)
+        copies.put(work)
+
+    def env_of(work):
+        return {**os.environ, "PYTHONPATH": str(work), "PYOPENGL_PLATFORM": "egl"}
+
+    def one(k: int, m: Mutant) -> None:
+        work = copies.get()
+        try:
+            label = f"[{k}/{len(chosen)}] {m.package}:"
             if m.tests in broken:
-                print(f"[{k}/{len(chosen)}] {m.package}: NOT COUNTED (its tests fail unmutated): {m.what}", flush=True)
-                continue
+                print(f"{label} NOT COUNTED (its tests fail unmutated): {m.what}", flush=True)
+                return
             path = work / m.path
             original = path.read_text()
             hits = original.count(m.old)
             if hits != 1:
-                print(f"[{k}/{len(chosen)}] {m.package}: NOT APPLICABLE ({hits} matches): {m.what}", flush=True)
-                continue
+                print(f"{label} NOT APPLICABLE ({hits} matches): {m.what}", flush=True)
+                return
             path.write_text(original.replace(m.old, m.new))
             t0 = time.perf_counter()
             try:
-                killed, how = _run_tests(m.tests, work, env, args.timeout)
+                killed, how = _run_tests(m.tests, work, env_of(work), args.timeout)
+                after = killed
+                if not killed and m.pins and not args.before:
+                    after, how = _run_tests(m.pins, work, env_of(work), args.timeout)
             finally:
                 path.write_text(original)
-            tally.setdefault(m.package, [0, 0])
-            tally[m.package][0] += killed
-            tally[m.package][1] += 1
-            state = "killed" if killed else "SURVIVED"
-            print(
-                f"[{k}/{len(chosen)}] {m.package}: {state} ({time.perf_counter() - t0:.0f} s) {m.what} -- {how}",
-                flush=True,
-            )
+            with lock:
+                row = tally.setdefault(m.package, [0, 0, 0])
+                row[0] += killed
+                row[1] += after
+                row[2] += 1
+            state = "killed" if killed else "killed by its pin test" if after else "SURVIVED"
+            print(f"{label} {state} ({time.perf_counter() - t0:.0f} s) {m.what} -- {how}", flush=True)
+        finally:
+            copies.put(work)
+
+    lock = threading.Lock()
+    try:
+        broken = set() if args.no_baseline else _baseline(chosen, made[0], env_of(made[0]), args.timeout)
+        with ThreadPoolExecutor(max(1, args.jobs)) as pool:
+            list(pool.map(lambda km: one(*km), enumerate(chosen, 1)))
     finally:
-        shutil.rmtree(work, ignore_errors=True)
-    print("\npackage    killed / tried")
-    for package, (killed, tried) in tally.items():
-        print(f"{package:10} {killed:3d} / {tried:<3d} ({100 * killed / tried:.0f} %)")
-    killed, tried = sum(v[0] for v in tally.values()), sum(v[1] for v in tally.values())
-    print(f"{'all':10} {killed:3d} / {tried:<3d} ({100 * killed / max(tried, 1):.0f} %)")
+        for work in made:
+            shutil.rmtree(work, ignore_errors=True)
+    print("\npackage    killed by the module's tests / tried   killed with the pin tests / tried")
+    tally = {p: tally[p] for p in dict.fromkeys(m.package for m in chosen) if p in tally}
+    tally["all"] = [sum(v[i] for v in tally.values()) for i in range(3)]
+    for package, (killed, after, tried) in tally.items():
+        t = max(tried, 1)
+        print(
+            f"{package:10} {killed:3d} / {tried:<3d} ({100 * killed / t:3.0f} %)"
+            f"   {after:3d} / {tried:<3d} ({100 * after / t:3.0f} %)"
+        )
     return 0
 
 
