@@ -1,29 +1,35 @@
 """A hand mutation pass: plausible bugs planted one at a time into a copy of the package,
 each followed by the tests of the module it breaks; a mutant is *killed* when those tests
-fail. Prints one line per mutant and the kill rate per package.
+fail. Prints one line per mutant and the kill rate per package, twice: by the module's own
+tests, and with the *pin* tests (tests/test_meshcore.py), each written for a mutant those
+tests let through (an independent oracle: geometry worked out by hand), run only when the
+module's tests did not kill it.
 
-``python scripts/mutation_pass.py [--only SUBSTRING] [--list]``: runs in a scratch copy of
-the checkout (the checkout is never modified), on one core at a time, with ``nice``. Each
-mutant is a textual replacement that must match exactly once (a mutant that no longer
-applies is reported, not counted). The tests listed for a mutant are the ones a developer
-would run for that module (``pytest -x``), not the whole suite.
-
-Out of scope here: ``eri3d/meshes/register.py`` and ``transfer.py`` (being rewritten),
-the 2D core (measured in an earlier round).
+``python scripts/mutation_pass.py [--only SUBSTRING ...] [--list] [--jobs N] [--before]``:
+runs in scratch copies of the checkout (the checkout is never modified), one per worker,
+under ``nice``. Each test run is a fork of a process that has imported the third-party
+libraries once (eri3d itself is imported from the scratch copy), so a mutant costs its
+tests, not the interpreter's start-up. Each mutant is a textual replacement that must match
+exactly once (a mutant that no longer applies is reported, not counted); every test
+selection is first run once unmutated (``--no-baseline`` skips that), since tests that fail
+anyway kill nothing. The tests listed for a mutant are ones a developer would run for that
+module (``pytest -x``), not the whole suite. For the registration the end-to-end fits
+(tests/test_usermesh.py's registration tests, tests/test_realheads.py's ICT person) take
+minutes each on a shared machine, so the mesh mutants run the module's quick tests and the
+transfer's one end-to-end test (the template onto itself); the 2D core was measured in an
+earlier round.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
-import queue
 import shutil
-import subprocess
+import signal
 import sys
 import tempfile
-import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -55,20 +61,16 @@ T_VAL = "tests/test_validate.py -k tiny_or_few_or_fails_or_exits_or_exit_status"
 T_TEX = "tests/test_texture.py -k not_renders_agree_and_not_projection_and_not_more_views_and_not_detail_eri"
 U = "tests/test_usermesh.py::test_"
 R = "tests/test_realheads.py::test_"
-T_REG = (
-    f"{U}similarity_from_points_is_exact {U}registration_recovers_a_rigid_and_scale_transform_of_a_builtin_head "
-    f"{U}bad_landmarks_and_meshes_raise_clear_errors {R}landmarks_in_other_units_or_mirrored_are_refused_before_the_fit "
+T_REG = (  # the registration's end-to-end tests take minutes on a loaded machine: see the docstring
+    f"{U}similarity_from_points_is_exact {R}landmarks_in_other_units_or_mirrored_are_refused_before_the_fit "
     f"{R}a_landmark_index_of_an_unused_vertex_is_refused"
 )
 T_NICP = f"{R}nicp_does_not_drag_the_template_into_a_hole_of_the_target {R}nicp_lets_go_of_pairs_that_would_turn_triangles_over"
 T_PARTS = f"{R}parts_by_name_and_by_shape"
 T_TRANSFER = f"{U}transfer_onto_the_template_itself_reproduces_its_expression"
 S = "tests/test_sources.py::test_"
-T_SOURCE = (
-    f"{S}a_equals_b_gives_a_primes_shading_in_texture_space_exactly {S}shaded_direct_geometry_needs_no_eri_and_moves_b_by_as_motion "
-    f"{S}bad_sources_get_one_line_errors_naming_the_file"
-)
-T_GEOM = f"{T_NICP} {U}registration_recovers_a_rigid_and_scale_transform_of_a_builtin_head"
+T_SOURCE = f"{S}shaded_direct_geometry_needs_no_eri_and_moves_b_by_as_motion {S}bad_sources_get_one_line_errors_naming_the_file"
+T_GEOM = T_NICP
 T_RIG = (
     f"{S}arkit_names_and_weights {S}bad_sources_get_one_line_errors_naming_the_file {S}a_rig_folder_gives_its_shapes_at_arkit_weights "
     f"{S}a_glb_rig_is_read_from_its_morph_targets"
@@ -77,12 +79,12 @@ F = "tests/test_meshfiles.py::test_"
 T_OBJ = (
     f"{F}obj_reader_parses_every_corner_form_negative_indices_ngons_groups_and_colours {F}obj_numbers_are_read_exactly "
     f"{F}obj_reader_splits_seams_keeps_v_order_and_face_order {F}rewriting_an_obj_keeps_its_text_and_moves_only_the_v_lines "
-    f"{F}new_uvs_rewrite_vt_and_f_lines_of_those_polygons_only {F}obj_round_trip_of_the_builtin_face_keeps_geometry_uvs_and_texture"
+    f"{F}obj_round_trip_of_the_builtin_face_keeps_geometry_uvs_and_texture"
 )
 T_WRITE = (
     f"{F}rewriting_an_obj_keeps_its_text_and_moves_only_the_v_lines {F}vn_lines_turn_with_the_surface "
-    f"{F}new_uvs_rewrite_vt_and_f_lines_of_those_polygons_only {F}glb_and_ply_written_like_their_source_keep_order_polygons_and_tiles "
-    f"{F}glb_and_ply_keep_their_vertex_order_and_ply_its_polygons {F}obj_round_trip_of_the_builtin_face_keeps_geometry_uvs_and_texture"
+    f"{F}glb_and_ply_keep_their_vertex_order_and_ply_its_polygons {F}glb_and_ply_written_like_their_source_keep_order_polygons_and_tiles "
+    f"{F}obj_round_trip_of_the_builtin_face_keeps_geometry_uvs_and_texture"
 )
 T_UDIM = "tests/test_udim.py"
 
@@ -397,6 +399,12 @@ PINS = {
     "rigs: weights ignored": "a_sparse_morph_target_under_a_turned_scaled_node_is_read_in_the_meshs_frame",
     "rigs: same_topology ignores the triangles": "same_topology_compares_the_triangles_not_only_their_counts",
     "OBJ rewrite: CRLF line endings lost": "rewriting_a_crlf_obj_keeps_its_line_endings",
+    "flipped fraction counts the unturned faces": "the_flipped_fraction_counts_the_triangles_turned_over",
+    "texel_map: eyes, teeth and lashes carry the ERI": "only_the_skin_carries_the_eri_into_the_users_layout",
+    "non-rigid ICP: back-facing pairs take a data term": "the_fit_gives_no_data_term_to_pairs_whose_normals_face_away",
+    "OBJ: 'vt u' gives v = NaN": "an_obj_vt_line_with_u_alone_has_v_zero",
+    "write like source: w / colour numbers of v lines dropped": "an_obj_written_like_its_source_keeps_the_colour_numbers_of_moved_v_lines",
+    "rebuilt OBJ: quads written as triangles": "a_ply_quad_written_as_obj_stays_one_quad_on_the_files_vertices",
 }
 """Mutants (by description) and the test written for each when the module's tests did not
 kill it (tests/test_meshcore.py): run after the module's tests, to give the rate after."""
@@ -429,7 +437,7 @@ def main(argv=None) -> int:
         "--no-baseline", action="store_true", help="Skip running each test selection once on the unmutated copy."
     )
     ap.add_argument("--list", action="store_true", help="List the mutants and exit.")
-    ap.add_argument("--jobs", type=int, default=1, help="Mutants run at once, each in its own scratch copy.")
+    ap.add_argument("--jobs", type=int, default=1, help="Mutants run at once, each worker in its own scratch copy.")
     ap.add_argument(
         "--timeout", type=float, default=3600.0, help="Seconds per mutant before it counts as killed (hang)."
     )
@@ -441,58 +449,42 @@ def main(argv=None) -> int:
             flag = "" if hits == 1 else f"  [does not apply: {hits} matches]"
             print(f"{m.package:9} {m.path:36} {m.what}{flag}")
         return 0
-    tally: dict[str, list[int]] = {}
-    copies: queue.Queue = queue.Queue()
-    made = []
-    for _ in range(max(1, args.jobs)):
-        work = Path(tempfile.mkdtemp(prefix="eri3d-mutants-"))
-        made.append(work)
-        _copy(work)
-        copies.put(work)
-
-    def env_of(work):
-        return {**os.environ, "PYTHONPATH": str(work), "PYOPENGL_PLATFORM": "egl"}
-
-    def one(k: int, m: Mutant) -> None:
-        work = copies.get()
-        try:
-            label = f"[{k}/{len(chosen)}] {m.package}:"
-            if m.tests in broken:
-                print(f"{label} NOT COUNTED (its tests fail unmutated): {m.what}", flush=True)
-                return
-            path = work / m.path
-            original = path.read_text()
-            hits = original.count(m.old)
-            if hits != 1:
-                print(f"{label} NOT APPLICABLE ({hits} matches): {m.what}", flush=True)
-                return
-            path.write_text(original.replace(m.old, m.new))
-            t0 = time.perf_counter()
-            try:
-                killed, how = _run_tests(m.tests, work, env_of(work), args.timeout)
-                after = killed
-                if not killed and m.pins and not args.before:
-                    after, how = _run_tests(m.pins, work, env_of(work), args.timeout)
-            finally:
-                path.write_text(original)
-            with lock:
-                row = tally.setdefault(m.package, [0, 0, 0])
-                row[0] += killed
-                row[1] += after
-                row[2] += 1
-            state = "killed" if killed else "killed by its pin test" if after else "SURVIVED"
-            print(f"{label} {state} ({time.perf_counter() - t0:.0f} s) {m.what} -- {how}", flush=True)
-        finally:
-            copies.put(work)
-
-    lock = threading.Lock()
+    work = Path(tempfile.mkdtemp(prefix="eri3d-mutants-"))
+    _copy(work)
+    _preload()
+    jobs = max(1, args.jobs)
+    results = work / "results.jsonl"
     try:
-        broken = set() if args.no_baseline else _baseline(chosen, made[0], env_of(made[0]), args.timeout)
-        with ThreadPoolExecutor(max(1, args.jobs)) as pool:
-            list(pool.map(lambda km: one(*km), enumerate(chosen, 1)))
+        broken = set() if args.no_baseline else _baseline(chosen, work, args.timeout)
+        workers = []
+        for w in range(jobs):
+            mine = work / f"copy{w}"
+            _copy(mine)
+            pid = os.fork()
+            if pid == 0:  # a worker: its share of the mutants, in its own copy
+                code = 0
+                try:
+                    for k, m in enumerate(chosen, 1):
+                        if (k - 1) % jobs == w:
+                            _mutant(k, len(chosen), m, mine, broken, args, results)
+                except BaseException:  # noqa: BLE001 - reported, then the worker ends
+                    import traceback
+
+                    traceback.print_exc()
+                    code = 1
+                os._exit(code)
+            workers.append(pid)
+        for pid in workers:
+            os.waitpid(pid, 0)
+        tally: dict[str, list[int]] = {}
+        rows = [json.loads(line) for line in results.read_text().splitlines()] if results.exists() else []
+        for r in rows:
+            row = tally.setdefault(r["package"], [0, 0, 0])
+            row[0] += r["killed"]
+            row[1] += r["after"]
+            row[2] += 1
     finally:
-        for work in made:
-            shutil.rmtree(work, ignore_errors=True)
+        shutil.rmtree(work, ignore_errors=True)
     print("\npackage    killed by the module's tests / tried   killed with the pin tests / tried")
     tally = {p: tally[p] for p in dict.fromkeys(m.package for m in chosen) if p in tally}
     tally["all"] = [sum(v[i] for v in tally.values()) for i in range(3)]
@@ -505,23 +497,92 @@ def main(argv=None) -> int:
     return 0
 
 
-def _run_tests(tests: tuple[str, ...], work: Path, env: dict, timeout: float) -> tuple[bool, str]:
-    """(whether the tests failed, pytest's last line) in the scratch copy ``work``."""
-    cmd = ["nice", "-n", "15", sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *_split(tests)]
+def _mutant(k: int, n: int, m: Mutant, work: Path, broken: set, args, results: Path) -> None:
+    """Plant mutant ``m`` in the copy ``work``, run its tests (then its pins), restore the file."""
+    label = f"[{k}/{n}] {m.package}:"
+    if m.tests in broken:
+        print(f"{label} NOT COUNTED (its tests fail unmutated): {m.what}", flush=True)
+        return
+    path = work / m.path
+    original = path.read_text()
+    hits = original.count(m.old)
+    if hits != 1:
+        print(f"{label} NOT APPLICABLE ({hits} matches): {m.what}", flush=True)
+        return
+    path.write_text(original.replace(m.old, m.new))
+    t0 = time.perf_counter()
     try:
-        r = subprocess.run(cmd, cwd=work, env=env, capture_output=True, text=True, timeout=timeout)
-    except subprocess.TimeoutExpired:
-        return True, "timed out"
-    return r.returncode != 0, (r.stdout.strip().splitlines() or [""])[-1]
+        killed, how = _run_tests(m.tests, work, args.timeout)
+        after = killed
+        if not killed and m.pins and not args.before:
+            after, how = _run_tests(m.pins, work, args.timeout)
+    finally:
+        path.write_text(original)
+    with open(results, "a") as fh:  # one short line per write: appends do not interleave
+        fh.write(json.dumps({"package": m.package, "what": m.what, "killed": killed, "after": after}) + "\n")
+    state = "killed" if killed else "killed by its pin test" if after else "SURVIVED"
+    print(f"{label} {state} ({time.perf_counter() - t0:.0f} s) {m.what} -- {how}", flush=True)
 
 
-def _baseline(chosen: list[Mutant], work: Path, env: dict, timeout: float) -> set[tuple[str, ...]]:
+def _preload() -> None:
+    """Import the third-party libraries the tests use once, before forking: every test run
+    is a fork of this process that imports only eri3d (from the scratch copy) itself, which
+    saves seconds of start-up per mutant on a loaded machine."""
+    import importlib
+
+    for name in ("numpy", "scipy.sparse", "scipy.sparse.linalg", "scipy.spatial", "scipy.sparse.csgraph",
+                 "scipy.ndimage", "PIL.Image", "trimesh", "igl", "pytest", "typer", "rich"):  # fmt: skip
+        try:
+            importlib.import_module(name)
+        except ImportError:
+            pass
+
+
+def _run_tests(tests: tuple[str, ...], work: Path, timeout: float) -> tuple[bool, str]:
+    """(whether the tests failed, pytest's last line), run in a fork of this process in the
+    scratch copy ``work`` (eri3d imported from there)."""
+    out = work / ".pytest-out.txt"
+    sys.stdout.flush()
+    sys.stderr.flush()
+    pid = os.fork()
+    if pid == 0:
+        code = 99
+        try:
+            fd = os.open(out, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+            os.dup2(fd, 1)
+            os.dup2(fd, 2)
+            os.chdir(work)
+            sys.path.insert(0, str(work))
+            os.environ["PYTHONPATH"] = str(work)
+            os.environ["PYOPENGL_PLATFORM"] = "egl"
+            import pytest
+
+            code = int(pytest.main(["-x", "-q", "-p", "no:cacheprovider", *_split(tests)]))
+            sys.stdout.flush()
+            sys.stderr.flush()
+        finally:
+            os._exit(code)
+    deadline = time.monotonic() + timeout
+    while True:
+        done, status = os.waitpid(pid, os.WNOHANG)
+        if done:
+            break
+        if time.monotonic() > deadline:
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+            return True, "timed out"
+        time.sleep(0.5)
+    lines = out.read_text(errors="replace").strip().splitlines() if out.exists() else []
+    return os.waitstatus_to_exitcode(status) != 0, (lines or [""])[-1]
+
+
+def _baseline(chosen: list[Mutant], work: Path, timeout: float) -> set[tuple[str, ...]]:
     """Every test selection once on the unmutated copy; the ones that fail (a mutant
     cannot be killed by tests that fail anyway)."""
     broken = set()
     for tests in dict.fromkeys(m.tests for m in chosen):
         t0 = time.perf_counter()
-        failed, how = _run_tests(tests, work, env, timeout)
+        failed, how = _run_tests(tests, work, timeout)
         state = "FAILS UNMUTATED" if failed else "passes"
         print(f"[baseline] {state} ({time.perf_counter() - t0:.0f} s) {' '.join(tests)[:100]} -- {how}", flush=True)
         if failed:

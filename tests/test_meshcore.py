@@ -106,6 +106,20 @@ def test_each_fit_bound_alone_refuses_the_fit():
             check_fit(_registration(dataclasses.replace(good, **change)))
 
 
+def test_the_flipped_fraction_counts_the_triangles_turned_over():
+    from eri3d.meshes.register import _flipped_fraction
+
+    v, f = grid(5, 1.0)  # 32 triangles
+    after = v.copy()
+    after[12, 2] = 0.2  # the centre vertex lifted: its 6 triangles tilt, none turns over
+    assert _flipped_fraction(v, after, f) == 0.0
+    after[12, :2] = [0.49, 0.49]  # pulled across its neighbours: some of its triangles turn over
+    n0 = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    n1 = np.cross(after[f[:, 1]] - after[f[:, 0]], after[f[:, 2]] - after[f[:, 0]])
+    turned = int(np.sum(n0[:, 2] * n1[:, 2] < 0))  # the sheet faces +z: a triangle turned faces -z
+    assert turned > 0 and _flipped_fraction(v, after, f) == pytest.approx(turned / len(f), abs=1e-12)
+
+
 # --- closest points, barycentrics, graphs ------------------------------------------------------
 
 TRI = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
@@ -400,3 +414,88 @@ def test_the_detail_eri_is_not_trusted_where_the_carried_geometry_misses_a_prime
     assert far.sum() > 100 and near.sum() > 100
     assert not out.valid[far].any() and np.all(out.ratio[far] == 1.0)
     assert out.valid[near].all() and np.all(out.ratio[near] == 2.0)
+
+
+def test_the_fit_gives_no_data_term_to_pairs_whose_normals_face_away():
+    """A sheet 2 cm under a sheet that faces the other way (its triangles wound backwards):
+    with the normal weight on, no pair agrees in direction, so only the landmarks (the four
+    corners, held where they are) act and the sheet stays flat where it was."""
+    src, sf = grid(11, 1.0)
+    tv, tf = grid(11, 1.0, 0.02)
+    target = Targets(tv, tf[:, ::-1])  # normals -z, against the source's +z
+    corners = np.array([0, 10, 110, 120])
+    out = nonrigid_icp(
+        src, sf, target, landmarks=corners, landmark_targets=src[corners], steps=(Step(0.05, 1.0, 1.0, 3),),
+        distance_threshold=0.1, reject_border=False,
+    ).vertices  # fmt: skip
+    assert np.abs(out[:, 2]).max() < 1e-6
+
+
+# --- OBJ and meshes written like their source ------------------------------------------------------
+
+
+def test_an_obj_vt_line_with_u_alone_has_v_zero():
+    from eri3d.io.obj import parse_obj
+
+    obj = parse_obj(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0.5\nvt 0.25 0.75\nvt 1 1\nf 1/1 2/2 3/3\n", "u.obj")
+    np.testing.assert_array_equal(obj.vt, [[0.5, 0.0], [0.25, 0.75], [1.0, 1.0]])
+
+
+def test_an_obj_written_like_its_source_keeps_the_colour_numbers_of_moved_v_lines(tmp_path):
+    from eri3d.io.meshfiles import read_mesh
+    from eri3d.io.meshwrite import write_like_source
+
+    src = tmp_path / "c.obj"
+    src.write_bytes(b"v 0 0 0 1 0 0\nv 1 0 0 0 1 0\nv 0 1 0 0 0 1\nf 1 2 3\n")
+    data = read_mesh(src)
+    pos = data.file_positions() + [0.0, 0.0, 0.5]
+    write_like_source(tmp_path / "out" / "c.obj", data, pos)
+    lines = (tmp_path / "out" / "c.obj").read_bytes().splitlines()
+    assert lines[:3] == [b"v 0.0 0.0 0.5 1 0 0", b"v 1.0 0.0 0.5 0 1 0", b"v 0.0 1.0 0.5 0 0 1"]
+
+
+def test_a_ply_quad_written_as_obj_stays_one_quad_on_the_files_vertices(tmp_path):
+    from eri3d.io.meshfiles import read_mesh
+    from eri3d.io.meshwrite import write_like_source
+
+    src = tmp_path / "q.ply"
+    src.write_text(
+        "ply\nformat ascii 1.0\nelement vertex 5\nproperty float x\nproperty float y\nproperty float z\n"
+        "element face 2\nproperty list uchar int vertex_indices\nend_header\n"
+        "0 0 0\n1 0 0\n1 1 0\n0 1 0\n2 0 0\n4 0 1 2 3\n3 1 4 2\n"
+    )
+    data = read_mesh(src)
+    write_like_source(tmp_path / "out" / "q.obj", data, data.file_positions())
+    faces = [line for line in (tmp_path / "out" / "q.obj").read_text().splitlines() if line.startswith("f ")]
+    assert [f.split()[1:] for f in faces] == [["1", "2", "3", "4"], ["2", "5", "3"]]
+
+
+def test_only_the_skin_carries_the_eri_into_the_users_layout():
+    """The template itself as the user's mesh, each vertex mapped onto its own corner (an
+    exact registration): the texels of the eyes', teeth's and tongue's triangles (rigid
+    parts keep their texture) are invalid; the skin's are valid."""
+    from eri3d.faces.model import load_face_model
+    from eri3d.meshes.register import Similarity, SurfaceMap
+    from eri3d.meshes.transfer import texel_map
+    from eri3d.texture.rasterize import uv_rasterize
+
+    model = load_face_model()
+    mesh = model.mesh("default", "neutral", subdivisions=0)
+    faces = model.level(0).topology.faces
+    n = len(mesh.vertices)
+    face_of, slot = np.full(n, -1), np.zeros(n, int)
+    face_of[faces.ravel()[::-1]] = np.repeat(np.arange(len(faces)), 3)[::-1]
+    slot[faces.ravel()[::-1]] = np.tile([0, 1, 2], len(faces))[::-1]
+    bary = np.eye(3)[slot]
+    vmap = SurfaceMap(face_of, bary, np.zeros(n))
+    rigid = model.level(0).part > 1  # eyes, teeth, tongue; 0 and 1 are the skin and mouth cavity
+    parts = HeadParts(rigid.astype(np.int64), ("skin", "rigid"), ("skin", "rigid"), ("", ""))
+    reg = Registration(Similarity(1.0, np.eye(3), np.zeros(3)), 0, faces, mesh.vertices, vmap, None, parts=parts)
+    uvmap = uv_rasterize(mesh, 128)
+    tmap = texel_map(model, reg, mesh, uvmap)
+    face = uvmap.face_id
+    rigid_face = rigid[mesh.faces].any(axis=1)
+    on_rigid = (face >= 0) & rigid_face[np.maximum(face, 0)]
+    on_skin = (face >= 0) & ~rigid_face[np.maximum(face, 0)]
+    assert on_rigid.sum() > 50 and not tmap.valid[on_rigid].any()
+    assert tmap.valid[on_skin].mean() > 0.99
