@@ -499,3 +499,30 @@ def test_only_the_skin_carries_the_eri_into_the_users_layout():
     on_skin = (face >= 0) & ~rigid_face[np.maximum(face, 0)]
     assert on_rigid.sum() > 50 and not tmap.valid[on_rigid].any()
     assert tmap.valid[on_skin].mean() > 0.99
+
+
+def test_direct_geometry_moves_each_file_vertex_of_b_by_as_motion_there():
+    """A, A' and B of one topology in the files' own index space, loaded with seam copies
+    (file vertex != loaded vertex): B' - B at every loaded vertex of B is A' - A at its file vertex."""
+    from eri3d.faces.model import load_face_model
+    from eri3d.io.meshfiles import MeshData
+    from eri3d.meshes.source import map_source_expression, pair_source
+    from eri3d.render import default_scene
+
+    model = load_face_model()
+    weld = model.level(0).topology.weld
+
+    def data(identity, expression="neutral"):
+        m = model.mesh(identity, expression, subdivisions=0, wrinkles=False)
+        return MeshData(m.vertices, m.faces, uv=m.uv, file_vertex=weld, n_file_vertices=int(weld.max()) + 1)
+
+    a, a_prime, b = data("erik"), data("erik", "smile"), data("diego")
+    assert len(a.vertices) > a.n_file_vertices  # seam copies
+    result = map_source_expression(
+        model, pair_source(a, a_prime), b, weld[model.landmark_indices], default_scene(64), texture_size=64
+    )  # landmark indices in the files' index space
+    assert result.geometry == "direct"
+    file_motion = np.zeros((a.n_file_vertices, 3))
+    file_motion[weld] = a_prime.vertices - a.vertices
+    got = result.mesh.vertices - result.user.mesh.vertices
+    np.testing.assert_allclose(got, file_motion[weld[result.user.source_vertex]], atol=1e-12)

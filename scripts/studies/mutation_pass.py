@@ -405,6 +405,8 @@ PINS = {
     "OBJ: 'vt u' gives v = NaN": "an_obj_vt_line_with_u_alone_has_v_zero",
     "write like source: w / colour numbers of v lines dropped": "an_obj_written_like_its_source_keeps_the_colour_numbers_of_moved_v_lines",
     "rebuilt OBJ: quads written as triangles": "a_ply_quad_written_as_obj_stays_one_quad_on_the_files_vertices",
+    "source: direct geometry indexed by loaded vertex, not file vertex": "direct_geometry_moves_each_file_vertex_of_b_by_as_motion_there",
+    "source: auto never picks direct geometry": "direct_geometry_moves_each_file_vertex_of_b_by_as_motion_there",
 }
 """Mutants (by description) and the test written for each when the module's tests did not
 kill it (tests/test_meshcore.py): run after the module's tests, to give the rate after."""
