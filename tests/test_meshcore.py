@@ -526,3 +526,10 @@ def test_direct_geometry_moves_each_file_vertex_of_b_by_as_motion_there():
     file_motion[weld] = a_prime.vertices - a.vertices
     got = result.mesh.vertices - result.user.mesh.vertices
     np.testing.assert_allclose(got, file_motion[weld[result.user.source_vertex]], atol=1e-12)
+
+
+def test_negative_obj_indices_count_back_from_the_face_line_not_the_files_end():
+    from eri3d.io.obj import parse_obj
+
+    obj = parse_obj(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf -3 -2 -1\nv 5 5 5\nf 1 2 -1\n", "neg.obj")
+    np.testing.assert_array_equal(obj.corner_v, [0, 1, 2, 0, 1, 3])

@@ -17,7 +17,7 @@ module (``pytest -x``), not the whole suite. For the registration the end-to-end
 (tests/test_usermesh.py's registration tests, tests/test_realheads.py's ICT person) take
 minutes each on a shared machine, so the mesh mutants run the module's quick tests and the
 transfer's one end-to-end test (the template onto itself); the 2D core was measured in an
-earlier round.
+earlier round. The last rates of the new code's mutants are in the README (Development).
 """
 
 from __future__ import annotations
@@ -399,6 +399,7 @@ PINS = {
     "rigs: weights ignored": "a_sparse_morph_target_under_a_turned_scaled_node_is_read_in_the_meshs_frame",
     "rigs: same_topology ignores the triangles": "same_topology_compares_the_triangles_not_only_their_counts",
     "OBJ rewrite: CRLF line endings lost": "rewriting_a_crlf_obj_keeps_its_line_endings",
+    "OBJ: negative indices counted from the file's end": "negative_obj_indices_count_back_from_the_face_line_not_the_files_end",
     "flipped fraction counts the unturned faces": "the_flipped_fraction_counts_the_triangles_turned_over",
     "texel_map: eyes, teeth and lashes carry the ERI": "only_the_skin_carries_the_eri_into_the_users_layout",
     "non-rigid ICP: back-facing pairs take a data term": "the_fit_gives_no_data_term_to_pairs_whose_normals_face_away",
