@@ -71,7 +71,8 @@ def test_every_module_imports_first():
     """Each module of the package can be the first one imported (no import cycle that only
     an import order hides: ``scripts/readme/photo_example.py`` importing ``eri3d.app.from_photo``
     first died with a circular ImportError). One fresh interpreter, the eri3d modules
-    dropped from ``sys.modules`` before each import."""
+    dropped from ``sys.modules`` before each import. The Blender add-on needs Blender's
+    ``bpy`` and only it may miss it."""
     code = """
 import importlib, pkgutil, sys
 import eri3d
@@ -83,6 +84,8 @@ for name in names:
     try:
         importlib.import_module(name)
     except ImportError as exc:
+        if name == "eri3d.app.blender_addon" and exc.name == "bpy":
+            continue  # the add-on runs inside Blender, which provides bpy (tests/test_blender.py imports it there)
         failed.append(f"{name}: {exc}")
 print(len(names), "modules")
 print("\\n".join(failed))
