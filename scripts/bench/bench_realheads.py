@@ -191,6 +191,7 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="texture 512, renders 256 px")
     ap.add_argument("--write", type=Path, help="write the tables into this markdown file")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--from-runs", type=Path, help="JSON lines of earlier runs (this script's output): only compare")
     args = ap.parse_args()
     if args.json:
         benchlib.json_mode("bench_realheads")
@@ -206,12 +207,16 @@ def main() -> None:
         all_heads = heads(args.kit, args.sampled, work)
         if args.heads:
             all_heads = all_heads[: args.heads]
-        runs = []
-        for head in all_heads:
+        runs = (
+            [json.loads(x) for x in args.from_runs.read_text().splitlines() if x.startswith("{")]
+            if args.from_runs
+            else []
+        )
+        for head in [] if args.from_runs else all_heads:
             for preset in presets:
                 runs.append(run_map3d(head, str(marks), preset, work / f"{head.stem}-{preset}", args.quick))
                 print(json.dumps(runs[-1]))
-        for head in all_heads[: args.auto]:
+        for head in [] if args.from_runs else all_heads[: args.auto]:
             runs.append(run_map3d(head, "auto", presets[0], work / f"{head.stem}-auto", args.quick))
             print(json.dumps(runs[-1]))
         people = [h for h in all_heads if h.stem.startswith(("person", "sampled"))]
@@ -222,9 +227,7 @@ def main() -> None:
         benchlib.record("ICT map3d skin residual, worst RMS", max(r["rms_mm"] for r in ok), unit="mm", goal="<= 1.0")
         benchlib.record("ICT map3d flipped faces, worst", max(r["flipped"] for r in ok), unit="fraction", goal="<= 0")
         benchlib.record("ICT map3d wall time, worst", max(r["wall_s"] for r in ok), unit="s", goal="<= 120")
-        benchlib.record(
-            "ICT map3d CPU time, worst", max(r["cpu_s"] for r in ok), unit="s", goal="(2 cores: wall >= CPU / 2)"
-        )
+        benchlib.record("ICT map3d CPU time, worst", max(r["cpu_s"] for r in ok), unit="s")  # wall >= CPU / 2
         benchlib.record("ICT map3d peak memory, worst", max(r["peak_gb"] for r in ok), unit="GB", goal="<= 4")
     run_cols = [
         ("head", "head", "s"),

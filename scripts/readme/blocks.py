@@ -72,6 +72,7 @@ BLOCKS = (
     Block("validate", "scripts/readme/validation.md", "eri3d validate", None),
     Block("blender", "scripts/readme/validation.md", "eri3d validate --only blender", None),
     Block("bench", "scripts/bench/bench_all.md", "python scripts/bench/bench_all.py", None),
+    Block("mutation", "scripts/studies/mutation_pass.md", "python scripts/studies/mutation_pass.py", None),
 )
 
 
