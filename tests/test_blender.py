@@ -407,6 +407,49 @@ def test_addon_maps_an_expression_as_map3d_does(tmp_path, user_head):
 
 
 @needs_bpy
+def test_addon_maps_your_own_mesh_pair_as_map3d_does(tmp_path, user_head, model):
+    """Source 'Mesh Pair' in the panel: A, A' files (erik neutral and smiling, as a user's
+    OBJs) and A's landmarks; the material's texture is what `eri3d map3d --source A
+    --source-expression A'` writes on the OBJ the add-on exported."""
+    from eri3d.blender.build import reset_blender
+    from eri3d.io.meshfiles import MeshData, write_obj
+
+    path, marks = user_head
+    pair = {}
+    for name, expression in (("A", "neutral"), ("A_prime", "smile")):
+        m = model.mesh("erik", expression, subdivisions=0)
+        pair[name] = write_obj(tmp_path / f"{name}.obj", MeshData(m.vertices, m.faces, uv=m.uv, normals=m.normals))
+    bpy = reset_blender()
+    repo = _install_addon(bpy, tmp_path)
+    try:
+        bpy.ops.wm.obj_import(filepath=str(path), forward_axis="NEGATIVE_Z", up_axis="Y")
+        obj = bpy.context.selected_objects[0]
+        bpy.context.view_layer.objects.active = obj
+        bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "scene.blend"))
+        s = bpy.context.scene.eri3d
+        s.source_kind, s.landmarks, s.texture_size, s.subdivisions = "pair", str(marks), 128, 0
+        s.source_a = str(pair["A"])
+        with pytest.raises(RuntimeError, match="set A and A'"):
+            bpy.ops.eri3d.map_expression()
+        s.source_a_prime, s.source_landmarks = str(pair["A_prime"]), str(marks)
+        assert bpy.ops.eri3d.map_expression() == {"FINISHED"}
+        assert obj.active_material.node_tree.nodes["eri3d A_prime"].outputs["Color"].links
+        exported = tmp_path / "eri3d" / obj.name / "mesh" / f"{obj.name}.obj"
+        addon_out = tmp_path / "eri3d" / obj.name / "A_prime"
+    finally:
+        bpy.ops.preferences.addon_disable(module=f"bl_ext.{repo.module}.{ADDON_MODULE}")
+        bpy.context.preferences.extensions.repos.remove(repo)
+    args = ["map3d", "--source", str(pair["A"]), "--source-expression", str(pair["A_prime"])]
+    args += ["--source-landmarks", str(marks), "--target", str(exported), "--landmarks", str(marks)]
+    args += ["--texture-size", "128", "--size", "64", "--subdivisions", "0", "-o", str(tmp_path / "cli")]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    ours, theirs = np.load(addon_out / "texture_linear.npz"), np.load(tmp_path / "cli" / "texture_linear.npz")
+    for key in theirs.files:
+        np.testing.assert_array_equal(ours[key], theirs[key])
+
+
+@needs_bpy
 @pytest.mark.slow
 def test_a_head_edited_in_blender_goes_back_into_eri3d(tmp_path, user_head, model):
     """Item 4, first version: a user's head imported into Blender, edited (moved), exported

@@ -259,3 +259,38 @@ def test_a_builtin_target_gets_its_exact_fit(model):
     assert reg.vertex_map.mapped.all() and reg.similarity.scale == 1.0
     with pytest.raises(InputError, match="not the built-in 'erik'"):
         builtin_registration(model, "erik", user, 1)
+
+
+def test_blenders_mapping_takes_the_users_pair_and_rig_as_map3d_does(ict_rig, tmp_path):
+    """The add-on's call (eri3d.app.blender_cmd.map_mesh_file) with your own source gives the
+    very texture `eri3d map3d --source-rig` / `--source A --source-expression A'` gives on
+    the same file (the add-on runs it on Blender's OBJ export; tests/test_blender.py)."""
+    from typer.testing import CliRunner
+
+    from eri3d.app.blender_cmd import map_mesh_file
+    from eri3d.app.cli import app
+
+    marks = ICT / "landmarks68.json"
+    target = ict_rig / "neutral.obj"
+    common = ["--texture-size", "128", "--subdivisions", "1", "--size", "64"]
+    cases = {
+        "rig": ({"source_rig": ict_rig, "weights": "smile"}, ["--source-rig", str(ict_rig), "--weights", "smile"]),
+        "pair": (
+            {"source_mesh": target, "source_expression_mesh": ict_rig / "mouthSmile_L.obj"},
+            ["--source", str(target), "--source-expression", str(ict_rig / "mouthSmile_L.obj")],
+        ),
+    }
+    for name, (kwargs, args) in cases.items():
+        done = map_mesh_file(target, marks, tmp_path / f"addon_{name}", texture_size=128, subdivisions=1, **kwargs)
+        assert done["residual"] is None and done["textures"]  # one topology: A's motion carried directly
+        cli = tmp_path / f"cli_{name}"
+        result = CliRunner().invoke(
+            app, ["map3d", *args, "--target", str(target), "--landmarks", str(marks), "-o", str(cli), *common]
+        )
+        assert result.exit_code == 0, result.output
+        ours, theirs = np.load(tmp_path / f"addon_{name}" / "texture_linear.npz"), np.load(cli / "texture_linear.npz")
+        assert sorted(ours.files) == sorted(theirs.files)
+        for key in ours.files:
+            np.testing.assert_array_equal(ours[key], theirs[key], err_msg=f"{name}: {key}")
+    with pytest.raises(InputError, match="not yet supported with your own source"):
+        map_mesh_file(target, "auto", tmp_path / "auto", source_rig=ict_rig)

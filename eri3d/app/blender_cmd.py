@@ -60,10 +60,23 @@ def map_mesh_file(
     texture_size: int = 1024,
     subdivisions: int = 2,
     frames: str = "local",
+    source_mesh=None,
+    source_expression_mesh=None,
+    source_rig=None,
+    weights: str | None = None,
+    source_landmarks=None,
+    geometry: str = "auto",
 ) -> dict:
     """Map ``source``'s ``expression`` onto the mesh file ``mesh_path`` as ``eri3d map3d``
     does, keeping the file's UV layout and tiles (a layout that cannot carry the ERI is
     refused, not re-unwrapped: the textures must fit the mesh they go back to).
+
+    The user's own expression instead of a built-in one, as ``eri3d map3d --source A.obj
+    --source-expression A_prime.obj`` or ``--source-rig DIR|rig.glb --weights W`` does:
+    ``source_mesh`` and ``source_expression_mesh`` (A, A'), or ``source_rig`` with
+    ``weights`` (a preset name or ``name=value,...``; default: ``expression``'s preset),
+    ``source_landmarks`` (A's, needed unless A and the head share a topology) and
+    ``geometry`` (auto | direct | model | none).
 
     Parameters
     ----------
@@ -103,7 +116,10 @@ def map_mesh_file(
             raise InputError(f"{name}: {value!r}; valid: {', '.join(valid)}")
     if mesh_path.suffix.lower() not in MESH_FORMATS:
         raise InputError(f"{mesh_path}: not a mesh file; expected one of {', '.join(MESH_FORMATS)}")
+    own = source_mesh is not None or source_rig is not None
     auto = str(landmarks) == "auto"
+    if own and (auto or str(source_landmarks) == "auto"):
+        raise InputError("landmarks: 'auto' is not yet supported with your own source; give landmark files")
     if not auto and not Path(landmarks).is_file():
         raise InputError(f"landmarks: {landmarks}: no such file; expected the head's iBUG-68 landmarks (.json, .txt)")
     data = read_target(mesh_path)
@@ -121,19 +137,50 @@ def map_mesh_file(
         user = prepare_user_mesh(data, texture_size, unwrap="never")
         if auto:
             _, marks, side = auto_landmarks(folder, model, user.mesh, mesh_path)
-        detail(f"mapping {source}'s {expression} onto {mesh_path.name}")
-        result = map_to_user_mesh(
-            model,
-            source,
-            expression,
-            user,
-            marks,
-            default_scene(64),
-            use=use,
-            subdivisions=subdivisions,
-            frames=frames,
-            model_landmarks=side,
-        )
+        if own:
+            from ..meshes.source import map_source_expression
+            from .map3d_source import load_source
+
+            src = load_source(
+                None if source_mesh is None else str(source_mesh),
+                None if source_expression_mesh is None else str(source_expression_mesh),
+                None if source_rig is None else str(source_rig),
+                weights,
+                expression,
+            )
+            a_marks = None
+            if source_landmarks is not None:
+                a_marks = load_mesh_landmarks(Path(source_landmarks), mesh=src.neutral)
+            detail(f"mapping {src.name} onto {mesh_path.name}")
+            result = map_source_expression(
+                model,
+                src,
+                user,
+                marks,
+                default_scene(64),
+                source_landmarks=a_marks,
+                use=use,
+                geometry=geometry,
+                texture_size=texture_size,
+                subdivisions=subdivisions,
+                frames=frames,
+                model_landmarks=side,
+            )
+            source = src.name
+        else:
+            detail(f"mapping {source}'s {expression} onto {mesh_path.name}")
+            result = map_to_user_mesh(
+                model,
+                source,
+                expression,
+                user,
+                marks,
+                default_scene(64),
+                use=use,
+                subdivisions=subdivisions,
+                frames=frames,
+                model_landmarks=side,
+            )
         write_user_outputs(folder, result)
         sets = result.user.tile_textures(result.texture)
         textures = [
@@ -157,8 +204,8 @@ def map_mesh_file(
                 {"materials": t["materials"], "files": {str(k): v.name for k, v in t["files"].items()}}
                 for t in textures
             ],
-            "landmarks": len(reg.landmarks.names),
-            "registration": {**asdict(reg.residual), "scale": reg.similarity.scale},
+            "landmarks": 0 if reg is None else len(reg.landmarks.names),
+            "registration": None if reg is None else {**asdict(reg.residual), "scale": reg.similarity.scale},
         }
         folder.write_text("mapping.json", json.dumps(doc, indent=2) + "\n")
     except BaseException:
@@ -168,8 +215,8 @@ def map_mesh_file(
     return {
         "textures": textures,
         "files": files,
-        "residual": asdict(reg.residual),
-        "landmarks": len(reg.landmarks.names),
+        "residual": None if reg is None else asdict(reg.residual),
+        "landmarks": 0 if reg is None else len(reg.landmarks.names),
     }
 
 

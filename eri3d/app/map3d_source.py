@@ -34,7 +34,9 @@ from .outputs3d import VIEWS, read_target, write_user_outputs
 GEOMETRIES = ("auto", "direct", "model", "none")
 
 
-def _load_source(source, source_expression, source_rig, weights, expression):
+def load_source(source, source_expression, source_rig, weights, expression):
+    """The user's expression source: a mesh pair (``source``, ``source_expression``) or a rig
+    (``source_rig`` at ``weights``, default ``expression``'s preset); one-line errors."""
     from ..io.rigs import parse_weights, read_rig
     from ..meshes.source import pair_source, rig_source
 
@@ -84,7 +86,7 @@ def map_user_source(
             "--landmarks auto: not yet with a user's --source; give landmark files (vertex indices or points)"
         )
     model = load_face_model()
-    src = _load_source(source, source_expression, source_rig, weights, expression)
+    src = load_source(source, source_expression, source_rig, weights, expression)
     protect = [p for p in (source, source_expression, source_rig, landmarks, source_landmarks) if p]
     if target in IDENTITIES:
         data, marks = builtin_as_mesh(model, target, subdivisions, texture_size)

@@ -1,8 +1,10 @@
-"""eri3d for Blender: map a built-in person's expression, with its creases, onto the selected
-head mesh (Liu, Shan, Zhang 2001, in texture space).
+"""eri3d for Blender: map an expression, with its creases, onto the selected head mesh (Liu,
+Shan, Zhang 2001, in texture space).
 
-A panel in the 3D view's sidebar (N), tab *eri3d*: pick a source person and expression,
-the head's landmarks file, and press *Map Expression*. The operator exports the active
+A panel in the 3D view's sidebar (N), tab *eri3d*: pick the source -- a built-in person and
+expression, your own mesh pair A, A' (neutral, with the expression) or your own ARKit rig
+with weights, with A's landmarks unless A and the head share a topology -- the head's
+landmarks file, and press *Map Expression*. The operator exports the active
 mesh object as OBJ (Blender's own exporter: the mesh's vertex order, its active UV map and
 its material's image), runs eri3d in Blender's Python on it
 (``eri3d.app.blender_cmd.map_mesh_file``: what ``eri3d map3d`` computes), and adds the new
@@ -58,6 +60,26 @@ def _items(key):
 
 
 class ERI3D_Settings(bpy.types.PropertyGroup):
+    source_kind: EnumProperty(
+        name="Source",
+        description="Whose expression is mapped",
+        items=[
+            ("builtin", "Built-in", "A built-in person's expression preset"),
+            ("pair", "Mesh Pair", "Your own A and A' (the same person neutral and with the expression: OBJ, GLB, PLY)"),
+            ("rig", "Rig", "Your own ARKit-named rig (a folder with neutral.obj, or a GLB's morph targets)"),
+        ],
+    )
+    source_a: StringProperty(name="A", description="The source person, neutral", subtype="FILE_PATH")
+    source_a_prime: StringProperty(name="A'", description="The same person with the expression", subtype="FILE_PATH")
+    source_rig: StringProperty(name="Rig", description="A rig folder or a .glb with morph targets", subtype="FILE_PATH")
+    weights: StringProperty(
+        name="Weights", description="ARKit weights (name=value,...) or a preset name; empty: the expression's preset"
+    )
+    source_landmarks: StringProperty(
+        name="A's Landmarks",
+        description="A's iBUG-68 landmarks (needed unless A and the head share a topology)",
+        subtype="FILE_PATH",
+    )
     source: EnumProperty(
         name="Person",
         description="The built-in person whose expression is mapped",
@@ -235,6 +257,26 @@ class ERI3D_OT_map_expression(bpy.types.Operator):
             self.report({"ERROR"}, "eri3d: set Landmarks to the head's landmarks file (or 'auto')")
             return {"CANCELLED"}
         landmarks = "auto" if s.landmarks.strip() == "auto" else bpy.path.abspath(s.landmarks)
+
+        def path(text):
+            return bpy.path.abspath(text) if text.strip() else None
+
+        own = {}
+        label = f"{s.source}_{s.expression}"
+        if s.source_kind == "pair":
+            if not (s.source_a.strip() and s.source_a_prime.strip()):
+                self.report({"ERROR"}, "eri3d: set A and A' to your source's mesh files")
+                return {"CANCELLED"}
+            own = {"source_mesh": path(s.source_a), "source_expression_mesh": path(s.source_a_prime)}
+            label = f"{Path(s.source_a_prime).stem}"
+        elif s.source_kind == "rig":
+            if not s.source_rig.strip():
+                self.report({"ERROR"}, "eri3d: set Rig to your rig's folder or .glb")
+                return {"CANCELLED"}
+            own = {"source_rig": path(s.source_rig), "weights": s.weights.strip() or None}
+            label = f"rig_{s.expression}"
+        if own:
+            own["source_landmarks"] = path(s.source_landmarks)
         try:
             work = _work_folder(obj)
             mesh = work / "mesh" / f"{_file_name(obj)}.obj"
@@ -242,15 +284,16 @@ class ERI3D_OT_map_expression(bpy.types.Operator):
             done = cmd.map_mesh_file(
                 mesh,
                 landmarks,
-                work / f"{s.source}_{s.expression}",
+                work / label,
                 source=s.source,
                 expression=s.expression,
                 use=s.use,
                 texture_size=s.texture_size,
                 subdivisions=s.subdivisions,
                 frames=s.frames,
+                **own,
             )
-            wire_textures(obj, done["textures"], f"eri3d {s.source} {s.expression}")
+            wire_textures(obj, done["textures"], f"eri3d {label}" if own else f"eri3d {s.source} {s.expression}")
         except (InputError, RenderingUnavailableError, OSError) as exc:  # the user's input or machine: one line
             self.report({"ERROR"}, f"eri3d: {_one_line(exc)}")
             return {"CANCELLED"}
@@ -260,11 +303,8 @@ class ERI3D_OT_map_expression(bpy.types.Operator):
             return {"CANCELLED"}
         r = done["residual"]
         count = sum(len(t["files"]) for t in done["textures"])
-        self.report(
-            {"INFO"},
-            f"eri3d: {s.source}'s {s.expression} on {obj.name}: fit {r['rms_mm']:.2f} mm RMS, "
-            f"{done['landmarks']} landmarks; {count} new texture file(s) in {work / f'{s.source}_{s.expression}'}",
-        )
+        fit = "direct (one topology)" if r is None else f"fit {r['rms_mm']:.2f} mm RMS, {done['landmarks']} landmarks"
+        self.report({"INFO"}, f"eri3d: {label} on {obj.name}: {fit}; {count} new texture file(s) in {work / label}")
         return {"FINISHED"}
 
 
@@ -290,8 +330,19 @@ class ERI3D_PT_panel(bpy.types.Panel):
             col.label(text="See eri3d's README, section Blender")
             return
         s = context.scene.eri3d
-        layout.prop(s, "source")
-        layout.prop(s, "expression")
+        layout.prop(s, "source_kind", expand=True)
+        if s.source_kind == "builtin":
+            layout.prop(s, "source")
+        elif s.source_kind == "pair":
+            layout.prop(s, "source_a")
+            layout.prop(s, "source_a_prime")
+        else:
+            layout.prop(s, "source_rig")
+            layout.prop(s, "weights")
+        if s.source_kind != "builtin":
+            layout.prop(s, "source_landmarks")
+        if s.source_kind != "pair":
+            layout.prop(s, "expression")
         layout.prop(s, "landmarks")
         col = layout.column(align=True)
         col.prop(s, "texture_size")
