@@ -126,10 +126,6 @@ def read_image(path, *, linear: bool = True, max_pixels: int | None = None) -> n
     return srgb_to_linear(arr) if linear else arr
 
 
-_atomic_write = atomic_write
-"""The writer's old name here (:func:`eri3d.io.atomic.atomic_write`)."""
-
-
 def check_writable(path, option: str) -> None:
     """Refuse at once (before any work) an output file ``path`` that cannot be written:
     its folder (or the nearest existing ancestor, where the folders will be made) is
