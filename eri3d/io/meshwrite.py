@@ -47,7 +47,6 @@ path in ``protect``.
 
 from __future__ import annotations
 
-import json
 import os
 import re
 import struct
@@ -58,6 +57,7 @@ import numpy as np
 from ..core.rows import unique_rows
 from ..errors import InputError
 from .atomic import atomic_write
+from .glb import pack_glb
 from .images import encode_png, to_uint8_srgb
 from .meshfiles import (
     ANY_TILE,
@@ -711,17 +711,7 @@ class _GlbBuilder:
         }
         if self.images:
             tree["images"], tree["textures"] = self.images, self.textures
-        js = json.dumps(tree, separators=(",", ":")).encode()
-        js += b" " * (-len(js) % 4)
-        binary = bytes(self.bin) + b"\x00" * (-len(self.bin) % 4)
-        total = 12 + 8 + len(js) + 8 + len(binary)
-        return (
-            struct.pack("<4sII", b"glTF", 2, total)
-            + struct.pack("<I4s", len(js), b"JSON")
-            + js
-            + struct.pack("<I4s", len(binary), b"BIN\x00")
-            + binary
-        )
+        return pack_glb(tree, self.bin)
 
 
 # --- PLY ---------------------------------------------------------------------------------------
@@ -1061,14 +1051,4 @@ def _glb_patched(dest, stem, source, pos, corner_uv, textures, protect) -> bytes
             img.setdefault("mimeType", "image/png" if data[:4] == b"\x89PNG" else "image/jpeg")
     tree["bufferViews"] = views
     tree["buffers"] = [{"byteLength": len(out)}]
-    js = json.dumps(tree, separators=(",", ":")).encode()
-    js += b" " * (-len(js) % 4)
-    binary = bytes(out) + b"\x00" * (-len(out) % 4)
-    total = 12 + 8 + len(js) + 8 + len(binary)
-    return (
-        struct.pack("<4sII", b"glTF", 2, total)
-        + struct.pack("<I4s", len(js), b"JSON")
-        + js
-        + struct.pack("<I4s", len(binary), b"BIN\x00")
-        + binary
-    )
+    return pack_glb(tree, out)

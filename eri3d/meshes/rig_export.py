@@ -26,11 +26,9 @@ serve both).
 
 from __future__ import annotations
 
-import json
-import struct
-
 import numpy as np
 
+from ..io.glb import pack_glb
 from ..io.images import encode_png, to_uint8_srgb
 from ..texture.wrinkle_export import _Buffer, blend_description, encode_log_maps
 from .rig_maps import RigMaps, _normals, _welded
@@ -175,18 +173,4 @@ def encode_rig_glb(rm: RigMaps, *, mode: str = "product", sparse: bool = True) -
         "buffers": [{"byteLength": 0}],
         "extras": {"eri3d_wrinkle_maps": desc},
     }
-    while len(buf.data) % 4:
-        buf.data.append(0)
-    doc["buffers"][0]["byteLength"] = len(buf.data)
-    js = json.dumps(doc, separators=(",", ":")).encode()
-    js += b" " * ((-len(js)) % 4)
-    total = 12 + 8 + len(js) + 8 + len(buf.data)
-    return b"".join(
-        [
-            struct.pack("<4sII", b"glTF", 2, total),
-            struct.pack("<I4s", len(js), b"JSON"),
-            js,
-            struct.pack("<I4s", len(buf.data), b"BIN\x00"),
-            bytes(buf.data),
-        ]
-    )
+    return pack_glb(doc, buf.data)

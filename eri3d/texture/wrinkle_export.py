@@ -35,12 +35,10 @@ The blend (in a shader, per texel): ``albedo' = albedo * exp(sum_i s_i(w_i) log 
 
 from __future__ import annotations
 
-import json
-import struct
-
 import numpy as np
 
 from ..errors import InputError
+from ..io.glb import pack_glb
 from ..io.images import encode_png, to_uint8_srgb
 from .wrinklemaps import CANONICAL_AMBIENT, CANONICAL_RIG, WrinkleMaps
 
@@ -240,18 +238,4 @@ def encode_wrinkle_glb(
         "buffers": [{"byteLength": 0}],
         "extras": {"eri3d_wrinkle_maps": desc},
     }
-    while len(buf.data) % 4:
-        buf.data.append(0)
-    gltf["buffers"][0]["byteLength"] = len(buf.data)
-    js = json.dumps(gltf, separators=(",", ":")).encode()
-    js += b" " * ((-len(js)) % 4)
-    total = 12 + 8 + len(js) + 8 + len(buf.data)
-    return b"".join(
-        [
-            struct.pack("<4sII", b"glTF", 2, total),
-            struct.pack("<I4s", len(js), b"JSON"),
-            js,
-            struct.pack("<I4s", len(buf.data), b"BIN\x00"),
-            bytes(buf.data),
-        ]
-    )
+    return pack_glb(gltf, buf.data)
