@@ -126,3 +126,13 @@ def typer_group(app):
     import typer.main
 
     return typer.main.get_command(app)
+
+
+def test_every_subpackage_ships_in_the_wheel():
+    """pyproject's explicit package list names every folder of eri3d with an __init__.py
+    (eri3d.validate.checks was missing: the wheel's demo died on its import)."""
+    import tomllib
+
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    found = {".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "eri3d").rglob("__init__.py")}
+    assert found - listed == set()
