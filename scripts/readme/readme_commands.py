@@ -47,6 +47,7 @@ PLACEHOLDERS = {
     "marks.json": "{work}/head_landmarks.json",
     "L": "{work}/head_landmarks.json",
     "MESH": "{work}/head.obj",
+    "rig/": "{work}/rig",
     "video.mp4": "{work}/video.mp4",
     "frames/": "{work}/frames",
     "'f*.png'": "{work}/frames/f*.png",
@@ -246,7 +247,8 @@ def check(readme: Path) -> list[str]:
 
 def _setup(work: Path) -> None:
     """The inputs the README's placeholders stand for: the examples (``eri3d examples``), a
-    head mesh with its landmarks, a short video and its frames, a tiny dataset config."""
+    head mesh with its landmarks, a rig folder (its neutral and two smile shapes), a short
+    video and its frames, a tiny dataset config."""
     subprocess.run(["eri3d", "--quiet", "examples", str(work / "examples")], check=True)
     import imageio.v2 as iio
     import numpy as np
@@ -266,6 +268,11 @@ def _setup(work: Path) -> None:
     with iio.get_writer(work / "video.mp4", fps=4, codec="libx264", macro_block_size=16) as writer:
         for frame in frames:
             writer.append_data(np.ascontiguousarray(frame[..., :3]))
+    (work / "rig").mkdir()  # a rig folder as ICT's: a neutral and ARKit-named shapes of its topology
+    write_obj(work / "rig" / "neutral.obj", mesh, texture_bits=8)
+    for name in ("mouthSmileLeft", "mouthSmileRight"):
+        shape = model.mesh("diego", {name: 1.0}, subdivisions=0, wrinkles=False)  # the same topology and UVs
+        write_obj(work / "rig" / f"{name}.obj", shape, texture_bits=8)
     tiny = {"resolution": 64, "subdivisions": 1, "texture_size": 256, "passes": ["uv"]}
     (work / "tiny_config.json").write_text(json.dumps(tiny))
 
@@ -288,6 +295,7 @@ def run(readme: Path, work: Path) -> int:
     from importlib.util import find_spec
 
     has_landmarks = find_spec("mediapipe") is not None
+    has_bpy = find_spec("bpy") is not None
     _setup(work)
     where = {"ex": str(work / "examples"), "work": str(work)}
     failed = 0
@@ -299,6 +307,8 @@ def run(readme: Path, work: Path) -> int:
         if why is None and not has_landmarks and ("map2d" in tokens and "--points-a" not in tokens or any(
             t in tokens for t in ("--from-photo", "track"))):  # fmt: skip
             why = "needs the landmarks extra (pip install 'eri3d[landmarks]')"
+        if why is None and not has_bpy and tokens[1:3] == ["blender", "wrinklemaps"]:
+            why = "needs the blender extra (bpy, Python 3.11; tests/test_blender.py runs it)"
         if why:
             print(f"README.md:{number}: skipped `{command}`: {why}", flush=True)
             continue
