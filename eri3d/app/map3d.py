@@ -110,6 +110,20 @@ def _render_views(result, model, expression, size: int, subdivisions: int, super
     return rows, renders
 
 
+def _check_output_options(*, use, frames, size, texture_size, subdivisions) -> None:
+    """The options every map3d source shares (built-in, mesh pair or rig, photos), checked
+    before any work."""
+    from ..errors import InputError
+
+    if frames is not None and frames not in FRAMES:
+        raise InputError(f"--frames: {frames!r}; expected 'local' or 'global'")
+    if use not in ("shaded", "appearance"):
+        raise InputError(f"--use: {use!r}; expected 'shaded' or 'appearance'")
+    check_range("--size", size, 64, MAX_RENDER_SIDE // 3, "pixels (renders are supersampled 3x)")
+    check_range("--texture-size", texture_size, 8, MAX_TEXTURE_SIZE, "texels")
+    check_range("--subdivisions", subdivisions, 0, 3)
+
+
 @guarded
 def map3d(
     source: str = typer.Option(
@@ -204,6 +218,7 @@ def map3d(
     from ..errors import InputError
 
     user_mesh = Path(target).suffix.lower() in MESH_FORMATS
+    _check_output_options(use=use, frames=frames, size=size, texture_size=texture_size, subdivisions=subdivisions)
     if source_photos is not None:
         from ..meshes.parts import parse_part_overrides
         from .map3d_photos import check_photo_options, map_photo_source
@@ -215,13 +230,7 @@ def map3d(
             weights=weights,
             source_landmarks=source_landmarks,
             geometry=geometry,
-            use=use,
         )
-        if frames is not None and frames not in FRAMES:
-            raise InputError(f"--frames: {frames!r}; expected 'local' or 'global'")
-        check_range("--size", size, 64, MAX_RENDER_SIDE // 3, "pixels (renders are supersampled 3x)")
-        check_range("--texture-size", texture_size, 8, MAX_TEXTURE_SIZE, "texels")
-        check_range("--subdivisions", subdivisions, 0, 3)
         if not user_mesh and target not in IDENTITIES:
             raise InputError(
                 f"--target: unknown identity {target!r}; valid: {', '.join(IDENTITIES)}, or a mesh file "
@@ -248,8 +257,6 @@ def map3d(
         from ..meshes.parts import parse_part_overrides
         from .map3d_source import map_user_source
 
-        if use not in ("shaded", "appearance"):
-            raise InputError(f"--use: {use!r}; expected 'shaded' or 'appearance'")
         map_user_source(
             source=source,
             source_expression=source_expression,
@@ -293,15 +300,8 @@ def map3d(
         raise InputError("--landmarks: only for a mesh --target, not a built-in identity")
     if not user_mesh and frames is not None:
         raise InputError("--frames: only for a mesh --target (a built-in one gets its own expression's geometry)")
-    if frames is not None and frames not in FRAMES:
-        raise InputError(f"--frames: {frames!r}; expected 'local' or 'global'")
     if expression not in EXPRESSIONS:
         raise InputError(f"--expression: unknown expression {expression!r}; valid: {', '.join(EXPRESSIONS)}")
-    if use not in ("shaded", "appearance"):
-        raise InputError(f"--use: {use!r}; expected 'shaded' or 'appearance'")
-    check_range("--size", size, 64, MAX_RENDER_SIDE // 3, "pixels (renders are supersampled 3x)")
-    check_range("--texture-size", texture_size, 8, MAX_TEXTURE_SIZE, "texels")
-    check_range("--subdivisions", subdivisions, 0, 3)
     if not user_mesh and parts is not None:
         raise InputError("--parts: only for a mesh --target")
     if user_mesh:

@@ -69,7 +69,7 @@ def read_photo_pair(paths) -> tuple[np.ndarray, np.ndarray]:
 
 
 def check_photo_options(
-    *, source, source_expression, source_rig, weights, source_landmarks, geometry, use
+    *, source, source_expression, source_rig, weights, source_landmarks, geometry
 ) -> tuple[str | None, str]:
     """The fit's identity (None: the best built-in one) and the geometry, or a one-line
     InputError for options that do not go with ``--source-photos``."""
@@ -92,8 +92,6 @@ def check_photo_options(
             f"--geometry: {geometry!r} with --source-photos; expected 'model' (B gets the expression fitted from "
             "A', the default) or 'none' (B stays neutral)"
         )
-    if use not in ("shaded", "appearance"):
-        raise InputError(f"--use: {use!r}; expected 'shaded' or 'appearance'")
     return source, geometry
 
 
