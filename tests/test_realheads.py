@@ -200,6 +200,7 @@ def test_ict_head_registers_within_a_millimetre_with_its_parts_told_apart(person
     r = reg.residual
     print(f"person_0003: skin {r.rms_mm:.2f} mm RMS, {r.p95_mm:.2f} mm p95, mapped {r.mapped:.3f}, flipped {r.flipped}")
     assert r.rms_mm <= 1.0 and r.flipped == 0.0 and r.mapped > 0.8
+    assert reg.shape is None  # the model's identity space does not hold an ICT person: the default template
     roles = {}
     for name, role in zip(reg.parts.name, reg.parts.role):
         roles.setdefault(name, set()).add(role)

@@ -9,10 +9,10 @@ Front render, expression region, PSNR with the ERI against B's true wrinkled exp
   files' path does but A's registration -- export, read-back, A's atlas, the ERI baked
   on A's surface and resampled into B's layout, A's motion on the model -- must stay
   within 0.5 dB of the built-in path;
-* the files as ``map3d`` runs them: A registered to the model by landmarks and ICP. It
-  misses 0.5 dB (the registration's tangential slip moves A's motion and creases on the
-  model; the oracle shows nothing else does): marked xfail, strict, so that it is seen
-  when a better fit closes the gap.
+* the files as ``map3d`` runs them: A registered to the model by landmarks and ICP,
+  starting from the model's identity space fitted to A (:mod:`eri3d.meshes.shape_fit`;
+  before it, A's tangential slip of about 1 mm cost 4 dB here), displacements unrotated
+  (:data:`eri3d.meshes.transfer.DEFAULT_FRAMES`).
 """
 
 from __future__ import annotations
@@ -54,10 +54,6 @@ def test_remeshed_files_reach_the_builtin_path_when_as_fit_is_true(setup):
     assert files >= builtin - TOLERANCE_DB
 
 
-SLIP = "A's registration slip (about 1 mm tangential) costs about 4 dB here (scripts/studies/remeshed_source.py)"
-
-
-@pytest.mark.xfail(strict=True, reason=SLIP)
 def test_remeshed_files_as_map3d_runs_them_within_half_a_db_of_the_builtin_path(setup):
     model, head, paths, scene, renderer = setup
     rows, result = score_remeshed_source(model, head, paths, "diego", "smile", scene, renderer, texture_size=TEXTURE)

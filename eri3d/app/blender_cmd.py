@@ -33,6 +33,7 @@ from .. import __version__
 from ..errors import InputError
 from ..faces.presets import EXPRESSIONS, IDENTITIES
 from ..io.outputs import OutputFolder
+from ..meshes.transfer import DEFAULT_FRAMES
 from .commands import detail, guarded, say
 
 __all__ = ["ADDON_MODULE", "addon_zip", "map_mesh_file", "SOURCES", "MAPPABLE_EXPRESSIONS", "FRAMES", "USES"]
@@ -59,7 +60,7 @@ def map_mesh_file(
     use: str = "shaded",
     texture_size: int = 1024,
     subdivisions: int = 2,
-    frames: str = "local",
+    frames: str = DEFAULT_FRAMES,
     source_mesh=None,
     source_expression_mesh=None,
     source_rig=None,

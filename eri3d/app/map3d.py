@@ -12,8 +12,8 @@ written as ``landmarks_auto.json`` (a landmarks file to correct and pass back; i
 those model-side points, :func:`eri3d.io.pointfiles.load_model_side`) and
 ``landmarks_auto.png`` (the render with the kept points green, the dropped red). The face
 model is registered to it and the expression and ERI carried over
-(:func:`eri3d.meshes.map_to_user_mesh`) in ``--frames local`` (surface frames, the
-default: for a head shaped unlike the model's) or ``global`` (unrotated); its renders are
+(:func:`eri3d.meshes.map_to_user_mesh`) with ``--frames global`` (unrotated, the
+default: :data:`eri3d.meshes.transfer.DEFAULT_FRAMES`) or ``local`` (surface frames); its renders are
 geometry only | with the ERI (there is no ground truth), seen in the model frame, the UV
 pictures cropped to where the ratio departs from 1, and
 ``scores.json`` holds the fit's residuals, the frames and the landmarks used instead of
@@ -66,6 +66,7 @@ from ..io.images import encode_png
 from ..io.meshfiles import MESH_FORMATS
 from ..io.outputs import OutputFolder
 from ..io.pointfiles import load_mesh_landmarks, load_model_side
+from ..meshes.transfer import DEFAULT_FRAMES
 from ..render.renderer import shared_renderer
 from ..render.scene import Scene, default_scene, front_camera
 from ..texture.builtin import map_builtin
@@ -189,9 +190,9 @@ def map3d(
     frames: str = typer.Option(
         None,
         "--frames",
-        help="For a mesh --target: 'local' (default) carries the expression's displacements in surface frames, "
-        "for a head shaped unlike the model's; 'global' unrotated, which scores 2.5-4.5 dB higher on the "
-        "built-in heads (their expressions are offsets shared by every identity) but ignores B's shape.",
+        help="For a mesh --target: 'global' (default) carries the expression's displacements unrotated, "
+        "which scored 1.6-4.7 dB higher on every pair with a known truth (built-in and ICT FaceKit heads); "
+        "'local' in surface frames, for a head shaped far from any of those.",
     ),
     out: Path = typer.Option(Path("eri3d-map3d"), "--out", "-o", help="Output folder (created if missing)."),
     use: str = typer.Option(
@@ -244,7 +245,7 @@ def map3d(
             out=out,
             use=use,
             geometry=photo_geometry,
-            frames=frames or "local",
+            frames=frames or DEFAULT_FRAMES,
             texture_size=texture_size,
             size=size,
             subdivisions=subdivisions,
@@ -269,7 +270,7 @@ def map3d(
             out=out,
             use=use,
             geometry=geometry,
-            frames=frames or "local",
+            frames=frames or DEFAULT_FRAMES,
             texture_size=texture_size,
             size=size,
             subdivisions=subdivisions,
@@ -318,7 +319,7 @@ def map3d(
             texture_size,
             size,
             subdivisions,
-            frames or "local",
+            frames or DEFAULT_FRAMES,
             overrides,
         )
         return

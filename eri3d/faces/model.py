@@ -81,6 +81,20 @@ def _macro_weights(macros: dict) -> dict[str, float]:
     return out
 
 
+@dataclass(frozen=True, eq=False)
+class ShapeSpace:
+    """The model's identity targets as a linear basis (:meth:`FaceModel.shape_space`).
+
+    ``names`` (T,) target names; ``deltas`` (T, W0, 3) float64 metres, per welded base
+    vertex; ``default`` (T,) float64 the ``"default"`` identity's weight of each (macro
+    weights of the default sliders, 0 for shape targets). Every weight lies in [0, 1].
+    """
+
+    names: tuple[str, ...]
+    deltas: np.ndarray
+    default: np.ndarray
+
+
 @dataclass(frozen=True)
 class _Level:
     topology: SubdividedTopology
@@ -163,6 +177,19 @@ class FaceModel:
         if key is not None:
             self._identity_cache[key] = v
         return v
+
+    @lru_cache(maxsize=1)
+    def shape_space(self) -> ShapeSpace:
+        """The identities' linear span (cached): every macro and shape target as a column,
+        the ``"default"`` identity's weights, and each weight's range [0, 1]
+        (:class:`ShapeSpace`). ``identity_vertices("default") + shape_space().deltas``
+        weighted by ``weights - default`` is any identity (the macros taken one target at a
+        time, a superset of what the six macro sliders reach)."""
+        defaults = _macro_weights({})
+        keys = [k for k in self._targets if k[0] != "arkit"]
+        deltas = np.stack([self._targets[k] for k in keys])
+        default = np.array([defaults.get(n, 0.0) if c == "macro" else 0.0 for c, n in keys])
+        return ShapeSpace(tuple(n for _, n in keys), deltas, default)
 
     def identity_age(self, identity="default") -> float:
         """The ``age`` macro (0.5 = 25 years .. 1 = 90 years) of a named or given identity,

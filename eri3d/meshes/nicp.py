@@ -146,6 +146,7 @@ def nonrigid_icp(
     gamma: float = 1.0,
     eps: float = 1e-4,
     guard_flips: bool = True,
+    offsets=None,
 ) -> NicpResult:
     """Deform a source mesh onto ``target`` (see the module docstring).
 
@@ -175,6 +176,12 @@ def nonrigid_icp(
         each round) take no data term in this iteration and the solve is repeated (up to
         :data:`FLIP_ROUNDS` times): a pair that folds the surface is a wrong pair (a fold
         of the target the template has no room for).
+    offsets : (V, 3) float, optional
+        Per source vertex, where it lies relative to the surface it stands for (a
+        subdivision cage's vertex against its point on the limit surface, source units):
+        vertex ``i`` is paired with the closest target point of ``current_i - offsets_i``,
+        plus ``offsets_i``, so that a source whose surface already lies on the target
+        needs no motion.
     """
     v0 = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
@@ -182,6 +189,9 @@ def nonrigid_icp(
     act = np.ones(n, bool) if active is None else np.asarray(active, bool)
     if act.shape != (n,):
         raise InputError(f"active: shape {act.shape}; expected ({n},)")
+    off = np.zeros_like(v0) if offsets is None else np.asarray(offsets, np.float64)
+    if off.shape != v0.shape:
+        raise InputError(f"offsets: shape {off.shape}; expected {v0.shape}")
     centroid = v0.mean(axis=0)
     scale = float(np.linalg.norm(np.ptp(v0, axis=0))) or 1.0
     src = (v0 - centroid) / scale
@@ -207,8 +217,8 @@ def nonrigid_icp(
     for step in steps:
         last = np.inf
         for _ in range(int(step.iterations)):
-            hit = target.query.closest(current * scale + centroid)
-            nearest = (hit.point - centroid) / scale
+            hit = target.query.closest(current * scale + centroid - off)
+            nearest = (hit.point + off - centroid) / scale
             weight = act & (hit.distance / scale <= thr)
             if reject_border:
                 on_border = (target.border_edge[hit.face] & (hit.bary < BORDER_BARY)).any(axis=1)

@@ -25,13 +25,20 @@
    scale** (user units divided by the similarity's scale), so they mean the same whatever
    the file's units. Landmarks that fit no similarity are diagnosed
    (:func:`diagnose_landmarks`: mirrored, 1-based, or wrong order).
-3. **Surface fit** (:func:`fit_template`). The template's skin and mouth cavity at
+3. **Surface fit.** First the template's shape (:func:`shape_template`): the model's
+   identity targets and a global affine map fitted to the user's skin
+   (:mod:`eri3d.meshes.shape_fit`), kept when they hold it (:data:`SHAPE_TRUST_MM`: a
+   head made with the model's own targets, whose correspondence is then the model's
+   own). Then (:func:`fit_template`) the template's skin and mouth cavity at
    subdivision level 0 are deformed onto the user's *skin* (:mod:`eri3d.meshes.parts`:
    eyes, teeth, lashes and shells are not fitted) by non-rigid ICP
    (:func:`eri3d.meshes.nicp.nonrigid_icp`), the landmarks as soft constraints. Only the
    skin takes a data term; pairs farther than ``distance_threshold``, pairs whose normals
    disagree, and pairs on an open border of the user's surface (the rim of an open scan's
    eye or mouth hole) take none, so an open mesh does not drag the model into its holes.
+   Each base vertex is paired through its point on the subdivided surface (the cage's
+   offset from it, :meth:`Template.cage_offsets`), so a user mesh equal to the template
+   at ``subdivisions`` needs no motion.
    The model's eyes, teeth and tongue then follow the fitted skin rigidly
    (:func:`carry_template_parts`).
 4. **Dense map** (:func:`dense_map`). The fitted base mesh is Loop-subdivided to
@@ -58,7 +65,7 @@ the skin.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -71,6 +78,7 @@ from ..geometry.graph import components
 from ..geometry.mesh import TexturedMesh
 from .nicp import Step, Targets, nonrigid_icp
 from .parts import HeadParts, find_parts
+from .shape_fit import ShapeFit, fit_shape
 
 __all__ = [
     "Similarity",
@@ -89,6 +97,7 @@ __all__ = [
     "mesh_pieces",
     "Template",
     "template_for_fit",
+    "shape_template",
     "fit_template",
     "carry_template_parts",
     "fitted_surface",
@@ -386,7 +395,9 @@ class Template:
     ``fitted_vertices`` (K,) the base vertices the ICP deforms (skin and mouth cavity),
     ``fitted_faces`` their triangles (indices into ``fitted_vertices``), ``active`` (K,)
     those that take a data term (skin); ``level`` the subdivision level, ``identity`` the
-    template's name.
+    template's name; ``even`` (W0, W0) sparse: the base vertices' points on the level's
+    surface are ``even @ base`` (the rows of the level's Loop matrix that keep the base
+    vertices).
     """
 
     base: np.ndarray
@@ -397,6 +408,12 @@ class Template:
     active: np.ndarray
     level: int
     identity: str
+    even: object
+
+    def cage_offsets(self) -> np.ndarray:
+        """(W0, 3) every base vertex minus its point on the level's surface (model frame,
+        m): zero at level 0; a convex cage lies outside its Loop surface."""
+        return self.base - np.asarray(self.even @ self.base)
 
 
 FITTED_PARTS = ("skin", "mouth_cavity")
@@ -419,7 +436,8 @@ def template_for_fit(model: FaceModel, identity: str = "default", subdivisions: 
     remap = np.full(len(base), -1, np.int64)
     remap[idx] = np.arange(len(idx))
     sub = remap[faces[keep[faces].all(axis=1)]]
-    return Template(base, faces, part, idx, sub, np.ones(len(idx), bool), int(subdivisions), identity)
+    even = model.level(subdivisions).topology.position_matrix[: len(base)].tocsr()
+    return Template(base, faces, part, idx, sub, np.ones(len(idx), bool), int(subdivisions), identity, even)
 
 
 def fit_template(
@@ -446,10 +464,11 @@ def fit_template(
     from scipy.spatial import cKDTree
 
     src = template.base[template.fitted_vertices]
+    cage = template.cage_offsets()[template.fitted_vertices]
     if model_side is None:
         positions = {int(v): k for k, v in enumerate(template.fitted_vertices)}
         lmk = np.array([positions.get(int(v), -1) for v in model_vertices], np.int64)
-        offset = 0.0
+        offset = cage[np.maximum(lmk, 0)]
     else:
         lmk = cKDTree(src).query(model_side)[1]
         offset = src[lmk] - model_side
@@ -464,6 +483,7 @@ def fit_template(
         landmark_weights=weights[ok],
         steps=steps,
         distance_threshold=distance_threshold,
+        offsets=cage,
     )
     moved = template.base.copy()
     moved[template.fitted_vertices] = result.vertices
@@ -883,6 +903,7 @@ class Registration:
     template : str                    the identity fitted.
     landmarks : LandmarkPairs         the pairs used; ``landmark_weights`` (K,) their final weights.
     parts : HeadParts                 the user's mesh split into skin, rigid and follow parts.
+    shape : ShapeFit or None          the identity-space fit the ICP started from (:func:`shape_template`).
     """
 
     similarity: Similarity
@@ -895,6 +916,7 @@ class Registration:
     landmarks: LandmarkPairs | None = field(default=None, repr=False)
     landmark_weights: np.ndarray | None = field(default=None, repr=False)
     parts: HeadParts | None = field(default=None, repr=False)
+    shape: ShapeFit | None = field(default=None, repr=False)
 
     def to_model_frame(self, mesh: TexturedMesh) -> TexturedMesh:
         """A user-frame mesh moved into the model frame (positions by the inverse
@@ -923,6 +945,59 @@ def _skin_target(mesh: TexturedMesh, skin: np.ndarray, user: np.ndarray) -> Targ
     if not np.any(area > 1e-14):
         raise FitError("mesh: its skin has no triangle of non-zero area to fit the face model to")
     return Targets(positions, welded[area > 1e-14])
+
+
+SHAPE_TRUST_MM = 0.5
+"""The identity-space fit is kept only when it lies this close to the user's skin
+(point-to-plane RMS, model mm): a head the model's own targets make (a MakeHuman export,
+remeshed or not: 0.19 mm for erik). A head they do not hold (ICT FaceKit's people:
+1.2 mm) keeps the default template: there the fitted targets bend its parametrization
+without pinning the surface, and erik's smile from ICT person 1 to person 2 lost 0.5 dB
+(expression region), while the remeshed erik gained 5.7 dB."""
+
+
+def shape_template(
+    model: FaceModel,
+    template: Template,
+    target: Targets,
+    model_vertices: np.ndarray,
+    target_points: np.ndarray,
+    weights: np.ndarray,
+    *,
+    distance_threshold: float = 0.01,
+    model_side=None,
+) -> tuple[Template, ShapeFit | None]:
+    """Step 3, first half: ``template`` reshaped by the model's identity space and a
+    global affine map fitted to ``target`` (:func:`eri3d.meshes.shape_fit.fit_shape`), and
+    that fit; ``template`` and None when the fit lies farther than :data:`SHAPE_TRUST_MM`
+    from ``target``. The landmark pairs
+    are :func:`fit_template`'s; the model side is each base vertex's point on the level's
+    surface (with ``model_side``, the nearest skin vertex's, its target shifted by the same
+    offset)."""
+    from scipy.spatial import cKDTree
+
+    skin = np.flatnonzero(template.part == model.part_names.index("skin"))
+    surface = np.asarray(template.even @ template.base)
+    if model_side is None:
+        lmk, points = np.asarray(model_vertices, np.int64), np.asarray(target_points, np.float64)
+    else:
+        lmk = skin[cKDTree(surface[skin]).query(model_side)[1]]
+        points = target_points + surface[lmk] - model_side
+    fit = fit_shape(
+        template.base,
+        template.faces,
+        template.even,
+        skin,
+        model.shape_space(),
+        target,
+        lmk,
+        points,
+        weights,
+        distance_threshold=distance_threshold,
+    )
+    if fit.rms_mm > SHAPE_TRUST_MM:
+        return template, None
+    return replace(template, base=fit.base), fit
 
 
 def fitted_surface(model: FaceModel, template: Template, moved: np.ndarray) -> np.ndarray:
@@ -957,6 +1032,7 @@ def register_to_model(
     landmark_vertices=None,
     face_material=None,
     material_names=(),
+    shape: bool = True,
 ) -> Registration:
     """Fit the face model to a user's mesh (see the module docstring for the steps).
 
@@ -992,6 +1068,9 @@ def register_to_model(
         :meth:`eri3d.io.meshfiles.MeshData.file_positions`); default ``mesh.vertices``.
     face_material, material_names
         Per-triangle material of ``mesh`` and the names, to name parts in the residual.
+    shape : bool
+        Fit the model's identity space before the ICP (:func:`shape_template`); ``False``
+        starts the ICP from ``template`` itself.
 
     Returns
     -------
@@ -1013,10 +1092,22 @@ def register_to_model(
     model_side, lmk_base = fit.model_side, fit.model_vertices
     if parts is None:
         parts = find_parts(mesh.vertices, mesh.faces, landmarks=pairs.points)
-    tpl = template_for_fit(model, template, subdivisions)
+    start = template_for_fit(model, template, subdivisions)
     user = sim.invert(mesh.vertices)
     skin = parts.skin
     target = _skin_target(mesh, skin, user)
+    tpl, shape_fit = start, None
+    if shape:
+        tpl, shape_fit = shape_template(
+            model,
+            start,
+            target,
+            lmk_base,
+            sim.invert(pairs.points),
+            weights,
+            distance_threshold=distance_threshold,
+            model_side=model_side,
+        )
     moved = fit_template(
         tpl,
         target,
@@ -1029,6 +1120,8 @@ def register_to_model(
     )
     fitted = fitted_surface(model, tpl, moved)
     vmap = dense_map(model, fitted, user, parts, normals=sim.unrotate(mesh.normals))
+    # faces the ICP turned over; the model's own targets fold a few (kenji's: 0.7 % of the
+    # default's), so the identity fit's start is the reference, not the default identity
     flipped = _flipped_fraction(tpl.base[tpl.fitted_vertices], moved[tpl.fitted_vertices], tpl.fitted_faces)
     residual = fit_residual(
         model,
@@ -1038,13 +1131,15 @@ def register_to_model(
         user,
         landmark_rms_mm=landmark_rms,
         flipped=flipped,
-        deformation_rms_mm=deformation_rms_mm(tpl, moved),
+        deformation_rms_mm=deformation_rms_mm(start, moved),
         face_material=face_material,
         material_names=material_names,
         faces=mesh.faces,
     )
     faces = model.level(subdivisions).topology.faces
-    reg = Registration(sim, int(subdivisions), faces, fitted, vmap, residual, template, pairs, weights, parts)
+    reg = Registration(
+        sim, int(subdivisions), faces, fitted, vmap, residual, template, pairs, weights, parts, shape=shape_fit
+    )
     if check:
         check_fit(reg)
     return reg

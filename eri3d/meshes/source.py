@@ -57,7 +57,7 @@ from ..texture.bake import TextureRatio, bake_ratio, ratio_of
 from ..texture.mapping import apply_texture_ratio
 from ._sampling import sample_bilinear
 from .register import MAP_DISTANCE_MM, Registration, Similarity, fit_landmarks
-from .transfer import register_user_mesh, transfer_displacement
+from .transfer import DEFAULT_FRAMES, register_user_mesh, transfer_displacement
 from .unwrap import UserMesh, prepare_user_mesh
 
 __all__ = [
@@ -282,7 +282,7 @@ def map_source_expression(
     geometry: Geometry = "auto",
     texture_size: int = 1024,
     subdivisions: int = 2,
-    frames: str = "local",
+    frames: str = DEFAULT_FRAMES,
     part_overrides=None,
     model_landmarks=None,
     source_model_landmarks=None,

@@ -1,7 +1,8 @@
 """Carrying an expression and its ERI from the face model onto a user's mesh.
 
 Geometry (the paper's Step 2 lifted to 3D): deformation transfer of A -> A' onto B by
-displacements in local surface frames. A user vertex is mapped onto the model's surface
+displacements, unrotated by default (:data:`DEFAULT_FRAMES`) or in local surface frames
+(``frames="local"``, below). A user vertex is mapped onto the model's surface
 (a triangle and barycentrics: :class:`~eri3d.meshes.register.Registration`); there the
 smooth expression's displacement ``d = A' - A`` is interpolated and written in an
 orthonormal frame of A's surface, ``(t, n x t, n)``: ``n`` A's normal (averaged over about
@@ -63,6 +64,13 @@ __all__ = [
 ]
 
 Frames = Literal["local", "global"]
+DEFAULT_FRAMES: Frames = "global"
+"""How displacements are carried by default. Unrotated (``"global"``, ``d_B = s R d``) won
+on every pair whose truth we know, and by more than any other choice: the remeshed erik's
+smile onto diego 36.1 against 31.4 dB in local frames (expression region, the shape fit
+on), the kit's smile and frown from ICT person 1 to person 2 33.8 against 30.3 and 41.8
+against 40.2 dB (``scripts/studies/remeshed_source.md``). Local frames stay for heads
+shaped far from any the model or the kit holds, which we cannot score."""
 
 MAX_FRAME_ANGLE_DEG = 45.0
 """Largest angle between A's normal at a mapped point and B's normal for which the
@@ -213,7 +221,7 @@ def transfer_expression(
     source,
     expression,
     *,
-    frames: Frames = "local",
+    frames: Frames = DEFAULT_FRAMES,
 ) -> np.ndarray:
     """B' vertices: ``user``'s vertices (V, 3) (its frame and units) moved by built-in
     ``source``'s smooth ``expression`` (:func:`transfer_displacement`)."""
@@ -231,7 +239,7 @@ def transfer_displacement(
     neutral,
     displacement,
     *,
-    frames: Frames = "local",
+    frames: Frames = DEFAULT_FRAMES,
 ) -> np.ndarray:
     """B' vertices: ``user``'s vertices (V, 3) (its frame and units) moved by A's
     displacement as in the module docstring, part by part (:attr:`Registration.parts`;
@@ -444,7 +452,7 @@ def map_to_user_mesh(
     use: str = "shaded",
     texture_size: int = 1024,
     subdivisions: int = 2,
-    frames: Frames = "local",
+    frames: Frames = DEFAULT_FRAMES,
     registration: Registration | None = None,
     ratio: TextureRatio | None = None,
     **register_options,

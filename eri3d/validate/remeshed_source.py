@@ -32,7 +32,7 @@ from ..faces.regions import pixel_region, region_vertices
 from ..io.meshfiles import MeshData, read_mesh, write_obj
 from ..meshes.register import SurfaceMap
 from ..meshes.source import builtin_as_mesh, map_mesh_expression
-from ..meshes.transfer import builtin_registration
+from ..meshes.transfer import DEFAULT_FRAMES, builtin_registration
 from ..meshes.unwrap import prepare_user_mesh
 from ..render.scene import Scene
 from ..texture.builtin import map_builtin
@@ -75,7 +75,7 @@ def score_remeshed_source(
     renderer,
     *,
     texture_size: int,
-    frames: str = "local",
+    frames: str = DEFAULT_FRAMES,
     b_fit: str = "registered",
     a_fit: str = "registered",
     source_registration=None,

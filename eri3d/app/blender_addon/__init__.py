@@ -104,9 +104,10 @@ class ERI3D_Settings(bpy.types.PropertyGroup):
         name="Frames",
         description="How the expression's displacements are carried onto the head",
         items=[
-            ("local", "Local", "In surface frames (a head shaped unlike the model's)"),
-            ("global", "Global", "Unrotated"),
+            ("global", "Global", "Unrotated (the default: best on every head with a known truth)"),
+            ("local", "Local", "In surface frames (a head shaped far from the model's)"),
         ],
+        default="global",
     )
     use: EnumProperty(
         name="Texture Use",
