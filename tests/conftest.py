@@ -5,7 +5,15 @@ Markers: every test that uses the ``renderer`` fixture is marked ``gl`` automati
 (modules that render without it mark themselves); ``python -m pytest -m "not gl"`` runs
 the subset that needs no OpenGL."""
 
+import os
+
 import pytest
+
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    # pytest-xdist runs one worker per core: one BLAS / OpenMP / numba thread each, rather
+    # than every worker's pools spinning on all the cores (which cost 50 % more CPU time)
+    for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+        os.environ.setdefault(_var, "1")
 
 
 @pytest.fixture(scope="session")
@@ -21,16 +29,31 @@ def pytest_collection_modifyitems(items):
             item.add_marker(pytest.mark.gl)
 
 
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    """After each test of a module with ``FUZZ_COUNTS`` (tests/test_fuzz.py), its running
+    totals ride on the teardown report, which pytest-xdist carries from the worker."""
+    outcome = yield
+    counts = getattr(getattr(item, "module", None), "FUZZ_COUNTS", None)
+    if call.when == "teardown" and isinstance(counts, dict) and counts:
+        totals = {"counts": dict(counts), "valid": dict(item.module.FUZZ_VALID)}
+        outcome.get_result().user_properties.append(("fuzz", totals))
+
+
 def pytest_terminal_summary(terminalreporter):
     """Print how many examples each property-based target of tests/test_fuzz.py ran, and how
     many of them gave a valid result (the others: the project's InputError / exit status 2)."""
-    import sys
-
-    # isinstance, not hasattr: some modules (bpy.ops) answer every attribute name
-    module = next((m for m in list(sys.modules.values()) if isinstance(getattr(m, "FUZZ_COUNTS", None), dict)), None)
-    if module is None or not module.FUZZ_COUNTS:
+    totals = [
+        value
+        for reports in terminalreporter.stats.values()
+        for report in reports
+        for key, value in getattr(report, "user_properties", ())
+        if key == "fuzz"
+    ]
+    if not totals:
         return
-    counts, valid = module.FUZZ_COUNTS, module.FUZZ_VALID
+    last = max(totals, key=lambda t: sum(t["counts"].values()))  # the totals only grow
+    counts, valid = last["counts"], last["valid"]
     terminalreporter.section("fuzzing: examples tried per target")
     width = max(len(k) for k in counts)
     terminalreporter.write_line(f"{'target':<{width}}  {'examples':>8}  {'valid':>6}  {'refused':>7}")

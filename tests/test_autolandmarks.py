@@ -213,7 +213,7 @@ def test_map3d_auto_landmarks_write_a_file_that_reads_back_and_frames_are_record
     # again from that file, local frames: same fit, another displacement field
     again = tmp_path / "again"
     argv = ["map3d", "--target", str(mesh_path), "--landmarks", str(auto / "landmarks_auto.json"), *common]
-    result = CliRunner().invoke(app, [*argv, "--out", str(again)])
+    result = CliRunner().invoke(app, [*argv, "--frames", "local", "--out", str(again)])
     assert result.exit_code == 0, result.output
     doc2 = json.loads((again / "scores.json").read_text())
     assert doc["landmarks"]["model_side"] == doc2["landmarks"]["model_side"] == MODEL_SIDE_DETECTED

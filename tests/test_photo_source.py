@@ -184,6 +184,9 @@ def test_bad_photo_pairs_get_one_line_errors(tmp_path):
         ([str(good), str(good)], ["--source-rig", str(tmp_path)], "--source-rig: not with --source-photos"),
         ([str(good), str(good)], ["--geometry", "direct"], "--geometry: 'direct'"),
         ([str(good), str(good)], ["--source", "nobody"], "--source: 'nobody'"),
+        ([str(good), str(good)], ["--source", str(tmp_path / "A.obj")], "--source-landmarks: the mesh of A"),
+        ([str(good), str(good)], ["--source-landmarks", str(good)], "--source-landmarks: with --source-photos only"),
+        ([str(good), str(good)], ["--source", str(tmp_path / "A.obj"), "--source-landmarks", "auto"], "not yet"),
     ]
     for photos, extra, message in cases:
         result = _cli(["--source-photos", *photos, *extra, *out])
@@ -230,3 +233,76 @@ def test_map3d_source_photos_onto_a_mesh_file(model, shots, detections, tmp_path
     assert moved.n_file_vertices == read_mesh(tmp_path / "head.obj").n_file_vertices
     eri = np.load(out / "eri.npz")
     assert eri["valid"].sum() > 200
+
+
+STRANGER = {  # not a built-in identity: the built-in choice can only come near
+    "macros": {"gender": 0.2, "age": 0.7, "african": 0.6, "asian": 0.4, "caucasian": 0.0, "weight": 0.8},
+    "shape": {"nose-hump-incr": 0.7, "head-oval": 0.6, "chin-prominent-incr": 0.6, "mouth-scale-horiz-incr": 0.5},
+}
+
+
+def test_a_mesh_of_a_gives_the_photo_fit_as_shape_and_b_comes_closer(model, renderer, tmp_path):
+    """Photos of someone the built-in identities only approximate, and a mesh of that
+    person (an OBJ with its 68 landmark vertices, registered like any user's mesh): with
+    the mesh, the fit's neutral surface lies far closer to the person's true one in the
+    smile's region than the best built-in identity's (measured 0.14 against 1.85 mm RMS)
+    and the points reproject closer (1.73 against 2.08 px). B's expression-region PSNR
+    against its truth is no better (27.01 against 27.22 dB): B's motion comes from the
+    fitted weights either way, and at 256 px the photos' ERI is mostly misalignment noise
+    (scripts/studies/photo_pair_study.md); it must not fall by more than 0.3 dB. Through
+    the CLI (``--source A.obj --source-landmarks``) too."""
+    needs_extra()
+    from eri3d.core.metrics import masked_psnr
+    from eri3d.faces.regions import region_vertices
+    from eri3d.io.meshfiles import read_mesh, write_obj
+    from eri3d.meshes.photos import MESH_IDENTITY, detect_pair, map_photo_expression, neutral_from_mesh
+    from eri3d.meshes.register import similarity_from_points
+    from eri3d.validate.groundtruth import Person, Studio
+
+    scene = default_scene(SIZE)
+    studio = Studio(scene, model=model, renderer=renderer, subdivisions=LEVEL, texture_size=TEXTURE)
+    person = Person(STRANGER, tone="medium", seed=3)
+    shots = [studio.shoot(person, e).linear for e in ("neutral", "smile")]
+    detections = detect_pair(*shots)
+    truth_a = model.mesh(STRANGER, "neutral", subdivisions=LEVEL, wrinkles=False)
+    write_obj(tmp_path / "A.obj", truth_a)
+    marks = [int(i) for i in model.landmark_indices]
+    (tmp_path / "A_marks.json").write_text(json.dumps(marks))
+    neutral, reg = neutral_from_mesh(model, read_mesh(tmp_path / "A.obj"), marks, subdivisions=LEVEL)
+    kw = {"detections": detections, "texture_size": TEXTURE, "subdivisions": LEVEL}
+    runs = {
+        "built-in": map_photo_expression(model, *shots, "diego", scene, **kw),
+        "mesh of A": map_photo_expression(model, *shots, "diego", scene, neutral=neutral, **kw),
+    }
+    assert runs["mesh of A"].fit.identity == MESH_IDENTITY
+    inside = region_vertices(model, "smile", LEVEL)
+
+    def shape_mm(fitted):  # after the best similarity: the photo fit poses the shape itself
+        s = similarity_from_points(fitted, truth_a.vertices)
+        return 1000 * np.sqrt(np.mean(np.sum((s.apply(fitted) - truth_a.vertices)[inside] ** 2, axis=1)))
+
+    shape_mm = {k: shape_mm(r.fit.a.mesh.vertices) for k, r in runs.items()}
+    b = Person("diego", seed=1)
+    truth = studio.shoot(b, "smile", region_expression="smile")
+    shown = {k: scene.render(renderer, r.mesh, supersample=3) for k, r in runs.items()}
+    region = truth.region & truth.mask & shown["built-in"].mask & shown["mesh of A"].mask
+    psnr = {k: masked_psnr(s.display, truth.display, region) for k, s in shown.items()}
+    rms = {k: r.fit.a.rms_px for k, r in runs.items()}
+    print(
+        f"built-in choice {runs['built-in'].fit.identity}; A's neutral off by {shape_mm} mm RMS (smile region); "
+        f"points {rms} px; B's PSNR {psnr} dB; A's registration {reg.residual.rms_mm:.2f} mm"
+    )
+    assert shape_mm["mesh of A"] < 0.5 * shape_mm["built-in"]
+    assert rms["mesh of A"] <= rms["built-in"] + 0.2
+    assert psnr["mesh of A"] >= psnr["built-in"] - 0.3
+    pa, pp = tmp_path / "A.png", tmp_path / "A_prime.png"
+    write_png(pa, shots[0])
+    write_png(pp, shots[1])
+    result = _cli(
+        ["--source-photos", str(pa), str(pp), "--source", str(tmp_path / "A.obj"), "--source-landmarks",
+         str(tmp_path / "A_marks.json"), "--target", "diego", "--out", str(tmp_path / "out"), "--texture-size",
+         str(TEXTURE), "--size", "64", "--subdivisions", str(LEVEL)]
+    )  # fmt: skip
+    assert result.exit_code == 0, result.output
+    doc = json.loads((tmp_path / "out" / "scores.json").read_text())
+    assert doc["fit"]["identity"] == MESH_IDENTITY and doc["source_registration"]["rms_mm"] < 0.5

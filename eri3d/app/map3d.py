@@ -133,7 +133,7 @@ def map3d(
         show_default=False,
         help=f"Person A, whose expression is mapped: {', '.join(IDENTITIES)} (default erik), or a mesh file of "
         "A's neutral face (with --source-expression); with --source-photos, the built-in identity fitted to the "
-        "photos (default: the best one).",
+        "photos (default: the best one) or a mesh of A (with --source-landmarks) that gives the fit A's shape.",
     ),
     source_photos: tuple[Path, Path] = typer.Option(
         None,
@@ -161,8 +161,8 @@ def map3d(
     source_landmarks: str = typer.Option(
         None,
         "--source-landmarks",
-        help="For a mesh or rig source of another topology than the target: A's iBUG-68 landmarks (a file, as "
-        "--landmarks); default the target's when they share a topology.",
+        help="For a mesh or rig source of another topology than the target, or a mesh of A with --source-photos: "
+        "A's iBUG-68 landmarks (a file, as --landmarks); default the target's when they share a topology.",
     ),
     geometry: str = typer.Option(
         "auto",
@@ -224,7 +224,7 @@ def map3d(
         from ..meshes.parts import parse_part_overrides
         from .map3d_photos import check_photo_options, map_photo_source
 
-        identity, photo_geometry = check_photo_options(
+        identity, source_mesh, photo_geometry = check_photo_options(
             source=source,
             source_expression=source_expression,
             source_rig=source_rig,
@@ -240,6 +240,8 @@ def map3d(
         map_photo_source(
             photos=source_photos,
             source=identity,
+            source_mesh=source_mesh,
+            source_landmarks=source_landmarks,
             target=target,
             landmarks=landmarks,
             out=out,

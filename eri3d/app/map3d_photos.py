@@ -1,5 +1,6 @@
 """``eri3d map3d --source-photos A.png A_prime.png``: the expression of a photo pair of one
-person onto a built-in ``--target`` or a mesh with ``--landmarks``
+person (with ``--source A.obj --source-landmarks L``, a mesh of that person gives the fit
+A's shape) onto a built-in ``--target`` or a mesh with ``--landmarks``
 (:mod:`eri3d.meshes.photos`: the model fitted to the photos, both projected into its UV,
 their ratio carried to B).
 
@@ -24,6 +25,7 @@ from ..errors import InputError
 from ..faces.model import load_face_model
 from ..faces.presets import IDENTITIES
 from ..io.images import encode_png, read_image
+from ..io.meshfiles import MESH_FORMATS
 from ..io.outputs import OutputFolder
 from ..io.pointfiles import load_mesh_landmarks, load_model_side
 from ..render.renderer import shared_renderer
@@ -70,29 +72,35 @@ def read_photo_pair(paths) -> tuple[np.ndarray, np.ndarray]:
 
 def check_photo_options(
     *, source, source_expression, source_rig, weights, source_landmarks, geometry
-) -> tuple[str | None, str]:
-    """The fit's identity (None: the best built-in one) and the geometry, or a one-line
-    InputError for options that do not go with ``--source-photos``."""
+) -> tuple[str | None, Path | None, str]:
+    """The fit's identity (None: the best built-in one), a mesh of A (or None) and the
+    geometry, or a one-line InputError for options that do not go with ``--source-photos``."""
     for option, value in (
         ("--source-rig", source_rig),
         ("--source-expression", source_expression),
         ("--weights", weights),
-        ("--source-landmarks", source_landmarks),
     ):
         if value is not None:
             raise InputError(f"{option}: not with --source-photos (the photo pair is the source A, A')")
-    if source is not None and source not in IDENTITIES:
+    mesh = source is not None and Path(source).suffix.lower() in MESH_FORMATS
+    if source is not None and not mesh and source not in IDENTITIES:
         raise InputError(
             f"--source: {source!r} with --source-photos; expected a built-in identity to fit to the photos "
-            f"({', '.join(IDENTITIES)}), or none (the best one is chosen); a mesh of A is not supported yet"
+            f"({', '.join(IDENTITIES)}), a mesh file of A ({', '.join(MESH_FORMATS)}) or none (the best identity)"
         )
+    if mesh and source_landmarks is None:
+        raise InputError(f"--source-landmarks: the mesh of A ({source}) needs its landmarks to fit the face model")
+    if mesh and source_landmarks == AUTO:
+        raise InputError("--source-landmarks auto: not yet with a mesh --source; give a landmarks file")
+    if not mesh and source_landmarks is not None:
+        raise InputError("--source-landmarks: with --source-photos only for a mesh --source of A")
     geometry = "model" if geometry == "auto" else geometry
     if geometry not in PHOTO_GEOMETRIES:
         raise InputError(
             f"--geometry: {geometry!r} with --source-photos; expected 'model' (B gets the expression fitted from "
             "A', the default) or 'none' (B stays neutral)"
         )
-    return source, geometry
+    return (None, Path(source), geometry) if mesh else (source, None, geometry)
 
 
 def _photos_uv(res) -> np.ndarray:
@@ -123,6 +131,8 @@ def map_photo_source(
     photos,
     source: str | None,
     target: str,
+    source_mesh: Path | None = None,
+    source_landmarks: str | None = None,
     landmarks: str | None,
     out: Path,
     use: str,
@@ -152,7 +162,14 @@ def map_photo_source(
     if not builtin and not auto:
         marks = load_mesh_landmarks(Path(landmarks), mesh=data)
         side = load_model_side(Path(landmarks))
+    a_data = a_marks = None
+    if source_mesh is not None:
+        from ..io.meshfiles import read_mesh
+
+        a_data = read_mesh(source_mesh)
+        a_marks = load_mesh_landmarks(Path(source_landmarks), mesh=a_data)
     protect = photo_paths + ([Path(target)] if not builtin else []) + ([Path(landmarks)] if marks is not None else [])
+    protect += [source_mesh, Path(source_landmarks)] if source_mesh is not None else []
     folder = OutputFolder(out, last="scores.json", protect=[p for p in protect if p.is_file()])
     try:
         names = tuple(f"--source-photos {p}" for p in photo_paths)
@@ -164,10 +181,20 @@ def map_photo_source(
             if auto:
                 found, marks, side = auto_landmarks(folder, model, target_arg.mesh, Path(target))
             options = {"frames": frames, "part_overrides": part_overrides, "model_landmarks": side}
+        neutral = reg_a = None
+        if a_data is not None:
+            from ..meshes.photos import neutral_from_mesh
+
+            detail(f"fitting the face model to {source_mesh.name}, the mesh of A")
+            neutral, reg_a = neutral_from_mesh(
+                model, a_data, a_marks, subdivisions=subdivisions, texture_size=texture_size,
+                part_overrides=part_overrides,
+            )  # fmt: skip
         detail(f"fitting the face model to {photo_paths[0].name} and {photo_paths[1].name}")
         res = map_photo_expression(
             model, a, a_prime, target_arg, scene, landmarks=marks, geometry=geometry, use=use,
-            texture_size=texture_size, subdivisions=subdivisions, identity=source, names=names, **options,
+            texture_size=texture_size, subdivisions=subdivisions, identity=source, names=names, neutral=neutral,
+            **options,
         )  # fmt: skip
         fit = res.fit
         detail(
@@ -217,6 +244,12 @@ def map_photo_source(
             doc["uv_layout"] = res.user.layout_summary()
             if found is not None:
                 doc["landmarks"] = {"file": "landmarks_auto.json", "kept": int(found.kept.sum())}
+        if reg_a is not None:
+            doc["source_mesh"] = str(source_mesh)
+            doc["source_registration"] = asdict(reg_a.residual) | {
+                "scale": reg_a.similarity.scale,
+                "identity_fit_mm": reg_a.shape.rms_mm if reg_a.shape is not None else None,
+            }
         folder.write_text("scores.json", json.dumps(doc, indent=2, default=float) + "\n")
     except BaseException:
         folder.abort()

@@ -12,9 +12,11 @@ a perspective camera of ``yfov_deg`` (focal length ``H / (2 tan(yfov / 2))``, pr
 point at the image centre) posed by OpenCV's ``solvePnP`` on the points, started from the
 rotation of a 3D similarity onto MediaPipe's points with their depth (``x``, ``y`` pixels,
 ``z`` times the width: MediaPipe's relative depth); the identity whose points reproject
-best wins. A''s expression (``driver``): by default MediaPipe's 52 blendshape scores of A'
-referenced to A's (:func:`eri3d.faces.driver.weights_from_scores` with ``neutral``: the
-pair's own neutral, nothing learned), or the shipped calibration of the scores, or a
+best wins; or, given a mesh of A (``neutral``: the model registered to it,
+:func:`neutral_from_mesh`), A's own shape. A''s expression (``driver``): by default
+MediaPipe's 52 blendshape scores of A' referenced to A's
+(:func:`eri3d.faces.driver.weights_from_scores` with ``neutral``: the pair's own neutral,
+nothing learned), or the shipped calibration of the scores, or a
 bounded Gauss-Newton fit of the weights to Step 2's point motion; then A''s camera is
 re-posed on A's model points moved by that motion (the head may move between the photos).
 
@@ -69,6 +71,8 @@ __all__ = [
     "PhotoRatio",
     "model_photo_points",
     "fit_photo_pair",
+    "neutral_from_mesh",
+    "MESH_IDENTITY",
     "photo_ratio",
     "posed_camera",
     "PhotoMappingResult",
@@ -94,6 +98,8 @@ UNSEEN_BLENDSHAPES = ("eyeLook", "cheekPuff", "tongue")
 puffed cheek or the tongue move no detected point reliably."""
 FIT_ITERATIONS = 4
 """Pose / weights alternations of the expression fit."""
+MESH_IDENTITY = "A's mesh"
+""":attr:`PhotoPairFit.identity` when A's own mesh gave the shape (``neutral``)."""
 MAX_POINT_RMS = 0.04
 """A fit whose points reproject with an RMS above this fraction of the face's size (the
 points' bounding-box diagonal) is refused: the photo is not the face the points say."""
@@ -291,6 +297,7 @@ def fit_photo_pair(
     points: ModelPoints | None = None,
     names=("A", "A'"),
     driver: str = "neutral",
+    neutral: TexturedMesh | None = None,
 ) -> PhotoPairFit:
     """Fit the model to photos A and A' (module docstring).
 
@@ -299,6 +306,9 @@ def fit_photo_pair(
     detection_a, detection_a_prime : :class:`eri3d.io.detect.FaceDetection`
     size : (width, height) of both photos, pixels.
     identity : a built-in identity to use instead of choosing the best.
+    neutral : A's own shape on the model's topology at ``subdivisions`` (model frame,
+        metres: the model fitted to a mesh of A, :func:`neutral_from_mesh`), used instead
+        of a built-in identity; the fit's ``identity`` is then :data:`MESH_IDENTITY`.
     yfov_deg : the photos' vertical field of view, degrees.
     driver : {"neutral", "calibrated", "points"}
         A''s weights: MediaPipe's blendshape scores of A' referenced to A's
@@ -320,11 +330,16 @@ def fit_photo_pair(
     xy_a, xy_p = detection_a.mesh[sel, :2], detection_a_prime.mesh[sel, :2]
     depth_a = _depth_points(detection_a.mesh, width)[sel]
     face_size = float(np.linalg.norm(np.ptp(xy_a, axis=0)))
-    candidates = [identity] if identity is not None else ["default", *IDENTITIES]
+    if neutral is not None and identity is not None:
+        raise InputError("identity: not with neutral (A's own mesh is the identity)")
+    if neutral is not None:
+        shapes = {MESH_IDENTITY: neutral}
+    else:
+        candidates = [identity] if identity is not None else ["default", *IDENTITIES]
+        shapes = {i: model.mesh(i, "neutral", subdivisions=subdivisions, wrinkles=False) for i in candidates}
     rms, poses = {}, {}
-    for ident in candidates:
-        x = points.on(model.mesh(ident, "neutral", subdivisions=subdivisions, wrinkles=False))
-        r, t, e = _solve_pose(x, xy_a, depth_a, width, height, yfov_deg)
+    for ident, shape in shapes.items():
+        r, t, e = _solve_pose(points.on(shape), xy_a, depth_a, width, height, yfov_deg)
         rms[ident], poses[ident] = e, (r, t)
     best = min(rms, key=rms.get)
     if rms[best] > MAX_POINT_RMS * face_size:
@@ -332,7 +347,7 @@ def fit_photo_pair(
             f"{names[0]}: the face model's points reproject {rms[best]:.1f} px RMS from the detected ones "
             f"(face {face_size:.0f} px across; at most {MAX_POINT_RMS:.0%} accepted): not a face the model can fit"
         )
-    mesh_a = model.mesh(best, "neutral", subdivisions=subdivisions, wrinkles=False)
+    mesh_a = shapes[best]
     cam_a = posed_camera(*poses[best], width, height, yfov_deg)
     fit_a = PhotoFit(cam_a, {}, mesh_a, rms[best], detection_a.mesh[:, :2])
 
@@ -357,8 +372,37 @@ def fit_photo_pair(
     r, t, e = _solve_pose(x, target, None, width, height, yfov_deg, guess=pose)
     cam_p = posed_camera(r, t, width, height, yfov_deg)
     weights = {n: float(v) for n, v in zip(bnames, w) if v > 1e-3}
-    mesh_p = model.mesh(best, weights, subdivisions=subdivisions, wrinkles=False) if weights else mesh_a
+    mesh_p = _with_expression(model, mesh_a, weights, subdivisions) if weights else mesh_a
     return PhotoPairFit(fit_a, PhotoFit(cam_p, weights, mesh_p, e, detection_a_prime.mesh[:, :2]), best, rms, points)
+
+
+def _with_expression(model: FaceModel, neutral: TexturedMesh, weights: dict, subdivisions: int) -> TexturedMesh:
+    """``neutral`` (the model's topology) moved by the expression's smooth displacement:
+    the model's ARKit targets add the same offsets to every identity."""
+    from ..io.meshfiles import welded_normals
+
+    base = model.mesh("default", "neutral", subdivisions=subdivisions, wrinkles=False)
+    moved = model.mesh("default", weights, subdivisions=subdivisions, wrinkles=False)
+    v = neutral.vertices + (moved.vertices - base.vertices)
+    return TexturedMesh(v, neutral.faces, neutral.uv, welded_normals(v, neutral.faces))
+
+
+def neutral_from_mesh(model: FaceModel, mesh, landmarks, *, subdivisions: int = 2, texture_size: int = 256, **options):
+    """A's own shape for :func:`fit_photo_pair` from a mesh of A (any topology, units and
+    frame; :class:`~eri3d.io.meshfiles.MeshData` or a prepared
+    :class:`~eri3d.meshes.unwrap.UserMesh`) and its iBUG-68 ``landmarks``: the face model
+    registered to it (:func:`eri3d.meshes.transfer.register_user_mesh`, ``options`` passed
+    on), its fitted surface on the model's topology and UVs, model frame, metres. Returns
+    ``(mesh, registration)``."""
+    from ..io.meshfiles import welded_normals
+    from .transfer import register_user_mesh
+    from .unwrap import UserMesh, prepare_user_mesh
+
+    user = mesh if isinstance(mesh, UserMesh) else prepare_user_mesh(mesh, texture_size)
+    reg = register_user_mesh(model, user, landmarks, subdivisions=subdivisions, **options)
+    template = model.mesh("default", "neutral", subdivisions=subdivisions, wrinkles=False)
+    fitted = TexturedMesh(reg.fitted, template.faces, template.uv, welded_normals(reg.fitted, template.faces))
+    return fitted, reg
 
 
 def _fit_weights(basis, x0, target, pose, size, yfov_deg) -> np.ndarray:
@@ -576,6 +620,7 @@ def map_photo_expression(
     names=("A", "A'"),
     flow: bool = False,
     driver: str = "neutral",
+    neutral: TexturedMesh | None = None,
     **map_options,
 ) -> PhotoMappingResult:
     """Map the expression of photos A -> A' onto B (module docstring).
@@ -593,6 +638,8 @@ def map_photo_expression(
     geometry : {"none", "model"}, use : {"shaded", "appearance"}
     flow : align A' to A in UV by optical flow (:func:`align_in_uv`)
     driver : how A''s weights are found (:func:`fit_photo_pair`)
+    neutral : A's own shape from a mesh of A (:func:`neutral_from_mesh`) instead of a
+        built-in identity (:func:`fit_photo_pair`)
     map_options
         For a mesh B: passed to :func:`~eri3d.meshes.map_to_user_mesh` (frames,
         part_overrides, model_landmarks, ...).
@@ -614,7 +661,7 @@ def map_photo_expression(
     h, w = photo_a.shape[:2]
     fit = fit_photo_pair(
         model, det_a, det_p, (w, h), identity=identity, yfov_deg=yfov_deg, subdivisions=subdivisions, names=names,
-        driver=driver,
+        driver=driver, neutral=neutral,
     )  # fmt: skip
     uvmap = uv_rasterize(fit.a.mesh, texture_size)
     pr = photo_ratio(model, photo_a, photo_a_prime, fit, uvmap, geometry=geometry, scene=scene, flow=flow)
@@ -631,7 +678,7 @@ def map_photo_expression(
 
     res = map_to_user_mesh(
         model,
-        fit.identity,
+        "default" if fit.identity == MESH_IDENTITY else fit.identity,  # B's motion: the same offsets for any A
         expression,
         target,
         landmarks,

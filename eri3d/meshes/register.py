@@ -972,16 +972,19 @@ def shape_template(
     that fit; ``template`` and None when the fit lies farther than :data:`SHAPE_TRUST_MM`
     from ``target``. The landmark pairs
     are :func:`fit_template`'s; the model side is each base vertex's point on the level's
-    surface (with ``model_side``, the nearest skin vertex's, its target shifted by the same
-    offset)."""
+    surface (with ``model_side``, the nearest fitted vertex's, its target shifted by the
+    same offset)."""
     from scipy.spatial import cKDTree
 
     skin = np.flatnonzero(template.part == model.part_names.index("skin"))
     surface = np.asarray(template.even @ template.base)
-    if model_side is None:
-        lmk, points = np.asarray(model_vertices, np.int64), np.asarray(target_points, np.float64)
+    fitted = template.fitted_vertices
+    if model_side is None:  # as fit_template pairs them: the fitted base vertices among them
+        keep = np.isin(model_vertices, fitted)
+        lmk, points = np.asarray(model_vertices, np.int64)[keep], np.asarray(target_points, np.float64)[keep]
+        weights = np.asarray(weights)[keep]
     else:
-        lmk = skin[cKDTree(surface[skin]).query(model_side)[1]]
+        lmk = fitted[cKDTree(surface[fitted]).query(model_side)[1]]
         points = target_points + surface[lmk] - model_side
     fit = fit_shape(
         template.base,
@@ -998,6 +1001,17 @@ def shape_template(
     if fit.rms_mm > SHAPE_TRUST_MM:
         return template, None
     return replace(template, base=fit.base), fit
+
+
+def carry_points(before: Template, after: Template, points: np.ndarray) -> np.ndarray:
+    """Points on ``before``'s surface (K, 3) moved with the template to ``after`` (the same
+    topology, reshaped): each by its nearest fitted base vertex's motion, so that its
+    offset from that vertex (a detector's own, :func:`fit_template`) is kept."""
+    from scipy.spatial import cKDTree
+
+    fitted = before.fitted_vertices
+    near = fitted[cKDTree(before.base[fitted]).query(points)[1]]
+    return np.asarray(points, np.float64) + (after.base - before.base)[near]
 
 
 def fitted_surface(model: FaceModel, template: Template, moved: np.ndarray) -> np.ndarray:
@@ -1108,6 +1122,8 @@ def register_to_model(
             distance_threshold=distance_threshold,
             model_side=model_side,
         )
+        if shape_fit is not None and model_side is not None:
+            model_side = carry_points(start, tpl, model_side)
     moved = fit_template(
         tpl,
         target,

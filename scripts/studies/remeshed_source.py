@@ -6,8 +6,10 @@
         [--subdivisions 1] [--faces 20000] [--texture-size 256] [--size 256] [--json]
 
 Rows, front view, PSNR dB geometry only -> with the ERI: the built-in path; the files as
-``map3d`` runs them (B registered, local frames); B given its exact fit; global frames;
-and A given the remesh's true correspondence (the oracle that isolates A's registration).
+``map3d`` runs them (A and B registered, displacements unrotated: the defaults); the same
+in local frames; A registered without the identity fit (``shape=False``, the ICP from
+the default template, as before it); B given its exact fit; and A given the remesh's true
+correspondence (the oracle that isolates A's registration).
 """
 
 from __future__ import annotations
@@ -24,9 +26,10 @@ sys.path.insert(0, str(ROOT / "scripts" / "bench"))
 
 import benchlib
 
-VARIANTS = (  # label, frames, B's fit, A's fit
-    ("files as map3d runs them (B registered, local frames)", "local", "registered", "registered"),
-    ("files, B's exact fit, local frames", "local", "exact", "registered"),
+VARIANTS = (  # label, frames, B's fit, A's fit ("plain": registered without the identity fit)
+    ("files as map3d runs them (A and B registered, global frames)", "global", "registered", "registered"),
+    ("files, A and B registered, local frames", "local", "registered", "registered"),
+    ("files, A registered without the identity fit, global frames", "global", "registered", "plain"),
     ("files, B's exact fit, global frames", "global", "exact", "registered"),
     ("files, B's exact fit, global frames, A's true correspondence (oracle)", "global", "exact", "truth"),
 )
@@ -46,6 +49,9 @@ def main() -> None:
     if args.json:
         benchlib.json_mode("remeshed_source")
     from eri3d.faces.model import load_face_model
+    from eri3d.io.meshfiles import read_mesh
+    from eri3d.meshes.transfer import register_user_mesh
+    from eri3d.meshes.unwrap import prepare_user_mesh
     from eri3d.render.renderer import shared_renderer
     from eri3d.render.scene import default_scene
     from eri3d.validate.remeshed_source import export_remeshed_pair, score_remeshed_source
@@ -70,8 +76,11 @@ def main() -> None:
             "|---|---|---:|---:|---:|",
         ]
         reg_a, builtin_done = None, False
+        a_user = prepare_user_mesh(read_mesh(a), args.texture_size)
+        plain = register_user_mesh(model, a_user, head.landmarks, subdivisions=args.subdivisions, shape=False)
         for label, frames, b_fit, a_fit in VARIANTS:
             t = time.perf_counter()
+            given = plain if a_fit == "plain" else reg_a if a_fit == "registered" else None
             rows, result = score_remeshed_source(
                 model,
                 head,
@@ -83,8 +92,8 @@ def main() -> None:
                 texture_size=args.texture_size,
                 frames=frames,
                 b_fit=b_fit,
-                a_fit=a_fit,
-                source_registration=reg_a if a_fit == "registered" else None,
+                a_fit="truth" if a_fit == "truth" else "registered",
+                source_registration=given,
             )
             if a_fit == "registered":
                 reg_a = result.source_registration
@@ -100,11 +109,12 @@ def main() -> None:
                 benchlib.record(f"{name} {r['region']} psnr_eri", r["psnr_eri"], unit="dB")
             builtin_done = True
             print(f"{label}: {time.perf_counter() - t:.0f} s", file=sys.stderr)
-    fit = reg_a.residual
+    fit, before = reg_a.residual, plain.residual
     print(
         f"{args.source} -> {args.target}, {args.expression}; level {args.subdivisions}, A remeshed to "
         f"{len(head.data.faces)} triangles, texture {args.texture_size}, renders {args.size} px "
-        f"({time.perf_counter() - t0:.0f} s). A's registration: residual {fit.rms_mm:.2f} mm RMS, "
+        f"({time.perf_counter() - t0:.0f} s). A's registration: residual {fit.rms_mm:.2f} mm RMS "
+        f"({before.rms_mm:.2f} without the identity fit; its own fit {reg_a.shape.rms_mm:.2f} mm), "
         f"landmarks {fit.landmark_rms_mm:.2f} mm RMS, mapped {fit.mapped:.1%}.\n"
     )
     print("\n".join(lines))
