@@ -295,6 +295,12 @@ def test_a_mesh_of_a_gives_the_photo_fit_as_shape_and_b_comes_closer(model, rend
     assert shape_mm["mesh of A"] < 0.5 * shape_mm["built-in"]
     assert rms["mesh of A"] <= rms["built-in"] + 0.2
     assert psnr["mesh of A"] >= psnr["built-in"] - 0.3
+    import eri3d
+
+    api = eri3d.map_photo_pair(
+        *shots, "diego", scene=scene, model=model, source_mesh=tmp_path / "A.obj", source_landmarks=marks, **kw
+    )
+    assert api.fit.identity == MESH_IDENTITY and np.array_equal(api.eri.ratio, runs["mesh of A"].eri.ratio)
     pa, pp = tmp_path / "A.png", tmp_path / "A_prime.png"
     write_png(pa, shots[0])
     write_png(pp, shots[1])

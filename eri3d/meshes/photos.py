@@ -696,7 +696,7 @@ def map_photo_expression(
 
 def map_photo_pair(
     photo_a, photo_a_prime, target, *, landmarks=None, scene: Scene | None = None, model: FaceModel | None = None,
-    **options,
+    source_mesh=None, source_landmarks=None, **options,
 ) -> PhotoMappingResult:  # fmt: skip
     """The expression of two photos onto B in one call (the Python side of ``eri3d map3d
     --source-photos A.png A_prime.png --target B``).
@@ -704,8 +704,9 @@ def map_photo_pair(
     ``photo_a``, ``photo_a_prime``: paths or (H, W[, 3]) float32 linear arrays of one size;
     ``target``: a built-in identity, a mesh path or :class:`~eri3d.io.meshfiles.MeshData`
     (with ``landmarks``, as :func:`eri3d.meshes.map_to_user_mesh` takes them); ``scene``
-    defaults to :func:`eri3d.render.default_scene`; ``options`` go to
-    :func:`map_photo_expression`.
+    defaults to :func:`eri3d.render.default_scene`; ``source_mesh`` (a path or MeshData)
+    with ``source_landmarks``: a mesh of A, which gives the fit A's shape
+    (:func:`neutral_from_mesh`); ``options`` go to :func:`map_photo_expression`.
     """
     from ..faces.model import load_face_model
     from ..io.images import read_image
@@ -721,7 +722,13 @@ def map_photo_pair(
             raise InputError("landmarks: a mesh target needs its landmarks to register the face model")
     a, a_prime = as_photo(photo_a), as_photo(photo_a_prime)
     names = tuple(str(p) if not isinstance(p, np.ndarray) else n for p, n in ((photo_a, "A"), (photo_a_prime, "A'")))
+    model = model or load_face_model()
+    if source_mesh is not None:
+        if source_landmarks is None:
+            raise InputError("source_landmarks: a mesh of A needs its landmarks to register the face model")
+        data = source_mesh if hasattr(source_mesh, "vertices") else read_mesh(source_mesh)
+        level = options.get("subdivisions", 2)
+        options["neutral"] = neutral_from_mesh(model, data, source_landmarks, subdivisions=level)[0]
     return map_photo_expression(
-        model or load_face_model(), a, a_prime, target, scene or default_scene(), landmarks=landmarks, names=names,
-        **options,
+        model, a, a_prime, target, scene or default_scene(), landmarks=landmarks, names=names, **options,
     )  # fmt: skip
