@@ -997,6 +997,7 @@ def shape_template(
         points,
         weights,
         distance_threshold=distance_threshold,
+        give_up_mm=2 * SHAPE_TRUST_MM,
     )
     if fit.rms_mm > SHAPE_TRUST_MM:
         return template, None

@@ -33,11 +33,12 @@ from ..faces.model import ShapeSpace
 from ..io.meshfiles import welded_normals
 from .nicp import BORDER_BARY, Targets
 
-__all__ = ["ShapeFit", "fit_shape", "ITERATIONS", "POINT_WEIGHT", "RIDGE"]
+__all__ = ["ShapeFit", "fit_shape", "ITERATIONS", "POINT_WEIGHT", "RIDGE", "GIVE_UP_AFTER"]
 
-ITERATIONS = 8
-"""Closest-point / solve rounds (the point-to-plane RMS settles in 5-8 on the built-in
-identities and ICT FaceKit heads)."""
+ITERATIONS = 6
+"""Closest-point / solve rounds. The point-to-plane RMS settles by the fifth: erik's
+level-1 mesh 0.435, 0.205, 0.190, 0.187, 0.186, 0.185 mm (0.185 after 8), kenji's 0.388
+... 0.171 (0.170 after 8)."""
 POINT_WEIGHT = 0.3
 """Weight of the point-to-point term relative to the point-to-plane term."""
 RIDGE = 0.1
@@ -46,6 +47,11 @@ mean diagonal. Weaker ridges fit the built-in identities closer (a remeshed erik
 correspondence in the smile's region: 0.02 mm mean at 0.01, 0.11 mm at 0.1, 0.26 mm at
 0.3) but let opposite targets (``nose-hump-incr`` and ``-decr``) both run to 1 on heads
 the space does not hold (35 targets at a bound on an ICT FaceKit head at 0.01, 2 at 0.1)."""
+GIVE_UP_AFTER = 3
+"""Rounds after which a fit still far from the skin stops (``give_up_mm``): by the third
+round the RMS of a built-in identity is within 0.005 mm of its final value (erik 0.190
+against 0.185 mm), so one still above ``give_up_mm`` there will not be kept (ICT
+FaceKit's person_0001 and identity001: 1.20 and 1.14 mm, after 1.31 and 1.18)."""
 MIN_NORMAL_AGREEMENT = 0.5
 """Pairs whose unit normals' dot product is below this take no data term."""
 
@@ -58,7 +64,8 @@ class ShapeFit:
     ``weights`` (T,) every target's weight (:class:`~eri3d.faces.model.ShapeSpace` order);
     ``affine`` (3, 4) the global map ``x -> affine[:, :3] @ x + affine[:, 3]`` applied
     after the targets; ``rms_mm`` the final point-to-plane RMS over the paired skin (model
-    mm); ``paired`` the fraction of the template's skin that took a data term.
+    mm); ``paired`` the fraction of the template's skin that took a data term;
+    ``history`` the RMS after every round.
     """
 
     base: np.ndarray
@@ -66,6 +73,7 @@ class ShapeFit:
     affine: np.ndarray
     rms_mm: float
     paired: float
+    history: tuple[float, ...] = ()
 
     def named_weights(self, space: ShapeSpace, min_change: float = 0.05) -> dict[str, float]:
         """The targets whose weight moved from the default by at least ``min_change``."""
@@ -98,6 +106,7 @@ def fit_shape(
     distance_threshold: float = 0.01,
     iterations: int = ITERATIONS,
     ridge: float = RIDGE,
+    give_up_mm: float = np.inf,
 ) -> ShapeFit:
     """Fit the identity space and a global affine map to ``target`` (module docstring).
 
@@ -121,6 +130,9 @@ def fit_shape(
         Metres: farther pairs take no data term.
     iterations, ridge
         See :data:`ITERATIONS` and :data:`RIDGE`.
+    give_up_mm : float
+        Stop after :data:`GIVE_UP_AFTER` rounds when the point-to-plane RMS is still above
+        this (model mm): a fit that will not be kept need not finish.
     """
     base = np.asarray(base, np.float64)
     n_t = len(space.names)
@@ -134,8 +146,8 @@ def fit_shape(
     lmk = np.asarray(landmark_vertices, np.int64)
     lw = np.repeat(np.asarray(landmark_weights, np.float64), 3)
     lo, hi = -space.default, 1.0 - space.default
-    rms, paired = np.inf, 0.0
-    for _ in range(int(iterations)):
+    rms, paired, history = np.inf, 0.0, []
+    for round_ in range(int(iterations)):
         current = (surface + np.tensordot(weights, deltas, 1)) @ lin.T + shift
         hit = target.query.closest(current[skin])
         tn = np.einsum("mk,mkc->mc", hit.bary, target.vertex_normals[target.query.faces[hit.face]])
@@ -177,5 +189,8 @@ def fit_shape(
         fitted = (surface[idx] + np.tensordot(weights, deltas[:, idx], 1)) @ lin.T + shift
         rms = 1000.0 * float(np.sqrt(np.mean(np.einsum("kc,kc->k", fitted - point, normal) ** 2)))
         paired = len(idx) / len(skin)
+        history.append(rms)
+        if round_ + 1 >= GIVE_UP_AFTER and rms > give_up_mm:
+            break
     out = (base + np.tensordot(weights, space.deltas, 1)) @ lin.T + shift
-    return ShapeFit(out, space.default + weights, np.c_[lin, shift], rms, paired)
+    return ShapeFit(out, space.default + weights, np.c_[lin, shift], rms, paired, tuple(history))
