@@ -191,7 +191,7 @@ def map3d(
         None,
         "--frames",
         help="For a mesh --target: 'global' (default) carries the expression's displacements unrotated, "
-        "which scored 1.6-4.7 dB higher on every pair with a known truth (built-in and ICT FaceKit heads); "
+        "which scored 0.7-4.7 dB higher on every pair with a known truth (built-in and ICT FaceKit heads); "
         "'local' in surface frames, for a head shaped far from any of those.",
     ),
     out: Path = typer.Option(Path("eri3d-map3d"), "--out", "-o", help="Output folder (created if missing)."),

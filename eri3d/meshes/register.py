@@ -951,9 +951,10 @@ SHAPE_TRUST_MM = 0.5
 """The identity-space fit is kept only when it lies this close to the user's skin
 (point-to-plane RMS, model mm): a head the model's own targets make (a MakeHuman export,
 remeshed or not: 0.19 mm for erik). A head they do not hold (ICT FaceKit's people:
-1.2 mm) keeps the default template: there the fitted targets bend its parametrization
-without pinning the surface, and erik's smile from ICT person 1 to person 2 lost 0.5 dB
-(expression region), while the remeshed erik gained 5.7 dB."""
+1.1-1.2 mm) keeps the default template: kept there, the fitted targets bent its
+parametrization without pinning the surface, and the kit's smile from person 1 to person
+2 lost 0.5 dB in the expression region, where the remeshed erik's smile onto diego gained
+5.7 dB."""
 
 
 def shape_template(
@@ -970,10 +971,9 @@ def shape_template(
     """Step 3, first half: ``template`` reshaped by the model's identity space and a
     global affine map fitted to ``target`` (:func:`eri3d.meshes.shape_fit.fit_shape`), and
     that fit; ``template`` and None when the fit lies farther than :data:`SHAPE_TRUST_MM`
-    from ``target``. The landmark pairs
-    are :func:`fit_template`'s; the model side is each base vertex's point on the level's
-    surface (with ``model_side``, the nearest fitted vertex's, its target shifted by the
-    same offset)."""
+    from ``target``. The landmark pairs are :func:`fit_template`'s; the model side is each
+    base vertex's point on the level's surface (with ``model_side``, the nearest fitted
+    vertex's, its target shifted by the same offset)."""
     from scipy.spatial import cKDTree
 
     skin = np.flatnonzero(template.part == model.part_names.index("skin"))

@@ -66,11 +66,12 @@ __all__ = [
 Frames = Literal["local", "global"]
 DEFAULT_FRAMES: Frames = "global"
 """How displacements are carried by default. Unrotated (``"global"``, ``d_B = s R d``) won
-on every pair whose truth we know, and by more than any other choice: the remeshed erik's
-smile onto diego 36.1 against 31.4 dB in local frames (expression region, the shape fit
-on), the kit's smile and frown from ICT person 1 to person 2 33.8 against 30.3 and 41.8
-against 40.2 dB (``scripts/studies/remeshed_source.md``). Local frames stay for heads
-shaped far from any the model or the kit holds, which we cannot score."""
+on every pair whose truth we know: the remeshed erik's smile onto diego 36.15 against
+31.45 dB in local frames (``scripts/studies/remeshed_source.md``); ICT FaceKit's smile,
+frown, sad and raised brows over three pairs of its people 31.4 / 38.3 / 41.4 / 34.4
+against 28.8 / 37.6 / 37.0 / 33.5 dB (``scripts/studies/ict_groundtruth.md``; expression
+region, geometry only). Local frames stay for heads shaped far from any the model or the
+kit holds, which we cannot score."""
 
 MAX_FRAME_ANGLE_DEG = 45.0
 """Largest angle between A's normal at a mapped point and B's normal for which the

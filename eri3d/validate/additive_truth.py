@@ -44,6 +44,7 @@ from ..io.meshfiles import MeshData, welded_normals
 from ..io.rigs import arkit_name
 from ..meshes.register import Similarity, fit_landmarks
 from ..meshes.source import map_source_expression, pair_source
+from ..meshes.transfer import DEFAULT_FRAMES
 from ..meshes.unwrap import UserMesh, prepare_user_mesh
 from ..render.scene import Scene
 from .scoring import compare_to_truth
@@ -142,6 +143,7 @@ def score_additive_pair(
     subdivisions: int = 2,
     supersample: int = 1,
     registrations=None,
+    frames: str = DEFAULT_FRAMES,
 ) -> AdditiveScores:
     """Map A -> A + ``delta`` onto B and score it against B + ``delta`` (module docstring).
 
@@ -166,6 +168,8 @@ def score_additive_pair(
         As :func:`eri3d.meshes.source.map_source_expression`.
     registrations
         A's and B's model fits from an earlier call on this pair (``result.registrations``).
+    frames
+        How the face model carries A's motion (:data:`eri3d.meshes.transfer.DEFAULT_FRAMES`).
     """
     unknown = set(methods) - set(METHODS)
     if unknown:
@@ -207,6 +211,7 @@ def score_additive_pair(
             texture_size=texture_size,
             subdivisions=subdivisions,
             registrations=out.registrations if g == "model" else None,
+            frames=frames,
         )
         if g == "model":
             out.registrations = (res.source_registration, res.registration)

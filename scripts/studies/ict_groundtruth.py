@@ -2,7 +2,8 @@
 additive deltas, so every person's true expression is known.
 
     python scripts/studies/ict_groundtruth.py [--kit /work/shared/data/ict-facekit] [--pairs 1:2,3:4,5:6]
-        [--texture-size 256] [--size 320] [--subdivisions 1] [--figure assets/readme/ict_groundtruth.png]
+        [--texture-size 256] [--size 320] [--subdivisions 1] [--frames global|local]
+        [--figure assets/readme/ict_groundtruth.png]
         [--write scripts/studies/ict_groundtruth.md] [--rows rows.json | --from-rows a.json b.json ...] [--json]
 
 For each pair (A, B) of the kit's sampled people (``people/person_000N.obj``, seeds 1-6) and
@@ -83,6 +84,7 @@ def run(args) -> tuple[list[dict], dict]:
                 texture_size=args.texture_size,
                 subdivisions=args.subdivisions,
                 supersample=args.supersample,
+                frames=args.frames,
                 registrations=regs,
             )
             regs = s.registrations
@@ -175,6 +177,7 @@ def main() -> None:
     ap.add_argument("--size", type=int, default=320)
     ap.add_argument("--subdivisions", type=int, default=1)
     ap.add_argument("--supersample", type=int, default=1)
+    ap.add_argument("--frames", default="global", choices=("global", "local"), help="how A's motion is carried")
     ap.add_argument("--figure", type=Path, help="write one pair's renders here (PNG)")
     ap.add_argument("--write", type=Path, help="rewrite the ictgroundtruth block and headline in this markdown file")
     ap.add_argument("--rows", type=Path, help="also write every score row here (JSON)")
