@@ -67,7 +67,13 @@ def chromium():
         shutil.rmtree(profile, ignore_errors=True)
 
 
-def wait_for(driver, js: str, timeout: float = 90.0) -> None:
+WAIT_SECONDS = 360.0
+"""How long :func:`wait_for` polls by default. Chromium's software WebGL slows about ten
+times when the cores are busy (the animate preview's page: ready in 8 s on 2 idle cores,
+in 81 s beside two busy ones), as when the tests run in two processes."""
+
+
+def wait_for(driver, js: str, timeout: float = WAIT_SECONDS) -> None:
     """Poll ``js`` (a JavaScript ``return`` statement) until it is truthy."""
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout:
