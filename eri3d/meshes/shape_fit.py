@@ -160,7 +160,6 @@ def fit_shape(
         if len(idx) < n_t:
             break
         normal, point = tn[ok], hit.point[ok]
-
         j = _jacobian(lin, deltas[:, idx], current[idx])
         residual = point - current[idx]
         plane = np.einsum("kpc,kc->kp", j, normal)
@@ -175,7 +174,11 @@ def fit_shape(
         damping = ridge**2 * np.trace(lhs[:n_t, :n_t]) / n_t
         lhs[:n_t, :n_t] += damping * np.eye(n_t)
         rhs[:n_t] -= damping * weights
-        factor = np.linalg.cholesky(lhs + 1e-12 * np.trace(lhs) / len(lhs) * np.eye(len(lhs)))
+        try:
+            factor = np.linalg.cholesky(lhs + 1e-12 * np.trace(lhs) / len(lhs) * np.eye(len(lhs)))
+        except np.linalg.LinAlgError:  # a skin the affine map cannot be pinned on (flat): not kept
+            rms = np.inf
+            break
         free = np.full(12, np.inf)
         step = lsq_linear(
             factor.T,
