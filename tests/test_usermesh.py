@@ -302,6 +302,8 @@ def test_map3d_takes_a_mesh_target_with_landmarks(tmp_path, model):
     assert result.exit_code == 0, result.output
     doc = json.loads((out / "scores.json").read_text())
     assert doc["registration"]["rms_mm"] < MAX_RMS_MM and abs(doc["registration"]["scale"] - 1000) < 100
+    fit = doc["registration"]["identity_fit"]  # diego is made of the model's targets: found in its space
+    assert fit["rms_mm"] < 0.5 and fit["targets"].get("head-round", 0) > 0.3, fit
     assert read_mesh(out / "B_prime.glb").texture.shape == (128, 128, 3)
     missing = CliRunner().invoke(
         __import__("eri3d.app.cli", fromlist=["app"]).app,

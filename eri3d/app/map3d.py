@@ -490,6 +490,9 @@ def _map_user_mesh(
                 **asdict(reg.residual),
                 "scale": reg.similarity.scale,
                 "template": reg.template,
+                "identity_fit": None
+                if reg.shape is None
+                else {"rms_mm": reg.shape.rms_mm, "targets": reg.shape.named_weights(model.shape_space())},
                 "landmark_weights": dict(zip(reg.landmarks.names, np.round(reg.landmark_weights, 3).tolist())),
             },
             "parts": reg.parts.summary(),
