@@ -164,9 +164,7 @@ def map_photo_source(
         side = load_model_side(Path(landmarks))
     a_data = a_marks = None
     if source_mesh is not None:
-        from ..io.meshfiles import read_mesh
-
-        a_data = read_mesh(source_mesh)
+        a_data = read_target(source_mesh)
         a_marks = load_mesh_landmarks(Path(source_landmarks), mesh=a_data)
     protect = photo_paths + ([Path(target)] if not builtin else []) + ([Path(landmarks)] if marks is not None else [])
     protect += [source_mesh, Path(source_landmarks)] if source_mesh is not None else []

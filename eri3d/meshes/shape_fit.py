@@ -27,7 +27,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import lsq_linear
 
 from ..faces.model import ShapeSpace
 from ..io.meshfiles import welded_normals
@@ -134,6 +133,8 @@ def fit_shape(
         Stop after :data:`GIVE_UP_AFTER` rounds when the point-to-plane RMS is still above
         this (model mm): a fit that will not be kept need not finish.
     """
+    from scipy.optimize import lsq_linear  # here, not at import: the CLI's start-up need not load it
+
     base = np.asarray(base, np.float64)
     n_t = len(space.names)
     shape = space.deltas.shape[1:]
