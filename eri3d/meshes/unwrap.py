@@ -9,8 +9,9 @@ set uses, and whose UVs are not usable -- none, straddling tiles, overlapping, f
 rasterising the UV triangles with the package's one rasteriser,
 :func:`eri3d.core.raster.coverage_count`); keeps the file's UVs wherever they are usable,
 each tile of each set mapped exactly onto its own block of one square working atlas; and
-gives the other materials a fresh atlas with xatlas (on their triangles welded by
-position, so xatlas chooses its own seams) in a block of their own. Then it re-bakes the
+gives the other materials a fresh atlas (:func:`eri3d.meshes.atlas.fresh_atlas`: xatlas,
+through a simplified proxy on large meshes; on their triangles welded by position, so it
+chooses its own seams) in a block of their own. Then it re-bakes the
 mesh's colour into the atlas with the UV rasteriser: for each texel its triangle and
 barycentrics are those of the same surface point in the file's triangle (the triangle
 order is the file's; xatlas keeps it, which is checked), so its colour is the texel of the
@@ -33,15 +34,15 @@ from typing import Literal
 
 import numpy as np
 
-from ..core.raster import coverage_count
 from ..core.rows import unique_rows
 from ..errors import InputError
 from ..geometry.mesh import TexturedMesh
 from ..io.meshfiles import ANY_TILE, MeshData, TextureSet, welded_normals
 from ..texture.gutters import fill_gutters
-from ..texture.rasterize import MAX_SIZE, UVMap, uv_rasterize, uv_to_texel
+from ..texture.rasterize import MAX_SIZE, UVMap, uv_rasterize
 from ..texture.udim import OVERLAP_TOLERANCE, TileLayout, plan_tiles
 from ._sampling import sample_bilinear
+from .atlas import fresh_atlas, uv_overlap, xatlas_atlas
 
 __all__ = [
     "UserMesh",
@@ -57,15 +58,6 @@ __all__ = [
 Unwrap = Literal["auto", "always", "never"]
 
 
-def uv_overlap(uv, faces, size: int) -> float:
-    """Fraction (0..1) of the texels covered by the UV triangles that two or more of them
-    contain, in a ``size`` x ``size`` raster (0 for a layout without overlaps)."""
-    xy = uv_to_texel(uv, int(size))
-    counts = coverage_count(np.asarray(xy)[np.asarray(faces)], (size, size))
-    covered = int(np.count_nonzero(counts))
-    return 0.0 if covered == 0 else float(np.count_nonzero(counts >= 2)) / covered
-
-
 def layout_problem(uv, faces, size: int) -> str | None:
     """Why a UV layout (one texture) cannot carry a texture-space ERI, or None: no UVs,
     triangles straddling unit tiles, UVs outside the UDIM tiles (u < 0 or u >= 10, v < 0),
@@ -76,42 +68,6 @@ def layout_problem(uv, faces, size: int) -> str | None:
     f = np.asarray(faces)
     plan = plan_tiles(uv, f, np.zeros(len(f), np.int64), [-1], int(size))
     return plan.problems.get(0)
-
-
-def xatlas_atlas(vertices, faces, size: int, *, padding: int | None = None):
-    """A fresh UV atlas from xatlas for a ``size`` x ``size`` texture.
-
-    Parameters
-    ----------
-    vertices : (V, 3) float, faces : (F, 3) int
-        The mesh (welded or not; xatlas cuts seams where it chooses).
-    padding : int, optional
-        Texels between charts (default ``max(2, size // 256)``).
-
-    Returns
-    -------
-    vertex_of : (V', 3) int64   the input vertex each output vertex copies.
-    faces : (F, 3) int64        the same triangles in the same order, on output vertices.
-    uv : (V', 2) float64        in [0, 1], u right, v up.
-    """
-    import xatlas
-
-    v = np.ascontiguousarray(vertices, dtype=np.float32)
-    f = np.ascontiguousarray(faces, dtype=np.uint32)
-    atlas = xatlas.Atlas()
-    atlas.add_mesh(v, f)
-    pack = xatlas.PackOptions()
-    pack.resolution = int(size)
-    pack.padding = int(max(2, size // 256) if padding is None else padding)
-    atlas.generate(xatlas.ChartOptions(), pack)
-    vertex_of, new_faces, uv = atlas[0]
-    vertex_of, new_faces = vertex_of.astype(np.int64), new_faces.astype(np.int64)
-    if new_faces.shape != f.shape or not np.array_equal(vertex_of[new_faces], f.astype(np.int64)):
-        raise InputError(
-            f"mesh: xatlas changed the triangles ({len(f)} in, {len(new_faces)} out); "
-            "remove degenerate and duplicate faces first"
-        )
-    return vertex_of, new_faces, uv.astype(np.float64)
 
 
 @dataclass(frozen=True, eq=False)
@@ -354,7 +310,7 @@ def prepare_user_mesh(data: MeshData, texture_size: int = 1024, *, unwrap: Unwra
         redo = np.array([layout.groups[b.set].unwrapped for b in layout.blocks])[layout.face_block]
         sub = np.flatnonzero(redo)
         welded_ids, welded = np.unique(position_id[data.faces[sub]], return_inverse=True)
-        vertex_of, new_faces, new_uv = xatlas_atlas(positions[welded_ids], welded.reshape(-1, 3), size)
+        vertex_of, new_faces, new_uv = fresh_atlas(positions[welded_ids], welded.reshape(-1, 3), size)
         corner_uv[sub] = new_uv[new_faces]
         key[sub] = len(data.vertices) * n_blocks + new_faces
     _, first, inverse = np.unique(key.reshape(-1), return_index=True, return_inverse=True)
