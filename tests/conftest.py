@@ -6,8 +6,20 @@ Markers: every test that uses the ``renderer`` fixture is marked ``gl`` automati
 the subset that needs no OpenGL."""
 
 import os
+import sys
+import tempfile
 
 import pytest
+
+if os.environ.pop("PYTHONDONTWRITEBYTECODE", None) or sys.dont_write_bytecode:
+    # Machines that forbid bytecode caching (PYTHONDONTWRITEBYTECODE) make every interpreter
+    # the tests start compile eri3d's sources again: test_every_module_imports_first spent
+    # 60 of its 64 s in compile(). Bytecode goes to a cache outside the checkout instead,
+    # for this process and the interpreters it starts.
+    _prefix = os.environ.setdefault(
+        "PYTHONPYCACHEPREFIX", os.path.join(tempfile.gettempdir(), f"eri3d-tests-pycache-{os.getuid()}")
+    )
+    sys.dont_write_bytecode, sys.pycache_prefix = False, _prefix
 
 if os.environ.get("PYTEST_XDIST_WORKER"):
     # pytest-xdist runs one worker per core: one BLAS / OpenMP / numba thread each, rather

@@ -365,9 +365,9 @@ def map3d(
 def _write_fit_diagnostics(folder: OutputFolder, user, reg) -> None:
     """Stage ``landmarks.png`` (the mesh with the landmarks used) and ``fit_residual.png``
     (distance to the fitted model and the parts, :mod:`eri3d.meshes.diagnostics`)."""
-    from ..meshes.diagnostics import landmarks_picture, residual_picture
+    from ..meshes.diagnostics import DIAGNOSTIC_SIZE, landmarks_picture, residual_picture
 
-    renderer = shared_renderer(768, 768)
+    renderer = shared_renderer(DIAGNOSTIC_SIZE, DIAGNOSTIC_SIZE)
     folder.write_png("landmarks.png", landmarks_picture(renderer, user.mesh, reg.landmarks.points), linear=False)
     folder.write_png("fit_residual.png", residual_picture(renderer, user.mesh, reg), linear=False)
 

@@ -19,11 +19,14 @@ from ..render.scene import DEFAULT_AMBIENT, DEFAULT_LIGHTS, Scene, framing_camer
 from .parts import HeadParts
 from .register import MAX_P95_MM, Registration
 
-__all__ = ["landmarks_picture", "residual_picture"]
+__all__ = ["landmarks_picture", "residual_picture", "DIAGNOSTIC_SIZE"]
 
 PART_COLOURS = {"skin": (0.85, 0.72, 0.62), "rigid": (0.30, 0.55, 0.95), "follow": (0.95, 0.75, 0.15)}
 """Display (sRGB) colours of the parts' roles; unmapped skin is drawn grey."""
 UNMAPPED = (0.55, 0.55, 0.55)
+DIAGNOSTIC_SIZE = 512
+"""Pixels per side of each diagnostic render (3x supersampled). 768 px took the three
+renders of an ICT head 2.9 s; 512 px draws 4/9 of those pixels."""
 
 
 def _lookup_mesh(vertices, faces, u, table_srgb: np.ndarray) -> TexturedMesh:
@@ -41,7 +44,7 @@ def _render(renderer, mesh: TexturedMesh, size: int, *, lit: bool) -> np.ndarray
     return scene.render(renderer, mesh, supersample=3).display
 
 
-def landmarks_picture(renderer, mesh: TexturedMesh, points, size: int = 768) -> np.ndarray:
+def landmarks_picture(renderer, mesh: TexturedMesh, points, size: int = DIAGNOSTIC_SIZE) -> np.ndarray:
     """The mesh lit from the front (its own frame, +Z side) with ``points`` (K, 3, the
     mesh's units) drawn as green discs with a dark rim; display-encoded (S, S, 3) float32."""
     from skimage.draw import disk
@@ -58,7 +61,7 @@ def landmarks_picture(renderer, mesh: TexturedMesh, points, size: int = 768) -> 
     return image
 
 
-def residual_picture(renderer, mesh: TexturedMesh, reg: Registration, size: int = 768) -> np.ndarray:
+def residual_picture(renderer, mesh: TexturedMesh, reg: Registration, size: int = DIAGNOSTIC_SIZE) -> np.ndarray:
     """Two front renders side by side, titled, with a colour bar: the distance of every
     vertex to the fitted model (0 .. :data:`MAX_P95_MM` mm, magma; unmapped grey), and the
     parts by role (skin, rigid, follow; unmapped skin grey). Display-encoded float32 RGB."""
