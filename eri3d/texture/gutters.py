@@ -87,8 +87,8 @@ def _fill_regions(tex: np.ndarray, cov: np.ndarray, regions: np.ndarray) -> np.n
         if not src.any() or src.sum() == inside.sum():
             continue
         idx = ndimage.distance_transform_edt(~src, return_distances=False, return_indices=True)
-        part = tex[box][idx[0], idx[1]]
-        out[box][inside] = part[inside]
+        gutter = inside & ~src  # only these change: gather nothing else
+        out[box][gutter] = tex[box][idx[0][gutter], idx[1][gutter]]
     return out
 
 
