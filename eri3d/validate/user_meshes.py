@@ -4,7 +4,7 @@
 surface at a subdivision level is split (trimesh's midpoint subdivision) and decimated
 (quadric edge collapse, ``fast-simplification``) to about ``faces`` triangles, then one
 step of tangential relaxation and a small seeded tangent shake move every vertex off
-the model's vertices (to within the decimation's error of the surface); xatlas gives it
+the model's vertices (to within the decimation's error of the surface); a fresh atlas gives it
 a UV layout, and its albedo texture is the identity's skin albedo resampled into that
 layout through the known (ground-truth) correspondence: every vertex's closest point on
 the identity's surface, on the model piece its piece of the mesh lies on.
@@ -120,7 +120,7 @@ def remeshed_head(
         face_part=face_parts(model, s),
         point_group=mesh_pieces(pf, len(pv)),
     )
-    # xatlas layout, then the albedo resampled through the true correspondence
+    # a fresh atlas (eri3d.meshes.atlas.fresh_atlas), then the albedo resampled through the true correspondence
     user = prepare_user_mesh(MeshData(pv, pf), texture_size, unwrap="always")
     k = user.source_vertex
     vmap = SurfaceMap(truth.face[k], truth.bary[k], truth.distance_mm[k])

@@ -7,7 +7,8 @@ own with xatlas UVs (:func:`eri3d.validate.user_meshes.remeshed_head`), fit the 
 from B's 68 landmark points, map A's expression onto B through the registration
 (:func:`eri3d.meshes.map_to_user_mesh`, use "shaded", local and global frames) and score
 renders against B's true expression; the built-in mapping (B's own expression geometry,
-shared UVs) is the reference. Also the xatlas re-bake error. Prints markdown tables;
+shared UVs) is the reference. Also the re-bake error of a fresh atlas
+(:func:`eri3d.meshes.atlas.fresh_atlas`). Prints markdown tables;
 ``--json``: the tables on stderr and, as JSON on stdout for ``scripts/bench/bench_all.py``, the
 registration residuals (RMS, p95, mm) and the expression region's PSNR (dB) as plain
 measurements (no goals). ``--repeats`` is accepted for bench_all and ignored: nothing
@@ -158,14 +159,14 @@ def rebake(model, scene, renderer, s, tex):
     head = model.mesh("diego", "neutral", subdivisions=s, albedo=albedo)
     folded = head.uv.copy()
     folded[:, 0] = 0.5 + np.abs(folded[:, 0] - 0.5)
-    print(f"\n| xatlas re-bake, diego level {s}, {tex} px texture | PSNR vs the original's render (dB) |")
+    print(f"\n| fresh-atlas re-bake, diego level {s}, {tex} px texture | PSNR vs the original's render (dB) |")
     print("|---|---:|")
     user = prepare_user_mesh(MeshData(head.vertices, head.faces, uv=folded, texture=albedo), tex)
     ref = scene.render(renderer, TexturedMesh(head.vertices, head.faces, folded, head.normals, albedo))
     new = scene.render(renderer, user.mesh)
     psnr = masked_psnr(new.display, ref.display, ref.mask & new.mask)
     print(f"| texture through mirrored UVs ({user.unwrapped}) | {psnr:.2f} |")
-    record(f"xatlas re-bake, level {s}, {tex} px: texture through mirrored UVs, PSNR", psnr, unit="dB")
+    record(f"fresh-atlas re-bake, level {s}, {tex} px: texture through mirrored UVs, PSNR", psnr, unit="dB")
     from eri3d.core.color import linear_to_srgb
     from eri3d.meshes._sampling import sample_bilinear
 
@@ -178,7 +179,7 @@ def rebake(model, scene, renderer, s, tex):
     mask = shading.mask & new.mask
     psnr = masked_psnr(new.display, linear_to_srgb(np.clip(reference, 0, 1)), mask)
     print(f"| vertex colours, no UVs ({user.unwrapped}) | {psnr:.2f} |")
-    record(f"xatlas re-bake, level {s}, {tex} px: vertex colours, no UVs, PSNR", psnr, unit="dB")
+    record(f"fresh-atlas re-bake, level {s}, {tex} px: vertex colours, no UVs, PSNR", psnr, unit="dB")
 
 
 if __name__ == "__main__":
