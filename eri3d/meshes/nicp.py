@@ -175,7 +175,10 @@ def nonrigid_icp(
         the source's), the vertices of that triangle and their neighbours (one more ring
         each round) take no data term in this iteration and the solve is repeated (up to
         :data:`FLIP_ROUNDS` times): a pair that folds the surface is a wrong pair (a fold
-        of the target the template has no room for).
+        of the target the template has no room for). A round that turns no fewer
+        triangles than the one before ends the repeats with the one before's solution:
+        those pairs were not the cause (on ICT heads, 3 of every 4 solves were such
+        rounds).
     offsets : (V, 3) float, optional
         Per source vertex, where it lies relative to the surface it stands for (a
         subdivision cage's vertex against its point on the limit surface, source units):
@@ -230,12 +233,19 @@ def nonrigid_icp(
                 sn = welded_normals(current, f)
                 weight *= np.clip(np.einsum("ij,ij->i", sn, tn), 0.0, 1.0) ** step.normal_weight
             frozen = np.zeros(n, bool)
+            before = None  # the last round's solution, its weights and how many triangles it turned
             for round_ in range(FLIP_ROUNDS):
                 x = _solve(step, stiff_normal, d_all, weight, nearest, dl_normal, dl_rhs)
                 current = d_all @ x
                 turned = _turned_over(face_n0, current, f)
                 if not guard_flips or not turned.any():
                     break
+                if before is not None and turned.sum() >= before[2]:
+                    # letting those pairs go turned no fewer triangles: they were not what
+                    # folds the surface, so the last round's solution and weights stand
+                    current, weight = before[0], before[1]
+                    break
+                before = (current, weight.copy(), int(turned.sum()))
                 # the pairs that fold the surface let go: the triangle's corners and, round
                 # by round, one more ring of neighbours; stiffness alone holds those vertices
                 grow = np.zeros(n, bool)
