@@ -204,8 +204,9 @@ def rebake_colour(data: MeshData, uvmap: UVMap, layout: TileLayout) -> tuple[np.
     plain = kd is None or np.all(kd == 1.0)
     if not images and data.vertex_colors is None and plain:
         return out, False
-    b = uvmap.bary[cov]
-    corners = data.faces[f]  # (M, 3) the file's vertices of each texel's triangle
+    if images or data.vertex_colors is not None:  # per-texel surface points (not for material colours alone)
+        b = uvmap.bary[cov]
+        corners = data.faces[f]  # (M, 3) the file's vertices of each texel's triangle
     values = np.ones((len(f), 3), np.float32)
     which = face_image[f]
     if not plain:  # a material's own colour where nothing else colours it
