@@ -62,7 +62,7 @@ def bench_apply(repeats: int, rounds: int = 3) -> list[tuple]:
 
 
 BAKE = """
-import json, os, resource, sys, time
+import json, os, sys, time
 sys.path.insert(0, {root!r})
 import numpy as np
 from eri3d.faces import load_face_model
@@ -72,12 +72,15 @@ from eri3d.texture.bake import ratio_of
 m = load_face_model(); sc = default_scene(512)
 a, ap = m.mesh("erik", "neutral"), m.mesh("erik", "smile")
 uv_rasterize(a, 64); bake_ratio(a, ap, sc.lights, 64, ambient=sc.ambient)  # compile
-before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+def status(key):  # kB, from /proc/self/status
+    return next(int(x.split()[1]) for x in open("/proc/self/status") if x.startswith(key + ":"))
+open("/proc/self/clear_refs", "w").write("5")  # Linux: the peak (VmHWM) restarts at the current RSS
+before = status("VmRSS")
 load = os.getloadavg()[0]
 c = time.process_time(); t = time.perf_counter(); uvm = uv_rasterize(a, {n}); t_raster = time.perf_counter() - t
 eri = bake_ratio(a, ap, sc.lights, uvm, ambient=sc.ambient)
 t_total = time.perf_counter() - t; cpu = time.process_time() - c
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+peak = status("VmHWM")
 out = dict(raster=t_raster, bake=t_total - t_raster, cpu=cpu, peak_mb=(peak - before) / 1024, load=load)
 if {reference}:  # the array path the kernels replaced: (N, N, 3) positions, normals, irradiance
     def old(mesh):
