@@ -104,6 +104,7 @@ def test_a_chart_that_is_a_ring_is_cut_into_disks_and_flattened():
     assert (signed > 0).all()
     np.testing.assert_allclose(np.abs(signed).sum(), _areas(v, f).sum(), rtol=1e-9)  # scaled to 3D area
     _check_layout(v, f, atlas.pack_charts(vertex_of, cf, uv, 512), 512)
+    _check_layout(v, f, proxy_atlas(v, f, 512), 512)  # fewer triangles than a proxy: its own proxy
 
 
 def test_fresh_atlas_falls_back_to_xatlas_on_the_whole_mesh(monkeypatch):

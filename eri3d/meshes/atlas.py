@@ -1,8 +1,8 @@
 """Fresh UV atlases for meshes without a usable layout: xatlas, through a proxy when large.
 
 xatlas segments and parameterises a mesh in time that grows fast with its size: a
-152k-triangle head takes it about 75 s on one of this machine's cores, most of the
-``map3d --target`` run. So for meshes above :data:`PROXY_ABOVE` triangles
+152k-triangle head took it 76-83 s on this 2-core machine, most of the ``map3d --target``
+run (``scripts/bench/bench_atlas.py``: the path below 5.9 s). So for meshes above :data:`PROXY_ABOVE` triangles
 :func:`fresh_atlas` lets xatlas choose the charts on a simplified copy and lays them out
 on the full mesh itself:
 
@@ -13,11 +13,14 @@ on the full mesh itself:
    whose neighbours agree on another chart takes theirs (:data:`SMOOTHING_ROUNDS`), and
    connected pieces smaller than :data:`MIN_CHART_FACES` join their largest neighbour.
    Each chart is a connected piece of one label.
-3. **Flattening**: every chart that is a topological disk (Euler characteristic 1, no
-   edge shared by three of its triangles) is flattened by a least-squares conformal map
-   (libigl's ``lscm``, all charts in one solve, two pins each), mirrored if it came out
-   mirrored, and scaled to its 3D area. The triangles of other charts (rings, tangles)
-   get xatlas on themselves, which is fast on that small remainder.
+3. **Flattening**: every chart that is a consistently wound topological disk (Euler
+   characteristic 1, no edge shared by three of its triangles) is flattened by a
+   least-squares conformal map (libigl's ``lscm``, all charts in one solve, two pins
+   each), mirrored if it came out mirrored, and scaled to its 3D area. A chart that is no
+   disk (a ring around an ear), or whose map flips a triangle or stretches one beyond
+   :data:`MAX_AREA_STRETCH`, is cut in two across its longest axis and tried again (up
+   to :data:`CUT_ROUNDS` times); what is still left gets xatlas on itself, which is fast
+   on that small remainder.
 4. **Packing**: xatlas packs the flattened charts (``add_uv_mesh``), nothing else.
 
 The result is checked like any layout: when its charts overlap on more than
@@ -137,9 +140,12 @@ def proxy_charts(vertices, faces, proxy_faces: int = PROXY_FACES) -> np.ndarray:
     import xatlas
 
     v, f = np.asarray(vertices, dtype=np.float64), np.asarray(faces, dtype=np.int64)
-    pv, pf = fast_simplification.simplify(
-        v.astype(np.float32), f.astype(np.int32), target_reduction=1.0 - proxy_faces / len(f)
-    )
+    if len(f) > proxy_faces:
+        pv, pf = fast_simplification.simplify(
+            v.astype(np.float32), f.astype(np.int32), target_reduction=1.0 - proxy_faces / len(f)
+        )
+    else:  # small enough to be its own proxy
+        pv, pf = v, f
     atlas = xatlas.Atlas()
     atlas.add_mesh(np.ascontiguousarray(_unit_scale(pv), np.float32), np.ascontiguousarray(pf, np.uint32))
     atlas.generate(xatlas.ChartOptions(), xatlas.PackOptions())
