@@ -245,7 +245,7 @@ def flatten_charts(vertices, faces, chart):
         good = _disks(cf, chart, vertex_chart, n_charts) & todo
         if good.any():
             uv = _conformal_each(v[vertex_of], cf, chart, vertex_chart, good, n_charts)
-            good &= _undistorted(uv, cf, v[f], chart, n_charts)
+            good &= _undistorted(uv, cf, _areas(v, f), chart, n_charts)
             take = good[chart]
             corner[take] = uv[cf[take]]
             done |= take
@@ -292,11 +292,11 @@ def _halve(v, f, chart, bad, pairs) -> np.ndarray:
     return _pieces(label, pairs, len(f))
 
 
-def _undistorted(uv, cf, triangles, chart, n_charts) -> np.ndarray:
+def _undistorted(uv, cf, area3, chart, n_charts) -> np.ndarray:
     """(C,) bool: no triangle of the chart is flipped, and each one's UV area over its 3D
-    area is within :data:`MAX_AREA_STRETCH` of the chart's (degenerate 3D triangles aside)."""
+    area (``area3`` (F,)) is within :data:`MAX_AREA_STRETCH` of the chart's (degenerate 3D
+    triangles aside)."""
     signed = _signed_areas(uv, cf)
-    area3 = 0.5 * np.linalg.norm(np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0]), axis=1)
     density = np.bincount(chart, np.abs(signed), n_charts) / np.maximum(np.bincount(chart, area3, n_charts), 1e-300)
     real = area3 > 1e-12 * max(float(area3.max()), 1e-300)
     stretch = signed / np.maximum(area3, 1e-300) / np.maximum(density[chart], 1e-300)
