@@ -177,8 +177,8 @@ def nonrigid_icp(
         :data:`FLIP_ROUNDS` times): a pair that folds the surface is a wrong pair (a fold
         of the target the template has no room for). A round that turns no fewer
         triangles than the one before ends the repeats with the one before's solution:
-        those pairs were not the cause (on ICT heads, 3 of every 4 solves were such
-        rounds).
+        those pairs were not the cause (on an ICT head, 17 of its 40 solves had been
+        such rounds).
     offsets : (V, 3) float, optional
         Per source vertex, where it lies relative to the surface it stands for (a
         subdivision cage's vertex against its point on the limit surface, source units):
