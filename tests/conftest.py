@@ -7,19 +7,18 @@ the subset that needs no OpenGL."""
 
 import os
 import sys
-import tempfile
 
 import pytest
 
 if os.environ.pop("PYTHONDONTWRITEBYTECODE", None) or sys.dont_write_bytecode:
     # Machines that forbid bytecode caching (PYTHONDONTWRITEBYTECODE) make every interpreter
     # the tests start compile eri3d's sources again: test_every_module_imports_first spent
-    # 60 of its 64 s in compile(). Bytecode goes to a cache outside the checkout instead,
-    # for this process and the interpreters it starts.
-    _prefix = os.environ.setdefault(
-        "PYTHONPYCACHEPREFIX", os.path.join(tempfile.gettempdir(), f"eri3d-tests-pycache-{os.getuid()}")
-    )
-    sys.dont_write_bytecode, sys.pycache_prefix = False, _prefix
+    # 60 of its 64 s in compile(). The tests and the interpreters they start write it, into
+    # the checkout's __pycache__ folders beside numba's caches (git ignores them). Not
+    # PYTHONPYCACHEPREFIX: that makes Python pass over the bytecode pip compiled into
+    # site-packages, and a fresh venv's interpreters each compiled scipy, matplotlib, ...
+    # again (imports 3.2 s -> 9.5 s a process until that cache filled).
+    sys.dont_write_bytecode = False
 
 if os.environ.get("PYTEST_XDIST_WORKER"):
     # pytest-xdist runs one worker per core: one BLAS / OpenMP / numba thread each, rather
