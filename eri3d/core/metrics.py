@@ -19,6 +19,8 @@ import numpy as np
 from ..errors import InputError
 from .checks import check_mask, check_same_shape
 
+_WINDOW = 7  # scikit-image's default SSIM window side
+
 
 def _check(image, reference, mask):
     check_same_shape(image, reference)
@@ -54,9 +56,6 @@ def masked_ssim(image, reference, mask, *, data_range: float = 1.0) -> float:
     if not inner.any():
         raise InputError("mask selects no pixel at least 3 pixels from the image border")
     return float(smap[inner].mean())
-
-
-_WINDOW = 7
 
 
 def _ssim_map(x: np.ndarray, y: np.ndarray, data_range: float) -> np.ndarray:

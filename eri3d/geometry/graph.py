@@ -16,6 +16,7 @@ from ..core.rows import unique_rows
 
 __all__ = [
     "edges",
+    "edge_counts",
     "edge_adjacency",
     "adjacency",
     "components",
@@ -31,6 +32,12 @@ def edges(faces) -> np.ndarray:
     """(E, 2) int64 unique undirected edges of the triangles, each as (low, high)."""
     unique, _ = _edge_keys(faces)
     return unique
+
+
+def edge_counts(faces) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`edges` and how many triangle sides each edge is (E,) int64 (1: an open
+    border, 2: between two triangles, more: non-manifold)."""
+    return _edge_keys(faces)
 
 
 def _edge_keys(faces) -> tuple[np.ndarray, np.ndarray]:

@@ -38,7 +38,7 @@ from scipy.sparse.csgraph import connected_components
 from ..core.raster import coverage_count
 from ..errors import InputError
 from ..geometry.closest import SurfaceQuery
-from ..geometry.graph import components
+from ..geometry.graph import components, edge_counts
 from ..texture.rasterize import uv_to_texel
 from ..texture.udim import OVERLAP_TOLERANCE
 
@@ -202,9 +202,9 @@ def _merge_small(label: np.ndarray, pairs: np.ndarray, n_faces: int) -> np.ndarr
     """Pieces under :data:`MIN_CHART_FACES` triangles take the label of their largest
     edge-neighbouring piece; returns the final pieces (F,) int64."""
     piece = _pieces(label, pairs, n_faces)
+    both = np.concatenate([pairs, pairs[:, ::-1]])
     for _ in range(_MERGE_ROUNDS):
         size = np.bincount(piece)
-        both = np.concatenate([pairs, pairs[:, ::-1]])
         mine, theirs = piece[both[:, 0]], piece[both[:, 1]]
         ok = (mine != theirs) & (size[mine] < MIN_CHART_FACES) & (size[theirs] > size[mine])
         if not ok.any():
@@ -260,6 +260,7 @@ def flatten_charts(vertices, faces, chart):
     if not done.all():  # xatlas on the rest alone, its UVs scaled to their 3D area
         rest = ~done
         ids, local = np.unique(f[rest], return_inverse=True)
+        # (its packing size is moot: the charts are rescaled here and packed again)
         r_of, r_faces, r_uv = xatlas_atlas(v[ids], local.reshape(-1, 3), 1024)
         r_uv = r_uv * np.sqrt(_areas(v, f[rest]).sum() / max(np.abs(_signed_areas(r_uv, r_faces)).sum(), 1e-300))
         cf[rest] = len(vertex_of) + r_faces
@@ -308,8 +309,8 @@ def _disks(cf, chart, vertex_chart, n_charts) -> np.ndarray:
     """(C,) bool: the chart is a consistently wound topological disk (V - E + F = 1, every
     edge on at most two of its triangles, no edge twice in one direction)."""
     n = np.int64(len(vertex_chart))
-    e, count = np.unique(_side_keys(cf, n), return_counts=True)
-    edge_chart = vertex_chart[e // n]
+    e, count = edge_counts(cf)
+    edge_chart = vertex_chart[e[:, 0]]
     n_e = np.bincount(edge_chart, minlength=n_charts)
     manifold = np.bincount(edge_chart, count > 2, minlength=n_charts) == 0
     directed = (cf[:, [0, 1, 2]] * n + cf[:, [1, 2, 0]]).reshape(-1)

@@ -69,9 +69,10 @@ DEFAULT_FRAMES: Frames = "global"
 on every pair whose truth we know: the remeshed erik's smile onto diego 36.15 against
 31.45 dB in local frames (``scripts/studies/remeshed_source.md``); ICT FaceKit's smile,
 frown, sad and raised brows over three pairs of its people 31.4 / 38.3 / 41.4 / 34.4
-against 28.8 / 37.6 / 37.0 / 33.5 dB (``scripts/studies/ict_groundtruth.md``; expression
-region, geometry only). Local frames stay for heads shaped far from any the model or the
-kit holds, which we cannot score."""
+against 28.8 / 37.6 / 37.0 / 33.5 dB (``scripts/studies/ict_groundtruth.py --frames``,
+both runs of 2026-12-18 before the NICP flip-guard change, which took the global ones to
+31.5 / 38.4 / 41.6 / 34.7; expression region, geometry only). Local frames stay for heads
+shaped far from any the model or the kit holds, which we cannot score."""
 
 MAX_FRAME_ANGLE_DEG = 45.0
 """Largest angle between A's normal at a mapped point and B's normal for which the

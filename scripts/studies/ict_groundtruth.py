@@ -169,6 +169,8 @@ def figure(images: dict, path: Path) -> None:
 
 
 def main() -> None:
+    from eri3d.meshes.transfer import DEFAULT_FRAMES
+
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--kit", type=Path, default=Path("/work/shared/data/ict-facekit"))
     ap.add_argument("--pairs", default="1:2,3:4,5:6", help="A:B person numbers")
@@ -177,7 +179,7 @@ def main() -> None:
     ap.add_argument("--size", type=int, default=320)
     ap.add_argument("--subdivisions", type=int, default=1)
     ap.add_argument("--supersample", type=int, default=1)
-    ap.add_argument("--frames", default="global", choices=("global", "local"), help="how A's motion is carried")
+    ap.add_argument("--frames", default=DEFAULT_FRAMES, choices=("global", "local"), help="how A's motion is carried")
     ap.add_argument("--figure", type=Path, help="write one pair's renders here (PNG)")
     ap.add_argument("--write", type=Path, help="rewrite the ictgroundtruth block and headline in this markdown file")
     ap.add_argument("--rows", type=Path, help="also write every score row here (JSON)")
